@@ -1,0 +1,54 @@
+cmake_minimum_required(VERSION 3.25)
+project(dtfcn VERSION 0.1.0 LANGUAGES CXX)
+
+# Release by default: the benchmarks and the reproduction study need optimised code.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DTFCN_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
+option(DTFCN_SANITIZE "Build everything with ASan+UBSan" OFF)
+option(DTFCN_BUILD_TESTS "Build the unit tests and benchmarks" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# Designated initialisers that leave fields at their defaults are intended.
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
+if(DTFCN_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(absl REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(Threads REQUIRED)
+
+include(CTest)
+enable_testing()
+
+# The fuzz build is clang-only and needs nothing heavier than the parsers.
+if(DTFCN_FUZZ)
+  add_subdirectory(model/util)
+  add_subdirectory(model/io)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
+find_package(gRPC CONFIG REQUIRED)
+
+add_subdirectory(proto)
+add_subdirectory(model)
+add_subdirectory(client)
+if(DTFCN_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,64 @@
+#include "client/cli/data_commands.h"
+
+#include <map>
+
+#include "absl/strings/str_format.h"
+#include "model/io/dataset.h"
+#include "model/io/kinematics.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn::cli {
+
+absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
+  if (options.out_dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
+  if (options.synth.num_sequences < 1) return absl::InvalidArgumentError("--sequences must be >= 1");
+  SynthOptions synth = options.synth;
+  if (!options.template_bvh.empty()) {
+    ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(options.template_bvh));
+    synth.skeleton = std::move(clip.skeleton);
+  }
+  RETURN_IF_ERROR(WriteSynthDataset(options.out_dir, synth, options.command_line));
+  return RunDatasetSummary(options.out_dir, out);
+}
+
+absl::Status RunInspect(const std::vector<std::string>& files, std::ostream& out) {
+  if (files.empty()) return absl::InvalidArgumentError("inspect needs at least one BVH file");
+  for (const std::string& file : files) {
+    ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(file));
+    ASSIGN_OR_RETURN(Motion motion, ForwardKinematics(clip));
+    out << absl::StreamFormat("%s: %d joints, %d channels, %d frames at %.3f Hz (%.2f s)\n", file,
+                              motion.num_joints(), clip.skeleton.num_channels, motion.num_frames,
+                              motion.frame_rate, motion.num_frames / motion.frame_rate);
+    if (motion.num_frames > 0) {
+      out << absl::StreamFormat("  root '%s' at frame 0: (%.3f, %.3f, %.3f)\n",
+                                motion.joint_names[0], motion.at(0, 0, 0), motion.at(0, 0, 1),
+                                motion.at(0, 0, 2));
+    }
+    for (const std::string& warning : clip.warnings) out << "  warning: " << warning << "\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunDatasetSummary(const std::string& dir, std::ostream& out) {
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(dir));
+  std::vector<int64_t> frames_per_label(dataset.labels.size(), 0);
+  std::vector<int64_t> segments_per_label(dataset.labels.size(), 0);
+  for (const LabeledSequence& seq : dataset.sequences) {
+    for (int label : seq.labels) ++frames_per_label[label];
+    for (const LabeledSegment& s : FramesToSegments(seq.labels)) ++segments_per_label[s.label];
+  }
+  const int64_t total = dataset.num_frames();
+  out << absl::StreamFormat("dataset %s: %d sequences, %d frames (%.1f min) at %.3f Hz, %d joints\n",
+                            dataset.name, dataset.sequences.size(), total,
+                            total / dataset.frame_rate / 60.0, dataset.frame_rate,
+                            dataset.sequences.front().motion.num_joints());
+  out << absl::StreamFormat("fingerprint sha256:%s\n", dataset.fingerprint);
+  out << absl::StreamFormat("%-18s %9s %7s %9s\n", "label", "frames", "share", "segments");
+  for (int k = 0; k < dataset.labels.size(); ++k) {
+    out << absl::StreamFormat("%-18s %9d %6.1f%% %9d\n", dataset.labels.name(k), frames_per_label[k],
+                              total ? 100.0 * frames_per_label[k] / total : 0.0, segments_per_label[k]);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::cli

@@ -1,0 +1,4 @@
+# The ML library: no gRPC here. Each folder is one library target.
+add_subdirectory(util)
+add_subdirectory(io)
+add_subdirectory(encode)

@@ -1,0 +1,82 @@
+// From a Motion to the network's input "motion image" [1, 3, J, T]:
+// joint mapping by name, resampling to the model's frame rate, and
+// normalisation with statistics fitted on training data. Also the reverse
+// resampling of per-frame labels back to the caller's rate.
+//
+// Plain floats only: this header is included by the server and the CLI and
+// must not pull in LibTorch.
+#ifndef DTFCN_MODEL_ENCODE_ENCODE_H_
+#define DTFCN_MODEL_ENCODE_ENCODE_H_
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "model/io/motion.h"
+
+namespace dtfcn {
+namespace v1 {
+class NormalizationStats;
+}
+
+// Channels-first image, data[(axis * joints + joint) * frames + frame].
+struct MotionImage {
+  int joints = 0;
+  int64_t frames = 0;
+  std::vector<float> data;
+  float at(int axis, int joint, int64_t frame) const {
+    return data[(static_cast<int64_t>(axis) * joints + joint) * frames + frame];
+  }
+};
+
+// Reorders/selects the joints of `motion` to `target` (by exact name).
+// INVALID_ARGUMENT listing every missing joint by name.
+absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::string>& target);
+
+// Number of frames a take of `frames` frames has at another rate: the frames
+// that fit in the same duration, at least 1.
+int64_t ResampledLength(int64_t frames, double from_rate, double to_rate);
+// Linear interpolation of positions to `to_rate`.
+Motion ResampleMotion(const Motion& motion, double to_rate);
+// Per-frame labels (or any per-frame value) from frames at `from_rate` to
+// `to_frames` frames at `to_rate`: each target frame takes the nearest source frame in time.
+std::vector<int> ResampleLabels(std::span<const int> labels, double from_rate, double to_rate,
+                                int64_t to_frames);
+
+enum class BodyFrame { kRootRelative = 1, kBodyFrame = 2 };
+
+struct NormalizationStats {
+  BodyFrame frame = BodyFrame::kBodyFrame;
+  int root_joint = 0;
+  int left_hip_joint = -1;
+  int right_hip_joint = -1;
+  std::vector<float> offset;  // 3 J, index joint * 3 + axis
+  std::vector<float> scale;   // 3 J
+};
+
+void StatsToProto(const NormalizationStats& stats, v1::NormalizationStats* proto);
+// Validates sizes against `num_joints`.
+absl::StatusOr<NormalizationStats> StatsFromProto(const v1::NormalizationStats& proto,
+                                                  int num_joints);
+
+// Finds the root (first joint) and the hip pair by name in `joint_names`.
+// BODY_FRAME needs a left/right hip pair (LeftUpLeg/RightUpLeg, LeftHip/RightHip, ...).
+absl::StatusOr<NormalizationStats> DefaultStatsLayout(const std::vector<std::string>& joint_names,
+                                                      BodyFrame frame);
+
+// Features before scaling, [T, J, 3] like Motion::positions; all motions must
+// have the stats' skeleton (joint order). Frame t depends on frames t-1 and t only.
+std::vector<float> BodyFeatures(const Motion& motion, const NormalizationStats& layout);
+
+// Fits offset/scale (min-max to [0, 1]) on the features of `motions`.
+absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* const> motions,
+                                                    NormalizationStats layout);
+
+// Features, scaled, transposed to a [3, J, T] image.
+MotionImage EncodeMotion(const Motion& motion, const NormalizationStats& stats);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_ENCODE_ENCODE_H_

@@ -1,0 +1,12 @@
+# Motion data: BVH read/write, forward kinematics, labels, datasets, synthetic data.
+add_library(dtfcn_io
+  bvh.cc
+  dataset.cc
+  kinematics.cc
+  labels.cc
+  motion.cc
+  synth.cc
+)
+target_link_libraries(dtfcn_io
+  PUBLIC dtfcn_util dtfcn_proto absl::status absl::statusor absl::flat_hash_map
+         absl::flat_hash_set absl::strings absl::str_format)

@@ -1,0 +1,151 @@
+#include "model/io/dataset.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/util/json_util.h"
+#include "model/io/kinematics.h"
+#include "model/util/file_util.h"
+#include "model/util/sha256.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A manifest path must stay inside the dataset folder.
+absl::Status CheckRelativePath(const std::string& path, absl::string_view field, int index) {
+  if (path.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("manifest sequence ", index, ": ", field, " is empty"));
+  }
+  fs::path p(path);
+  if (p.is_absolute()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("manifest sequence ", index, ": ", field, " '", path, "' is absolute"));
+  }
+  for (const fs::path& part : p) {
+    if (part == "..") {
+      return absl::InvalidArgumentError(absl::StrCat("manifest sequence ", index, ": ", field, " '",
+                                                     path, "' leaves the dataset folder"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int64_t Dataset::num_frames() const {
+  int64_t total = 0;
+  for (const LabeledSequence& s : sequences) total += s.motion.num_frames;
+  return total;
+}
+
+absl::StatusOr<dtfcn::v1::DatasetManifest> ReadManifest(const std::string& dir) {
+  if (!fs::is_directory(dir)) return absl::NotFoundError(absl::StrCat("no dataset folder ", dir));
+  const std::string path = (fs::path(dir) / kManifestFileName).string();
+  ASSIGN_OR_RETURN(std::string json, ReadFile(path, int64_t{64} << 20));
+  dtfcn::v1::DatasetManifest manifest;
+  if (auto s = google::protobuf::util::JsonStringToMessage(json, &manifest); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.ToString()));
+  }
+  if (manifest.label_names().empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": label_names is empty"));
+  }
+  if (!(manifest.frame_rate() > 0) || !std::isfinite(manifest.frame_rate())) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": frame_rate must be positive"));
+  }
+  if (manifest.sequences().empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": the dataset lists no sequences"));
+  }
+  absl::flat_hash_set<std::string> seen;
+  for (int i = 0; i < manifest.sequences_size(); ++i) {
+    const auto& seq = manifest.sequences(i);
+    if (absl::Status s = CheckRelativePath(seq.motion(), "motion", i); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.message()));
+    }
+    if (absl::Status s = CheckRelativePath(seq.labels(), "labels", i); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.message()));
+    }
+    if (!seen.insert(seq.motion()).second) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": motion file '", seq.motion(), "' is listed twice"));
+    }
+  }
+  return manifest;
+}
+
+absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
+  ASSIGN_OR_RETURN(dtfcn::v1::DatasetManifest manifest, ReadManifest(dir));
+  Dataset dataset;
+  dataset.name = manifest.name().empty() ? fs::path(dir).filename().string() : manifest.name();
+  dataset.root = dir;
+  dataset.frame_rate = manifest.frame_rate();
+  {
+    auto labels = LabelSet::Create({manifest.label_names().begin(), manifest.label_names().end()});
+    if (!labels.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(dir, "/", kManifestFileName, ": ", labels.status().message()));
+    }
+    dataset.labels = *std::move(labels);
+  }
+  for (const auto& entry : manifest.sequences()) {
+    LabeledSequence seq;
+    seq.motion_path = (fs::path(dir) / entry.motion()).string();
+    seq.labels_path = (fs::path(dir) / entry.labels()).string();
+    seq.name = fs::path(entry.motion()).stem().string();
+    ASSIGN_OR_RETURN(seq.motion, ReadMotionFromBvhFile(seq.motion_path));
+    if (std::abs(seq.motion.frame_rate - dataset.frame_rate) > 1e-3 * dataset.frame_rate) {
+      return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": frame rate ",
+                                                     seq.motion.frame_rate,
+                                                     " differs from the manifest's ",
+                                                     dataset.frame_rate));
+    }
+    if (!dataset.sequences.empty() &&
+        seq.motion.joint_names != dataset.sequences.front().motion.joint_names) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(seq.motion_path, ": skeleton differs from that of ",
+                       dataset.sequences.front().motion_path));
+    }
+    ASSIGN_OR_RETURN(seq.labels,
+                     ReadFrameLabelsFile(seq.labels_path, dataset.labels, seq.motion.num_frames));
+    dataset.sequences.push_back(std::move(seq));
+  }
+  ASSIGN_OR_RETURN(dataset.fingerprint, DatasetFingerprint(dir, manifest));
+  return dataset;
+}
+
+absl::StatusOr<std::string> DatasetFingerprint(const std::string& dir,
+                                               const dtfcn::v1::DatasetManifest& manifest) {
+  Sha256 hash;
+  auto add = [&](const std::string& relative) -> absl::Status {
+    ASSIGN_OR_RETURN(std::string contents, ReadFile((fs::path(dir) / relative).string()));
+    hash.Update(relative);
+    hash.Update(absl::string_view("\0", 1));
+    hash.Update(absl::StrCat(contents.size()));
+    hash.Update(absl::string_view("\0", 1));
+    hash.Update(contents);
+    return absl::OkStatus();
+  };
+  RETURN_IF_ERROR(add(kManifestFileName));
+  for (const auto& seq : manifest.sequences()) {
+    RETURN_IF_ERROR(add(seq.motion()));
+    RETURN_IF_ERROR(add(seq.labels()));
+  }
+  return hash.HexDigest();
+}
+
+absl::Status WriteManifest(const std::string& dir, const dtfcn::v1::DatasetManifest& manifest) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.add_whitespace = true;
+  options.preserve_proto_field_names = true;
+  if (auto s = google::protobuf::util::MessageToJsonString(manifest, &json, options); !s.ok()) {
+    return absl::InternalError(absl::StrCat("cannot serialise manifest: ", s.ToString()));
+  }
+  return WriteFileAtomically((fs::path(dir) / kManifestFileName).string(), json);
+}
+
+}  // namespace dtfcn

@@ -1,0 +1,59 @@
+#include "model/io/motion.h"
+
+#include <cmath>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+
+namespace dtfcn {
+
+int Motion::FindJoint(const std::string& name) const {
+  for (int j = 0; j < num_joints(); ++j) {
+    if (joint_names[j] == name) return j;
+  }
+  return -1;
+}
+
+absl::Status ValidateMotion(const Motion& motion) {
+  if (!(motion.frame_rate > 0.0) || !std::isfinite(motion.frame_rate)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame_rate must be a positive number, got ", motion.frame_rate));
+  }
+  if (motion.joint_names.empty()) {
+    return absl::InvalidArgumentError("motion has no joints");
+  }
+  absl::flat_hash_set<std::string> seen;
+  for (const std::string& name : motion.joint_names) {
+    if (name.empty()) return absl::InvalidArgumentError("a joint name is empty");
+    if (!seen.insert(name).second) {
+      return absl::InvalidArgumentError(absl::StrCat("duplicate joint name '", name, "'"));
+    }
+  }
+  if (!motion.parents.empty() && motion.parents.size() != motion.joint_names.size()) {
+    return absl::InvalidArgumentError(absl::StrCat("parents has ", motion.parents.size(),
+                                                   " entries for ", motion.num_joints(),
+                                                   " joints"));
+  }
+  if (motion.num_frames < 0) {
+    return absl::InvalidArgumentError("num_frames is negative");
+  }
+  const int64_t expected = motion.num_frames * motion.num_joints() * 3;
+  if (static_cast<int64_t>(motion.positions.size()) != expected) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "positions has ", motion.positions.size(), " values; ", motion.num_frames,
+        " frames x ", motion.num_joints(), " joints x 3 needs ", expected));
+  }
+  for (size_t i = 0; i < motion.positions.size(); ++i) {
+    if (!std::isfinite(motion.positions[i])) {
+      const int64_t per_frame = int64_t{motion.num_joints()} * 3;
+      const int64_t t = static_cast<int64_t>(i) / per_frame;
+      const int j = static_cast<int>((static_cast<int64_t>(i) % per_frame) / 3);
+      return absl::InvalidArgumentError(
+          absl::StrCat("non-finite position (", motion.positions[i], ") at frame ", t,
+                       ", joint '", motion.joint_names[j], "', axis ", absl::string_view("XYZ" + i % 3, 1)));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn

@@ -1,0 +1,37 @@
+// Motion: the one value type that flows from parsing to the network.
+#ifndef DTFCN_MODEL_IO_MOTION_H_
+#define DTFCN_MODEL_IO_MOTION_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+
+namespace dtfcn {
+
+// World positions of J named joints over T frames.
+struct Motion {
+  std::vector<std::string> joint_names;
+  // Parent index of each joint (-1 for a root), or empty when unknown.
+  std::vector<int> parents;
+  double frame_rate = 0.0;  // frames per second, > 0
+  int64_t num_frames = 0;
+  // Row-major [T, J, 3]: positions[(t * J + j) * 3 + axis].
+  std::vector<float> positions;
+
+  int num_joints() const { return static_cast<int>(joint_names.size()); }
+  float at(int64_t t, int j, int axis) const {
+    return positions[(t * num_joints() + j) * 3 + axis];
+  }
+  // Index of the joint called `name`, or -1.
+  int FindJoint(const std::string& name) const;
+};
+
+// Checks sizes, frame rate, finite values and unique non-empty joint names.
+// The message names the first offending joint, frame or field.
+absl::Status ValidateMotion(const Motion& motion);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_IO_MOTION_H_

@@ -1,0 +1,55 @@
+// Synthetic labelled motion capture: a humanoid that stands, walks (with
+// begin/end steps), turns in place and reaches/retrieves, with the paper's ten
+// labels. Deterministic by seed. The default skeleton is the CMU 31-joint one
+// (same names, hierarchy and offsets as the CMU BVH conversions); any BVH
+// hierarchy with recognisable leg and arm joint names can be animated instead.
+#ifndef DTFCN_MODEL_IO_SYNTH_H_
+#define DTFCN_MODEL_IO_SYNTH_H_
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "model/io/bvh.h"
+#include "model/io/labels.h"
+
+namespace dtfcn {
+
+struct SynthOptions {
+  int num_sequences = 70;
+  uint64_t seed = 1;
+  double frame_rate = 60.0;
+  int64_t min_frames = 600;
+  int64_t max_frames = 1500;
+  // Standard deviation of the sensor noise added to rotation channels (degrees)
+  // and to the root position (skeleton units). The per-sequence level is drawn
+  // from [0.5, 1.5] times these.
+  double rotation_noise_degrees = 0.6;
+  double position_noise = 0.05;
+  // Skeleton to animate; empty = CmuSkeleton().
+  std::optional<BvhSkeleton> skeleton;
+};
+
+struct SynthSequence {
+  BvhClip clip;
+  std::vector<int> labels;  // class index (PaperLabelNames order) per frame
+};
+
+// The CMU 31-joint skeleton, channels "Zrotation Yrotation Xrotation" (root
+// also has X/Y/Z position), in file order.
+BvhSkeleton CmuSkeleton();
+
+// Sequence `index` of the dataset described by `options`; the same options
+// and index always give the same sequence.
+absl::StatusOr<SynthSequence> SynthesizeSequence(const SynthOptions& options, int index);
+
+// Writes <dir>/seq_NNN.bvh + seq_NNN.segments for every sequence and a
+// manifest.json (written last, so an interrupted run leaves no manifest).
+absl::Status WriteSynthDataset(const std::string& dir, const SynthOptions& options,
+                               const std::string& source_description);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_IO_SYNTH_H_

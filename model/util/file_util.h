@@ -1,0 +1,29 @@
+// Whole-file reads and atomic whole-file writes, returning absl::Status.
+#ifndef DTFCN_MODEL_UTIL_FILE_UTIL_H_
+#define DTFCN_MODEL_UTIL_FILE_UTIL_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "absl/strings/string_view.h"
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace dtfcn {
+
+// Reads a whole file. NOT_FOUND if it does not exist; RESOURCE_EXHAUSTED if
+// it is larger than max_bytes.
+absl::StatusOr<std::string> ReadFile(const std::string& path,
+                                     int64_t max_bytes = int64_t{1} << 32);
+
+// Writes `contents` to a temporary sibling, fsyncs it and renames it over
+// `path`, so readers see the old or the new file, never a torn one.
+absl::Status WriteFileAtomically(const std::string& path, absl::string_view contents);
+
+// fsync of a directory, so that a rename inside it is durable.
+absl::Status SyncDirectory(const std::string& path);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_UTIL_FILE_UTIL_H_

@@ -1,0 +1,24 @@
+# One test executable per test file (LevelDB habit); each links only the
+# libraries it tests.
+set(DTFCN_TEST_BVH_DIR "/usr/share/assimp/models/BVH" CACHE PATH
+    "Folder with the CMU BVH files of Debian's assimp-testmodels")
+
+function(dtfcn_unit_test name)
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}")
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 300)
+endfunction()
+
+dtfcn_unit_test(sha256_test dtfcn_util)
+dtfcn_unit_test(file_util_test dtfcn_util)
+dtfcn_unit_test(bvh_reader_test dtfcn_io)
+dtfcn_unit_test(bvh_malformed_test dtfcn_io)
+dtfcn_unit_test(bvh_writer_test dtfcn_io)
+dtfcn_unit_test(kinematics_test dtfcn_io)
+dtfcn_unit_test(labels_test dtfcn_io)
+dtfcn_unit_test(dataset_test dtfcn_io)
+dtfcn_unit_test(synth_test dtfcn_io)
+dtfcn_unit_test(encode_test dtfcn_encode)

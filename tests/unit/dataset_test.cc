@@ -1,0 +1,103 @@
+#include "model/io/dataset.h"
+
+#include <filesystem>
+
+#include "gtest/gtest.h"
+#include "model/io/synth.h"
+#include "model/util/file_util.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+
+class DatasetTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("dataset_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    SynthOptions options;
+    options.num_sequences = 3;
+    options.min_frames = 100;
+    options.max_frames = 200;
+    ASSERT_OK(WriteSynthDataset(dir_.string(), options, "dataset_test"));
+  }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  void Write(const std::string& name, const std::string& contents) {
+    ASSERT_OK(WriteFileAtomically(Path(name), contents));
+  }
+  fs::path dir_;
+};
+
+TEST_F(DatasetTest, LoadsWhatSynthWrote) {
+  auto dataset = LoadDataset(dir_.string());
+  ASSERT_OK(dataset);
+  EXPECT_EQ(dataset->sequences.size(), 3u);
+  EXPECT_EQ(dataset->labels.size(), 10);
+  EXPECT_DOUBLE_EQ(dataset->frame_rate, 60.0);
+  for (const LabeledSequence& s : dataset->sequences) {
+    EXPECT_EQ(static_cast<int64_t>(s.labels.size()), s.motion.num_frames);
+    EXPECT_EQ(s.motion.num_joints(), 31);
+  }
+  EXPECT_EQ(dataset->fingerprint.size(), 64u);
+}
+
+TEST_F(DatasetTest, FingerprintFollowsContents) {
+  auto before = LoadDataset(dir_.string());
+  ASSERT_OK(before);
+  EXPECT_EQ(LoadDataset(dir_.string())->fingerprint, before->fingerprint);
+  std::string labels = *ReadFile(Path("seq_001.segments"));
+  Write("seq_001.segments", labels + "# touched\n");
+  auto after = LoadDataset(dir_.string());
+  ASSERT_OK(after);
+  EXPECT_NE(after->fingerprint, before->fingerprint);
+}
+
+TEST_F(DatasetTest, LabelFileOfWrongLengthNamesTheFile) {
+  Write("seq_002.segments", "0 10 standing\n");
+  auto dataset = LoadDataset(dir_.string());
+  ASSERT_FALSE(dataset.ok());
+  EXPECT_NE(dataset.status().message().find("seq_002.segments"), std::string::npos) << dataset.status();
+  EXPECT_NE(dataset.status().message().find("cover frames [0, 10)"), std::string::npos) << dataset.status();
+}
+
+TEST_F(DatasetTest, UnknownLabelNamesFileAndLine) {
+  std::string labels = *ReadFile(Path("seq_000.segments"));
+  labels.replace(labels.find("standing"), 8, "sitting");
+  Write("seq_000.segments", labels);
+  auto dataset = LoadDataset(dir_.string());
+  EXPECT_NE(dataset.status().message().find("seq_000.segments:2: unknown label 'sitting'"), std::string::npos)
+      << dataset.status();
+}
+
+TEST_F(DatasetTest, CorruptRecordingNamesTheFile) {
+  Write("seq_001.bvh", "HIERARCHY\nROOT Hips\n{\n");
+  auto dataset = LoadDataset(dir_.string());
+  EXPECT_NE(dataset.status().message().find("seq_001.bvh:4:1"), std::string::npos) << dataset.status();
+}
+
+TEST_F(DatasetTest, ManifestProblems) {
+  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"sequences\": "
+                         "[{\"motion\": \"../etc/passwd\", \"labels\": \"x.frames\"}]}");
+  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("leaves the dataset folder"), std::string::npos);
+  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"sequences\": "
+                         "[{\"motion\": \"/etc/passwd\", \"labels\": \"x.frames\"}]}");
+  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("is absolute"), std::string::npos);
+  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"sequences\": []}");
+  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("lists no sequences"), std::string::npos);
+  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"colour\": 1}");
+  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("manifest.json"), std::string::npos);
+  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 50, \"sequences\": "
+                         "[{\"motion\": \"seq_000.bvh\", \"labels\": \"seq_000.segments\"}]}");
+  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("frame rate 60 differs from the manifest's 50"),
+            std::string::npos)
+      << LoadDataset(dir_.string()).status();
+  fs::remove(dir_ / "manifest.json");
+  EXPECT_EQ(LoadDataset(dir_.string()).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(LoadDataset(Path("missing")).status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace dtfcn

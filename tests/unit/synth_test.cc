@@ -1,0 +1,163 @@
+#include "model/io/synth.h"
+
+#include <cmath>
+#include <numbers>
+#include <set>
+
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+SynthOptions Small(uint64_t seed) {
+  SynthOptions options;
+  options.seed = seed;
+  return options;
+}
+
+TEST(SynthTest, DeterministicBySeed) {
+  auto a = SynthesizeSequence(Small(7), 3);
+  auto b = SynthesizeSequence(Small(7), 3);
+  auto c = SynthesizeSequence(Small(8), 3);
+  auto d = SynthesizeSequence(Small(7), 4);
+  ASSERT_OK(a);
+  ASSERT_OK(b);
+  ASSERT_OK(c);
+  ASSERT_OK(d);
+  EXPECT_EQ(WriteBvh(a->clip), WriteBvh(b->clip));
+  EXPECT_EQ(a->labels, b->labels);
+  EXPECT_NE(WriteBvh(a->clip), WriteBvh(c->clip));
+  EXPECT_NE(WriteBvh(a->clip), WriteBvh(d->clip));
+}
+
+TEST(SynthTest, LengthsRateAndSkeleton) {
+  std::set<int> labels_seen;
+  for (int i = 0; i < 20; ++i) {
+    auto seq = SynthesizeSequence(Small(1), i);
+    ASSERT_OK(seq);
+    EXPECT_GE(seq->clip.num_frames, 600);
+    EXPECT_LE(seq->clip.num_frames, 1500);
+    EXPECT_EQ(static_cast<int64_t>(seq->labels.size()), seq->clip.num_frames);
+    EXPECT_NEAR(seq->clip.frame_rate(), 60.0, 1e-9);
+    EXPECT_EQ(seq->clip.skeleton.joints.size(), 31u);
+    labels_seen.insert(seq->labels.begin(), seq->labels.end());
+  }
+  EXPECT_EQ(labels_seen.size(), 10u) << "every one of the paper's labels occurs in 20 takes";
+}
+
+TEST(SynthTest, SameSkeletonAsCmuFiles) {
+  auto cmu = ReadBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(cmu);
+  const BvhSkeleton ours = CmuSkeleton();
+  ASSERT_EQ(ours.joints.size(), cmu->skeleton.joints.size());
+  for (size_t j = 0; j < ours.joints.size(); ++j) {
+    EXPECT_EQ(ours.joints[j].name, cmu->skeleton.joints[j].name);
+    EXPECT_EQ(ours.joints[j].parent, cmu->skeleton.joints[j].parent);
+    EXPECT_EQ(ours.joints[j].channels, cmu->skeleton.joints[j].channels);
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(ours.joints[j].offset[a], cmu->skeleton.joints[j].offset[a], 1e-5);
+  }
+}
+
+// Body heading (degrees) from the hip line, as a person would judge it.
+double Heading(const Motion& m, int64_t t) {
+  const int l = m.FindJoint("LeftUpLeg");
+  const int r = m.FindJoint("RightUpLeg");
+  const double lx = m.at(t, l, 0) - m.at(t, r, 0);
+  const double lz = m.at(t, l, 2) - m.at(t, r, 2);
+  return std::atan2(-lz, lx) * 180 / std::numbers::pi;
+}
+
+double AngleDiff(double a, double b) {
+  double d = a - b;
+  while (d > 180) d -= 360;
+  while (d < -180) d += 360;
+  return d;
+}
+
+TEST(SynthTest, KinematicsArePlausible) {
+  int walks = 0, turns = 0, reaches = 0;
+  for (int i = 0; i < 10; ++i) {
+    auto seq = SynthesizeSequence(Small(2), i);
+    ASSERT_OK(seq);
+    auto motion = ForwardKinematics(seq->clip);
+    ASSERT_OK(motion);
+    const Motion& m = *motion;
+    const int hips = m.FindJoint("Hips"), head = m.FindJoint("Head");
+    const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
+    const int lfoot = m.FindJoint("LeftFoot");
+    const double leg = m.at(0, hips, 1);  // standing at frame 0: hip height ~ leg length
+    EXPECT_GT(leg, 12);
+    EXPECT_LT(leg, 22);
+    double lowest = 1e9;
+    for (int64_t t = 0; t < m.num_frames; ++t) {
+      lowest = std::min<double>({lowest, m.at(t, ltoe, 1), m.at(t, rtoe, 1)});
+      EXPECT_GT(m.at(t, head, 1), m.at(t, hips, 1) + 0.3 * leg) << "head above hips, frame " << t;
+    }
+    EXPECT_NEAR(lowest, 0.0, 0.12 * leg) << "feet reach the floor and do not sink far below it";
+
+    for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
+      const int64_t a = s.start, b = s.end - 1;
+      const double dx = m.at(b, hips, 0) - m.at(a, hips, 0);
+      const double dz = m.at(b, hips, 2) - m.at(a, hips, 2);
+      if (s.label == 1 || s.label == 2) {  // left_step, right_step
+        ++walks;
+        EXPECT_GT(std::hypot(dx, dz), 0.2 * leg) << "a step moves the body, sequence " << i;
+        double lift = 0;
+        const int toe = s.label == 1 ? ltoe : rtoe;
+        for (int64_t t = a; t <= b; ++t) lift = std::max<double>(lift, m.at(t, toe, 1) - m.at(a, toe, 1));
+        EXPECT_GT(lift, 0.02 * leg) << "the swing foot leaves the floor";
+      } else if (s.label == 9) {  // turn
+        ++turns;
+        EXPECT_GT(std::abs(AngleDiff(Heading(m, b), Heading(m, a))), 40);
+        EXPECT_LT(std::hypot(dx, dz), 0.2 * leg) << "turns happen in place";
+      } else if (s.label == 7) {  // reach: a hand ends up far in front of the body
+        ++reaches;
+        const double h = Heading(m, b) * std::numbers::pi / 180;
+        double best = -1e9;
+        for (const char* hand : {"LeftHand", "RightHand"}) {
+          const int j = m.FindJoint(hand);
+          const double fx = m.at(b, j, 0) - m.at(b, hips, 0), fz = m.at(b, j, 2) - m.at(b, hips, 2);
+          best = std::max(best, fx * std::sin(h) + fz * std::cos(h));
+        }
+        EXPECT_GT(best, 0.4 * leg) << "sequence " << i << " frame " << b;
+      } else if (s.label == 0 && s.end - s.start > 10) {
+        EXPECT_LT(m.at(a + 5, lfoot, 1), 0.2 * leg) << "feet on the floor when standing";
+      }
+    }
+  }
+  EXPECT_GT(walks, 10);
+  EXPECT_GT(turns, 2);
+  EXPECT_GT(reaches, 2);
+}
+
+TEST(SynthTest, AnimatesAnotherSkeleton) {
+  auto boxing = ReadBvhFile(DTFCN_CMU_BVH("Boxing_Toes.bvh"));
+  ASSERT_OK(boxing);
+  SynthOptions options = Small(3);
+  options.skeleton = boxing->skeleton;
+  auto seq = SynthesizeSequence(options, 0);
+  ASSERT_OK(seq);
+  EXPECT_EQ(seq->clip.skeleton.joints.size(), 21u);
+  auto motion = ForwardKinematics(seq->clip);
+  ASSERT_OK(motion);
+  const int hips = motion->FindJoint("Hips"), head = motion->FindJoint("Head");
+  const int ankle = motion->FindJoint("LeftAnkle");
+  EXPECT_GT(motion->at(0, head, 1), motion->at(0, hips, 1));
+  EXPECT_LT(motion->at(0, ankle, 1), 0.3 * motion->at(0, hips, 1));
+}
+
+TEST(SynthTest, RefusesSkeletonWithoutLegs) {
+  SynthOptions options;
+  BvhSkeleton sk;
+  sk.joints.push_back(BvhJoint{.name = "Blob", .channels = {BvhChannel::kXposition}});
+  sk.num_channels = 1;
+  options.skeleton = sk;
+  auto seq = SynthesizeSequence(options, 0);
+  EXPECT_EQ(seq.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(seq.status().message().find("left_hip"), std::string::npos) << seq.status();
+}
+
+}  // namespace
+}  // namespace dtfcn
