@@ -34,15 +34,19 @@ find_package(Threads REQUIRED)
 include(CTest)
 enable_testing()
 
-# The fuzz build is clang-only and needs nothing heavier than the parsers.
+find_package(gRPC CONFIG REQUIRED)
+
+# The fuzz build is clang-only and needs nothing heavier than the parsers;
+# everything in it is instrumented for coverage and ASan + UBSan.
 if(DTFCN_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+  add_subdirectory(proto)
   add_subdirectory(model/util)
   add_subdirectory(model/io)
   add_subdirectory(tests/fuzz)
   return()
 endif()
-
-find_package(gRPC CONFIG REQUIRED)
 
 add_subdirectory(proto)
 add_subdirectory(model)

@@ -3,3 +3,5 @@ target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_io dtfcn_encode absl::stat
 
 add_executable(dtfcn main.cc)
 target_link_libraries(dtfcn PRIVATE dtfcn_cli_commands absl::flags absl::flags_parse absl::flags_usage)
+
+install(TARGETS dtfcn RUNTIME DESTINATION bin)

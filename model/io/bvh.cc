@@ -228,7 +228,7 @@ class Parser {
 
   absl::Status ParseVec3(Vec3* v) {
     for (int axis = 0; axis < 3; ++axis) {
-      RETURN_IF_ERROR(lex_.ExpectNumber(absl::StrCat("OFFSET ", absl::string_view("XYZ" + axis, 1), " value"), &(*v)[axis]));
+      RETURN_IF_ERROR(lex_.ExpectNumber(absl::StrCat("OFFSET ", absl::string_view(&"XYZ"[axis], 1), " value"), &(*v)[axis]));
     }
     return absl::OkStatus();
   }

@@ -50,7 +50,7 @@ absl::Status ValidateMotion(const Motion& motion) {
       const int j = static_cast<int>((static_cast<int64_t>(i) % per_frame) / 3);
       return absl::InvalidArgumentError(
           absl::StrCat("non-finite position (", motion.positions[i], ") at frame ", t,
-                       ", joint '", motion.joint_names[j], "', axis ", absl::string_view("XYZ" + i % 3, 1)));
+                       ", joint '", motion.joint_names[j], "', axis ", absl::string_view(&"XYZ"[i % 3], 1)));
     }
   }
   return absl::OkStatus();

@@ -1,1 +1,13 @@
+# Google Benchmark programs. Each also runs once, very briefly, as a ctest
+# (label "bench-smoke") so that they keep working; real figures come from
+# running them by hand (see tests/README.md).
+function(dtfcn_bench name)
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE ${ARGN} benchmark::benchmark)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}")
+  add_test(NAME ${name}_smoke COMMAND ${name} --benchmark_min_time=0.01)
+  set_tests_properties(${name}_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
+endfunction()
 
+dtfcn_bench(io_bench dtfcn_io dtfcn_encode)

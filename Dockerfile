@@ -1,0 +1,20 @@
+# dtfcn images: a build stage with the full toolchain, and a slim runtime
+# stage with only the shared libraries. Both use deploy/install-deps.sh, so
+# the container and the CI machine have the same packages.
+FROM debian:bookworm-slim AS build
+COPY deploy/install-deps.sh /src/deploy/install-deps.sh
+RUN bash /src/deploy/install-deps.sh
+COPY . /src
+RUN cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_BUILD_TESTS=OFF \
+ && cmake --build /build \
+ && cmake --install /build --prefix /opt/dtfcn
+
+FROM debian:bookworm-slim
+COPY deploy/install-deps.sh /tmp/install-deps.sh
+RUN bash /tmp/install-deps.sh --runtime && rm -rf /var/lib/apt/lists/* /tmp/install-deps.sh \
+ && useradd --system --uid 10001 --home /var/lib/dtfcn --create-home dtfcn
+COPY --from=build /opt/dtfcn /opt/dtfcn
+ENV PATH=/opt/dtfcn/bin:$PATH
+USER dtfcn
+WORKDIR /var/lib/dtfcn
+ENTRYPOINT ["dtfcn"]

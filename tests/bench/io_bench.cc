@@ -1,0 +1,91 @@
+// Data-layer throughput: BVH parsing (MB/s), forward kinematics (frames/s),
+// synthetic take generation and motion-image encoding, on CMU 01_01.bvh.
+//   build/tests/bench/io_bench
+#include <string>
+
+#include "benchmark/benchmark.h"
+#include "model/encode/encode.h"
+#include "model/io/bvh.h"
+#include "model/io/kinematics.h"
+#include "model/io/synth.h"
+#include "model/util/file_util.h"
+
+namespace dtfcn {
+namespace {
+
+const std::string& CmuText() {
+  static const std::string* text = [] {
+    auto read = ReadFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
+    if (!read.ok()) {
+      fprintf(stderr, "%s\n", std::string(read.status().message()).c_str());
+      std::abort();
+    }
+    return new std::string(*std::move(read));
+  }();
+  return *text;
+}
+
+void BM_ParseBvh(benchmark::State& state) {
+  const std::string& text = CmuText();
+  for (auto _ : state) {
+    auto clip = ParseBvh(text, "01_01.bvh");
+    benchmark::DoNotOptimize(clip);
+  }
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(text.size()));
+}
+BENCHMARK(BM_ParseBvh)->Unit(benchmark::kMillisecond);
+
+void BM_ForwardKinematics(benchmark::State& state) {
+  auto clip = ParseBvh(CmuText(), "01_01.bvh");
+  for (auto _ : state) {
+    auto motion = ForwardKinematics(*clip);
+    benchmark::DoNotOptimize(motion);
+  }
+  state.SetItemsProcessed(state.iterations() * clip->num_frames);  // frames
+  state.counters["joints"] = static_cast<double>(clip->skeleton.joints.size());
+}
+BENCHMARK(BM_ForwardKinematics)->Unit(benchmark::kMillisecond);
+
+void BM_WriteBvh(benchmark::State& state) {
+  auto clip = ParseBvh(CmuText(), "01_01.bvh");
+  int64_t bytes = 0;
+  for (auto _ : state) {
+    std::string text = WriteBvh(*clip);
+    bytes += static_cast<int64_t>(text.size());
+    benchmark::DoNotOptimize(text);
+  }
+  state.SetBytesProcessed(bytes);
+}
+BENCHMARK(BM_WriteBvh)->Unit(benchmark::kMillisecond);
+
+void BM_SynthesizeSequence(benchmark::State& state) {
+  SynthOptions options;
+  int64_t frames = 0;
+  int index = 0;
+  for (auto _ : state) {
+    auto seq = SynthesizeSequence(options, index++ % 70);
+    frames += seq->clip.num_frames;
+    benchmark::DoNotOptimize(seq);
+  }
+  state.SetItemsProcessed(frames);
+}
+BENCHMARK(BM_SynthesizeSequence)->Unit(benchmark::kMillisecond);
+
+void BM_EncodeMotion(benchmark::State& state) {
+  auto motion = ForwardKinematics(*ParseBvh(CmuText(), "01_01.bvh"));
+  auto layout = DefaultStatsLayout(motion->joint_names, BodyFrame::kBodyFrame);
+  const Motion* motions[] = {&*motion};
+  auto stats = FitNormalization(motions, *layout);
+  for (auto _ : state) {
+    Motion at_model_rate = ResampleMotion(*motion, 60.0);
+    MotionImage image = EncodeMotion(at_model_rate, *stats);
+    benchmark::DoNotOptimize(image);
+  }
+  state.SetItemsProcessed(state.iterations() * motion->num_frames);
+}
+BENCHMARK(BM_EncodeMotion)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace dtfcn
+
+BENCHMARK_MAIN();

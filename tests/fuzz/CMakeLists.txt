@@ -1,0 +1,8 @@
+# libFuzzer targets; configured only with -DDTFCN_FUZZ=ON and clang (see tests/fuzz/run.sh).
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "DTFCN_FUZZ needs clang (CMAKE_CXX_COMPILER=clang++)")
+endif()
+
+add_executable(bvh_fuzzer bvh_fuzzer.cc)
+target_link_libraries(bvh_fuzzer PRIVATE dtfcn_io)
+target_link_options(bvh_fuzzer PRIVATE -fsanitize=fuzzer)
