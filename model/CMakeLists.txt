@@ -2,3 +2,4 @@
 add_subdirectory(util)
 add_subdirectory(io)
 add_subdirectory(encode)
+add_subdirectory(nets)

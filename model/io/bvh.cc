@@ -177,6 +177,9 @@ class Parser {
       brace_on_name_line = true;
     }
     if (name.empty()) return lex_.Error("expected a joint name");
+    if (name.find_first_of("{}") != absl::string_view::npos) {
+      return lex_.Error(absl::StrCat("joint name '", name, "' contains a brace"));
+    }
     if (!names_.insert(std::string(name)).second) {
       return lex_.Error(absl::StrCat("duplicate joint name '", name, "'"));
     }

@@ -13,16 +13,28 @@ cmake --build "$build" --target bvh_fuzzer
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+failed=0
 for fuzzer in bvh; do
   mkdir -p "$work/$fuzzer"
   echo "fuzz: ${fuzzer}_fuzzer for ${seconds}s"
+  rc=0
   (cd "$work" && "$build/tests/fuzz/${fuzzer}_fuzzer" -max_total_time="$seconds" -timeout=10 \
      -rss_limit_mb=2048 -max_len=16384 -dict="$src/tests/fuzz/$fuzzer.dict" -print_final_stats=1 \
-     "$work/$fuzzer" "$src/tests/fuzz/corpus/$fuzzer") 2>&1 | grep -E '^(#[0-9]+[[:space:]]+DONE|stat::|==|SUMMARY|INFO: seed)|ERROR' || true
-  # libFuzzer leaves crash-* files behind when it finds something.
-  if ls "$work"/crash-* "$work"/leak-* "$work"/timeout-* >/dev/null 2>&1; then
-    echo "fuzz: ${fuzzer}_fuzzer found a failing input" >&2
-    exit 1
+     -artifact_prefix="$work/${fuzzer}-" "$work/$fuzzer" "$src/tests/fuzz/corpus/$fuzzer") \
+     >"$work/$fuzzer.log" 2>&1 || rc=$?
+  grep -E '^(#[0-9]+[[:space:]]+DONE|stat::(number_of_executed_units|average_exec_per_sec|new_units_added)|INFO: seed)' \
+    "$work/$fuzzer.log" || true
+  if [[ $rc -ne 0 ]]; then
+    echo "fuzz: ${fuzzer}_fuzzer failed (exit $rc):" >&2
+    grep -A40 -E '^==[0-9]+==' "$work/$fuzzer.log" | head -60 >&2 || tail -40 "$work/$fuzzer.log" >&2
+    for artifact in "$work/${fuzzer}"-*; do
+      [[ -f "$artifact" ]] || continue
+      mkdir -p "$src/build-fuzz-artifacts"
+      cp "$artifact" "$src/build-fuzz-artifacts/"
+      echo "fuzz: failing input saved as build-fuzz-artifacts/$(basename "$artifact")" >&2
+    done
+    failed=1
   fi
 done
+if [[ $failed -ne 0 ]]; then exit 1; fi
 echo "fuzz: no crashes"

@@ -122,6 +122,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"EndSiteWithoutOffset", Replace("      OFFSET 0 1 0\n    }", "    }"), "expected 'OFFSET', got '}'", ""},
         BadCase{"OffsetWithTwoValues", Replace("OFFSET 0 1 0\n    CHANNELS", "OFFSET 0 1\n    CHANNELS"),
                 "expected OFFSET Z value, got 'CHANNELS'", "9:5"},
+        BadCase{"BraceInJointName", Replace("JOINT Chest", "JOINT Ch{est"), "joint name 'Ch{est' contains a brace", "6:9"},
         BadCase{"EmptyJointName", Replace("JOINT Chest", "JOINT"), "expected a joint name", ""},
         BadCase{"TooDeep", Nested(200), "hierarchy deeper than 128 joints", ""},
         BadCase{"TooManyJoints", kValid, "more than 1 joints", "6:9", BvhReadOptions{.max_joints = 1}}),

@@ -1,0 +1,398 @@
+#include "model/nets/networks.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+
+namespace dtfcn {
+namespace {
+
+namespace F = torch::nn::functional;
+using torch::Tensor;
+
+// Zero "same" padding of a kernel of width w and dilation d: the frames of
+// context before and after each output frame.
+struct Context {
+  int64_t before;
+  int64_t after;
+};
+Context SameContext(int64_t w, int64_t d) {
+  const int64_t total = d * (w - 1);
+  return {total / 2, total - total / 2};
+}
+
+Tensor PadTime(const Tensor& x, Context c) {
+  if (c.before == 0 && c.after == 0) return x;
+  return F::pad(x, F::PadFuncOptions({c.before, c.after}));
+}
+
+Tensor ApplyMask(const Tensor& x, const Tensor& mask) { return mask.defined() ? x * mask : x; }
+
+// relu(x) / (max over channels of relu(x) + 1e-5), per frame (Lea et al. 2017).
+Tensor NormalizedRelu(const Tensor& x) {
+  Tensor r = torch::relu(x);
+  return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
+}
+
+// A 1-D convolution with "same" zero padding in time (asymmetric for even widths).
+class SameConv1dImpl : public torch::nn::Module {
+ public:
+  SameConv1dImpl(int64_t in, int64_t out, int64_t w, int64_t d) : context_(SameContext(w, d)) {
+    auto options = torch::nn::Conv1dOptions(in, out, w).dilation(d);
+    // Symmetric padding goes into the convolution itself (no extra copy).
+    symmetric_ = context_.before == context_.after;
+    if (symmetric_) options.padding(context_.before);
+    conv_ = register_module("conv", torch::nn::Conv1d(options));
+  }
+  Tensor forward(const Tensor& x) { return conv_(symmetric_ ? x : PadTime(x, context_)); }
+
+ private:
+  Context context_;
+  bool symmetric_ = true;
+  torch::nn::Conv1d conv_{nullptr};
+};
+TORCH_MODULE(SameConv1d);
+
+// ----------------------------------------------------------------- DTFCN
+
+class DtfcnImpl : public torch::nn::Module {
+ public:
+  explicit DtfcnImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width), dropout_(c.dropout) {
+    const Context first = SameContext(w_, 1);
+    auto spatial = torch::nn::Conv2dOptions(3, c.channels, {c.num_joints, w_});
+    first_symmetric_ = first.before == first.after;
+    if (first_symmetric_) spatial.padding({0, first.before});
+    spatial_ = register_module("spatial", torch::nn::Conv2d(spatial));
+    int64_t dilation = 1;
+    for (int l = 0; l < c.num_layers; ++l) {
+      dilation *= w_;
+      temporal_.push_back(register_module(absl::StrCat("temporal", l),
+                                          SameConv1d(c.channels, c.channels, w_, dilation)));
+    }
+    classifier_ = register_module("classifier",
+                                  torch::nn::Conv1d(torch::nn::Conv1dOptions(c.channels, c.num_classes, 1)));
+  }
+
+  Tensor forward(const Tensor& x, const Tensor& mask) {
+    Tensor h = spatial_(first_symmetric_ ? x : PadTime(x, SameContext(w_, 1)));
+    h = ApplyMask(torch::relu(h.squeeze(2)), mask);
+    for (size_t l = 0; l < temporal_.size(); ++l) {
+      if (dropout_ > 0) h = torch::dropout(h, dropout_, is_training());
+      h = temporal_[l](h);
+      h = l + 1 == temporal_.size() ? NormalizedRelu(h) : torch::relu(h);
+      h = ApplyMask(h, mask);
+    }
+    return classifier_(h);
+  }
+
+ private:
+  int64_t w_;
+  double dropout_;
+  bool first_symmetric_ = true;
+  torch::nn::Conv2d spatial_{nullptr};
+  std::vector<SameConv1d> temporal_;
+  torch::nn::Conv1d classifier_{nullptr};
+};
+TORCH_MODULE(Dtfcn);
+
+// ---------------------------------------------------------------- ED-TCN
+
+// Encoder-decoder TCN (Lea et al. 2017): two conv + normalized ReLU + max-pool
+// stages, two upsample + conv stages, then a per-frame classifier.
+class EdTcnImpl : public torch::nn::Module {
+ public:
+  explicit EdTcnImpl(const v1::ArchitectureConfig& c) {
+    const int64_t in = 3 * int64_t{c.num_joints};
+    const int64_t c1 = c.channels, c2 = c.channels * 3 / 2, k = c.kernel_width;
+    enc1_ = register_module("enc1", SameConv1d(in, c1, k, 1));
+    enc2_ = register_module("enc2", SameConv1d(c1, c2, k, 1));
+    dec1_ = register_module("dec1", SameConv1d(c2, c2, k, 1));
+    dec2_ = register_module("dec2", SameConv1d(c2, c1, k, 1));
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(c1, c.num_classes, 1)));
+    dropout_ = c.dropout;
+  }
+
+  Tensor forward(const Tensor& x, Tensor mask) {
+    const int64_t n = x.size(0), t = x.size(3);
+    Tensor h = x.reshape({n, -1, t});
+    // Pooling twice needs a length divisible by 4: pad with masked zeros.
+    const int64_t padded = (t + 3) / 4 * 4;
+    if (!mask.defined()) mask = torch::ones({n, 1, t}, x.options());
+    if (padded != t) {
+      h = PadTime(h, {0, padded - t});
+      mask = PadTime(mask, {0, padded - t});
+    }
+    Tensor mask2 = F::max_pool1d(mask, F::MaxPool1dFuncOptions(2));
+    Tensor mask4 = F::max_pool1d(mask2, F::MaxPool1dFuncOptions(2));
+    auto drop = [&](const Tensor& v) { return dropout_ > 0 ? torch::dropout(v, dropout_, is_training()) : v; };
+    h = drop(NormalizedRelu(enc1_(h)) * mask);
+    h = F::max_pool1d(h, F::MaxPool1dFuncOptions(2));
+    h = drop(NormalizedRelu(enc2_(h)) * mask2);
+    h = F::max_pool1d(h, F::MaxPool1dFuncOptions(2)) * mask4;
+    h = h.repeat_interleave(2, /*dim=*/2);
+    h = drop(NormalizedRelu(dec1_(h)) * mask2);
+    h = h.repeat_interleave(2, /*dim=*/2);
+    h = NormalizedRelu(dec2_(h)) * mask;
+    return out_(h).narrow(2, 0, t);
+  }
+
+ private:
+  SameConv1d enc1_{nullptr}, enc2_{nullptr}, dec1_{nullptr}, dec2_{nullptr};
+  torch::nn::Conv1d out_{nullptr};
+  double dropout_ = 0;
+};
+TORCH_MODULE(EdTcn);
+
+// --------------------------------------------------------------- WaveNet
+
+// Causal dilated TCN with gated activations, residual and skip connections
+// (van den Oord et al. 2016): dilations 1, 2, 4, ... with kernel width w.
+class WaveNetImpl : public torch::nn::Module {
+ public:
+  explicit WaveNetImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width) {
+    const int64_t in = 3 * int64_t{c.num_joints}, ch = c.channels;
+    input_ = register_module("input", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, ch, 1)));
+    int64_t d = 1;
+    for (int l = 0; l < c.num_layers; ++l, d *= 2) {
+      dilations_.push_back(d);
+      gates_.push_back(register_module(absl::StrCat("gate", l),
+                                       torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, 2 * ch, w_).dilation(d))));
+      residuals_.push_back(register_module(absl::StrCat("residual", l),
+                                           torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, ch, 1))));
+      skips_.push_back(register_module(absl::StrCat("skip", l),
+                                       torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, ch, 1))));
+    }
+    head_ = register_module("head", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, ch, 1)));
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, c.num_classes, 1)));
+  }
+
+  Tensor forward(const Tensor& x, const Tensor& mask) {
+    const int64_t n = x.size(0), t = x.size(3);
+    Tensor h = ApplyMask(input_(x.reshape({n, -1, t})), mask);
+    Tensor skip = torch::zeros_like(h);
+    for (size_t l = 0; l < gates_.size(); ++l) {
+      // Causal: all the context comes from the past.
+      Tensor g = gates_[l](PadTime(h, {dilations_[l] * (w_ - 1), 0}));
+      auto halves = g.chunk(2, /*dim=*/1);
+      Tensor z = torch::tanh(halves[0]) * torch::sigmoid(halves[1]);
+      h = ApplyMask(h + residuals_[l](z), mask);
+      skip = skip + skips_[l](z);
+    }
+    return out_(torch::relu(head_(torch::relu(ApplyMask(skip, mask)))));
+  }
+
+ private:
+  int64_t w_;
+  std::vector<int64_t> dilations_;
+  torch::nn::Conv1d input_{nullptr}, head_{nullptr}, out_{nullptr};
+  std::vector<torch::nn::Conv1d> gates_, residuals_, skips_;
+};
+TORCH_MODULE(WaveNet);
+
+// ------------------------------------------------------------------ TDNN
+
+// Time-delay network (Waibel et al. 1989; Peddinti et al. 2015 layout):
+// frame contexts [-2, 2], {-2, 0, 2}, {-3, 0, 3}, {-4, 0, 4}, then 1x1.
+constexpr int kTdnnKernel[] = {5, 3, 3, 3};
+constexpr int kTdnnDilation[] = {1, 2, 3, 4};
+
+class TdnnImpl : public torch::nn::Module {
+ public:
+  explicit TdnnImpl(const v1::ArchitectureConfig& c) : dropout_(c.dropout) {
+    int64_t in = 3 * int64_t{c.num_joints};
+    for (int l = 0; l < 4; ++l) {
+      layers_.push_back(register_module(absl::StrCat("layer", l),
+                                        SameConv1d(in, c.channels, kTdnnKernel[l], kTdnnDilation[l])));
+      in = c.channels;
+    }
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.num_classes, 1)));
+  }
+
+  Tensor forward(const Tensor& x, const Tensor& mask) {
+    const int64_t n = x.size(0), t = x.size(3);
+    Tensor h = x.reshape({n, -1, t});
+    for (auto& layer : layers_) {
+      h = ApplyMask(torch::relu(layer(h)), mask);
+      if (dropout_ > 0) h = torch::dropout(h, dropout_, is_training());
+    }
+    return out_(h);
+  }
+
+ private:
+  double dropout_;
+  std::vector<SameConv1d> layers_;
+  torch::nn::Conv1d out_{nullptr};
+};
+TORCH_MODULE(Tdnn);
+
+// ------------------------------------------------------------------ LSTM
+
+class LstmNetImpl : public torch::nn::Module {
+ public:
+  explicit LstmNetImpl(const v1::ArchitectureConfig& c) {
+    lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(3 * int64_t{c.num_joints}, c.channels)
+                                                        .num_layers(c.num_layers)
+                                                        .bidirectional(c.bidirectional)
+                                                        .batch_first(true)
+                                                        .dropout(c.num_layers > 1 ? c.dropout : 0.0)));
+    out_ = register_module("classifier",
+                           torch::nn::Linear(c.channels * (c.bidirectional ? 2 : 1), c.num_classes));
+  }
+
+  Tensor forward(const Tensor& x, const Tensor& mask) {
+    const int64_t n = x.size(0), t = x.size(3);
+    Tensor seq = x.reshape({n, -1, t}).transpose(1, 2);  // [N, T, 3J]
+    Tensor lengths = mask.defined() ? mask.sum({1, 2}).to(torch::kInt64)
+                                    : torch::full({n}, t, torch::kInt64);
+    // Packing keeps the padding out of the recurrence (both directions).
+    auto packed = torch::nn::utils::rnn::pack_padded_sequence(seq, lengths, /*batch_first=*/true,
+                                                              /*enforce_sorted=*/false);
+    auto [output, state] = lstm_->forward_with_packed_input(packed);
+    Tensor h = std::get<0>(torch::nn::utils::rnn::pad_packed_sequence(output, /*batch_first=*/true,
+                                                                      /*padding_value=*/0.0, t));
+    return out_(h).transpose(1, 2);  // [N, K, T]
+  }
+
+ private:
+  torch::nn::LSTM lstm_{nullptr};
+  torch::nn::Linear out_{nullptr};
+};
+TORCH_MODULE(LstmNet);
+
+// Wraps any of the modules above behind Network.
+template <typename Holder>
+class TorchNetwork : public Network {
+ public:
+  explicit TorchNetwork(v1::ArchitectureConfig config) : Network(config), net_(config) {}
+  at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) override { return net_->forward(x, mask); }
+  std::shared_ptr<torch::nn::Module> module() override { return net_.ptr(); }
+
+ private:
+  Holder net_;
+};
+
+struct ArchInfo {
+  const char* name;
+  int kernel_width, channels, num_layers;
+};
+constexpr ArchInfo kArchitectures[] = {
+    {"dtfcn", 3, 128, 4}, {"ed_tcn", 25, 64, 2}, {"wavenet", 2, 64, 8}, {"tdnn", 0, 128, 4}, {"lstm", 0, 128, 1}};
+
+const ArchInfo* FindArch(const std::string& name) {
+  for (const ArchInfo& a : kArchitectures) {
+    if (name == a.name) return &a;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+const std::vector<std::string>& ArchitectureNames() {
+  static const auto* names = new std::vector<std::string>{"dtfcn", "ed_tcn", "wavenet", "tdnn", "lstm"};
+  return *names;
+}
+
+absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
+  if (c->name().empty()) c->set_name("dtfcn");
+  const ArchInfo* info = FindArch(c->name());
+  if (info == nullptr) {
+    return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", c->name(), "' (known: ",
+                                                   absl::StrJoin(ArchitectureNames(), ", "), ")"));
+  }
+  if (c->kernel_width() == 0) c->set_kernel_width(info->kernel_width);
+  if (c->channels() == 0) c->set_channels(info->channels);
+  if (c->num_layers() == 0) c->set_num_layers(info->num_layers);
+  if (c->num_joints() < 1) return absl::InvalidArgumentError("architecture.num_joints must be >= 1");
+  if (c->num_classes() < 2) return absl::InvalidArgumentError("architecture.num_classes must be >= 2");
+  if (c->channels() < 1 || c->channels() > 4096) {
+    return absl::InvalidArgumentError(absl::StrCat("architecture.channels must be 1..4096, got ", c->channels()));
+  }
+  if (c->dropout() < 0 || c->dropout() >= 1) {
+    return absl::InvalidArgumentError("architecture.dropout must be in [0, 1)");
+  }
+  const std::string& name = c->name();
+  const int64_t w = c->kernel_width();
+  int64_t before = 0, after = 0;  // context of one output frame
+  if (name == "dtfcn") {
+    if (w < 2 || w > 5) return absl::InvalidArgumentError(absl::StrCat("dtfcn kernel_width must be 2..5, got ", w));
+    if (c->num_layers() < 1 || c->num_layers() > 6) {
+      return absl::InvalidArgumentError("dtfcn num_layers must be 1..6");
+    }
+    int64_t d = 1;
+    for (int l = 0; l <= c->num_layers(); ++l, d *= w) {
+      const Context ctx = SameContext(w, d);
+      before += ctx.before;
+      after += ctx.after;
+    }
+  } else if (name == "ed_tcn") {
+    if (w < 2 || w > 101) return absl::InvalidArgumentError("ed_tcn kernel_width must be 2..101");
+    // Convolutions at full, half, half and full resolution, plus the pooling windows.
+    const Context ctx = SameContext(w, 1);
+    before = ctx.before * (1 + 2 + 2 + 1) + 3;
+    after = ctx.after * (1 + 2 + 2 + 1) + 3;
+  } else if (name == "wavenet") {
+    if (w < 2 || w > 5) return absl::InvalidArgumentError("wavenet kernel_width must be 2..5");
+    if (c->num_layers() < 1 || c->num_layers() > 14) return absl::InvalidArgumentError("wavenet num_layers must be 1..14");
+    for (int l = 0, d = 1; l < c->num_layers(); ++l, d *= 2) before += d * (w - 1);
+  } else if (name == "tdnn") {
+    for (int l = 0; l < 4; ++l) {
+      const Context ctx = SameContext(kTdnnKernel[l], kTdnnDilation[l]);
+      before += ctx.before;
+      after += ctx.after;
+    }
+  } else if (name == "lstm") {
+    if (c->num_layers() < 1 || c->num_layers() > 4) return absl::InvalidArgumentError("lstm num_layers must be 1..4");
+    before = -1;  // unbounded
+    after = c->bidirectional() ? -1 : 0;
+  }
+  c->set_receptive_field_frames(before < 0 || after < 0 ? -1 : before + after + 1);
+  c->set_lookahead_frames(after);
+  auto net = CreateNetwork(*c);
+  if (!net.ok()) return net.status();
+  c->set_parameter_count(CountParameters(**net));
+  return absl::OkStatus();
+}
+
+int64_t ForwardFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
+  const std::string& name = c.name();
+  if (name == "dtfcn") return 2 * t * (ch * 3 * j * w + c.num_layers() * ch * ch * w + k * ch);
+  if (name == "ed_tcn") {
+    const int64_t c2 = ch * 3 / 2;
+    return 2 * t * (3 * j * ch * w + c2 * ch * w / 2 + c2 * c2 * w / 2 + c2 * ch * w + ch * k);
+  }
+  if (name == "wavenet") return 2 * t * (3 * j * ch + c.num_layers() * (2 * ch * ch * w + 2 * ch * ch) + ch * ch + ch * k);
+  if (name == "tdnn") return 2 * t * (3 * j * ch * 5 + 3 * ch * ch * 3 + ch * k);
+  if (name == "lstm") {
+    const int64_t dirs = c.bidirectional() ? 2 : 1;
+    int64_t flops = 0, in = 3 * j;
+    for (int l = 0; l < c.num_layers(); ++l, in = ch * dirs) flops += dirs * 2 * 4 * ch * (in + ch);
+    return t * (flops + 2 * ch * dirs * k);
+  }
+  return 0;
+}
+
+absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config) {
+  try {
+    const std::string& name = config.name();
+    if (name == "dtfcn") return std::make_unique<TorchNetwork<Dtfcn>>(config);
+    if (name == "ed_tcn") return std::make_unique<TorchNetwork<EdTcn>>(config);
+    if (name == "wavenet") return std::make_unique<TorchNetwork<WaveNet>>(config);
+    if (name == "tdnn") return std::make_unique<TorchNetwork<Tdnn>>(config);
+    if (name == "lstm") return std::make_unique<TorchNetwork<LstmNet>>(config);
+  } catch (const c10::Error& e) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot build ", config.name(), ": ", e.what_without_backtrace()));
+  }
+  return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", config.name(), "'"));
+}
+
+int64_t CountParameters(Network& network) {
+  int64_t count = 0;
+  for (const auto& p : network.module()->parameters()) count += p.numel();
+  return count;
+}
+
+}  // namespace dtfcn
