@@ -3,6 +3,8 @@
 //   dtfcn synth --out DIR [--sequences 70] [--seed 1] [--fps 60] [--template FILE.bvh]
 //   dtfcn inspect FILE.bvh...
 //   dtfcn dataset DIR
+//   dtfcn train --data DIR [--arch dtfcn] [--folds 7] [--epochs 100] [--out REPO/NAME]
+//   dtfcn eval --model PKG --data DIR
 #include <iostream>
 #include <string>
 #include <vector>
@@ -12,8 +14,9 @@
 #include "absl/flags/usage.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/data_commands.h"
+#include "client/cli/train_commands.h"
 
-ABSL_FLAG(std::string, out, "", "synth: output dataset folder");
+ABSL_FLAG(std::string, out, "", "synth: output dataset folder; train: model folder REPO/NAME to publish to");
 ABSL_FLAG(int, sequences, 70, "synth: number of sequences");
 ABSL_FLAG(uint64_t, seed, 1, "synth: random seed (same seed, same data)");
 ABSL_FLAG(double, fps, 60.0, "synth: frame rate of the generated recordings");
@@ -21,6 +24,30 @@ ABSL_FLAG(int64_t, min_frames, 600, "synth: shortest sequence, in frames");
 ABSL_FLAG(int64_t, max_frames, 1500, "synth: longest sequence, in frames");
 ABSL_FLAG(std::string, template_bvh, "",
           "synth: animate the hierarchy of this BVH file instead of the CMU skeleton");
+
+ABSL_FLAG(std::string, data, "", "train/eval: dataset folder (manifest.json + BVH + labels)");
+ABSL_FLAG(std::string, arch, "dtfcn", "train: dtfcn, ed_tcn, wavenet, tdnn or lstm");
+ABSL_FLAG(int, folds, 7, "train: cross-validation folds (contiguous blocks of sequences)");
+ABSL_FLAG(int, epochs, 100, "train: epochs per fold");
+ABSL_FLAG(int, batch_size, 4, "train: sequences per batch (padded and masked)");
+ABSL_FLAG(double, lr, 1e-3, "train: Adam learning rate");
+ABSL_FLAG(double, weight_decay, 0.0, "train: Adam weight decay");
+ABSL_FLAG(int, channels, 0, "train: hidden channels (0 = the architecture's default)");
+ABSL_FLAG(int, kernel_width, 0, "train: temporal kernel width w (0 = default; dtfcn 2..5)");
+ABSL_FLAG(int, layers, 0, "train: dilated / recurrent layers (0 = default)");
+ABSL_FLAG(double, dropout, 0.0, "train: dropout probability of hidden layers");
+ABSL_FLAG(bool, bidirectional, false, "train: bidirectional LSTM");
+ABSL_FLAG(double, label_noise, 0.0, "train: fraction of training labels corrupted (0..1)");
+ABSL_FLAG(std::string, noise_kind, "flip", "train: label noise kind, flip or jitter");
+ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss (MS-TCN uses 0.15)");
+ABSL_FLAG(std::string, body_frame, "body", "train: normalisation frame, body or root");
+ABSL_FLAG(double, train_fps, 0.0, "train: frame rate to train at (0 = the dataset's)");
+ABSL_FLAG(int, threads, 2, "train/eval: intra-op threads");
+ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out)");
+ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
+ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
+ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
+ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION)");
 
 namespace {
 
@@ -31,6 +58,10 @@ Commands:
         generate a synthetic labelled dataset (BVH + segments + manifest.json)
   inspect FILE.bvh...   print skeleton, frame count and rate of BVH files
   dataset DIR           validate a dataset folder and print its label statistics
+  train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]
+        k-fold cross-validation; prints progress and the CV table, publishes a package
+  eval --model REPO/NAME/VERSION --data DIR
+        frame accuracy, edit score, F1@{10,25,50} and confusion matrix
 
 Run 'dtfcn --help' for every flag.)";
 
@@ -62,6 +93,44 @@ int main(int argc, char** argv) {
     options.template_bvh = absl::GetFlag(FLAGS_template_bvh);
     options.command_line = absl::StrJoin(argv, argv + argc, " ");
     status = dtfcn::cli::RunSynth(options, std::cout);
+  } else if (command == "train") {
+    dtfcn::cli::TrainCommandOptions options;
+    options.data_dir = absl::GetFlag(FLAGS_data);
+    options.publish_dir = absl::GetFlag(FLAGS_out);
+    options.results_json = absl::GetFlag(FLAGS_results);
+    options.quiet_epochs = absl::GetFlag(FLAGS_quiet);
+    auto& t = options.train;
+    t.architecture.set_name(absl::GetFlag(FLAGS_arch));
+    t.architecture.set_channels(absl::GetFlag(FLAGS_channels));
+    t.architecture.set_kernel_width(absl::GetFlag(FLAGS_kernel_width));
+    t.architecture.set_num_layers(absl::GetFlag(FLAGS_layers));
+    t.architecture.set_dropout(static_cast<float>(absl::GetFlag(FLAGS_dropout)));
+    t.architecture.set_bidirectional(absl::GetFlag(FLAGS_bidirectional));
+    t.training.set_folds(absl::GetFlag(FLAGS_folds));
+    t.training.set_epochs(absl::GetFlag(FLAGS_epochs));
+    t.training.set_batch_size(absl::GetFlag(FLAGS_batch_size));
+    t.training.set_learning_rate(static_cast<float>(absl::GetFlag(FLAGS_lr)));
+    t.training.set_weight_decay(static_cast<float>(absl::GetFlag(FLAGS_weight_decay)));
+    t.training.set_seed(absl::GetFlag(FLAGS_seed));
+    t.training.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
+    t.training.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
+    t.training.set_threads(absl::GetFlag(FLAGS_threads));
+    t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit));
+    t.frame_rate = absl::GetFlag(FLAGS_train_fps);
+    t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
+    const std::string noise = absl::GetFlag(FLAGS_noise_kind);
+    const std::string frame = absl::GetFlag(FLAGS_body_frame);
+    if (noise != "flip" && noise != "jitter") {
+      status = absl::InvalidArgumentError("--noise_kind must be flip or jitter");
+    } else if (frame != "body" && frame != "root") {
+      status = absl::InvalidArgumentError("--body_frame must be body or root");
+    } else {
+      t.noise_kind = noise == "flip" ? dtfcn::LabelNoise::kFrameFlips : dtfcn::LabelNoise::kBoundaryJitter;
+      t.body_frame = frame == "body" ? dtfcn::BodyFrame::kBodyFrame : dtfcn::BodyFrame::kRootRelative;
+      status = dtfcn::cli::RunTrain(options, std::cout);
+    }
+  } else if (command == "eval") {
+    status = dtfcn::cli::RunEval(absl::GetFlag(FLAGS_model), absl::GetFlag(FLAGS_data), std::cout);
   } else if (command == "inspect") {
     status = dtfcn::cli::RunInspect(operands, std::cout);
   } else if (command == "dataset") {

@@ -10,6 +10,7 @@
 #include "dtfcn/v1/model.pb.h"
 #include "model/io/dataset.h"
 #include "model/util/file_util.h"
+#include "model/util/random.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -99,35 +100,6 @@ std::array<double, 3> DecomposeEuler(const Mat3& r, int i, int j, int k) {
   return {std::atan2(-sign * r[j][k], r[k][k]) * to_deg, std::asin(sb) * to_deg,
           std::atan2(-sign * r[i][j], r[i][i]) * to_deg};
 }
-
-// ------------------------------------------------------------- randomness
-
-// splitmix64: small, fast and identical on every platform (std distributions are not).
-class Rng {
- public:
-  explicit Rng(uint64_t seed) : state_(seed) {}
-  uint64_t Next() {
-    uint64_t z = (state_ += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  }
-  double Uniform(double lo, double hi) {
-    return lo + (hi - lo) * static_cast<double>(Next() >> 11) * 0x1.0p-53;
-  }
-  int UniformInt(int lo, int hi) {  // inclusive
-    return lo + static_cast<int>(Next() % static_cast<uint64_t>(hi - lo + 1));
-  }
-  bool Chance(double p) { return Uniform(0, 1) < p; }
-  double Normal() {
-    const double u1 = Uniform(1e-12, 1.0);
-    const double u2 = Uniform(0.0, 1.0);
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2 * std::numbers::pi * u2);
-  }
-
- private:
-  uint64_t state_;
-};
 
 // --------------------------------------------------------- skeleton roles
 

@@ -60,20 +60,20 @@ TORCH_MODULE(SameConv1d);
 
 class DtfcnImpl : public torch::nn::Module {
  public:
-  explicit DtfcnImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width), dropout_(c.dropout) {
+  explicit DtfcnImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width()), dropout_(c.dropout()) {
     const Context first = SameContext(w_, 1);
-    auto spatial = torch::nn::Conv2dOptions(3, c.channels, {c.num_joints, w_});
+    auto spatial = torch::nn::Conv2dOptions(3, c.channels(), {c.num_joints(), w_});
     first_symmetric_ = first.before == first.after;
     if (first_symmetric_) spatial.padding({0, first.before});
     spatial_ = register_module("spatial", torch::nn::Conv2d(spatial));
     int64_t dilation = 1;
-    for (int l = 0; l < c.num_layers; ++l) {
+    for (int l = 0; l < c.num_layers(); ++l) {
       dilation *= w_;
       temporal_.push_back(register_module(absl::StrCat("temporal", l),
-                                          SameConv1d(c.channels, c.channels, w_, dilation)));
+                                          SameConv1d(c.channels(), c.channels(), w_, dilation)));
     }
     classifier_ = register_module("classifier",
-                                  torch::nn::Conv1d(torch::nn::Conv1dOptions(c.channels, c.num_classes, 1)));
+                                  torch::nn::Conv1d(torch::nn::Conv1dOptions(c.channels(), c.num_classes(), 1)));
   }
 
   Tensor forward(const Tensor& x, const Tensor& mask) {
@@ -105,14 +105,14 @@ TORCH_MODULE(Dtfcn);
 class EdTcnImpl : public torch::nn::Module {
  public:
   explicit EdTcnImpl(const v1::ArchitectureConfig& c) {
-    const int64_t in = 3 * int64_t{c.num_joints};
-    const int64_t c1 = c.channels, c2 = c.channels * 3 / 2, k = c.kernel_width;
+    const int64_t in = 3 * int64_t{c.num_joints()};
+    const int64_t c1 = c.channels(), c2 = c.channels() * 3 / 2, k = c.kernel_width();
     enc1_ = register_module("enc1", SameConv1d(in, c1, k, 1));
     enc2_ = register_module("enc2", SameConv1d(c1, c2, k, 1));
     dec1_ = register_module("dec1", SameConv1d(c2, c2, k, 1));
     dec2_ = register_module("dec2", SameConv1d(c2, c1, k, 1));
-    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(c1, c.num_classes, 1)));
-    dropout_ = c.dropout;
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(c1, c.num_classes(), 1)));
+    dropout_ = c.dropout();
   }
 
   Tensor forward(const Tensor& x, Tensor mask) {
@@ -152,11 +152,11 @@ TORCH_MODULE(EdTcn);
 // (van den Oord et al. 2016): dilations 1, 2, 4, ... with kernel width w.
 class WaveNetImpl : public torch::nn::Module {
  public:
-  explicit WaveNetImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width) {
-    const int64_t in = 3 * int64_t{c.num_joints}, ch = c.channels;
+  explicit WaveNetImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width()) {
+    const int64_t in = 3 * int64_t{c.num_joints()}, ch = c.channels();
     input_ = register_module("input", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, ch, 1)));
     int64_t d = 1;
-    for (int l = 0; l < c.num_layers; ++l, d *= 2) {
+    for (int l = 0; l < c.num_layers(); ++l, d *= 2) {
       dilations_.push_back(d);
       gates_.push_back(register_module(absl::StrCat("gate", l),
                                        torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, 2 * ch, w_).dilation(d))));
@@ -166,7 +166,7 @@ class WaveNetImpl : public torch::nn::Module {
                                        torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, ch, 1))));
     }
     head_ = register_module("head", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, ch, 1)));
-    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, c.num_classes, 1)));
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, c.num_classes(), 1)));
   }
 
   Tensor forward(const Tensor& x, const Tensor& mask) {
@@ -201,14 +201,14 @@ constexpr int kTdnnDilation[] = {1, 2, 3, 4};
 
 class TdnnImpl : public torch::nn::Module {
  public:
-  explicit TdnnImpl(const v1::ArchitectureConfig& c) : dropout_(c.dropout) {
-    int64_t in = 3 * int64_t{c.num_joints};
+  explicit TdnnImpl(const v1::ArchitectureConfig& c) : dropout_(c.dropout()) {
+    int64_t in = 3 * int64_t{c.num_joints()};
     for (int l = 0; l < 4; ++l) {
       layers_.push_back(register_module(absl::StrCat("layer", l),
-                                        SameConv1d(in, c.channels, kTdnnKernel[l], kTdnnDilation[l])));
-      in = c.channels;
+                                        SameConv1d(in, c.channels(), kTdnnKernel[l], kTdnnDilation[l])));
+      in = c.channels();
     }
-    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.num_classes, 1)));
+    out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.num_classes(), 1)));
   }
 
   Tensor forward(const Tensor& x, const Tensor& mask) {
@@ -233,13 +233,13 @@ TORCH_MODULE(Tdnn);
 class LstmNetImpl : public torch::nn::Module {
  public:
   explicit LstmNetImpl(const v1::ArchitectureConfig& c) {
-    lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(3 * int64_t{c.num_joints}, c.channels)
-                                                        .num_layers(c.num_layers)
-                                                        .bidirectional(c.bidirectional)
+    lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(3 * int64_t{c.num_joints()}, c.channels())
+                                                        .num_layers(c.num_layers())
+                                                        .bidirectional(c.bidirectional())
                                                         .batch_first(true)
-                                                        .dropout(c.num_layers > 1 ? c.dropout : 0.0)));
+                                                        .dropout(c.num_layers() > 1 ? c.dropout() : 0.0)));
     out_ = register_module("classifier",
-                           torch::nn::Linear(c.channels * (c.bidirectional ? 2 : 1), c.num_classes));
+                           torch::nn::Linear(c.channels() * (c.bidirectional() ? 2 : 1), c.num_classes()));
   }
 
   Tensor forward(const Tensor& x, const Tensor& mask) {

@@ -22,3 +22,13 @@ dtfcn_unit_test(labels_test dtfcn_io)
 dtfcn_unit_test(dataset_test dtfcn_io)
 dtfcn_unit_test(synth_test dtfcn_io)
 dtfcn_unit_test(encode_test dtfcn_encode)
+dtfcn_unit_test(metrics_test dtfcn_eval)
+
+# Tests that use LibTorch directly.
+find_package(Torch REQUIRED CONFIG)
+dtfcn_unit_test(networks_test dtfcn_nets ${TORCH_LIBRARIES})
+dtfcn_unit_test(package_test dtfcn_package dtfcn_io ${TORCH_LIBRARIES})
+dtfcn_unit_test(train_test dtfcn_train ${TORCH_LIBRARIES})
+foreach(t networks_test package_test)
+  target_precompile_headers(${t} PRIVATE <torch/torch.h>)
+endforeach()

@@ -1,0 +1,5 @@
+# Model packages (card + weights), atomic publication, and Servable inference.
+find_package(Torch REQUIRED CONFIG)
+add_library(dtfcn_package package.cc servable.cc)
+target_link_libraries(dtfcn_package PUBLIC dtfcn_nets dtfcn_encode dtfcn_util dtfcn_proto PRIVATE ${TORCH_LIBRARIES})
+target_precompile_headers(dtfcn_package PRIVATE <torch/torch.h>)

@@ -1,0 +1,89 @@
+#include "model/package/servable.h"
+
+#include <torch/torch.h>
+
+#include "absl/strings/str_cat.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+
+absl::StatusOr<std::unique_ptr<Servable>> Servable::Create(ModelBundle bundle) {
+  if (bundle.network == nullptr) return absl::InvalidArgumentError("bundle has no network");
+  RETURN_IF_ERROR(ValidateCard(bundle.card));
+  bundle.network->module()->eval();
+  return std::unique_ptr<Servable>(new Servable(std::move(bundle)));
+}
+
+Servable::~Servable() = default;
+
+absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion) const {
+  RETURN_IF_ERROR(ValidateMotion(motion));
+  if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
+  const std::vector<std::string> joints(bundle_.card.joint_names().begin(), bundle_.card.joint_names().end());
+  ASSIGN_OR_RETURN(Motion mapped, MapJoints(motion, joints));
+  return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);
+}
+
+absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& image) const {
+  if (image.joints != bundle_.card.joint_names_size()) {
+    return absl::InvalidArgumentError(absl::StrCat("image has ", image.joints, " joints, the model ",
+                                                   bundle_.card.joint_names_size()));
+  }
+  try {
+    torch::InferenceMode guard;
+    // from_blob does not copy; the image outlives the forward pass.
+    torch::Tensor x = torch::from_blob(const_cast<float*>(image.data.data()),
+                                       {1, 3, image.joints, image.frames}, torch::kFloat32);
+    torch::Tensor probs = torch::softmax(bundle_.network->Forward(x, torch::Tensor()), /*dim=*/1)[0]
+                              .transpose(0, 1)
+                              .contiguous();  // [T, K]
+    return std::vector<float>(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("forward pass failed: ", e.what_without_backtrace()));
+  }
+}
+
+void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,
+                std::vector<float>* confidence) {
+  const size_t frames = probabilities.size() / num_labels;
+  labels->resize(frames);
+  confidence->resize(frames);
+  for (size_t t = 0; t < frames; ++t) {
+    const float* row = probabilities.data() + t * num_labels;
+    int best = 0;
+    for (int k = 1; k < num_labels; ++k) {
+      if (row[k] > row[best]) best = k;
+    }
+    (*labels)[t] = best;
+    (*confidence)[t] = row[best];
+  }
+}
+
+absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities) const {
+  ASSIGN_OR_RETURN(MotionImage image, Encode(motion));
+  ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image));
+  const int k = num_labels();
+  FrameOutputs out;
+  out.model_frames = image.frames;
+  // Back to the caller's rate: each input frame takes the nearest model frame.
+  std::vector<int> model_index(static_cast<size_t>(image.frames));
+  for (int64_t t = 0; t < image.frames; ++t) model_index[t] = static_cast<int>(t);
+  const std::vector<int> source =
+      ResampleLabels(model_index, bundle_.card.frame_rate(), motion.frame_rate, motion.num_frames);
+  std::vector<int> model_labels;
+  std::vector<float> model_confidence;
+  ArgmaxRows(probs, k, &model_labels, &model_confidence);
+  out.labels.resize(source.size());
+  out.confidence.resize(source.size());
+  if (want_probabilities) out.probabilities.resize(source.size() * k);
+  for (size_t t = 0; t < source.size(); ++t) {
+    out.labels[t] = model_labels[source[t]];
+    out.confidence[t] = model_confidence[source[t]];
+    if (want_probabilities) {
+      std::copy_n(probs.begin() + static_cast<int64_t>(source[t]) * k, k, out.probabilities.begin() + t * k);
+    }
+  }
+  return out;
+}
+
+}  // namespace dtfcn

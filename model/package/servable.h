@@ -1,0 +1,53 @@
+// A loaded model that segments Motions: joint mapping, resampling to the
+// model's rate, encoding, forward pass, softmax, and labels back at the
+// caller's rate. Thread-safe; no LibTorch in this header.
+#ifndef DTFCN_MODEL_PACKAGE_SERVABLE_H_
+#define DTFCN_MODEL_PACKAGE_SERVABLE_H_
+
+#include <memory>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "model/io/motion.h"
+#include "model/package/package.h"
+
+namespace dtfcn {
+
+struct FrameOutputs {
+  // One per input frame, at the input's rate.
+  std::vector<int> labels;
+  std::vector<float> confidence;  // probability of the chosen label
+  // [T_input, K] row-major when requested, else empty.
+  std::vector<float> probabilities;
+  int64_t model_frames = 0;  // frames after resampling to the model's rate
+};
+
+class Servable {
+ public:
+  static absl::StatusOr<std::unique_ptr<Servable>> Create(ModelBundle bundle);
+  ~Servable();
+
+  const v1::ModelCard& card() const { return bundle_.card; }
+  int num_labels() const { return bundle_.card.label_names_size(); }
+
+  // Per-frame probabilities [T, K] at the model's rate for a motion image.
+  absl::StatusOr<std::vector<float>> Probabilities(const MotionImage& image) const;
+
+  // The whole pipeline. INVALID_ARGUMENT for missing joints or bad values.
+  absl::StatusOr<FrameOutputs> Segment(const Motion& motion, bool want_probabilities) const;
+
+  // Brings the motion to the model's skeleton and rate and encodes it.
+  absl::StatusOr<MotionImage> Encode(const Motion& motion) const;
+
+ private:
+  explicit Servable(ModelBundle bundle) : bundle_(std::move(bundle)) {}
+  ModelBundle bundle_;
+};
+
+// Picks the label with the highest probability per frame from [T, K] rows.
+void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,
+                std::vector<float>* confidence);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_PACKAGE_SERVABLE_H_

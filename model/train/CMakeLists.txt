@@ -1,0 +1,5 @@
+# Training loop, label noise, k-fold cross-validation, checkpoints.
+find_package(Torch REQUIRED CONFIG)
+add_library(dtfcn_train train.cc)
+target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_eval dtfcn_io dtfcn_encode absl::time PRIVATE ${TORCH_LIBRARIES})
+target_precompile_headers(dtfcn_train PRIVATE <torch/torch.h>)

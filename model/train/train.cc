@@ -1,0 +1,499 @@
+#include "model/train/train.h"
+
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "model/util/file_util.h"
+#include "model/util/random.h"
+#include "model/util/sha256.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+using torch::Tensor;
+
+constexpr int64_t kIgnore = -100;  // label of padded frames
+
+// One sequence at the training rate, ready for the network.
+struct Example {
+  Tensor image;             // [3, J, T]
+  std::vector<int> labels;  // clean labels at the training rate
+};
+
+double TrainingRate(const Dataset& dataset, const TrainOptions& options) {
+  return options.frame_rate > 0 ? options.frame_rate : dataset.frame_rate;
+}
+
+std::vector<Example> Encode(const Dataset& dataset, const std::vector<int>& indices, const NormalizationStats& stats,
+                            double rate) {
+  std::vector<Example> examples;
+  examples.reserve(indices.size());
+  for (int i : indices) {
+    const LabeledSequence& seq = dataset.sequences[i];
+    Motion motion = ResampleMotion(seq.motion, rate);
+    MotionImage image = EncodeMotion(motion, stats);
+    Example e;
+    e.image = torch::from_blob(image.data.data(), {3, image.joints, image.frames}, torch::kFloat32).clone();
+    e.labels = ResampleLabels(seq.labels, dataset.frame_rate, rate, motion.num_frames);
+    examples.push_back(std::move(e));
+  }
+  return examples;
+}
+
+absl::StatusOr<NormalizationStats> FitStats(const Dataset& dataset, const std::vector<int>& indices,
+                                            const TrainOptions& options, double rate) {
+  std::vector<Motion> resampled;
+  resampled.reserve(indices.size());
+  for (int i : indices) resampled.push_back(ResampleMotion(dataset.sequences[i].motion, rate));
+  std::vector<const Motion*> pointers;
+  for (const Motion& m : resampled) pointers.push_back(&m);
+  ASSIGN_OR_RETURN(NormalizationStats layout,
+                   DefaultStatsLayout(dataset.sequences.front().motion.joint_names, options.body_frame));
+  return FitNormalization(pointers, std::move(layout));
+}
+
+}  // namespace
+
+std::vector<int> ApplyLabelNoise(const std::vector<int>& labels, double fraction, LabelNoise kind, int num_classes,
+                                 uint64_t seed) {
+  Rng rng(seed);
+  std::vector<int> out = labels;
+  if (fraction <= 0 || labels.empty()) return out;
+  if (kind == LabelNoise::kFrameFlips) {
+    const int64_t flips = std::llround(fraction * static_cast<double>(labels.size()));
+    std::vector<int> order(labels.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+    rng.Shuffle(order);
+    for (int64_t i = 0; i < flips; ++i) {
+      const int t = order[i];
+      out[t] = (labels[t] + rng.UniformInt(1, num_classes - 1)) % num_classes;  // always a different label
+    }
+    return out;
+  }
+  // Boundary jitter: move each boundary by up to fraction x its shorter neighbour.
+  const std::vector<LabeledSegment> segments = FramesToSegments(labels);
+  for (size_t s = 1; s < segments.size(); ++s) {
+    const int64_t shorter = std::min(segments[s - 1].end - segments[s - 1].start, segments[s].end - segments[s].start);
+    const int reach = static_cast<int>(std::floor(fraction * static_cast<double>(shorter)));
+    if (reach == 0) continue;
+    const int64_t shift = rng.UniformInt(-reach, reach);
+    const int64_t boundary = segments[s].start;
+    for (int64_t t = std::min(boundary, boundary + shift); t < std::max(boundary, boundary + shift); ++t) {
+      out[t] = shift > 0 ? segments[s - 1].label : segments[s].label;
+    }
+  }
+  return out;
+}
+
+namespace {
+
+struct Batch {
+  Tensor x, mask, y;
+};
+
+Batch Collate(const std::vector<Example>& examples, const std::vector<std::vector<int>>& labels,
+              const std::vector<int>& members) {
+  int64_t longest = 0;
+  for (int m : members) longest = std::max(longest, examples[m].image.size(2));
+  const int64_t n = static_cast<int64_t>(members.size()), j = examples[members[0]].image.size(1);
+  Batch b{torch::zeros({n, 3, j, longest}), torch::zeros({n, 1, longest}), torch::full({n, longest}, kIgnore, torch::kLong)};
+  for (int64_t i = 0; i < n; ++i) {
+    const Example& e = examples[members[i]];
+    const int64_t t = e.image.size(2);
+    b.x[i].narrow(2, 0, t).copy_(e.image);
+    b.mask[i].narrow(1, 0, t).fill_(1.0);
+    const std::vector<int>& y = labels[members[i]];
+    b.y[i].narrow(0, 0, t).copy_(torch::tensor(std::vector<int64_t>(y.begin(), y.end()), torch::kLong));
+  }
+  return b;
+}
+
+// MS-TCN's truncated MSE over neighbouring log-probabilities, on real frames.
+Tensor SmoothingLoss(const Tensor& logits, const Tensor& mask) {
+  const int64_t t = logits.size(2);
+  if (t < 2) return torch::zeros({}, logits.options());
+  Tensor lp = torch::log_softmax(logits, 1);
+  Tensor diff = lp.narrow(2, 1, t - 1) - lp.narrow(2, 0, t - 1).detach();
+  Tensor mse = torch::clamp(diff * diff, 0, 16);
+  Tensor pairs = mask.narrow(2, 1, t - 1) * mask.narrow(2, 0, t - 1);
+  return (mse * pairs).sum() / (pairs.sum() * logits.size(1)).clamp_min(1);
+}
+
+// What a checkpoint must agree with to be resumed.
+std::string CheckpointSignature(const TrainOptions& options, const Dataset& dataset, int fold) {
+  return Sha256Hex(absl::StrCat(options.architecture.SerializeAsString(), "|", options.training.SerializeAsString(),
+                                "|", static_cast<int>(options.noise_kind), "|", static_cast<int>(options.body_frame), "|",
+                                options.frame_rate, "|", dataset.fingerprint, "|", fold))
+      .substr(0, 15);
+}
+
+std::string CheckpointPath(const TrainOptions& options, int fold) {
+  return (fs::path(options.checkpoint_dir) / (fold < 0 ? std::string("final.pt") : absl::StrCat("fold_", fold, ".pt")))
+      .string();
+}
+
+struct History {
+  std::vector<double> loss, accuracy, seconds;
+};
+
+absl::Status SaveCheckpoint(const std::string& path, const std::string& signature, torch::nn::Module& module,
+                            torch::optim::Optimizer& optimizer, int epoch, const History& history) {
+  std::ostringstream bytes;
+  try {
+    torch::serialize::OutputArchive archive, model, optim;
+    module.save(model);
+    optimizer.save(optim);
+    archive.write("model", model);
+    archive.write("optimizer", optim);
+    archive.write("epoch", torch::tensor(static_cast<int64_t>(epoch)));
+    archive.write("signature", torch::tensor(static_cast<int64_t>(std::stoll(signature, nullptr, 16))));
+    auto gen = at::detail::getDefaultCPUGenerator();
+    {
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      archive.write("rng", gen.get_state());
+    }
+    archive.write("loss", torch::tensor(history.loss, torch::kDouble));
+    archive.write("accuracy", torch::tensor(history.accuracy, torch::kDouble));
+    archive.write("seconds", torch::tensor(history.seconds, torch::kDouble));
+    archive.save_to(bytes);
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("cannot write checkpoint ", path, ": ", e.what_without_backtrace()));
+  }
+  return WriteFileAtomically(path, bytes.str());
+}
+
+std::vector<double> ToVector(const Tensor& t) {
+  Tensor c = t.to(torch::kDouble).contiguous();
+  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+}
+
+// Returns the last finished epoch (0 when there is no checkpoint).
+absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& signature, torch::nn::Module& module,
+                                   torch::optim::Optimizer& optimizer, History* history) {
+  if (!fs::exists(path)) return 0;
+  try {
+    torch::serialize::InputArchive archive, model, optim;
+    archive.load_from(path);
+    Tensor stored;
+    archive.read("signature", stored);
+    if (stored.item<int64_t>() != std::stoll(signature, nullptr, 16)) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("checkpoint ", path, " was made with other options or data; delete it to start over"));
+    }
+    archive.read("model", model);
+    archive.read("optimizer", optim);
+    module.load(model);
+    optimizer.load(optim);
+    Tensor epoch, rng, loss, accuracy, seconds;
+    archive.read("epoch", epoch);
+    archive.read("rng", rng);
+    archive.read("loss", loss);
+    archive.read("accuracy", accuracy);
+    archive.read("seconds", seconds);
+    auto gen = at::detail::getDefaultCPUGenerator();
+    {
+      std::lock_guard<std::mutex> lock(gen.mutex());
+      gen.set_state(rng);
+    }
+    history->loss = ToVector(loss);
+    history->accuracy = ToVector(accuracy);
+    history->seconds = ToVector(seconds);
+    return static_cast<int>(epoch.item<int64_t>());
+  } catch (const c10::Error& e) {
+    return absl::DataLossError(absl::StrCat("cannot read checkpoint ", path, ": ", e.what_without_backtrace()));
+  }
+}
+
+// Per-sequence evaluation, each sequence alone (no padding), in eval mode.
+MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, int num_classes, double* loss) {
+  torch::NoGradGuard no_grad;
+  net.module()->eval();
+  MetricsAccumulator metrics(num_classes);
+  double loss_sum = 0;
+  int64_t frames = 0;
+  for (const Example& e : examples) {
+    Tensor logits = net.Forward(e.image.unsqueeze(0), Tensor());
+    Tensor y = torch::tensor(std::vector<int64_t>(e.labels.begin(), e.labels.end()), torch::kLong).unsqueeze(0);
+    loss_sum += torch::nn::functional::cross_entropy(logits, y,
+                                                     torch::nn::functional::CrossEntropyFuncOptions().reduction(torch::kSum))
+                    .item<double>();
+    frames += static_cast<int64_t>(e.labels.size());
+    Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
+    std::vector<int> p(pred.data_ptr<int>(), pred.data_ptr<int>() + pred.numel());
+    metrics.Add(p, e.labels);
+  }
+  if (loss != nullptr) *loss = frames > 0 ? loss_sum / static_cast<double>(frames) : 0;
+  return metrics;
+}
+
+// Weight initialisation draws from LibTorch's global generator: seed and
+// build under one lock so that concurrent folds stay reproducible.
+std::mutex& InitMutex() {
+  static std::mutex* mu = new std::mutex;
+  return *mu;
+}
+
+std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
+
+}  // namespace
+
+absl::Status CompleteTrainOptions(TrainOptions* o) {
+  v1::TrainingParams& t = o->training;
+  if (t.epochs() == 0) t.set_epochs(100);
+  if (t.batch_size() == 0) t.set_batch_size(4);
+  if (t.learning_rate() == 0) t.set_learning_rate(1e-3f);
+  if (t.folds() == 0) t.set_folds(7);
+  if (t.threads() == 0) t.set_threads(2);
+  if (t.seed() == 0) t.set_seed(1);
+  if (t.epochs() < 1 || t.epochs() > 100000) return absl::InvalidArgumentError("training.epochs must be 1..100000");
+  if (t.batch_size() < 1 || t.batch_size() > 4096) return absl::InvalidArgumentError("training.batch_size must be 1..4096");
+  if (!(t.learning_rate() > 0) || t.learning_rate() > 1) return absl::InvalidArgumentError("training.learning_rate must be in (0, 1]");
+  if (t.weight_decay() < 0 || t.weight_decay() > 1) return absl::InvalidArgumentError("training.weight_decay must be in [0, 1]");
+  if (t.folds() < 2 || t.folds() > 100) return absl::InvalidArgumentError("training.folds must be 2..100");
+  if (t.label_noise() < 0 || t.label_noise() > 1) return absl::InvalidArgumentError("training.label_noise must be in [0, 1]");
+  if (t.smoothing_weight() < 0 || t.smoothing_weight() > 10) return absl::InvalidArgumentError("training.smoothing_weight must be in [0, 10]");
+  if (t.threads() < 1 || t.threads() > 256) return absl::InvalidArgumentError("training.threads must be 1..256");
+  if (o->frame_rate < 0 || !std::isfinite(o->frame_rate)) return absl::InvalidArgumentError("frame_rate must be >= 0");
+  return absl::OkStatus();
+}
+
+std::vector<int> FoldTestSequences(int n, int folds, int fold) {
+  std::vector<int> test;
+  const int begin = static_cast<int>(int64_t{n} * fold / folds);
+  const int end = static_cast<int>(int64_t{n} * (fold + 1) / folds);
+  for (int i = begin; i < end; ++i) test.push_back(i);
+  return test;
+}
+
+v1::Metrics ToProto(const SplitMetrics& m, double loss) {
+  v1::Metrics p;
+  p.set_frame_accuracy(m.frame_accuracy);
+  p.set_edit_score(m.edit);
+  p.set_f1_at_10(m.f1[0]);
+  p.set_f1_at_25(m.f1[1]);
+  p.set_f1_at_50(m.f1[2]);
+  p.set_loss(loss);
+  return p;
+}
+
+absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOptions& raw_options, int fold,
+                                       const ProgressCallback& progress, ModelBundle* bundle) {
+  TrainOptions options = raw_options;
+  RETURN_IF_ERROR(CompleteTrainOptions(&options));
+  const v1::TrainingParams& tp = options.training;
+  const int n = static_cast<int>(dataset.sequences.size());
+  if (n == 0) return absl::InvalidArgumentError("dataset has no sequences");
+  if (fold >= 0 && n < tp.folds()) {
+    return absl::InvalidArgumentError(absl::StrCat(n, " sequences cannot make ", tp.folds(), " folds"));
+  }
+  if (fold >= tp.folds()) return absl::InvalidArgumentError(absl::StrCat("fold ", fold, " >= folds ", tp.folds()));
+  std::vector<int> test = fold >= 0 ? FoldTestSequences(n, tp.folds(), fold) : std::vector<int>{};
+  std::vector<int> train;
+  for (int i = 0; i < n; ++i) {
+    if (std::find(test.begin(), test.end(), i) == test.end()) train.push_back(i);
+  }
+
+  v1::ArchitectureConfig arch = options.architecture;
+  arch.set_num_joints(dataset.sequences.front().motion.num_joints());
+  arch.set_num_classes(dataset.labels.size());
+  RETURN_IF_ERROR(CompleteArchitecture(&arch));
+  options.architecture = arch;
+
+  const double rate = TrainingRate(dataset, options);
+  ASSIGN_OR_RETURN(NormalizationStats stats, FitStats(dataset, train, options, rate));
+  const std::vector<Example> train_set = Encode(dataset, train, stats, rate);
+  const std::vector<Example> test_set = Encode(dataset, test, stats, rate);
+  const int num_classes = dataset.labels.size();
+  // Noisy labels are drawn once per fold and sequence; test labels stay clean.
+  std::vector<std::vector<int>> train_labels;
+  for (size_t i = 0; i < train_set.size(); ++i) {
+    train_labels.push_back(ApplyLabelNoise(train_set[i].labels, tp.label_noise(), options.noise_kind, num_classes,
+                                           Rng::For(tp.seed(), 0x401e, static_cast<uint64_t>(fold + 1), train[i]).Next()));
+  }
+
+  at::set_num_threads(tp.threads());
+  std::unique_ptr<Network> net;
+  {
+    std::lock_guard<std::mutex> lock(InitMutex());
+    torch::manual_seed(tp.seed() * 1000 + static_cast<uint64_t>(fold + 1));
+    ASSIGN_OR_RETURN(net, CreateNetwork(arch));
+  }
+  torch::nn::Module& module = *net->module();
+  torch::optim::Adam optimizer(module.parameters(),
+                               torch::optim::AdamOptions(tp.learning_rate()).weight_decay(tp.weight_decay()));
+
+  const std::string signature = CheckpointSignature(options, dataset, fold);
+  History history;
+  int done = 0;
+  if (!options.checkpoint_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.checkpoint_dir, ec);
+    ASSIGN_OR_RETURN(done, LoadCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, &history));
+    if (done > 0 && progress) {
+      progress({fold, tp.folds(), done, tp.epochs(), history.loss.back(), history.accuracy.back(),
+                history.seconds.back(), /*resumed=*/true});
+    }
+  }
+
+  try {
+    for (int epoch = done + 1; epoch <= tp.epochs(); ++epoch) {
+      const auto start = std::chrono::steady_clock::now();
+      module.train();
+      std::vector<int> order(train_set.size());
+      for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+      Rng::For(tp.seed(), 0x5b0f, static_cast<uint64_t>(fold + 1), static_cast<uint64_t>(epoch)).Shuffle(order);
+      double loss_sum = 0;
+      int64_t frames = 0, correct = 0;
+      for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
+        std::vector<int> members(order.begin() + b, order.begin() + std::min(order.size(), b + tp.batch_size()));
+        Batch batch = Collate(train_set, train_labels, members);
+        Tensor logits = net->Forward(batch.x, batch.mask);
+        Tensor loss = torch::nn::functional::cross_entropy(
+            logits, batch.y, torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnore));
+        if (tp.smoothing_weight() > 0) loss = loss + tp.smoothing_weight() * SmoothingLoss(logits, batch.mask);
+        optimizer.zero_grad();
+        loss.backward();
+        optimizer.step();
+        const int64_t real = batch.mask.sum().item<int64_t>();
+        loss_sum += loss.item<double>() * static_cast<double>(real);
+        frames += real;
+        correct += (logits.argmax(1) == batch.y).sum().item<int64_t>();
+      }
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      history.loss.push_back(loss_sum / static_cast<double>(frames));
+      history.accuracy.push_back(100.0 * static_cast<double>(correct) / static_cast<double>(frames));
+      history.seconds.push_back(seconds);
+      if (!options.checkpoint_dir.empty()) {
+        RETURN_IF_ERROR(SaveCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, epoch, history));
+      }
+      if (progress && !progress({fold, tp.folds(), epoch, tp.epochs(), history.loss.back(), history.accuracy.back(),
+                                 seconds, false})) {
+        return absl::CancelledError(absl::StrCat("stopped after epoch ", epoch));
+      }
+    }
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
+  }
+
+  v1::FoldResult result;
+  result.set_fold(fold);
+  double train_loss = 0, test_loss = 0;
+  const MetricsAccumulator train_metrics = Evaluate(*net, train_set, num_classes, &train_loss);
+  *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
+  if (!test_set.empty()) {
+    const MetricsAccumulator test_metrics = Evaluate(*net, test_set, num_classes, &test_loss);
+    *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
+  }
+  for (int i : test) result.add_test_sequences(i);
+  double total_seconds = 0;
+  for (double s : history.seconds) total_seconds += s;
+  result.set_seconds(total_seconds);
+
+  if (bundle != nullptr) {
+    bundle->card.Clear();
+    v1::ModelCard& card = bundle->card;
+    *card.mutable_architecture() = arch;
+    for (const std::string& name : dataset.labels.names()) card.add_label_names(name);
+    for (const std::string& name : dataset.sequences.front().motion.joint_names) card.add_joint_names(name);
+    card.set_frame_rate(rate);
+    StatsToProto(stats, card.mutable_normalization());
+    *card.mutable_training() = tp;
+    card.set_dataset_fingerprint(dataset.fingerprint);
+    card.set_dataset_name(dataset.name);
+    (*card.mutable_library_versions())["libtorch"] = TORCH_VERSION;
+    (*card.mutable_library_versions())["dtfcn"] = "0.1.0";
+    card.set_created_at(NowRfc3339());
+    bundle->stats = stats;
+    net->module()->eval();
+    bundle->network = std::move(net);
+  }
+  return result;
+}
+
+void AggregateFolds(v1::CrossValidation* cv) {
+  auto aggregate = [&](auto get, v1::Metrics* mean, v1::Metrics* stddev) {
+    using Field = double (v1::Metrics::*)() const;
+    using Setter = void (v1::Metrics::*)(double);
+    const std::pair<Field, Setter> fields[] = {
+        {&v1::Metrics::frame_accuracy, &v1::Metrics::set_frame_accuracy},
+        {&v1::Metrics::edit_score, &v1::Metrics::set_edit_score},
+        {&v1::Metrics::f1_at_10, &v1::Metrics::set_f1_at_10},
+        {&v1::Metrics::f1_at_25, &v1::Metrics::set_f1_at_25},
+        {&v1::Metrics::f1_at_50, &v1::Metrics::set_f1_at_50},
+        {&v1::Metrics::loss, &v1::Metrics::set_loss}};
+    const int n = cv->folds_size();
+    if (n == 0) return;
+    for (const auto& [field, setter] : fields) {
+      double sum = 0, sq = 0;
+      for (const v1::FoldResult& f : cv->folds()) sum += (get(f).*field)();
+      const double m = sum / n;
+      for (const v1::FoldResult& f : cv->folds()) sq += ((get(f).*field)() - m) * ((get(f).*field)() - m);
+      (mean->*setter)(m);
+      (stddev->*setter)(std::sqrt(sq / n));
+    }
+  };
+  aggregate([](const v1::FoldResult& f) -> const v1::Metrics& { return f.train(); }, cv->mutable_mean_train(),
+            cv->mutable_std_train());
+  aggregate([](const v1::FoldResult& f) -> const v1::Metrics& { return f.test(); }, cv->mutable_mean_test(),
+            cv->mutable_std_test());
+}
+
+absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset, const TrainOptions& raw_options,
+                                                          const ProgressCallback& progress) {
+  TrainOptions options = raw_options;
+  RETURN_IF_ERROR(CompleteTrainOptions(&options));
+  CrossValidationOutcome outcome;
+  for (int fold = 0; fold < options.training.folds(); ++fold) {
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(dataset, options, fold, progress));
+    *outcome.cross_validation.add_folds() = std::move(result);
+  }
+  AggregateFolds(&outcome.cross_validation);
+  if (options.training.final_fit()) {
+    ModelBundle bundle;
+    RETURN_IF_ERROR(RunFold(dataset, options, -1, progress, &bundle).status());
+    *bundle.card.mutable_cross_validation() = outcome.cross_validation;
+    outcome.final_model = std::move(bundle);
+  }
+  return outcome;
+}
+
+absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
+                                                  const std::vector<int>& indices) {
+  std::vector<int> chosen = indices;
+  if (chosen.empty()) {
+    for (size_t i = 0; i < dataset.sequences.size(); ++i) chosen.push_back(static_cast<int>(i));
+  }
+  if (dataset.labels.names() !=
+      std::vector<std::string>(bundle.card.label_names().begin(), bundle.card.label_names().end())) {
+    return absl::InvalidArgumentError("the dataset's label names differ from the model's");
+  }
+  const std::vector<std::string> joints(bundle.card.joint_names().begin(), bundle.card.joint_names().end());
+  Dataset mapped;
+  mapped.frame_rate = dataset.frame_rate;
+  mapped.labels = dataset.labels;
+  std::vector<int> positions;
+  for (int i : chosen) {
+    LabeledSequence seq = dataset.sequences[i];
+    ASSIGN_OR_RETURN(seq.motion, MapJoints(seq.motion, joints));
+    positions.push_back(static_cast<int>(mapped.sequences.size()));
+    mapped.sequences.push_back(std::move(seq));
+  }
+  const std::vector<Example> examples = Encode(mapped, positions, bundle.stats, bundle.card.frame_rate());
+  try {
+    return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
+  }
+}
+
+}  // namespace dtfcn

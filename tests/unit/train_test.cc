@@ -1,0 +1,168 @@
+// End-to-end training on a tiny synthetic dataset (a few sequences, a few
+// epochs): the loss goes down, the model beats the majority class, a
+// resumed run equals an uninterrupted one, noise never touches test labels.
+#include "model/train/train.h"
+
+#include <filesystem>
+#include <map>
+
+#include "gtest/gtest.h"
+#include "model/io/synth.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+
+const Dataset& TinyDataset() {
+  static const Dataset* dataset = [] {
+    const fs::path dir = fs::path(::testing::TempDir()) / "train_test_data";
+    fs::remove_all(dir);
+    SynthOptions options;
+    options.num_sequences = 6;
+    options.min_frames = 400;
+    options.max_frames = 500;
+    options.frame_rate = 30;
+    auto s = WriteSynthDataset(dir.string(), options, "train_test");
+    if (!s.ok()) std::abort();
+    return new Dataset(*LoadDataset(dir.string()));
+  }();
+  return *dataset;
+}
+
+TrainOptions Tiny(int epochs) {
+  TrainOptions o;
+  o.architecture.set_name("dtfcn");
+  o.architecture.set_channels(24);
+  o.training.set_epochs(epochs);
+  o.training.set_folds(3);
+  o.training.set_batch_size(2);
+  o.training.set_learning_rate(3e-3f);
+  o.training.set_threads(2);
+  return o;
+}
+
+double MajorityBaseline(const Dataset& d, const std::vector<int>& test) {
+  std::map<int, int64_t> counts;
+  int64_t total = 0;
+  for (int i : test) {
+    for (int l : d.sequences[i].labels) ++counts[l], ++total;
+  }
+  int64_t best = 0;
+  for (auto& [label, n] : counts) best = std::max(best, n);
+  return 100.0 * static_cast<double>(best) / static_cast<double>(total);
+}
+
+TEST(TrainTest, LossFallsAndModelBeatsTheMajorityClass) {
+  std::vector<double> losses;
+  TrainOptions options = Tiny(30);
+  options.architecture.set_channels(32);
+  options.training.set_batch_size(1);
+  options.training.set_learning_rate(1e-2f);
+  auto result = RunFold(TinyDataset(), options, 0, [&](const EpochReport& r) {
+    losses.push_back(r.loss);
+    return true;
+  });
+  ASSERT_OK(result);
+  ASSERT_EQ(losses.size(), 30u);
+  EXPECT_LT(losses.back(), 0.7 * losses.front());
+  const double baseline = MajorityBaseline(TinyDataset(), FoldTestSequences(6, 3, 0));
+  EXPECT_GT(result->test().frame_accuracy(), baseline + 3) << "majority baseline " << baseline;
+  EXPECT_EQ(result->test_sequences_size(), 2);
+}
+
+TEST(TrainTest, ResumedRunEqualsUninterruptedRun) {
+  const fs::path ckpt = fs::path(::testing::TempDir()) / "train_test_ckpt";
+  fs::remove_all(ckpt);
+  TrainOptions options = Tiny(6);
+  auto straight = RunFold(TinyDataset(), options, 1, nullptr);
+  ASSERT_OK(straight);
+  options.checkpoint_dir = ckpt.string();
+  auto stopped = RunFold(TinyDataset(), options, 1, [](const EpochReport& r) { return r.epoch < 3; });
+  EXPECT_EQ(stopped.status().code(), absl::StatusCode::kCancelled);
+  bool saw_resume = false;
+  auto resumed = RunFold(TinyDataset(), options, 1, [&](const EpochReport& r) {
+    if (r.resumed) {
+      saw_resume = true;
+      EXPECT_EQ(r.epoch, 3);
+    }
+    return true;
+  });
+  ASSERT_OK(resumed);
+  EXPECT_TRUE(saw_resume);
+  EXPECT_DOUBLE_EQ(resumed->test().frame_accuracy(), straight->test().frame_accuracy());
+  EXPECT_DOUBLE_EQ(resumed->test().loss(), straight->test().loss());
+  EXPECT_DOUBLE_EQ(resumed->train().loss(), straight->train().loss());
+  // A checkpoint made with other options is not silently reused.
+  TrainOptions other = options;
+  other.training.set_learning_rate(1e-4f);
+  EXPECT_EQ(RunFold(TinyDataset(), other, 1, nullptr).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(TrainTest, CrossValidationPublishesACompleteCard) {
+  TrainOptions options = Tiny(2);
+  options.training.set_final_fit(true);
+  auto outcome = RunCrossValidation(TinyDataset(), options, nullptr);
+  ASSERT_OK(outcome);
+  EXPECT_EQ(outcome->cross_validation.folds_size(), 3);
+  ASSERT_TRUE(outcome->final_model.has_value());
+  const v1::ModelCard& card = outcome->final_model->card;
+  EXPECT_OK(ValidateCard(card));
+  EXPECT_EQ(card.label_names_size(), 10);
+  EXPECT_EQ(card.joint_names_size(), 31);
+  EXPECT_DOUBLE_EQ(card.frame_rate(), 30);
+  EXPECT_EQ(card.dataset_fingerprint(), TinyDataset().fingerprint);
+  EXPECT_EQ(card.cross_validation().folds_size(), 3);
+  EXPECT_EQ(card.architecture().lookahead_frames(), 121);
+  EXPECT_FALSE(card.library_versions().at("libtorch").empty());
+  // Every sequence is tested exactly once.
+  std::vector<int> tested;
+  for (const auto& f : outcome->cross_validation.folds()) tested.insert(tested.end(), f.test_sequences().begin(), f.test_sequences().end());
+  EXPECT_EQ(tested, (std::vector<int>{0, 1, 2, 3, 4, 5}));
+  auto metrics = EvaluateBundle(*outcome->final_model, TinyDataset(), {});
+  ASSERT_OK(metrics);
+  EXPECT_EQ(metrics->Summary().sequences, 6);
+}
+
+TEST(TrainTest, OtherArchitecturesTrainToo) {
+  for (const char* arch : {"ed_tcn", "wavenet", "tdnn", "lstm"}) {
+    TrainOptions options = Tiny(2);
+    options.architecture.set_name(arch);
+    options.architecture.set_channels(8);
+    auto result = RunFold(TinyDataset(), options, 2, nullptr);
+    ASSERT_OK(result) << arch;
+    EXPECT_GT(result->test().frame_accuracy(), 0) << arch;
+  }
+}
+
+TEST(LabelNoiseTest, FlipsExactlyTheFraction) {
+  std::vector<int> labels(1000);
+  for (int i = 0; i < 1000; ++i) labels[i] = (i / 100) % 10;
+  const std::vector<int> noisy = ApplyLabelNoise(labels, 0.3, LabelNoise::kFrameFlips, 10, 7);
+  int changed = 0;
+  for (int i = 0; i < 1000; ++i) changed += noisy[i] != labels[i];
+  EXPECT_EQ(changed, 300);
+  EXPECT_EQ(ApplyLabelNoise(labels, 0.3, LabelNoise::kFrameFlips, 10, 7), noisy) << "deterministic";
+  EXPECT_EQ(ApplyLabelNoise(labels, 0.0, LabelNoise::kFrameFlips, 10, 7), labels);
+  const std::vector<int> jittered = ApplyLabelNoise(labels, 0.5, LabelNoise::kBoundaryJitter, 10, 7);
+  // Jitter keeps the run structure: same number of runs, only boundaries move.
+  EXPECT_EQ(FramesToSegments(jittered).size(), FramesToSegments(labels).size());
+  EXPECT_NE(jittered, labels);
+}
+
+TEST(TrainOptionsTest, NonsenseIsRefusedByField) {
+  TrainOptions o;
+  o.training.set_learning_rate(-1);
+  EXPECT_NE(CompleteTrainOptions(&o).message().find("learning_rate"), std::string::npos);
+  TrainOptions f;
+  f.training.set_folds(1);
+  EXPECT_NE(CompleteTrainOptions(&f).message().find("folds"), std::string::npos);
+  TrainOptions ok;
+  ASSERT_OK(CompleteTrainOptions(&ok));
+  EXPECT_EQ(ok.training.epochs(), 100);
+  EXPECT_EQ(ok.training.folds(), 7);
+}
+
+}  // namespace
+}  // namespace dtfcn
