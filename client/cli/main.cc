@@ -42,6 +42,8 @@ ABSL_FLAG(std::string, noise_kind, "flip", "train: label noise kind, flip or jit
 ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss (MS-TCN uses 0.15)");
 ABSL_FLAG(std::string, body_frame, "body", "train: normalisation frame, body or root");
 ABSL_FLAG(double, train_fps, 0.0, "train: frame rate to train at (0 = the dataset's)");
+ABSL_FLAG(double, max_grad_norm, 0.0, "train: clip gradients to this L2 norm (0 = default 1.0, negative = off)");
+ABSL_FLAG(int, fold, 0, "train: run only this fold (1-based) and print its result; 0 = all folds");
 ABSL_FLAG(int, threads, 2, "train/eval: intra-op threads");
 ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out)");
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
@@ -115,6 +117,8 @@ int main(int argc, char** argv) {
     t.training.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
     t.training.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
     t.training.set_threads(absl::GetFlag(FLAGS_threads));
+    t.training.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
+    options.only_fold = absl::GetFlag(FLAGS_fold);
     t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit));
     t.frame_rate = absl::GetFlag(FLAGS_train_fps);
     t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);

@@ -1,5 +1,6 @@
 #include "client/cli/train_commands.h"
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
 #include "model/util/file_util.h"
@@ -53,6 +54,17 @@ absl::Status RunTrain(const TrainCommandOptions& options, std::ostream& out) {
     if (copy.fold < 0) copy.fold = copy.folds;
     return progress(copy);
   };
+  if (options.only_fold > 0) {
+    if (options.only_fold > train.training.folds()) {
+      return absl::InvalidArgumentError(absl::StrCat("--fold must be 1..", train.training.folds()));
+    }
+    ASSIGN_OR_RETURN(v1::FoldResult fold, RunFold(dataset, train, options.only_fold - 1, wrapped));
+    v1::CrossValidation cv;
+    *cv.add_folds() = fold;
+    AggregateFolds(&cv);
+    out << "\n" << FormatCrossValidation(cv);
+    return absl::OkStatus();
+  }
   ASSIGN_OR_RETURN(CrossValidationOutcome outcome, RunCrossValidation(dataset, train, wrapped));
   out << "\n" << FormatCrossValidation(outcome.cross_validation);
   if (!options.results_json.empty()) {

@@ -16,6 +16,7 @@ struct TrainCommandOptions {
   std::string publish_dir;   // REPO/NAME; empty = do not publish
   std::string results_json;  // write the CrossValidation here; empty = no file
   bool quiet_epochs = false;  // only fold summaries
+  int only_fold = 0;          // 1-based; 0 = every fold
 };
 absl::Status RunTrain(const TrainCommandOptions& options, std::ostream& out);
 

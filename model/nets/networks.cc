@@ -2,7 +2,10 @@
 
 #include <torch/torch.h>
 
+#include <malloc.h>
+
 #include <cmath>
+#include <mutex>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -288,6 +291,21 @@ const ArchInfo* FindArch(const std::string& name) {
   return nullptr;
 }
 
+// LibTorch allocates and frees buffers of a few megabytes in every forward
+// and backward pass. glibc serves each with a fresh mmap() -- and a page
+// fault per 4 KiB on first touch -- until its dynamic mmap threshold happens
+// to grow past them, which depends on what the process allocated before. A
+// fixed high threshold keeps them on the heap: the reference DTFCN forward
+// went from 19.5 ms to 3.2 ms (2 threads); PyTorch from Python speeds up the
+// same way under the same settings. See tests/bench/README.md.
+void TuneAllocatorOnce() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's maximum on 64-bit
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  });
+}
+
 }  // namespace
 
 const std::vector<std::string>& ArchitectureNames() {
@@ -376,6 +394,7 @@ int64_t ForwardFlops(const v1::ArchitectureConfig& c, int64_t t) {
 }
 
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config) {
+  TuneAllocatorOnce();
   try {
     const std::string& name = config.name();
     if (name == "dtfcn") return std::make_unique<TorchNetwork<Dtfcn>>(config);

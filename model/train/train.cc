@@ -255,6 +255,7 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (t.folds() == 0) t.set_folds(7);
   if (t.threads() == 0) t.set_threads(2);
   if (t.seed() == 0) t.set_seed(1);
+  if (t.max_grad_norm() == 0) t.set_max_grad_norm(1.0f);
   if (t.epochs() < 1 || t.epochs() > 100000) return absl::InvalidArgumentError("training.epochs must be 1..100000");
   if (t.batch_size() < 1 || t.batch_size() > 4096) return absl::InvalidArgumentError("training.batch_size must be 1..4096");
   if (!(t.learning_rate() > 0) || t.learning_rate() > 1) return absl::InvalidArgumentError("training.learning_rate must be in (0, 1]");
@@ -363,6 +364,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
         if (tp.smoothing_weight() > 0) loss = loss + tp.smoothing_weight() * SmoothingLoss(logits, batch.mask);
         optimizer.zero_grad();
         loss.backward();
+        if (tp.max_grad_norm() > 0) torch::nn::utils::clip_grad_norm_(module.parameters(), tp.max_grad_norm());
         optimizer.step();
         const int64_t real = batch.mask.sum().item<int64_t>();
         loss_sum += loss.item<double>() * static_cast<double>(real);

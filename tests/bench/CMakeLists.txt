@@ -11,3 +11,6 @@ function(dtfcn_bench name)
 endfunction()
 
 dtfcn_bench(io_bench dtfcn_io dtfcn_encode)
+
+find_package(Torch REQUIRED CONFIG)
+dtfcn_bench(nets_bench dtfcn_nets ${TORCH_LIBRARIES})

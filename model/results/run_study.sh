@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Reproduction study on the synthetic benchmark: the paper's Table 1, Fig. 3
+# and Fig. 5. Every run keeps per-fold checkpoints, so rerunning this script
+# after an interruption resumes where it stopped; finished runs (their JSON
+# exists) are skipped. Raw results: model/results/*.json; logs: *.log.
+#
+#   bash model/results/run_study.sh [table1|fig3|fig5|all]   (default all)
+#
+# Environment: DTFCN (binary, default build/client/cli/dtfcn), DATA (default
+# build/study/synth70, generated if missing), CKPT (default build/study/ckpt).
+set -euo pipefail
+src=$(cd "$(dirname "$0")/../.." && pwd)
+out=$src/model/results
+dtfcn=${DTFCN:-$src/build/client/cli/dtfcn}
+data=${DATA:-$src/build/study/synth70}
+ckpt=${CKPT:-$src/build/study/ckpt}
+what=${1:-all}
+
+[[ -f "$data/manifest.json" ]] || "$dtfcn" synth --out "$data" --sequences 70 --seed 1 >/dev/null
+
+# run NAME ARGS...: one cross-validation, skipped when its results exist.
+run() {
+  local name=$1
+  shift
+  if [[ -f "$out/$name.json" ]]; then
+    echo "study: $name done already"
+    return
+  fi
+  echo "study: $name ($*) started $(date -u +%FT%TZ)"
+  local start=$SECONDS
+  "$dtfcn" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$out/$name.json.tmp" "$@" \
+    >"$out/$name.log" 2>&1
+  mv "$out/$name.json.tmp" "$out/$name.json"
+  echo "study: $name finished in $((SECONDS - start)) s"
+}
+
+if [[ $what == table1 || $what == all ]]; then
+  # Table 1: all five architectures, 7 folds x 100 epochs at 60 Hz.
+  run table1_dtfcn --arch dtfcn --folds 7 --epochs 100
+  run table1_tdnn --arch tdnn --folds 7 --epochs 100
+  run table1_ed_tcn --arch ed_tcn --folds 7 --epochs 100
+  run table1_wavenet --arch wavenet --folds 7 --epochs 100
+  run table1_lstm --arch lstm --folds 7 --epochs 100
+fi
+
+if [[ $what == fig3 || $what == all ]]; then
+  # Fig. 3: kernel width w = 2..5 (receptive field w^5); 7 folds x 50 epochs.
+  for w in 2 3 4 5; do run fig3_w$w --arch dtfcn --kernel_width $w --folds 7 --epochs 50; done
+fi
+
+if [[ $what == fig5 || $what == all ]]; then
+  # Fig. 5: label noise 0-80 % for receptive fields 32, 243, 1024 (w = 2, 3, 4);
+  # 7 folds x 30 epochs at 30 Hz with 64 channels to fit the compute budget.
+  for w in 2 3 4; do
+    for noise in 0 20 40 60 80; do
+      run fig5_w${w}_noise$noise --arch dtfcn --kernel_width $w --channels 64 --train_fps 30 \
+        --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 7 --epochs 30
+    done
+  done
+fi
