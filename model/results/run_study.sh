@@ -4,7 +4,7 @@
 # after an interruption resumes where it stopped; finished runs (their JSON
 # exists) are skipped. Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|fig3|fig5|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|all]   (default all)
 #
 # Environment: DTFCN (binary, default build/client/cli/dtfcn), DATA (default
 # build/study/synth70, generated if missing), CKPT (default build/study/ckpt).
@@ -41,6 +41,12 @@ if [[ $what == table1 || $what == all ]]; then
   run table1_ed_tcn --arch ed_tcn --folds 7 --epochs 100
   run table1_wavenet --arch wavenet --folds 7 --epochs 100
   run table1_lstm --arch lstm --folds 7 --epochs 100
+fi
+
+if [[ $what == ablations || $what == all ]]; then
+  # Choices the paper leaves open, each against table1_dtfcn (same folds/epochs).
+  run ablation_smoothing --arch dtfcn --folds 7 --epochs 100 --smoothing 0.15
+  run ablation_root_relative --arch dtfcn --folds 7 --epochs 100 --body_frame root
 fi
 
 if [[ $what == fig3 || $what == all ]]; then

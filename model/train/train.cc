@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/util/file_util.h"
@@ -248,6 +249,12 @@ std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::N
 }  // namespace
 
 absl::Status CompleteTrainOptions(TrainOptions* o) {
+  if (o->architecture.name().empty()) o->architecture.set_name("dtfcn");
+  const std::vector<std::string>& known = ArchitectureNames();
+  if (std::find(known.begin(), known.end(), o->architecture.name()) == known.end()) {
+    return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", o->architecture.name(), "' (known: ",
+                                                   absl::StrJoin(known, ", "), ")"));
+  }
   v1::TrainingParams& t = o->training;
   if (t.epochs() == 0) t.set_epochs(100);
   if (t.batch_size() == 0) t.set_batch_size(4);

@@ -1,0 +1,160 @@
+#!/usr/bin/env python3
+"""Turns the study's raw results (model/results/*.json, written by
+run_study.sh) into the tables and plots of model/README.md:
+
+  table1.md          Table 1 (markdown), mean +- std over 7 folds
+  folds.csv          every fold of every run
+  fig3.csv/fig3.png  kernel width w vs parameters and train/test accuracy
+  fig5.csv/fig5.png  label noise vs test accuracy per receptive field
+
+    /usr/bin/python3 model/results/summarize.py    (needs gnuplot for the PNGs)
+Runs that have not finished are left out; nothing is retrained.
+"""
+import glob
+import json
+import os
+import subprocess
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ARCHS = [("dtfcn", "DTFCN"), ("ed_tcn", "ED-TCN"), ("wavenet", "WaveNet"), ("tdnn", "TDNN"), ("lstm", "LSTM")]
+PAPER = {"dtfcn": 91.64, "ed_tcn": 88.69, "wavenet": 88.47, "tdnn": 85.54, "lstm": 81.95}
+METRICS = ["frame_accuracy", "edit_score", "f1_at_10", "f1_at_25", "f1_at_50"]
+
+
+def load(name):
+    path = os.path.join(HERE, name + ".json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def get(metrics, key):
+    return float(metrics.get(key, 0.0))
+
+
+def epoch_seconds(name):
+    """Mean seconds per training epoch over the folds, from the run's log."""
+    total, folds, epochs = 0.0, 0, 0
+    cv = load(name)
+    if cv is None:
+        return None
+    for f in cv.get("folds", []):
+        total += float(f.get("seconds", 0))
+        folds += 1
+    log = os.path.join(HERE, name + ".log")
+    if os.path.exists(log):
+        with open(log) as f:
+            for line in f:
+                if " folds x " in line:
+                    epochs = int(line.split(" folds x ")[1].split()[0])
+    return total / (folds * epochs) if folds and epochs else None
+
+
+def table1():
+    rows = ["| model | paper test acc | train acc | test acc | edit | F1@10 | F1@25 | F1@50 | s/epoch |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for arch, title in ARCHS:
+        cv = load("table1_" + arch)
+        if cv is None:
+            rows.append(f"| {title} | {PAPER[arch]:.2f} | (not run yet) | | | | | | |")
+            continue
+        mt, st, mr, sr = cv["mean_test"], cv["std_test"], cv["mean_train"], cv["std_train"]
+        cells = [f"{get(mr, 'frame_accuracy'):.2f} ± {get(sr, 'frame_accuracy'):.2f}"]
+        cells += [f"{get(mt, m):.2f} ± {get(st, m):.2f}" for m in METRICS]
+        sec = epoch_seconds("table1_" + arch)
+        rows.append(f"| {title} | {PAPER[arch]:.2f} | " + " | ".join(cells) + f" | {sec:.2f} |")
+    with open(os.path.join(HERE, "table1.md"), "w") as f:
+        f.write("\n".join(rows) + "\n")
+
+
+def folds_csv():
+    with open(os.path.join(HERE, "folds.csv"), "w") as out:
+        out.write("run,fold,split," + ",".join(METRICS) + ",loss,seconds\n")
+        for path in sorted(glob.glob(os.path.join(HERE, "*.json"))):
+            name = os.path.basename(path)[:-5]
+            with open(path) as f:
+                cv = json.load(f)
+            for fold in cv.get("folds", []):
+                for split in ("train", "test"):
+                    m = fold.get(split, {})
+                    out.write(f"{name},{fold.get('fold', 0) + 1},{split}," +
+                              ",".join(f"{get(m, k):.4f}" for k in METRICS + ['loss']) +
+                              f",{float(fold.get('seconds', 0)):.1f}\n")
+
+
+def params(w, channels=128, joints=31, classes=10):
+    return (3 * joints * w + 1) * channels + 4 * (channels * channels * w + channels) + (channels + 1) * classes
+
+
+def fig3():
+    rows = []
+    for w in (2, 3, 4, 5):
+        cv = load(f"fig3_w{w}")
+        if cv is None:
+            continue
+        rows.append((w, params(w), w ** 5, get(cv["mean_train"], "frame_accuracy"),
+                     get(cv["mean_test"], "frame_accuracy"), get(cv["std_test"], "frame_accuracy")))
+    if not rows:
+        return
+    csv = os.path.join(HERE, "fig3.csv")
+    with open(csv, "w") as f:
+        f.write("w,parameters,receptive_field,train_acc,test_acc,test_std\n")
+        for r in rows:
+            f.write(",".join(str(x) for x in r) + "\n")
+    labels = ", ".join(f'"{r[1] / 1000:.0f}k (RF {r[2]})" {r[1]}' for r in rows)
+    plot(f"""
+set output '{os.path.join(HERE, 'fig3.png')}'
+set title 'DTFCN: kernel width w = 2..5 (receptive field w^5)'
+set xlabel 'parameters'; set ylabel 'frame accuracy (%)'
+set key bottom right; set grid
+set xtics ({labels}) rotate by -20
+set datafile separator ','
+plot '{csv}' skip 1 using 2:4 with linespoints lw 2 title 'train', \\
+     '' skip 1 using 2:5:6 with yerrorlines lw 2 title 'test (mean ± std over folds)'
+""")
+
+
+def fig5():
+    rows = []
+    for w in (2, 3, 4):
+        for noise in (0, 20, 40, 60, 80):
+            cv = load(f"fig5_w{w}_noise{noise}")
+            if cv is not None:
+                rows.append((w, w ** 5, noise, get(cv["mean_test"], "frame_accuracy"),
+                             get(cv["std_test"], "frame_accuracy")))
+    if not rows:
+        return
+    csv = os.path.join(HERE, "fig5.csv")
+    with open(csv, "w") as f:
+        f.write("w,receptive_field,noise_percent,test_acc,test_std\n")
+        for r in rows:
+            f.write(",".join(str(x) for x in r) + "\n")
+    curves = []
+    for w in sorted({r[0] for r in rows}):
+        curves.append(f"'{csv}' skip 1 using ($1=={w} ? $3 : 1/0):4:5 with yerrorlines lw 2 "
+                      f"title 'receptive field {w ** 5} (w={w})'")
+    plot(f"""
+set output '{os.path.join(HERE, 'fig5.png')}'
+set title 'DTFCN test accuracy under noisy training labels'
+set xlabel 'training labels corrupted (%)'; set ylabel 'test frame accuracy (%)'
+set key bottom left; set grid; set xrange [-5:85]
+set datafile separator ','
+plot {', '.join(curves)}
+""")
+
+
+def plot(script):
+    try:
+        subprocess.run(["gnuplot"], input="set terminal pngcairo size 900,600 font 'sans,11'\n" + script,
+                       text=True, check=True)
+    except FileNotFoundError:
+        print("gnuplot not found: CSVs written, PNGs skipped")
+
+
+if __name__ == "__main__":
+    table1()
+    folds_csv()
+    fig3()
+    fig5()
+    print(open(os.path.join(HERE, "table1.md")).read())
