@@ -179,50 +179,62 @@ absl::StatusOr<NormalizationStats> DefaultStatsLayout(const std::vector<std::str
   return stats;
 }
 
+void FrameFeatures(const float* in, int J, const NormalizationStats& layout, BodyFeatureState* state,
+                   float* o) {
+  const int root = layout.root_joint;
+  const double rx = in[root * 3], ry = in[root * 3 + 1], rz = in[root * 3 + 2];
+  if (layout.frame == BodyFrame::kRootRelative) {
+    for (int j = 0; j < J; ++j) {
+      o[j * 3] = static_cast<float>(in[j * 3] - rx);
+      o[j * 3 + 1] = static_cast<float>(in[j * 3 + 1] - ry);
+      o[j * 3 + 2] = static_cast<float>(in[j * 3 + 2] - rz);
+    }
+    return;
+  }
+  // Heading from the hip line: forward = lateral x up.
+  const float* l = in + layout.left_hip_joint * 3;
+  const float* r = in + layout.right_hip_joint * 3;
+  const double lx = l[0] - r[0], lz = l[2] - r[2];
+  const double heading = std::atan2(-lz, lx);  // atan2(forward.x, forward.z)
+  const double c = std::cos(heading), s = std::sin(heading);
+  for (int j = 0; j < J; ++j) {
+    const double x = in[j * 3] - rx, y = in[j * 3 + 1] - ry, z = in[j * 3 + 2] - rz;
+    o[j * 3] = static_cast<float>(x * c - z * s);
+    o[j * 3 + 1] = static_cast<float>(y);
+    o[j * 3 + 2] = static_cast<float>(x * s + z * c);
+  }
+  // The root's row is free: yaw rate, height, forward speed.
+  double yaw_rate = 0, speed = 0;
+  if (state->has_previous) {
+    yaw_rate = WrapDegrees((heading - state->heading) * 180.0 / std::numbers::pi);
+    speed = (rx - state->root_x) * s + (rz - state->root_z) * c;
+  }
+  o[root * 3] = static_cast<float>(yaw_rate);
+  o[root * 3 + 1] = static_cast<float>(ry);
+  o[root * 3 + 2] = static_cast<float>(speed);
+  *state = {true, heading, rx, rz};
+}
+
 std::vector<float> BodyFeatures(const Motion& motion, const NormalizationStats& layout) {
   const int J = motion.num_joints();
-  const int64_t T = motion.num_frames;
-  std::vector<float> out(static_cast<size_t>(T) * J * 3);
-  const int root = layout.root_joint;
-  double prev_heading = 0, prev_x = 0, prev_z = 0;
-  for (int64_t t = 0; t < T; ++t) {
-    const float* in = motion.positions.data() + t * J * 3;
-    float* o = out.data() + t * J * 3;
-    const double rx = in[root * 3], ry = in[root * 3 + 1], rz = in[root * 3 + 2];
-    if (layout.frame == BodyFrame::kRootRelative) {
-      for (int j = 0; j < J; ++j) {
-        o[j * 3] = static_cast<float>(in[j * 3] - rx);
-        o[j * 3 + 1] = static_cast<float>(in[j * 3 + 1] - ry);
-        o[j * 3 + 2] = static_cast<float>(in[j * 3 + 2] - rz);
-      }
-      continue;
-    }
-    // Heading from the hip line: forward = lateral x up.
-    const float* l = in + layout.left_hip_joint * 3;
-    const float* r = in + layout.right_hip_joint * 3;
-    const double lx = l[0] - r[0], lz = l[2] - r[2];
-    const double heading = std::atan2(-lz, lx);  // atan2(forward.x, forward.z)
-    const double c = std::cos(heading), s = std::sin(heading);
-    for (int j = 0; j < J; ++j) {
-      const double x = in[j * 3] - rx, y = in[j * 3 + 1] - ry, z = in[j * 3 + 2] - rz;
-      o[j * 3] = static_cast<float>(x * c - z * s);
-      o[j * 3 + 1] = static_cast<float>(y);
-      o[j * 3 + 2] = static_cast<float>(x * s + z * c);
-    }
-    // The root's row is free: yaw rate, height, forward speed.
-    double yaw_rate = 0, speed = 0;
-    if (t > 0) {
-      yaw_rate = WrapDegrees((heading - prev_heading) * 180.0 / std::numbers::pi);
-      speed = (rx - prev_x) * s + (rz - prev_z) * c;
-    }
-    o[root * 3] = static_cast<float>(yaw_rate);
-    o[root * 3 + 1] = static_cast<float>(ry);
-    o[root * 3 + 2] = static_cast<float>(speed);
-    prev_heading = heading;
-    prev_x = rx;
-    prev_z = rz;
+  std::vector<float> out(static_cast<size_t>(motion.num_frames) * J * 3);
+  BodyFeatureState state;
+  for (int64_t t = 0; t < motion.num_frames; ++t) {
+    FrameFeatures(motion.positions.data() + t * J * 3, J, layout, &state, out.data() + t * J * 3);
   }
   return out;
+}
+
+void EncodeFrame(const float* positions, int J, const NormalizationStats& stats, BodyFeatureState* state,
+                 float* column) {
+  std::vector<float> f(static_cast<size_t>(J) * 3);
+  FrameFeatures(positions, J, stats, state, f.data());
+  for (int j = 0; j < J; ++j) {
+    for (int a = 0; a < 3; ++a) {
+      const size_t i = static_cast<size_t>(j) * 3 + a;
+      column[a * J + j] = (f[i] - stats.offset[i]) * stats.scale[i];
+    }
+  }
 }
 
 absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* const> motions,
@@ -255,21 +267,17 @@ absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* cons
 }
 
 MotionImage EncodeMotion(const Motion& motion, const NormalizationStats& stats) {
-  const std::vector<float> features = BodyFeatures(motion, stats);
   MotionImage image;
   image.joints = motion.num_joints();
   image.frames = motion.num_frames;
-  image.data.resize(features.size());
   const int J = image.joints;
   const int64_t T = image.frames;
+  image.data.resize(static_cast<size_t>(T) * J * 3);
+  BodyFeatureState state;
+  std::vector<float> column(static_cast<size_t>(J) * 3);
   for (int64_t t = 0; t < T; ++t) {
-    for (int j = 0; j < J; ++j) {
-      for (int a = 0; a < 3; ++a) {
-        const size_t i = static_cast<size_t>(j) * 3 + a;
-        image.data[(static_cast<int64_t>(a) * J + j) * T + t] =
-            (features[(t * J + j) * 3 + a] - stats.offset[i]) * stats.scale[i];
-      }
-    }
+    EncodeFrame(motion.positions.data() + t * J * 3, J, stats, &state, column.data());
+    for (int64_t r = 0; r < 3 * J; ++r) image.data[r * T + t] = column[r];
   }
   return image;
 }

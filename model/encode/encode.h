@@ -70,6 +70,19 @@ absl::StatusOr<NormalizationStats> DefaultStatsLayout(const std::vector<std::str
 // have the stats' skeleton (joint order). Frame t depends on frames t-1 and t only.
 std::vector<float> BodyFeatures(const Motion& motion, const NormalizationStats& layout);
 
+// What BodyFeatures carries from one frame to the next, so that a stream can
+// compute the same features one frame at a time.
+struct BodyFeatureState {
+  bool has_previous = false;
+  double heading = 0, root_x = 0, root_z = 0;
+};
+// Features of one frame: `positions` is [J, 3], `features` receives [J, 3].
+void FrameFeatures(const float* positions, int num_joints, const NormalizationStats& layout,
+                   BodyFeatureState* state, float* features);
+// One encoded column of the motion image: scaled features in [axis][joint] order (3 J floats).
+void EncodeFrame(const float* positions, int num_joints, const NormalizationStats& stats,
+                 BodyFeatureState* state, float* column);
+
 // Fits offset/scale (min-max to [0, 1]) on the features of `motions`.
 absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* const> motions,
                                                     NormalizationStats layout);
