@@ -64,16 +64,18 @@ absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::st
   return out;
 }
 
+bool SameFrameRate(double a, double b) { return std::abs(a - b) <= 1e-4 * std::max(a, b); }
+
 int64_t ResampledLength(int64_t frames, double from_rate, double to_rate) {
   if (frames <= 0) return 0;
-  if (from_rate == to_rate) return frames;
+  if (SameFrameRate(from_rate, to_rate)) return frames;
   // Frames k with k / to_rate <= (frames - 1) / from_rate, plus a tiny tolerance.
   const double last = static_cast<double>(frames - 1) * to_rate / from_rate;
   return static_cast<int64_t>(std::floor(last + 1e-9)) + 1;
 }
 
 Motion ResampleMotion(const Motion& motion, double to_rate) {
-  if (motion.frame_rate == to_rate) return motion;
+  if (SameFrameRate(motion.frame_rate, to_rate)) return motion;
   Motion out;
   out.joint_names = motion.joint_names;
   out.parents = motion.parents;
@@ -94,13 +96,18 @@ Motion ResampleMotion(const Motion& motion, double to_rate) {
   return out;
 }
 
+int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate) {
+  if (SameFrameRate(from_rate, to_rate)) return frame;
+  return std::llround(static_cast<double>(frame) * from_rate / to_rate);
+}
+
 std::vector<int> ResampleLabels(std::span<const int> labels, double from_rate, double to_rate,
                                 int64_t to_frames) {
   std::vector<int> out(static_cast<size_t>(std::max<int64_t>(to_frames, 0)));
   if (labels.empty()) return out;
   const int64_t n = static_cast<int64_t>(labels.size());
   for (int64_t k = 0; k < to_frames; ++k) {
-    const int64_t i = std::llround(static_cast<double>(k) * from_rate / to_rate);
+    const int64_t i = NearestSourceFrame(k, from_rate, to_rate);
     out[k] = labels[std::clamp<int64_t>(i, 0, n - 1)];
   }
   return out;

@@ -35,6 +35,10 @@ struct MotionImage {
 // INVALID_ARGUMENT listing every missing joint by name.
 absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::string>& target);
 
+// Rates within 1e-4 of each other count as equal, so that a file whose frame
+// time is written as 0.0083333 is taken as 120 Hz and not resampled.
+bool SameFrameRate(double a, double b);
+
 // Number of frames a take of `frames` frames has at another rate: the frames
 // that fit in the same duration, at least 1.
 int64_t ResampledLength(int64_t frames, double from_rate, double to_rate);
@@ -42,6 +46,8 @@ int64_t ResampledLength(int64_t frames, double from_rate, double to_rate);
 Motion ResampleMotion(const Motion& motion, double to_rate);
 // Per-frame labels (or any per-frame value) from frames at `from_rate` to
 // `to_frames` frames at `to_rate`: each target frame takes the nearest source frame in time.
+// The frame at `from_rate` nearest in time to `frame` at `to_rate` (unclamped).
+int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate);
 std::vector<int> ResampleLabels(std::span<const int> labels, double from_rate, double to_rate,
                                 int64_t to_frames);
 

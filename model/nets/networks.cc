@@ -339,11 +339,9 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
     if (c->num_layers() < 1 || c->num_layers() > 6) {
       return absl::InvalidArgumentError("dtfcn num_layers must be 1..6");
     }
-    int64_t d = 1;
-    for (int l = 0; l <= c->num_layers(); ++l, d *= w) {
-      const Context ctx = SameContext(w, d);
-      before += ctx.before;
-      after += ctx.after;
+    for (const ConvGeometry& g : DtfcnGeometry(*c)) {
+      before += g.before;
+      after += g.after;
     }
   } else if (name == "ed_tcn") {
     if (w < 2 || w > 101) return absl::InvalidArgumentError("ed_tcn kernel_width must be 2..101");
@@ -372,6 +370,16 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   if (!net.ok()) return net.status();
   c->set_parameter_count(CountParameters(**net));
   return absl::OkStatus();
+}
+
+std::vector<ConvGeometry> DtfcnGeometry(const v1::ArchitectureConfig& c) {
+  std::vector<ConvGeometry> layers;
+  int64_t d = 1;
+  for (int l = 0; l <= c.num_layers(); ++l, d *= c.kernel_width()) {
+    const Context ctx = SameContext(c.kernel_width(), d);
+    layers.push_back({c.kernel_width(), d, ctx.before, ctx.after});
+  }
+  return layers;
 }
 
 int64_t ForwardFlops(const v1::ArchitectureConfig& c, int64_t t) {

@@ -35,6 +35,14 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* config);
 // Analytic multiply-add count x 2 of one forward pass over T frames.
 int64_t ForwardFlops(const v1::ArchitectureConfig& config, int64_t frames);
 
+// Geometry of each DTFCN convolution (the spatial layer first, then the
+// dilated ones): frames of zero-padded context before and after an output
+// frame, and the dilation. Their sum of `after` is the lookahead.
+struct ConvGeometry {
+  int64_t width, dilation, before, after;
+};
+std::vector<ConvGeometry> DtfcnGeometry(const v1::ArchitectureConfig& config);
+
 class Network {
  public:
   virtual ~Network() = default;

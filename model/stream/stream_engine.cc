@@ -1,0 +1,255 @@
+#include "model/stream/stream_engine.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+
+enum class Activation { kRelu, kNormalizedRelu, kSoftmax };
+
+struct StreamingModel::Layer {
+  int64_t in_dim, out_dim;
+  ConvGeometry geometry;
+  Activation activation;
+  torch::Tensor weight;  // [width * in_dim, out_dim]: tap-major rows
+  torch::Tensor bias;    // [out_dim]
+};
+
+struct StreamSession::LayerState {
+  std::vector<float> inputs;  // [columns, in_dim], column `base` first
+  int64_t base = 0;
+  int64_t received = 0;  // input columns so far
+  int64_t next = 0;      // next output column to compute
+  bool complete = false;  // every input column has arrived
+};
+
+StreamingModel::~StreamingModel() = default;
+
+absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(const ModelBundle& bundle) {
+  const v1::ArchitectureConfig& arch = bundle.card.architecture();
+  if (arch.name() != "dtfcn") {
+    return absl::InvalidArgumentError(absl::StrCat("streaming needs a dtfcn model, this one is ", arch.name()));
+  }
+  std::shared_ptr<StreamingModel> model(new StreamingModel);
+  model->card_ = bundle.card;
+  model->stats_ = bundle.stats;
+  try {
+    torch::NoGradGuard no_grad;
+    auto params = bundle.network->module()->named_parameters();
+    const std::vector<ConvGeometry> geometry = DtfcnGeometry(arch);
+    const int64_t joints = arch.num_joints(), channels = arch.channels();
+    auto add = [&](const std::string& prefix, int64_t in_dim, ConvGeometry g, Activation act) {
+      torch::Tensor w = params[prefix + ".weight"];
+      const int64_t out_dim = w.size(0);
+      // Conv weight [out, in..., width] -> [width * in_dim, out], tap-major.
+      torch::Tensor rows = w.reshape({out_dim, in_dim, g.width}).permute({2, 1, 0}).reshape({g.width * in_dim, out_dim});
+      model->layers_.push_back({in_dim, out_dim, g, act, rows.contiguous().clone(), params[prefix + ".bias"].clone()});
+    };
+    add("spatial", 3 * joints, geometry[0], Activation::kRelu);
+    for (int l = 0; l < arch.num_layers(); ++l) {
+      add(absl::StrCat("temporal", l, ".conv"), channels, geometry[l + 1],
+          l + 1 == arch.num_layers() ? Activation::kNormalizedRelu : Activation::kRelu);
+    }
+    add("classifier", channels, ConvGeometry{1, 1, 0, 0}, Activation::kSoftmax);
+  } catch (const c10::Error& e) {
+    return absl::InvalidArgumentError(absl::StrCat("model weights do not fit streaming: ", e.what_without_backtrace()));
+  }
+  return std::shared_ptr<const StreamingModel>(std::move(model));
+}
+
+StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate)
+    : model_(std::move(model)), input_rate_(input_rate), layers_(model_->layers().size()) {}
+
+StreamSession::~StreamSession() = default;
+
+void StreamSession::Push(std::span<const float> positions) {
+  input_.insert(input_.end(), positions.begin(), positions.end());
+  input_frames_ += static_cast<int64_t>(positions.size()) / (3 * model_->num_joints());
+  ResampleAvailable();
+}
+
+void StreamSession::Finish() {
+  finished_ = true;
+  ResampleAvailable();
+}
+
+// Encodes every model-rate frame whose source frames have arrived, exactly as
+// ResampleMotion + EncodeMotion would for the whole take.
+void StreamSession::ResampleAvailable() {
+  const int J = model_->num_joints();
+  const int64_t per_frame = int64_t{J} * 3;
+  const double model_rate = model_->card().frame_rate();
+  const bool same_rate = SameFrameRate(model_rate, input_rate_);
+  const int64_t total = finished_ ? ResampledLength(input_frames_, input_rate_, model_rate) : -1;
+  std::vector<float> frame(per_frame), column(per_frame);
+  LayerState& first = layers_.front();
+  while (true) {
+    const int64_t k = model_frames_emitted_;
+    if (total >= 0 && k >= total) break;
+    const float* a;
+    const float* b;
+    float w = 0;
+    if (same_rate) {
+      if (k >= input_frames_) break;
+      a = b = input_.data() + (k - input_base_) * per_frame;
+    } else {
+      const double x = static_cast<double>(k) * input_rate_ / model_rate;
+      const int64_t i0 = static_cast<int64_t>(std::floor(x));
+      if (!finished_ && i0 + 1 >= input_frames_) break;  // wait for the right neighbour
+      const int64_t c0 = std::min(i0, input_frames_ - 1);
+      const int64_t c1 = std::min(c0 + 1, input_frames_ - 1);
+      w = static_cast<float>(x - static_cast<double>(c0));
+      a = input_.data() + (c0 - input_base_) * per_frame;
+      b = input_.data() + (c1 - input_base_) * per_frame;
+    }
+    for (int64_t v = 0; v < per_frame; ++v) frame[v] = a[v] + w * (b[v] - a[v]);
+    EncodeFrame(frame.data(), J, model_->stats(), &features_, column.data());
+    first.inputs.insert(first.inputs.end(), column.begin(), column.end());
+    ++first.received;
+    ++model_frames_emitted_;
+  }
+  if (total >= 0 && model_frames_emitted_ >= total) first.complete = true;
+  // Drop caller frames no future model frame interpolates from.
+  const int64_t keep_from = same_rate ? model_frames_emitted_
+                                      : static_cast<int64_t>(std::floor(static_cast<double>(model_frames_emitted_) *
+                                                                        input_rate_ / model_rate));
+  const int64_t drop = std::min(keep_from, input_frames_) - input_base_;
+  if (drop > 0 && drop * 2 >= input_frames_ - input_base_) {
+    input_.erase(input_.begin(), input_.begin() + drop * per_frame);
+    input_base_ += drop;
+  }
+}
+
+void StreamSession::EmitCallerFrames() {
+  const double model_rate = model_->card().frame_rate();
+  const int k = model_->num_labels();
+  const int64_t model_total = layers_.back().complete ? layers_.back().received : -1;
+  while (caller_final_ < input_frames_) {
+    int64_t m = NearestSourceFrame(caller_final_, model_rate, input_rate_);
+    // As Servable::Segment: the nearest model frame, clamped at the end of the take.
+    if (model_total >= 0) m = std::clamp<int64_t>(m, 0, model_total - 1);
+    if (m >= model_final_) break;
+    const float* row = probs_.data() + (m - probs_base_) * k;
+    int best = 0;
+    for (int c = 1; c < k; ++c) {
+      if (row[c] > row[best]) best = c;
+    }
+    if (out_labels_.empty()) out_first_ = caller_final_;
+    out_labels_.push_back(best);
+    out_confidence_.push_back(row[best]);
+    out_probs_.insert(out_probs_.end(), row, row + k);
+    ++caller_final_;
+  }
+  // Keep model probabilities only from the one the next caller frame needs.
+  const int64_t next_m = NearestSourceFrame(caller_final_, model_rate, input_rate_);
+  const int64_t drop = std::min(next_m, model_final_) - probs_base_;
+  if (drop > 0 && drop * 2 >= model_final_ - probs_base_) {
+    probs_.erase(probs_.begin(), probs_.begin() + drop * k);
+    probs_base_ += drop;
+  }
+}
+
+int64_t StreamSession::TakeFinal(std::vector<int>* labels, std::vector<float>* confidence,
+                                 std::vector<float>* probabilities) {
+  const int64_t first = out_labels_.empty() ? caller_final_ : out_first_;
+  labels->swap(out_labels_);
+  confidence->swap(out_confidence_);
+  if (probabilities != nullptr) probabilities->swap(out_probs_);
+  out_labels_.clear();
+  out_confidence_.clear();
+  out_probs_.clear();
+  return first;
+}
+
+bool StreamSession::done() const { return finished_ && caller_final_ == input_frames_ && out_labels_.empty(); }
+
+int64_t StreamSession::buffered_floats() const {
+  int64_t n = static_cast<int64_t>(input_.size() + probs_.size());
+  for (const LayerState& l : layers_) n += static_cast<int64_t>(l.inputs.size());
+  return n;
+}
+
+void AdvanceSessions(std::span<StreamSession* const> sessions) {
+  if (sessions.empty()) return;
+  const StreamingModel& model = sessions.front()->model();
+  const auto& layers = model.layers();
+  torch::InferenceMode guard;
+  struct Job {
+    StreamSession* session;
+    int64_t column;
+  };
+  std::vector<Job> jobs;
+  std::vector<float> gathered;
+  for (size_t l = 0; l < layers.size(); ++l) {
+    const StreamingModel::Layer& layer = layers[l];
+    const ConvGeometry& g = layer.geometry;
+    const int64_t in_dim = layer.in_dim;
+    jobs.clear();
+    gathered.clear();
+    for (StreamSession* s : sessions) {
+      StreamSession::LayerState& st = s->layers_[l];
+      while (true) {
+        const int64_t c = st.next;
+        const bool ready = st.complete ? c < st.received : c + g.after < st.received;
+        if (!ready) break;
+        for (int64_t i = 0; i < g.width; ++i) {
+          const int64_t src = c - g.before + i * g.dilation;
+          if (src < 0 || src >= st.received) {
+            gathered.insert(gathered.end(), in_dim, 0.0f);  // the zero padding
+          } else {
+            const float* col = st.inputs.data() + (src - st.base) * in_dim;
+            gathered.insert(gathered.end(), col, col + in_dim);
+          }
+        }
+        jobs.push_back({s, c});
+        ++st.next;
+      }
+    }
+    if (!jobs.empty()) {
+      const int64_t rows = static_cast<int64_t>(jobs.size());
+      torch::Tensor x = torch::from_blob(gathered.data(), {rows, g.width * in_dim}, torch::kFloat32);
+      torch::Tensor y = torch::addmm(layer.bias, x, layer.weight);  // [rows, out_dim]
+      switch (layer.activation) {
+        case Activation::kRelu: y = torch::relu(y); break;
+        case Activation::kNormalizedRelu: {
+          torch::Tensor r = torch::relu(y);
+          y = r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
+          break;
+        }
+        case Activation::kSoftmax: y = torch::softmax(y, 1); break;
+      }
+      y = y.contiguous();
+      const float* out = y.data_ptr<float>();
+      for (int64_t r = 0; r < rows; ++r) {
+        StreamSession* s = jobs[r].session;
+        const float* row = out + r * layer.out_dim;
+        if (l + 1 < layers.size()) {
+          StreamSession::LayerState& next = s->layers_[l + 1];
+          next.inputs.insert(next.inputs.end(), row, row + layer.out_dim);
+          ++next.received;
+        } else {
+          s->probs_.insert(s->probs_.end(), row, row + layer.out_dim);
+          ++s->model_final_;
+        }
+      }
+    }
+    // Completion flows down the layers; old columns are dropped.
+    for (StreamSession* s : sessions) {
+      StreamSession::LayerState& st = s->layers_[l];
+      if (l + 1 < layers.size() && st.complete && st.next == st.received) s->layers_[l + 1].complete = true;
+      const int64_t needed_from = st.next - g.before;
+      const int64_t drop = std::min(needed_from, st.received) - st.base;
+      if (drop > 0 && drop * 2 >= st.received - st.base) {
+        st.inputs.erase(st.inputs.begin(), st.inputs.begin() + drop * in_dim);
+        st.base += drop;
+      }
+    }
+  }
+  for (StreamSession* s : sessions) s->EmitCallerFrames();
+}
+
+}  // namespace dtfcn

@@ -1,0 +1,117 @@
+// Incremental (streaming) DTFCN inference, exact with respect to offline
+// segmentation of the whole take.
+//
+// Every DTFCN layer is a convolution with zero "same" padding, so output
+// column t of a layer needs its input columns t - before .. t + after. Each
+// session keeps, per layer, only the input columns a future output still
+// needs, and computes every output column exactly once: the work per frame
+// does not depend on how long the session has run. Advance() batches the
+// ready columns of many sessions into one matrix product per layer. Finish()
+// supplies the zero padding after the last frame, as offline inference does.
+//
+// Frames enter at the caller's rate; they are resampled (linear, as
+// ResampleMotion) to the model's rate, encoded (EncodeFrame) and pushed
+// through the layers; final labels come back at the caller's rate (nearest
+// model frame, as Servable::Segment).
+#ifndef DTFCN_MODEL_STREAM_STREAM_ENGINE_H_
+#define DTFCN_MODEL_STREAM_STREAM_ENGINE_H_
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "model/package/package.h"
+
+namespace dtfcn {
+
+// The weights of one DTFCN model version, laid out for column-wise products.
+// Immutable and shared by all sessions of that version.
+class StreamingModel {
+ public:
+  // INVALID_ARGUMENT unless the bundle is a DTFCN.
+  static absl::StatusOr<std::shared_ptr<const StreamingModel>> Create(const ModelBundle& bundle);
+  ~StreamingModel();
+
+  const v1::ModelCard& card() const { return card_; }
+  int num_joints() const { return card_.joint_names_size(); }
+  int num_labels() const { return card_.label_names_size(); }
+  // Model-rate frames after which a model frame's label is final.
+  int64_t lookahead_frames() const { return card_.architecture().lookahead_frames(); }
+
+  struct Layer;
+  const std::vector<Layer>& layers() const { return layers_; }
+  const NormalizationStats& stats() const { return stats_; }
+
+ private:
+  StreamingModel() = default;
+  v1::ModelCard card_;
+  NormalizationStats stats_;
+  std::vector<Layer> layers_;
+};
+
+// One live session: frames in at the caller's rate, final labels out.
+class StreamSession {
+ public:
+  StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate);
+  ~StreamSession();
+  StreamSession(const StreamSession&) = delete;
+  StreamSession& operator=(const StreamSession&) = delete;
+
+  // Appends frames of positions [n, J, 3] in the model's joint order.
+  // Values must be finite (the caller validates). Nothing is computed until Advance().
+  void Push(std::span<const float> positions);
+  // No more frames: the tail is flushed with zero padding by the next Advance().
+  void Finish();
+
+  // Moves newly final caller-rate frames out: per frame, the label index and
+  // its probability, and (if `probabilities` is not null) all K probabilities.
+  // Returns the index of the first frame returned.
+  int64_t TakeFinal(std::vector<int>* labels, std::vector<float>* confidence,
+                    std::vector<float>* probabilities = nullptr);
+
+  int64_t frames_received() const { return input_frames_; }
+  int64_t frames_final() const { return caller_final_; }
+  bool finished() const { return finished_; }
+  // Every final frame has been taken and the stream is finished.
+  bool done() const;
+  // Floats held in per-layer buffers (bounded by the receptive field, not the session length).
+  int64_t buffered_floats() const;
+
+  const StreamingModel& model() const { return *model_; }
+
+ private:
+  friend void AdvanceSessions(std::span<StreamSession* const> sessions);
+  struct LayerState;
+  void ResampleAvailable();
+  void EmitCallerFrames();
+
+  std::shared_ptr<const StreamingModel> model_;
+  double input_rate_;
+  bool finished_ = false;
+  // Caller-rate input, kept only as far back as resampling needs.
+  std::vector<float> input_;  // [frames, J, 3] starting at input_base_
+  int64_t input_base_ = 0;
+  int64_t input_frames_ = 0;
+  int64_t model_frames_emitted_ = 0;  // model-rate frames encoded so far
+  BodyFeatureState features_;
+  std::vector<LayerState> layers_;
+  // Final model-rate probabilities [frames, K] starting at probs_base_.
+  std::vector<float> probs_;
+  int64_t probs_base_ = 0;
+  int64_t model_final_ = 0;   // model frames whose probabilities are final
+  int64_t caller_final_ = 0;  // caller frames handed out or ready
+  std::vector<int> out_labels_;
+  std::vector<float> out_confidence_, out_probs_;
+  int64_t out_first_ = 0;
+};
+
+// Computes every column that has become computable in any of the sessions,
+// layer by layer, with one matrix product per layer for all of them. All
+// sessions must share one StreamingModel. Not thread-safe for one session.
+void AdvanceSessions(std::span<StreamSession* const> sessions);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_STREAM_STREAM_ENGINE_H_

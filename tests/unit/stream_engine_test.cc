@@ -1,0 +1,199 @@
+// Streaming labels must equal offline segmentation of the whole take: same
+// argmax, probabilities within 1e-4, for any chunking, rate and batching.
+#include "model/stream/stream_engine.h"
+
+#include <torch/torch.h>
+
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "model/package/servable.h"
+#include "model/util/random.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+ModelBundle Bundle(int kernel_width, double model_rate, int channels = 16) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  EXPECT_OK(motion);
+  ModelBundle b;
+  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
+  a.set_name("dtfcn");
+  a.set_kernel_width(kernel_width);
+  a.set_channels(channels);
+  a.set_num_joints(motion->num_joints());
+  a.set_num_classes(4);
+  EXPECT_OK(CompleteArchitecture(&a));
+  for (const char* l : {"a", "b", "c", "d"}) b.card.add_label_names(l);
+  for (const std::string& j : motion->joint_names) b.card.add_joint_names(j);
+  b.card.set_frame_rate(model_rate);
+  Motion resampled = ResampleMotion(*motion, model_rate);
+  const Motion* ms[] = {&resampled};
+  b.stats = *FitNormalization(ms, *DefaultStatsLayout(motion->joint_names, BodyFrame::kBodyFrame));
+  StatsToProto(b.stats, b.card.mutable_normalization());
+  torch::manual_seed(kernel_width * 7 + 1);
+  b.network = *CreateNetwork(a);
+  b.network->module()->eval();
+  return b;
+}
+
+Motion Take(int64_t frames) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  EXPECT_OK(motion);
+  Motion m = *motion;
+  m.num_frames = std::min<int64_t>(frames, m.num_frames);
+  m.positions.resize(static_cast<size_t>(m.num_frames) * m.num_joints() * 3);
+  return m;
+}
+
+struct Streamed {
+  std::vector<int> labels;
+  std::vector<float> probabilities;
+};
+
+// Feeds the take in random chunk sizes, advancing after each chunk.
+Streamed Stream(const std::shared_ptr<const StreamingModel>& model, const Motion& m, uint64_t seed) {
+  StreamSession session(model, m.frame_rate);
+  Rng rng(seed);
+  Streamed out;
+  const int64_t per_frame = int64_t{m.num_joints()} * 3;
+  int64_t sent = 0;
+  auto drain = [&] {
+    std::vector<int> labels;
+    std::vector<float> conf, probs;
+    const int64_t first = session.TakeFinal(&labels, &conf, &probs);
+    EXPECT_EQ(first, static_cast<int64_t>(out.labels.size())) << "final frames arrive in order, once";
+    out.labels.insert(out.labels.end(), labels.begin(), labels.end());
+    out.probabilities.insert(out.probabilities.end(), probs.begin(), probs.end());
+  };
+  while (sent < m.num_frames) {
+    const int64_t n = std::min<int64_t>(rng.UniformInt(1, 97), m.num_frames - sent);
+    session.Push(std::span<const float>(m.positions.data() + sent * per_frame, static_cast<size_t>(n * per_frame)));
+    sent += n;
+    StreamSession* s = &session;
+    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    drain();
+  }
+  session.Finish();
+  StreamSession* s = &session;
+  AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+  drain();
+  EXPECT_TRUE(session.done());
+  return out;
+}
+
+void ExpectEqualsOffline(const ModelBundle& bundle_for_servable, const std::shared_ptr<const StreamingModel>& model,
+                         const Motion& m, uint64_t seed) {
+  const Streamed streamed = Stream(model, m, seed);
+  ModelBundle copy;
+  copy.card = bundle_for_servable.card;
+  copy.stats = bundle_for_servable.stats;
+  copy.network = *CreateNetwork(copy.card.architecture());
+  {
+    torch::NoGradGuard g;
+    auto src = bundle_for_servable.network->module()->parameters();
+    auto dst = copy.network->module()->parameters();
+    for (size_t i = 0; i < src.size(); ++i) dst[i].copy_(src[i]);
+  }
+  auto servable = Servable::Create(std::move(copy));
+  ASSERT_OK(servable);
+  auto offline = (*servable)->Segment(m, true);
+  ASSERT_OK(offline);
+  ASSERT_EQ(streamed.labels.size(), offline->labels.size());
+  ASSERT_EQ(streamed.probabilities.size(), offline->probabilities.size());
+  double worst = 0;
+  for (size_t i = 0; i < streamed.probabilities.size(); ++i) {
+    worst = std::max(worst, std::abs(double{streamed.probabilities[i]} - offline->probabilities[i]));
+  }
+  EXPECT_LT(worst, 1e-4);
+  int differing = 0;
+  for (size_t t = 0; t < streamed.labels.size(); ++t) differing += streamed.labels[t] != offline->labels[t];
+  EXPECT_EQ(differing, 0);
+}
+
+TEST(StreamEngineTest, EqualsOfflineAtTheModelRate) {
+  ModelBundle bundle = Bundle(3, 120);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  EXPECT_EQ((*model)->lookahead_frames(), 121);
+  ExpectEqualsOffline(bundle, *model, Take(900), 1);
+}
+
+TEST(StreamEngineTest, EqualsOfflineWhenResampling) {
+  ModelBundle bundle = Bundle(3, 60);  // 120 Hz in, 60 Hz model
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  ExpectEqualsOffline(bundle, *model, Take(1001), 2);
+  Motion slow = ResampleMotion(Take(1200), 50);  // 50 Hz in, upsampled to 60 Hz
+  ExpectEqualsOffline(bundle, *model, slow, 3);
+}
+
+TEST(StreamEngineTest, EqualsOfflineForEvenKernelsAndShortTakes) {
+  ModelBundle bundle = Bundle(2, 120);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  ExpectEqualsOffline(bundle, *model, Take(300), 4);
+  ExpectEqualsOffline(bundle, *model, Take(5), 5);  // shorter than the lookahead
+  ExpectEqualsOffline(bundle, *model, Take(1), 6);
+}
+
+TEST(StreamEngineTest, BatchedSessionsEqualSeparateOnes) {
+  ModelBundle bundle = Bundle(3, 60);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const Motion a = Take(700), b = Take(450);
+  StreamSession sa(*model, a.frame_rate), sb(*model, b.frame_rate);
+  const int64_t per_frame = 31 * 3;
+  std::vector<int> la, lb, tmp;
+  std::vector<float> conf;
+  for (int64_t t = 0; t < 700; t += 10) {
+    sa.Push(std::span<const float>(a.positions.data() + t * per_frame, 10 * per_frame));
+    if (t < 450) sb.Push(std::span<const float>(b.positions.data() + t * per_frame, 10 * per_frame));
+    if (t + 10 == 450) sb.Finish();
+    StreamSession* both[] = {&sa, &sb};
+    AdvanceSessions(both);
+    sa.TakeFinal(&tmp, &conf);
+    la.insert(la.end(), tmp.begin(), tmp.end());
+    sb.TakeFinal(&tmp, &conf);
+    lb.insert(lb.end(), tmp.begin(), tmp.end());
+  }
+  sa.Finish();
+  StreamSession* both[] = {&sa, &sb};
+  AdvanceSessions(both);
+  sa.TakeFinal(&tmp, &conf);
+  la.insert(la.end(), tmp.begin(), tmp.end());
+  EXPECT_EQ(la, Stream(*model, a, 9).labels);
+  EXPECT_EQ(lb, Stream(*model, b, 10).labels);
+}
+
+TEST(StreamEngineTest, LabelsAreFinalAfterTheLookaheadAndMemoryStaysBounded) {
+  ModelBundle bundle = Bundle(3, 120);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const Motion m = Take(2752);
+  StreamSession session(*model, m.frame_rate);
+  const int64_t per_frame = 31 * 3;
+  int64_t most = 0;
+  for (int64_t t = 0; t < m.num_frames; ++t) {
+    session.Push(std::span<const float>(m.positions.data() + t * per_frame, per_frame));
+    StreamSession* s = &session;
+    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    // Frame t - lookahead is final as soon as frame t has arrived.
+    EXPECT_EQ(session.frames_final(), std::max<int64_t>(0, t + 1 - 121)) << "after frame " << t;
+    std::vector<int> labels;
+    std::vector<float> conf;
+    session.TakeFinal(&labels, &conf);
+    if (t > 1000) most = std::max(most, session.buffered_floats());
+  }
+  // Buffers hold about a receptive field of columns, however long the session.
+  EXPECT_LT(most, 3 * (243 * 16 + 243 * 93));
+}
+
+TEST(StreamEngineTest, OnlyDtfcnStreams) {
+  ModelBundle bundle = Bundle(3, 60);
+  bundle.card.mutable_architecture()->set_name("tdnn");
+  EXPECT_EQ(StreamingModel::Create(bundle).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace dtfcn
