@@ -14,3 +14,4 @@ dtfcn_bench(io_bench dtfcn_io dtfcn_encode)
 
 find_package(Torch REQUIRED CONFIG)
 dtfcn_bench(nets_bench dtfcn_nets ${TORCH_LIBRARIES})
+dtfcn_bench(stream_bench dtfcn_stream ${TORCH_LIBRARIES})
