@@ -50,6 +50,7 @@ endif()
 
 add_subdirectory(proto)
 add_subdirectory(model)
+add_subdirectory(server)
 add_subdirectory(client)
 if(DTFCN_BUILD_TESTS)
   find_package(GTest REQUIRED)

@@ -416,6 +416,8 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
   return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", config.name(), "'"));
 }
 
+void SetIntraOpThreads(int threads) { at::set_num_threads(std::max(threads, 1)); }
+
 int64_t CountParameters(Network& network) {
   int64_t count = 0;
   for (const auto& p : network.module()->parameters()) count += p.numel();

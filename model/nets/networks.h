@@ -66,6 +66,10 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
 
 int64_t CountParameters(Network& network);
 
+// LibTorch's intra-op thread count for this process (it defaults to 1 in a
+// plain C++ program).
+void SetIntraOpThreads(int threads);
+
 }  // namespace dtfcn
 
 #endif  // DTFCN_MODEL_NETS_NETWORKS_H_

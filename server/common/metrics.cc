@@ -1,0 +1,138 @@
+#include "server/common/metrics.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <poll.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "prometheus/text_serializer.h"
+
+namespace dtfcn::server {
+
+absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::string& bind_address,
+                                                                     const std::string& service) {
+  std::unique_ptr<ServerMetrics> m(new ServerMetrics);
+  m->registry_ = std::make_shared<prometheus::Registry>();
+  const size_t colon = bind_address.rfind(':');
+  int port = -1;
+  if (colon == std::string::npos || !absl::SimpleAtoi(bind_address.substr(colon + 1), &port) || port < 0 ||
+      port > 65535) {
+    return absl::InvalidArgumentError(absl::StrCat("metrics address '", bind_address, "' is not HOST:PORT"));
+  }
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  if (::inet_pton(AF_INET, bind_address.substr(0, colon).c_str(), &addr.sin_addr) != 1) {
+    return absl::InvalidArgumentError(absl::StrCat("metrics host in '", bind_address, "' is not an IPv4 address"));
+  }
+  m->listen_fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  const int one = 1;
+  ::setsockopt(m->listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one));
+  socklen_t len = sizeof(addr);
+  if (m->listen_fd_ < 0 || ::bind(m->listen_fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0 ||
+      ::listen(m->listen_fd_, 16) != 0 || ::getsockname(m->listen_fd_, reinterpret_cast<sockaddr*>(&addr), &len) != 0) {
+    return absl::UnavailableError(absl::StrCat("cannot serve metrics on ", bind_address, ": ", std::strerror(errno)));
+  }
+  m->port_ = ntohs(addr.sin_port);
+  prometheus::Registry& r = *m->registry_;
+  m->requests_ = &prometheus::BuildCounter().Name("dtfcn_requests_total").Help("Finished RPCs.").Register(r);
+  m->latency_ = &prometheus::BuildHistogram()
+                     .Name("dtfcn_request_duration_seconds")
+                     .Help("RPC latency from arrival to the final status.")
+                     .Register(r);
+  m->frames_ = &prometheus::BuildCounter().Name("dtfcn_frames_segmented_total").Help("Input frames labelled.").Register(r);
+  m->loads_ = &prometheus::BuildCounter().Name("dtfcn_model_loads_total").Help("Model version load attempts.").Register(r);
+  m->load_seconds_ = &prometheus::BuildHistogram()
+                          .Name("dtfcn_model_load_duration_seconds")
+                          .Help("Load plus warm-up time of a model version.")
+                          .Register(r);
+  m->loaded_versions_ =
+      &prometheus::BuildGauge().Name("dtfcn_loaded_versions").Help("Ready versions per model.").Register(r);
+  m->active_streams_ = &prometheus::BuildGauge()
+                            .Name("dtfcn_active_streams")
+                            .Help("Open StreamSegment sessions.")
+                            .Register(r)
+                            .Add({});
+  prometheus::BuildGauge()
+      .Name("dtfcn_build_info")
+      .Help("Always 1; the labels say what is running.")
+      .Register(r)
+      .Add({{"service", service}, {"version", "0.1.0"}})
+      .Set(1);
+  m->http_ = std::thread([p = m.get()] { p->ServeHttp(); });
+  return m;
+}
+
+ServerMetrics::~ServerMetrics() {
+  stop_ = true;
+  if (http_.joinable()) http_.join();
+  if (listen_fd_ >= 0) ::close(listen_fd_);
+}
+
+// One connection at a time: Prometheus scrapes rarely and the page is small.
+void ServerMetrics::ServeHttp() {
+  while (!stop_) {
+    pollfd pfd{listen_fd_, POLLIN, 0};
+    if (::poll(&pfd, 1, 200) <= 0) continue;
+    const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC);
+    if (fd < 0) continue;
+    timeval timeout{2, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
+    char request[2048];
+    const ssize_t n = ::recv(fd, request, sizeof(request) - 1, 0);
+    std::string body, status = "200 OK", type = "text/plain; version=0.0.4";
+    if (n > 0) {
+      request[n] = 0;
+      const absl::string_view line(request, static_cast<size_t>(n));
+      if (absl::StartsWith(line, "GET /metrics")) {
+        body = prometheus::TextSerializer().Serialize(registry_->Collect());
+      } else if (absl::StartsWith(line, "GET /healthz")) {
+        body = "ok\n";
+      } else {
+        status = "404 Not Found";
+        body = "try /metrics\n";
+      }
+    }
+    const std::string response = absl::StrCat("HTTP/1.0 ", status, "\r\nContent-Type: ", type,
+                                              "\r\nContent-Length: ", body.size(), "\r\nConnection: close\r\n\r\n", body);
+    size_t sent = 0;
+    while (sent < response.size()) {
+      const ssize_t w = ::send(fd, response.data() + sent, response.size() - sent, MSG_NOSIGNAL);
+      if (w <= 0) break;
+      sent += static_cast<size_t>(w);
+    }
+    ::close(fd);
+  }
+}
+
+void ServerMetrics::RecordRequest(const std::string& method, const std::string& model, int64_t version,
+                                  const std::string& code, double seconds) {
+  requests_->Add({{"method", method}, {"model", model}, {"version", absl::StrCat(version)}, {"code", code}}).Increment();
+  static const prometheus::Histogram::BucketBoundaries kBuckets = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05,
+                                                                   0.1,   0.25,   0.5,   1,    2.5,   10};
+  latency_->Add({{"method", method}}, kBuckets).Observe(seconds);
+}
+
+void ServerMetrics::AddFramesSegmented(const std::string& model, int64_t frames) {
+  frames_->Add({{"model", model}}).Increment(static_cast<double>(frames));
+}
+
+void ServerMetrics::RecordModelLoad(const std::string& model, bool ok, double seconds) {
+  loads_->Add({{"model", model}, {"result", ok ? "success" : "failure"}}).Increment();
+  static const prometheus::Histogram::BucketBoundaries kBuckets = {0.01, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30};
+  load_seconds_->Add({{"model", model}}, kBuckets).Observe(seconds);
+}
+
+void ServerMetrics::SetLoadedVersions(const std::string& model, int64_t versions) {
+  loaded_versions_->Add({{"model", model}}).Set(static_cast<double>(versions));
+}
+
+}  // namespace dtfcn::server

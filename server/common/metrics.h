@@ -1,0 +1,62 @@
+// Prometheus metrics of a dtfcn service, served over HTTP at /metrics on
+// their own port by a small built-in HTTP/1.0 responder (civetweb, which
+// prometheus-cpp's Exposer uses, refused to start inside our servers and
+// cannot listen on port 0). Names follow Prometheus conventions: dtfcn_ prefix, base
+// units, counters ending in _total; labels method, model, version, code.
+#ifndef DTFCN_SERVER_COMMON_METRICS_H_
+#define DTFCN_SERVER_COMMON_METRICS_H_
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "absl/status/statusor.h"
+#include "prometheus/counter.h"
+#include "prometheus/family.h"
+#include "prometheus/gauge.h"
+#include "prometheus/histogram.h"
+#include "prometheus/registry.h"
+
+namespace dtfcn::server {
+
+class ServerMetrics {
+ public:
+  // bind_address as "127.0.0.1:0" (0 picks a free port) or "0.0.0.0:9090".
+  static absl::StatusOr<std::unique_ptr<ServerMetrics>> Create(const std::string& bind_address,
+                                                               const std::string& service);
+  int port() const { return port_; }
+
+  void RecordRequest(const std::string& method, const std::string& model, int64_t version,
+                     const std::string& code, double seconds);
+  void AddFramesSegmented(const std::string& model, int64_t frames);
+  void RecordModelLoad(const std::string& model, bool ok, double seconds);
+  void SetLoadedVersions(const std::string& model, int64_t versions);
+  prometheus::Gauge& active_streams() { return *active_streams_; }
+  prometheus::Registry& registry() { return *registry_; }
+
+ private:
+  ServerMetrics() = default;
+  void ServeHttp();
+
+ public:
+  ~ServerMetrics();
+
+ private:
+  std::shared_ptr<prometheus::Registry> registry_;
+  int listen_fd_ = -1;
+  std::atomic<bool> stop_{false};
+  std::thread http_;
+  int port_ = 0;
+  prometheus::Family<prometheus::Counter>* requests_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* latency_ = nullptr;
+  prometheus::Family<prometheus::Counter>* frames_ = nullptr;
+  prometheus::Family<prometheus::Counter>* loads_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* load_seconds_ = nullptr;
+  prometheus::Family<prometheus::Gauge>* loaded_versions_ = nullptr;
+  prometheus::Gauge* active_streams_ = nullptr;
+};
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_COMMON_METRICS_H_

@@ -1,0 +1,8 @@
+# dtfcn-server: the Segmenter service over the model repository.
+add_library(dtfcn_segmenter segmenter_service.cc)
+target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc)
+
+add_executable(dtfcn-server server_main.cc)
+target_link_libraries(dtfcn-server PRIVATE dtfcn_segmenter dtfcn_nets gRPC::grpc++_reflection
+                                           absl::flags absl::flags_parse absl::flags_usage)
+install(TARGETS dtfcn-server RUNTIME DESTINATION bin)

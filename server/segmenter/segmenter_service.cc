@@ -1,0 +1,177 @@
+#include "server/segmenter/segmenter_service.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "model/io/bvh.h"
+#include "model/io/kinematics.h"
+#include "model/io/labels.h"
+#include "model/util/status_macros.h"
+#include "server/common/status_util.h"
+
+namespace dtfcn::server {
+namespace {
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Finishes a unary call with a status and records it.
+grpc::ServerUnaryReactor* FinishNow(grpc::CallbackServerContext* context, const grpc::Status& status) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(status);
+  return reactor;
+}
+
+}  // namespace
+
+absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterLimits& limits) {
+  const std::string name = proto.name().empty() ? "motion" : proto.name();
+  if (!proto.bvh().empty()) {
+    if (!proto.positions().empty() || !proto.joint_names().empty() || proto.frame_rate() != 0) {
+      return absl::InvalidArgumentError("motion: set either bvh or positions/joint_names/frame_rate, not both");
+    }
+    BvhReadOptions options;
+    options.max_frames = limits.max_frames;
+    options.max_joints = limits.max_joints;
+    auto clip = ParseBvh(proto.bvh(), name, options);
+    if (!clip.ok()) {
+      if (absl::StrContains(clip.status().message(), "exceeds the limit") ||
+          absl::StrContains(clip.status().message(), "more than")) {
+        return absl::ResourceExhaustedError(clip.status().message());
+      }
+      return clip.status();
+    }
+    return ForwardKinematics(*clip);
+  }
+  Motion motion;
+  motion.joint_names.assign(proto.joint_names().begin(), proto.joint_names().end());
+  motion.frame_rate = proto.frame_rate();
+  if (motion.joint_names.empty()) return absl::InvalidArgumentError("motion.joint_names is empty");
+  if (static_cast<int>(motion.joint_names.size()) > limits.max_joints) {
+    return absl::ResourceExhaustedError(absl::StrCat("motion has ", motion.joint_names.size(),
+                                                     " joints, over the limit of ", limits.max_joints));
+  }
+  const int64_t per_frame = static_cast<int64_t>(motion.joint_names.size()) * 3;
+  if (proto.positions_size() % per_frame != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("motion.positions has ", proto.positions_size(),
+                                                   " values, not a multiple of joints x 3 = ", per_frame));
+  }
+  motion.num_frames = proto.positions_size() / per_frame;
+  if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
+  if (motion.num_frames > limits.max_frames) {
+    return absl::ResourceExhaustedError(absl::StrCat("motion has ", motion.num_frames,
+                                                     " frames, over the limit of ", limits.max_frames));
+  }
+  motion.positions.assign(proto.positions().begin(), proto.positions().end());
+  RETURN_IF_ERROR(ValidateMotion(motion));
+  return motion;
+}
+
+SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics,
+                                   SegmenterLimits limits)
+    : repository_(repository), pool_(pool), metrics_(metrics), limits_(limits) {}
+
+absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
+                                         v1::SegmentResponse* response, std::string* model, int64_t* version) {
+  ASSIGN_OR_RETURN(std::shared_ptr<const ServedVersion> served, repository_->Get(request.model(), request.version()));
+  *model = served->name;
+  *version = served->version;
+  ASSIGN_OR_RETURN(Motion motion, MotionFromProto(request.motion(), limits_));
+  if (context->IsCancelled()) return absl::CancelledError("the client cancelled the call");
+  if (context->deadline() < std::chrono::system_clock::now()) {
+    return absl::DeadlineExceededError("deadline passed before the forward pass");
+  }
+  ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities()));
+  const v1::ModelCard& card = served->servable->card();
+  response->set_model(served->name);
+  response->set_version(served->version);
+  response->set_num_frames(motion.num_frames);
+  response->set_model_frames(out.model_frames);
+  for (int label : out.labels) response->add_frame_labels(card.label_names(label));
+  for (const LabeledSegment& s : FramesToSegments(out.labels)) {
+    v1::Segment* seg = response->add_segments();
+    seg->set_label(card.label_names(s.label));
+    seg->set_start_frame(s.start);
+    seg->set_end_frame(s.end);
+    double sum = 0;
+    for (int64_t t = s.start; t < s.end; ++t) sum += out.confidence[t];
+    seg->set_confidence(static_cast<float>(sum / static_cast<double>(s.end - s.start)));
+  }
+  if (request.include_probabilities()) {
+    response->mutable_probabilities()->set_num_labels(card.label_names_size());
+    response->mutable_probabilities()->mutable_values()->Assign(out.probabilities.begin(), out.probabilities.end());
+  }
+  metrics_->AddFramesSegmented(served->name, motion.num_frames);
+  return absl::OkStatus();
+}
+
+grpc::ServerUnaryReactor* SegmenterService::Segment(grpc::CallbackServerContext* context,
+                                                    const v1::SegmentRequest* request, v1::SegmentResponse* response) {
+  const auto start = std::chrono::steady_clock::now();
+  if (draining_) {
+    metrics_->RecordRequest("Segment", request->model(), request->version(), "UNAVAILABLE", 0);
+    return FinishNow(context, grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
+  }
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const bool scheduled = pool_->TrySchedule([this, context, request, response, reactor, start] {
+    std::string model = request->model();
+    int64_t version = request->version();
+    const absl::Status status = DoSegment(context, *request, response, &model, &version);
+    const grpc::Status grpc_status = ToGrpcStatus(status);
+    metrics_->RecordRequest("Segment", model, version, CodeName(grpc_status.error_code()), SecondsSince(start));
+    reactor->Finish(grpc_status);
+  });
+  if (!scheduled) {
+    metrics_->RecordRequest("Segment", request->model(), request->version(), "RESOURCE_EXHAUSTED", 0);
+    reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, "inference queue is full; retry later"));
+  }
+  return reactor;
+}
+
+grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* SegmenterService::StreamSegment(
+    grpc::CallbackServerContext* context) {
+  // Live sessions come with the streaming front end; until then say so clearly.
+  class NotYet : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
+   public:
+    NotYet() { Finish(grpc::Status(grpc::StatusCode::UNIMPLEMENTED, "StreamSegment is not served yet")); }
+    void OnDone() override { delete this; }
+  };
+  return new NotYet;
+}
+
+grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,
+                                                       const v1::ListModelsRequest* request,
+                                                       v1::ListModelsResponse* response) {
+  for (const ModelStatus& model : repository_->List()) {
+    v1::ModelStatus* m = response->add_models();
+    m->set_name(model.name);
+    for (const VersionStatus& v : model.versions) {
+      v1::ModelVersionStatus* s = m->add_versions();
+      s->set_version(v.version);
+      s->set_reason(v.reason);
+      switch (v.state) {
+        case VersionState::kLoading: s->set_state(v1::ModelVersionStatus::LOADING); break;
+        case VersionState::kReady: s->set_state(v1::ModelVersionStatus::READY); break;
+        case VersionState::kUnloading: s->set_state(v1::ModelVersionStatus::UNLOADING); break;
+        case VersionState::kError: s->set_state(v1::ModelVersionStatus::ERROR); break;
+      }
+    }
+  }
+  metrics_->RecordRequest("ListModels", "", 0, "OK", 0);
+  return FinishNow(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* SegmenterService::GetModel(grpc::CallbackServerContext* context,
+                                                     const v1::GetModelRequest* request,
+                                                     v1::GetModelResponse* response) {
+  auto served = repository_->Get(request->model(), request->version());
+  grpc::Status status = ToGrpcStatus(served.status());
+  if (served.ok()) *response->mutable_card() = (*served)->servable->card();
+  metrics_->RecordRequest("GetModel", request->model(), request->version(), CodeName(status.error_code()), 0);
+  return FinishNow(context, status);
+}
+
+}  // namespace dtfcn::server

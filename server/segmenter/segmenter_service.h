@@ -1,0 +1,58 @@
+// dtfcn.v1.Segmenter over the model repository (gRPC callback API).
+#ifndef DTFCN_SERVER_SEGMENTER_SEGMENTER_SERVICE_H_
+#define DTFCN_SERVER_SEGMENTER_SEGMENTER_SERVICE_H_
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+
+#include "absl/status/statusor.h"
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "model/io/motion.h"
+#include "model/repository/repository.h"
+#include "server/common/metrics.h"
+#include "server/common/work_pool.h"
+
+namespace dtfcn::server {
+
+struct SegmenterLimits {
+  // 10 minutes at 240 Hz.
+  int64_t max_frames = 10 * 60 * 240;
+  int max_joints = 1024;
+};
+
+// Converts a request's Motion (packed positions or BVH bytes) to a Motion,
+// enforcing the limits. INVALID_ARGUMENT / RESOURCE_EXHAUSTED naming the field.
+absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterLimits& limits);
+
+class SegmenterService final : public v1::Segmenter::CallbackService {
+ public:
+  SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics, SegmenterLimits limits);
+
+  grpc::ServerUnaryReactor* Segment(grpc::CallbackServerContext* context, const v1::SegmentRequest* request,
+                                    v1::SegmentResponse* response) override;
+  grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* StreamSegment(
+      grpc::CallbackServerContext* context) override;
+  grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context, const v1::ListModelsRequest* request,
+                                       v1::ListModelsResponse* response) override;
+  grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* context, const v1::GetModelRequest* request,
+                                     v1::GetModelResponse* response) override;
+
+  // New calls get UNAVAILABLE once draining.
+  void StartDraining() { draining_ = true; }
+
+ private:
+  // Runs the whole Segment request on a pool thread.
+  absl::Status DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
+                         v1::SegmentResponse* response, std::string* model, int64_t* version);
+
+  ModelRepository* repository_;
+  WorkPool* pool_;
+  ServerMetrics* metrics_;
+  SegmenterLimits limits_;
+  std::atomic<bool> draining_{false};
+};
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_SEGMENTER_SEGMENTER_SERVICE_H_

@@ -1,0 +1,178 @@
+// dtfcn-server: serves every model of a model repository over gRPC.
+//
+//   dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]
+//
+// SIGTERM/SIGINT: health goes NOT_SERVING, new calls get UNAVAILABLE,
+// running calls get --drain_seconds to finish, then the process exits 0.
+#include <signal.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "model/nets/networks.h"
+#include "model/repository/repository.h"
+#include "model/util/file_util.h"
+#include "model/util/status_macros.h"
+#include "server/common/metrics.h"
+#include "server/common/work_pool.h"
+#include "server/segmenter/segmenter_service.h"
+
+ABSL_FLAG(std::string, model_repository, "", "folder with <model>/<version>/ packages (required)");
+ABSL_FLAG(std::string, host, "127.0.0.1", "address to listen on (0.0.0.0 for all interfaces)");
+ABSL_FLAG(int, port, 8500, "gRPC port; 0 picks a free one (it is logged)");
+ABSL_FLAG(int, metrics_port, 9090, "Prometheus /metrics port; 0 picks a free one");
+ABSL_FLAG(double, repository_poll_seconds, 5, "seconds between repository scans; 0 scans once at start");
+ABSL_FLAG(std::string, version_policy, "latest", "latest, latest:N, all or specific:V1,V2");
+ABSL_FLAG(int, inference_threads, 2, "threads running forward passes");
+ABSL_FLAG(int, intra_op_threads, 1, "LibTorch threads per forward pass");
+ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
+ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
+ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
+ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM");
+ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
+ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
+ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
+
+namespace dtfcn::server {
+namespace {
+
+struct Options {
+  std::string model_repository, host, version_policy, tls_cert, tls_key, tls_client_ca;
+  int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
+  int max_message_mb = 256;
+  double poll_seconds = 5, drain_seconds = 10;
+  int64_t max_frames = 0;
+};
+
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const Options& o) {
+  if (o.tls_cert.empty() && o.tls_key.empty()) return grpc::InsecureServerCredentials();
+  if (o.tls_cert.empty() || o.tls_key.empty()) return absl::InvalidArgumentError("--tls_cert and --tls_key go together");
+  grpc::SslServerCredentialsOptions ssl(o.tls_client_ca.empty()
+                                            ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                            : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  ASSIGN_OR_RETURN(std::string cert, ReadFile(o.tls_cert));
+  ASSIGN_OR_RETURN(std::string key, ReadFile(o.tls_key));
+  ssl.pem_key_cert_pairs.push_back({key, cert});
+  if (!o.tls_client_ca.empty()) {
+    ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadFile(o.tls_client_ca));
+  }
+  return grpc::SslServerCredentials(ssl);
+}
+
+absl::Status Run(const Options& o) {
+  if (o.model_repository.empty()) return absl::InvalidArgumentError("--model_repository DIR is required");
+  SetIntraOpThreads(o.intra_op_threads);
+  ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
+                   ServerMetrics::Create(absl::StrCat(o.host, ":", o.metrics_port), "dtfcn-server"));
+  ASSIGN_OR_RETURN(auto credentials, Credentials(o));
+
+  RepositoryOptions repo_options;
+  repo_options.base_path = o.model_repository;
+  repo_options.poll_seconds = o.poll_seconds;
+  ASSIGN_OR_RETURN(repo_options.policy, ParseVersionPolicy(o.version_policy));
+  repo_options.on_load = [m = metrics.get()](const std::string& name, int64_t version, const absl::Status& s,
+                                                 double seconds) {
+    m->RecordModelLoad(name, s.ok(), seconds);
+    std::cerr << (s.ok() ? "loaded " : "failed to load ") << name << "/" << version << " in " << seconds << " s"
+              << (s.ok() ? std::string() : absl::StrCat(": ", s.message())) << std::endl;
+  };
+  ASSIGN_OR_RETURN(std::unique_ptr<ModelRepository> repository, ModelRepository::Create(repo_options));
+
+  WorkPool pool(o.inference_threads, o.max_queued);
+  SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames});
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(absl::StrCat(o.host, ":", o.port), credentials, &port);
+  builder.SetMaxReceiveMessageSize(o.max_message_mb * 1024 * 1024);
+  builder.SetMaxSendMessageSize(o.max_message_mb * 1024 * 1024);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || port == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", o.host, ":", o.port));
+  }
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  auto set_health = [&](bool serving) {
+    health->SetServingStatus(serving);
+    health->SetServingStatus("dtfcn.v1.Segmenter", serving);
+  };
+  set_health(repository->AnyReady());
+  std::cout << "dtfcn-server listening on " << o.host << ":" << port << ", metrics on " << o.host << ":"
+            << metrics->port() << "/metrics, models from " << o.model_repository << std::endl;
+
+  // Health follows the repository; SIGTERM or SIGINT ends the loop.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  timespec tick{0, 200'000'000};
+  while (true) {
+    const int sig = sigtimedwait(&signals, nullptr, &tick);
+    if (sig == SIGTERM || sig == SIGINT) break;
+    set_health(repository->AnyReady());
+    for (const ModelStatus& m : repository->List()) {
+      int64_t ready = 0;
+      for (const VersionStatus& v : m.versions) ready += v.state == VersionState::kReady;
+      metrics->SetLoadedVersions(m.name, ready);
+    }
+  }
+  std::cout << "dtfcn-server: draining for up to " << o.drain_seconds << " s" << std::endl;
+  set_health(false);
+  service.StartDraining();
+  server->Shutdown(std::chrono::system_clock::now() +
+                   std::chrono::milliseconds(static_cast<int64_t>(o.drain_seconds * 1000)));
+  server->Wait();
+  std::cout << "dtfcn-server: stopped" << std::endl;
+  return absl::OkStatus();
+}
+
+}  // namespace
+}  // namespace dtfcn::server
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
+  absl::ParseCommandLine(argc, argv);
+  // Signals are taken synchronously by the main loop; block them before any thread starts.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  dtfcn::server::Options o;
+  o.model_repository = absl::GetFlag(FLAGS_model_repository);
+  o.host = absl::GetFlag(FLAGS_host);
+  o.port = absl::GetFlag(FLAGS_port);
+  o.metrics_port = absl::GetFlag(FLAGS_metrics_port);
+  o.poll_seconds = absl::GetFlag(FLAGS_repository_poll_seconds);
+  o.version_policy = absl::GetFlag(FLAGS_version_policy);
+  o.inference_threads = absl::GetFlag(FLAGS_inference_threads);
+  o.intra_op_threads = absl::GetFlag(FLAGS_intra_op_threads);
+  o.max_queued = absl::GetFlag(FLAGS_max_queued_requests);
+  o.max_frames = absl::GetFlag(FLAGS_max_frames);
+  o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);
+  o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
+  o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
+  o.tls_key = absl::GetFlag(FLAGS_tls_key);
+  o.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
+  const absl::Status status = dtfcn::server::Run(o);
+  if (!status.ok()) {
+    std::cerr << "dtfcn-server: " << status.message() << std::endl;
+    return 1;
+  }
+  return 0;
+}
