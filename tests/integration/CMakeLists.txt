@@ -2,3 +2,32 @@
 add_test(NAME cli_train_eval_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_train_eval_test.sh $<TARGET_FILE:dtfcn>)
 set_tests_properties(cli_train_eval_test PROPERTIES LABELS integration TIMEOUT 600)
+
+# gRPC health stubs for the tests (the standard grpc.health.v1 contract).
+set(health_gen "${CMAKE_CURRENT_BINARY_DIR}/gen")
+file(MAKE_DIRECTORY "${health_gen}")
+add_custom_command(
+  OUTPUT "${health_gen}/grpc/health/v1/health.pb.cc" "${health_gen}/grpc/health/v1/health.grpc.pb.cc"
+  COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR}/proto --cpp_out=${health_gen}
+          --grpc_out=${health_gen} --plugin=protoc-gen-grpc=${GRPC_CPP_PLUGIN}
+          ${CMAKE_CURRENT_SOURCE_DIR}/proto/grpc/health/v1/health.proto
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/proto/grpc/health/v1/health.proto)
+add_library(dtfcn_test_health "${health_gen}/grpc/health/v1/health.pb.cc" "${health_gen}/grpc/health/v1/health.grpc.pb.cc")
+target_include_directories(dtfcn_test_health PUBLIC "${health_gen}")
+target_link_libraries(dtfcn_test_health PUBLIC gRPC::grpc++ protobuf::libprotobuf)
+target_compile_options(dtfcn_test_health PRIVATE -w)
+
+add_library(dtfcn_server_process server_process.cc)
+target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
+
+find_package(Torch REQUIRED CONFIG)
+add_executable(segmenter_server_test segmenter_server_test.cc)
+target_link_libraries(segmenter_server_test PRIVATE dtfcn_package dtfcn_io dtfcn_proto_grpc dtfcn_test_health
+                                                    dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
+target_include_directories(segmenter_server_test PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(segmenter_server_test PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
+                                                         DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
+target_precompile_headers(segmenter_server_test PRIVATE <torch/torch.h>)
+add_dependencies(segmenter_server_test dtfcn-server)
+add_test(NAME segmenter_server_test COMMAND segmenter_server_test)
+set_tests_properties(segmenter_server_test PROPERTIES LABELS integration TIMEOUT 600)

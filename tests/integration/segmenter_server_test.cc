@@ -1,0 +1,238 @@
+// dtfcn-server end to end: the real binary on a loopback port, real gRPC.
+#include <signal.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <thread>
+
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "model/package/package.h"
+#include "model/util/file_util.h"
+#include "tests/integration/server_process.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+
+int64_t PublishModel(const fs::path& model_dir, uint64_t seed) {
+  static const Motion motion = *ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ModelBundle b;
+  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
+  a.set_name("dtfcn");
+  a.set_channels(8);
+  a.set_num_joints(motion.num_joints());
+  a.set_num_classes(3);
+  EXPECT_OK(CompleteArchitecture(&a));
+  for (const char* l : {"stand", "walk", "turn"}) b.card.add_label_names(l);
+  for (const std::string& j : motion.joint_names) b.card.add_joint_names(j);
+  b.card.set_frame_rate(60);
+  b.stats = *DefaultStatsLayout(motion.joint_names, BodyFrame::kBodyFrame);
+  StatsToProto(b.stats, b.card.mutable_normalization());
+  torch::manual_seed(seed);
+  b.network = *CreateNetwork(a);
+  auto v = PublishPackage(model_dir.string(), b);
+  EXPECT_OK(v);
+  return *v;
+}
+
+class SegmenterServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    repo_ = new fs::path(fs::path(::testing::TempDir()) / "segmenter_server_test_repo");
+    fs::remove_all(*repo_);
+    PublishModel(*repo_ / "walker", 1);
+    server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", repo_->string(), "--port", "0",
+                                          "--metrics_port", "0", "--repository_poll_seconds", "0.2",
+                                          "--max_frames", "4000"});
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    fs::remove_all(*repo_);
+    delete repo_;
+  }
+  void SetUp() override {
+    ASSERT_TRUE(server_->started()) << server_->output();
+    channel_ = grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials());
+    stub_ = v1::Segmenter::NewStub(channel_);
+    auto health = grpc::health::v1::Health::NewStub(channel_);
+    for (int i = 0; i < 100; ++i) {
+      grpc::ClientContext ctx;
+      grpc::health::v1::HealthCheckRequest req;
+      req.set_service("dtfcn.v1.Segmenter");
+      grpc::health::v1::HealthCheckResponse resp;
+      if (health->Check(&ctx, req, &resp).ok() && resp.status() == grpc::health::v1::HealthCheckResponse::SERVING) {
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    FAIL() << "server never became SERVING: " << server_->output();
+  }
+  grpc::Status Segment(const v1::SegmentRequest& request, v1::SegmentResponse* response) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    return stub_->Segment(&ctx, request, response);
+  }
+  static v1::SegmentRequest BvhRequest(const std::string& file) {
+    v1::SegmentRequest r;
+    r.set_model("walker");
+    r.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH(file)));
+    r.mutable_motion()->set_name(file);
+    return r;
+  }
+
+  static fs::path* repo_;
+  static testing::ServerProcess* server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Segmenter::Stub> stub_;
+};
+
+fs::path* SegmenterServerTest::repo_ = nullptr;
+testing::ServerProcess* SegmenterServerTest::server_ = nullptr;
+
+TEST_F(SegmenterServerTest, SegmentsARealCmuRecording) {
+  v1::SegmentRequest request = BvhRequest("01_01.bvh");
+  request.set_include_probabilities(true);
+  v1::SegmentResponse response;
+  grpc::Status status = Segment(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.model(), "walker");
+  EXPECT_GE(response.version(), 1);
+  EXPECT_EQ(response.num_frames(), 2752);
+  EXPECT_EQ(response.frame_labels_size(), 2752);  // at the file's 120 Hz
+  EXPECT_EQ(response.model_frames(), 1376);       // the model runs at 60 Hz
+  ASSERT_GT(response.segments_size(), 0);
+  EXPECT_EQ(response.segments(0).start_frame(), 0);
+  EXPECT_EQ(response.segments(response.segments_size() - 1).end_frame(), 2752);
+  for (int i = 1; i < response.segments_size(); ++i) {
+    EXPECT_EQ(response.segments(i).start_frame(), response.segments(i - 1).end_frame());
+  }
+  EXPECT_EQ(response.probabilities().num_labels(), 3);
+  EXPECT_EQ(response.probabilities().values_size(), 2752 * 3);
+}
+
+TEST_F(SegmenterServerTest, PackedPositionsGiveTheSameLabelsAsBvhBytes) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(motion);
+  v1::SegmentRequest request;
+  request.set_model("walker");
+  request.mutable_motion()->mutable_positions()->Assign(motion->positions.begin(), motion->positions.end());
+  for (const std::string& j : motion->joint_names) request.mutable_motion()->add_joint_names(j);
+  request.mutable_motion()->set_frame_rate(motion->frame_rate);
+  v1::SegmentResponse packed, bvh;
+  ASSERT_TRUE(Segment(request, &packed).ok());
+  ASSERT_TRUE(Segment(BvhRequest("01_01.bvh"), &bvh).ok());
+  EXPECT_EQ(std::vector<std::string>(packed.frame_labels().begin(), packed.frame_labels().end()),
+            std::vector<std::string>(bvh.frame_labels().begin(), bvh.frame_labels().end()));
+}
+
+TEST_F(SegmenterServerTest, BadInputGetsTheRightCodeAndAClearMessage) {
+  v1::SegmentResponse response;
+  v1::SegmentRequest unknown = BvhRequest("01_01.bvh");
+  unknown.set_model("runner");
+  EXPECT_EQ(Segment(unknown, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+  v1::SegmentRequest version = BvhRequest("01_01.bvh");
+  version.set_version(99);
+  EXPECT_EQ(Segment(version, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+
+  v1::SegmentRequest boxing = BvhRequest("Boxing_Toes.bvh");  // another skeleton
+  grpc::Status s = Segment(boxing, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("LHipJoint"), std::string::npos) << s.error_message();
+
+  v1::SegmentRequest too_long = BvhRequest("01_03.bvh");  // 4511 frames, limit 4000
+  s = Segment(too_long, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(s.error_message().find("4000"), std::string::npos) << s.error_message();
+
+  v1::SegmentRequest broken;
+  broken.set_model("walker");
+  broken.mutable_motion()->set_bvh("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n}\n");
+  broken.mutable_motion()->set_name("take.bvh");
+  s = Segment(broken, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("take.bvh:5:1"), std::string::npos) << s.error_message();
+
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  v1::SegmentRequest nan;
+  nan.set_model("walker");
+  for (const std::string& j : motion->joint_names) nan.mutable_motion()->add_joint_names(j);
+  nan.mutable_motion()->set_frame_rate(120);
+  nan.mutable_motion()->mutable_positions()->Assign(motion->positions.begin(), motion->positions.begin() + 93 * 10);
+  nan.mutable_motion()->set_positions(17, std::numeric_limits<float>::quiet_NaN());
+  s = Segment(nan, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("non-finite"), std::string::npos) << s.error_message();
+  v1::SegmentRequest ragged = nan;
+  ragged.mutable_motion()->mutable_positions()->RemoveLast();
+  EXPECT_EQ(Segment(ragged, &response).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  v1::SegmentRequest both = BvhRequest("01_01.bvh");
+  both.mutable_motion()->set_frame_rate(120);
+  EXPECT_EQ(Segment(both, &response).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(SegmenterServerTest, ListAndGetModel) {
+  grpc::ClientContext ctx;
+  v1::ListModelsResponse list;
+  ASSERT_TRUE(stub_->ListModels(&ctx, v1::ListModelsRequest(), &list).ok());
+  ASSERT_EQ(list.models_size(), 1);
+  EXPECT_EQ(list.models(0).name(), "walker");
+  EXPECT_EQ(list.models(0).versions(0).state(), v1::ModelVersionStatus::READY);
+  grpc::ClientContext ctx2;
+  v1::GetModelRequest req;
+  req.set_model("walker");
+  v1::GetModelResponse card;
+  ASSERT_TRUE(stub_->GetModel(&ctx2, req, &card).ok());
+  EXPECT_EQ(card.card().label_names_size(), 3);
+  EXPECT_EQ(card.card().architecture().lookahead_frames(), 121);
+}
+
+TEST_F(SegmenterServerTest, ReloadUnderLoadFailsNoCallAndSwitchesVersion) {
+  v1::SegmentResponse first;
+  ASSERT_TRUE(Segment(BvhRequest("01_01.bvh"), &first).ok());
+  const int64_t before = first.version();
+  std::atomic<bool> stop{false};
+  std::atomic<int> failures{0}, calls{0};
+  std::atomic<int64_t> last_version{before};
+  std::thread client([&] {
+    while (!stop) {
+      v1::SegmentResponse r;
+      grpc::Status s = Segment(BvhRequest("01_01.bvh"), &r);
+      ++calls;
+      if (!s.ok()) ++failures;
+      else last_version = r.version();
+    }
+  });
+  const int64_t published = PublishModel(*repo_ / "walker", 42);
+  for (int i = 0; i < 100 && last_version != published; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  stop = true;
+  client.join();
+  EXPECT_EQ(failures, 0) << "of " << calls << " calls";
+  EXPECT_EQ(last_version, published);
+}
+
+TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
+  v1::SegmentResponse r;
+  ASSERT_TRUE(Segment(BvhRequest("01_01.bvh"), &r).ok());
+  const std::string page = testing::HttpGet(server_->metrics_port(), "/metrics");
+  EXPECT_NE(page.find("200 OK"), std::string::npos);
+  EXPECT_NE(page.find("dtfcn_requests_total{code=\"OK\",method=\"Segment\",model=\"walker\""), std::string::npos) << page;
+  EXPECT_NE(page.find("dtfcn_request_duration_seconds_bucket{method=\"Segment\""), std::string::npos);
+  EXPECT_NE(page.find("dtfcn_frames_segmented_total{model=\"walker\"}"), std::string::npos);
+  EXPECT_NE(page.find("dtfcn_model_loads_total{model=\"walker\",result=\"success\"}"), std::string::npos);
+  EXPECT_NE(page.find("dtfcn_build_info"), std::string::npos);
+}
+
+// Runs last (gtest keeps file order): SIGTERM drains and exits 0.
+TEST_F(SegmenterServerTest, ZzSigtermDrainsAndExitsZero) {
+  EXPECT_EQ(server_->Stop(SIGTERM), 0) << server_->output();
+  EXPECT_NE(server_->output().find("stopped"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dtfcn

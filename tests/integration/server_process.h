@@ -1,0 +1,40 @@
+// Starts a real service binary on loopback (port 0), reads back the ports
+// it chose from its first output line, and stops it with a signal.
+#ifndef DTFCN_TESTS_INTEGRATION_SERVER_PROCESS_H_
+#define DTFCN_TESTS_INTEGRATION_SERVER_PROCESS_H_
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+namespace dtfcn::testing {
+
+class ServerProcess {
+ public:
+  // argv[0] is the binary. Waits (up to 60 s) for "listening on HOST:PORT"
+  // and "metrics on HOST:PORT" in its standard output.
+  explicit ServerProcess(std::vector<std::string> argv);
+  ~ServerProcess();  // SIGKILL if still running
+
+  bool started() const { return port_ > 0; }
+  int port() const { return port_; }
+  int metrics_port() const { return metrics_port_; }
+  std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+  // Sends `signal` and waits for the exit status (-1 if it did not exit in time).
+  int Stop(int signal, double timeout_seconds = 30);
+  // What the process printed so far (stdout and stderr).
+  std::string output() const;
+
+ private:
+  pid_t pid_ = -1;
+  int port_ = 0, metrics_port_ = 0;
+  std::string log_path_;
+};
+
+// GET http://127.0.0.1:port/path; empty on failure.
+std::string HttpGet(int port, const std::string& path);
+
+}  // namespace dtfcn::testing
+
+#endif  // DTFCN_TESTS_INTEGRATION_SERVER_PROCESS_H_
