@@ -22,7 +22,7 @@ target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
 
 find_package(Torch REQUIRED CONFIG)
 add_executable(segmenter_server_test segmenter_server_test.cc)
-target_link_libraries(segmenter_server_test PRIVATE dtfcn_package dtfcn_io dtfcn_proto_grpc dtfcn_test_health
+target_link_libraries(segmenter_server_test PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_test_health
                                                     dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
 target_include_directories(segmenter_server_test PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(segmenter_server_test PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"

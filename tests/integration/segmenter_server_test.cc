@@ -14,6 +14,7 @@
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
 
 namespace dtfcn {
 namespace {
@@ -21,21 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 int64_t PublishModel(const fs::path& model_dir, uint64_t seed) {
-  static const Motion motion = *ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
-  ModelBundle b;
-  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
-  a.set_name("dtfcn");
-  a.set_channels(8);
-  a.set_num_joints(motion.num_joints());
-  a.set_num_classes(3);
-  EXPECT_OK(CompleteArchitecture(&a));
-  for (const char* l : {"stand", "walk", "turn"}) b.card.add_label_names(l);
-  for (const std::string& j : motion.joint_names) b.card.add_joint_names(j);
-  b.card.set_frame_rate(60);
-  b.stats = *DefaultStatsLayout(motion.joint_names, BodyFrame::kBodyFrame);
-  StatsToProto(b.stats, b.card.mutable_normalization());
-  torch::manual_seed(seed);
-  b.network = *CreateNetwork(a);
+  ModelBundle b = testing::TinyCmuModel({.seed = seed});
   auto v = PublishPackage(model_dir.string(), b);
   EXPECT_OK(v);
   return *v;

@@ -10,6 +10,7 @@
 #include "model/package/servable.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
 
 namespace dtfcn {
 namespace {
@@ -22,29 +23,8 @@ fs::path Dir(const std::string& name) {
   return dir;
 }
 
-// A random (untrained) model on the CMU skeleton: enough to test the plumbing.
 ModelBundle RandomBundle(const std::string& arch = "dtfcn") {
-  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
-  EXPECT_OK(motion);
-  ModelBundle b;
-  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
-  a.set_name(arch);
-  a.set_channels(8);
-  a.set_num_joints(motion->num_joints());
-  a.set_num_classes(3);
-  EXPECT_OK(CompleteArchitecture(&a));
-  for (const char* l : {"a", "b", "c"}) b.card.add_label_names(l);
-  for (const std::string& j : motion->joint_names) b.card.add_joint_names(j);
-  b.card.set_frame_rate(60);
-  Motion at60 = ResampleMotion(*motion, 60);
-  const Motion* ms[] = {&at60};
-  auto stats = FitNormalization(ms, *DefaultStatsLayout(motion->joint_names, BodyFrame::kBodyFrame));
-  EXPECT_OK(stats);
-  b.stats = *stats;
-  StatsToProto(b.stats, b.card.mutable_normalization());
-  torch::manual_seed(1);
-  b.network = *CreateNetwork(a);
-  return b;
+  return testing::TinyCmuModel({.arch = arch});
 }
 
 TEST(PackageTest, SaveLoadRoundTripGivesTheSameOutputs) {

@@ -10,30 +10,14 @@
 #include "model/io/kinematics.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
 
 namespace dtfcn {
 namespace {
 
 namespace fs = std::filesystem;
 
-ModelBundle TinyBundle(uint64_t seed) {
-  static const Motion motion = *ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
-  ModelBundle b;
-  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
-  a.set_name("dtfcn");
-  a.set_channels(8);
-  a.set_num_joints(motion.num_joints());
-  a.set_num_classes(3);
-  EXPECT_OK(CompleteArchitecture(&a));
-  for (const char* l : {"a", "b", "c"}) b.card.add_label_names(l);
-  for (const std::string& j : motion.joint_names) b.card.add_joint_names(j);
-  b.card.set_frame_rate(60);
-  b.stats = *DefaultStatsLayout(motion.joint_names, BodyFrame::kBodyFrame);
-  StatsToProto(b.stats, b.card.mutable_normalization());
-  torch::manual_seed(seed);
-  b.network = *CreateNetwork(a);
-  return b;
-}
+ModelBundle TinyBundle(uint64_t seed) { return testing::TinyCmuModel({.seed = seed}); }
 
 class RepositoryTest : public ::testing::Test {
  protected:

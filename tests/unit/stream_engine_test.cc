@@ -9,32 +9,14 @@
 #include "model/package/servable.h"
 #include "model/util/random.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
 
 namespace dtfcn {
 namespace {
 
 ModelBundle Bundle(int kernel_width, double model_rate, int channels = 16) {
-  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
-  EXPECT_OK(motion);
-  ModelBundle b;
-  v1::ArchitectureConfig& a = *b.card.mutable_architecture();
-  a.set_name("dtfcn");
-  a.set_kernel_width(kernel_width);
-  a.set_channels(channels);
-  a.set_num_joints(motion->num_joints());
-  a.set_num_classes(4);
-  EXPECT_OK(CompleteArchitecture(&a));
-  for (const char* l : {"a", "b", "c", "d"}) b.card.add_label_names(l);
-  for (const std::string& j : motion->joint_names) b.card.add_joint_names(j);
-  b.card.set_frame_rate(model_rate);
-  Motion resampled = ResampleMotion(*motion, model_rate);
-  const Motion* ms[] = {&resampled};
-  b.stats = *FitNormalization(ms, *DefaultStatsLayout(motion->joint_names, BodyFrame::kBodyFrame));
-  StatsToProto(b.stats, b.card.mutable_normalization());
-  torch::manual_seed(kernel_width * 7 + 1);
-  b.network = *CreateNetwork(a);
-  b.network->module()->eval();
-  return b;
+  return testing::TinyCmuModel({.kernel_width = kernel_width, .channels = channels, .num_labels = 4,
+                                .frame_rate = model_rate, .seed = static_cast<uint64_t>(kernel_width * 7 + 1)});
 }
 
 Motion Take(int64_t frames) {

@@ -1,0 +1,28 @@
+// Small untrained models on the CMU skeleton for tests that exercise the
+// plumbing (packages, repository, streaming, server), not accuracy.
+#ifndef DTFCN_TESTS_UNIT_TEST_MODELS_H_
+#define DTFCN_TESTS_UNIT_TEST_MODELS_H_
+
+#include <cstdint>
+#include <string>
+
+#include "model/package/package.h"
+
+namespace dtfcn::testing {
+
+struct TinyModelOptions {
+  std::string arch = "dtfcn";
+  int kernel_width = 0;  // 0 = the architecture's default
+  int channels = 8;
+  int num_labels = 3;    // named l0, l1, ...
+  double frame_rate = 60;
+  uint64_t seed = 1;
+};
+
+// A randomly initialised network (in eval mode) with a complete card: the
+// 31 CMU joints of 01_01.bvh, normalisation fitted on that take at the model's rate.
+ModelBundle TinyCmuModel(const TinyModelOptions& options = {});
+
+}  // namespace dtfcn::testing
+
+#endif  // DTFCN_TESTS_UNIT_TEST_MODELS_H_
