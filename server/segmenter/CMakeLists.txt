@@ -1,5 +1,5 @@
 # dtfcn-server: the Segmenter service over the model repository.
-add_library(dtfcn_segmenter segmenter_service.cc)
+add_library(dtfcn_segmenter segmenter_service.cc stream_reactor.cc stream_scheduler.cc)
 target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc)
 
 add_executable(dtfcn-server server_main.cc)

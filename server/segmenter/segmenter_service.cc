@@ -71,8 +71,8 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterL
 }
 
 SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics,
-                                   SegmenterLimits limits)
-    : repository_(repository), pool_(pool), metrics_(metrics), limits_(limits) {}
+                                   SegmenterLimits limits, StreamLimits stream_limits)
+    : repository_(repository), pool_(pool), metrics_(metrics), limits_(limits), stream_limits_(stream_limits) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
                                          v1::SegmentResponse* response, std::string* model, int64_t* version) {
@@ -133,13 +133,15 @@ grpc::ServerUnaryReactor* SegmenterService::Segment(grpc::CallbackServerContext*
 
 grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* SegmenterService::StreamSegment(
     grpc::CallbackServerContext* context) {
-  // Live sessions come with the streaming front end; until then say so clearly.
-  class NotYet : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
-   public:
-    NotYet() { Finish(grpc::Status(grpc::StatusCode::UNIMPLEMENTED, "StreamSegment is not served yet")); }
-    void OnDone() override { delete this; }
-  };
-  return new NotYet;
+  if (draining_) {
+    class Refuse : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
+     public:
+      Refuse() { Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down")); }
+      void OnDone() override { delete this; }
+    };
+    return new Refuse;
+  }
+  return new StreamReactor(context, repository_, &scheduler_, metrics_, &sessions_, stream_limits_);
 }
 
 grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,

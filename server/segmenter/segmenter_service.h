@@ -12,6 +12,8 @@
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
 #include "server/common/work_pool.h"
+#include "server/segmenter/stream_reactor.h"
+#include "server/segmenter/stream_scheduler.h"
 
 namespace dtfcn::server {
 
@@ -27,7 +29,8 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterL
 
 class SegmenterService final : public v1::Segmenter::CallbackService {
  public:
-  SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics, SegmenterLimits limits);
+  SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics, SegmenterLimits limits,
+                   StreamLimits stream_limits = {});
 
   grpc::ServerUnaryReactor* Segment(grpc::CallbackServerContext* context, const v1::SegmentRequest* request,
                                     v1::SegmentResponse* response) override;
@@ -50,6 +53,9 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   WorkPool* pool_;
   ServerMetrics* metrics_;
   SegmenterLimits limits_;
+  StreamLimits stream_limits_;
+  StreamScheduler scheduler_;
+  std::atomic<int> sessions_{0};
   std::atomic<bool> draining_{false};
 };
 

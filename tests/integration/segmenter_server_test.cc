@@ -215,6 +215,101 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   EXPECT_NE(page.find("dtfcn_build_info"), std::string::npos);
 }
 
+struct StreamResult {
+  grpc::Status status;
+  std::vector<std::string> labels;  // by frame
+  std::vector<v1::SegmentEvent> events;
+  int64_t lookahead = 0;
+};
+
+// Streams `motion` in chunks of random size while another thread reads.
+StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_t seed, bool out_of_order = false,
+                        bool skip_config = false) {
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  auto stream = stub->StreamSegment(&ctx);
+  StreamResult result;
+  std::thread reader([&] {
+    v1::StreamSegmentResponse r;
+    while (stream->Read(&r)) {
+      if (r.has_ready()) result.lookahead = r.ready().lookahead_frames();
+      if (r.has_labels()) {
+        EXPECT_EQ(r.labels().first_frame(), static_cast<int64_t>(result.labels.size()));
+        for (const std::string& l : r.labels().labels()) result.labels.push_back(l);
+      }
+      if (r.has_event()) result.events.push_back(r.event());
+    }
+  });
+  if (!skip_config) {
+    v1::StreamSegmentRequest config;
+    config.mutable_config()->set_model("walker");
+    for (const std::string& j : motion.joint_names) config.mutable_config()->add_joint_names(j);
+    config.mutable_config()->set_frame_rate(motion.frame_rate);
+    stream->Write(config);
+  }
+  const int64_t per_frame = int64_t{motion.num_joints()} * 3;
+  uint64_t state = seed;
+  int64_t sent = 0;
+  while (sent < motion.num_frames) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const int64_t n = std::min<int64_t>(1 + static_cast<int64_t>((state >> 33) % 200), motion.num_frames - sent);
+    v1::StreamSegmentRequest chunk;
+    chunk.mutable_frames()->set_first_frame(out_of_order && sent > 0 ? sent + 5 : sent);
+    chunk.mutable_frames()->mutable_positions()->Assign(motion.positions.begin() + sent * per_frame,
+                                                        motion.positions.begin() + (sent + n) * per_frame);
+    if (!stream->Write(chunk)) break;
+    sent += n;
+  }
+  stream->WritesDone();
+  reader.join();
+  result.status = stream->Finish();
+  return result;
+}
+
+TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_03.bvh"));
+  ASSERT_OK(motion);
+  motion->num_frames = 3000;  // within the server's 4000-frame limit for Segment
+  motion->positions.resize(3000 * 31 * 3);
+  v1::SegmentRequest request;
+  request.set_model("walker");
+  request.mutable_motion()->mutable_positions()->Assign(motion->positions.begin(), motion->positions.end());
+  for (const std::string& j : motion->joint_names) request.mutable_motion()->add_joint_names(j);
+  request.mutable_motion()->set_frame_rate(motion->frame_rate);
+  v1::SegmentResponse offline;
+  ASSERT_TRUE(Segment(request, &offline).ok());
+  for (uint64_t seed : {1, 2}) {
+    StreamResult streamed = StreamTake(stub_.get(), *motion, seed);
+    ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
+    // 121 model frames at 60 Hz are 242.001 frames at the file's 120.0005 Hz, plus one to interpolate.
+    EXPECT_EQ(streamed.lookahead, 244);
+    EXPECT_EQ(streamed.labels, std::vector<std::string>(offline.frame_labels().begin(), offline.frame_labels().end()));
+    // CLOSE events rebuild Segment's segments.
+    std::vector<std::pair<int64_t, int64_t>> closes, segments;
+    for (const auto& e : streamed.events) {
+      if (e.kind() == v1::SegmentEvent::CLOSE) closes.emplace_back(e.segment().start_frame(), e.segment().end_frame());
+    }
+    for (const auto& s : offline.segments()) segments.emplace_back(s.start_frame(), s.end_frame());
+    EXPECT_EQ(closes, segments);
+  }
+}
+
+TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(motion);
+  StreamResult gap = StreamTake(stub_.get(), *motion, 3, /*out_of_order=*/true);
+  EXPECT_EQ(gap.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(gap.status.error_message().find("expected frame"), std::string::npos) << gap.status.error_message();
+  StreamResult no_config = StreamTake(stub_.get(), *motion, 4, false, /*skip_config=*/true);
+  EXPECT_EQ(no_config.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(no_config.status.error_message().find("config"), std::string::npos);
+  Motion renamed = *motion;
+  renamed.joint_names[0] = "Pelvis";
+  StreamResult missing = StreamTake(stub_.get(), renamed, 5);
+  EXPECT_EQ(missing.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(missing.status.error_message().find("Hips"), std::string::npos) << missing.status.error_message();
+}
+
 // Runs last (gtest keeps file order): SIGTERM drains and exits 0.
 TEST_F(SegmenterServerTest, ZzSigtermDrainsAndExitsZero) {
   EXPECT_EQ(server_->Stop(SIGTERM), 0) << server_->output();

@@ -1,0 +1,263 @@
+#include "server/segmenter/stream_reactor.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "server/common/status_util.h"
+
+namespace dtfcn::server {
+
+StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository,
+                             StreamScheduler* scheduler, ServerMetrics* metrics, std::atomic<int>* sessions,
+                             StreamLimits limits)
+    : context_(context),
+      repository_(repository),
+      scheduler_(scheduler),
+      metrics_(metrics),
+      sessions_(sessions),
+      limits_(limits) {
+  absl::MutexLock lock(&mu_);
+  if (sessions_->fetch_add(1) >= limits_.max_sessions) {
+    sessions_->fetch_sub(1);
+    FinishOnce(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            absl::StrCat("the server already has ", limits_.max_sessions, " live sessions")));
+    return;
+  }
+  counted_ = true;
+  metrics_->active_streams().Increment();
+  read_in_flight_ = true;
+  StartRead(&request_);
+}
+
+absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
+  auto served = repository_->Get(config.model(), config.version());
+  if (!served.ok()) return served.status();
+  if ((*served)->streaming == nullptr) {
+    return absl::FailedPreconditionError(absl::StrCat("model '", (*served)->name, "' version ", (*served)->version,
+                                                      " (", (*served)->servable->card().architecture().name(),
+                                                      ") cannot stream; only dtfcn models do"));
+  }
+  if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
+    return absl::InvalidArgumentError("config.frame_rate must be a positive number");
+  }
+  const v1::ModelCard& card = (*served)->servable->card();
+  std::vector<int> map(card.joint_names_size());
+  std::vector<std::string> missing;
+  for (int j = 0; j < card.joint_names_size(); ++j) {
+    auto it = std::find(config.joint_names().begin(), config.joint_names().end(), card.joint_names(j));
+    if (it == config.joint_names().end()) missing.push_back(card.joint_names(j));
+    map[j] = static_cast<int>(it - config.joint_names().begin());
+  }
+  if (!missing.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("config.joint_names lacks ", missing.size(),
+                                                   " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
+  }
+  served_ = *served;
+  joint_map_ = std::move(map);
+  input_joints_ = config.joint_names_size();
+  v1::StreamSegmentResponse ready;
+  v1::StreamReady* r = ready.mutable_ready();
+  r->set_model(served_->name);
+  r->set_version(served_->version);
+  for (const std::string& label : card.label_names()) r->add_label_names(label);
+  // The model's lookahead at the stream's rate, plus one frame of resampling.
+  r->set_lookahead_frames(static_cast<int64_t>(
+      std::ceil(static_cast<double>(card.architecture().lookahead_frames()) * config.frame_rate() / card.frame_rate())) + 1);
+  Enqueue(std::move(ready));
+  return absl::OkStatus();
+}
+
+absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
+  if (chunk.first_frame() != frames_in_) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk starts at frame ", chunk.first_frame(), ", expected frame ",
+                                                   frames_in_, " (frames must arrive in order, once)"));
+  }
+  const int64_t per_frame = int64_t{input_joints_} * 3;
+  if (chunk.positions_size() % per_frame != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk has ", chunk.positions_size(), " values, not a multiple of ",
+                                                   input_joints_, " joints x 3"));
+  }
+  const int64_t n = chunk.positions_size() / per_frame;
+  if (n > limits_.max_chunk_frames) {
+    return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ",
+                                                     limits_.max_chunk_frames));
+  }
+  for (int i = 0; i < chunk.positions_size(); ++i) {
+    if (!std::isfinite(chunk.positions(i))) {
+      return absl::InvalidArgumentError(absl::StrCat("non-finite position in frame ", frames_in_ + i / per_frame,
+                                                     ", joint ", (i % per_frame) / 3));
+    }
+  }
+  const size_t model_joints = joint_map_.size();
+  for (int64_t f = 0; f < n; ++f) {
+    const float* in = chunk.positions().data() + f * per_frame;
+    for (size_t j = 0; j < model_joints; ++j) {
+      const float* p = in + joint_map_[j] * 3;
+      pending_.insert(pending_.end(), p, p + 3);
+    }
+  }
+  frames_in_ += n;
+  return absl::OkStatus();
+}
+
+void StreamReactor::OnReadDone(bool ok) {
+  std::unique_ptr<StreamSession> new_session;
+  bool wake = false;
+  {
+    absl::MutexLock lock(&mu_);
+    read_in_flight_ = false;
+    if (finished_) return;
+    if (!ok) {  // the client half-closed: flush the tail
+      if (served_ == nullptr) {
+        FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "stream ended before a config message"));
+        return;
+      }
+      input_done_ = true;
+      wake = true;
+    } else if (served_ == nullptr) {
+      absl::Status s = request_.has_config()
+                           ? Configure(request_.config())
+                           : absl::InvalidArgumentError("the first message of a stream must be a config");
+      if (!s.ok()) {
+        FinishOnce(ToGrpcStatus(s));
+        return;
+      }
+      new_session = std::make_unique<StreamSession>(served_->streaming, request_.config().frame_rate());
+    } else if (request_.has_frames()) {
+      absl::Status s = AcceptFrames(request_.frames());
+      if (!s.ok()) {
+        FinishOnce(ToGrpcStatus(s));
+        return;
+      }
+      wake = true;
+    } else {
+      FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "a second config message in one stream"));
+      return;
+    }
+  }
+  // Scheduler calls take its lock, which is held while it calls into us: never under mu_.
+  if (new_session != nullptr) {
+    scheduler_->Add(this, std::move(new_session));
+    absl::MutexLock lock(&mu_);
+    registered_ = true;
+  }
+  if (wake) scheduler_->Wake(this);
+  absl::MutexLock lock(&mu_);
+  MaybeReadMore();
+}
+
+void StreamReactor::FeedInput(StreamSession& session) {
+  absl::MutexLock lock(&mu_);
+  if (!pending_.empty()) {
+    session.Push(pending_);
+    pending_.clear();
+  }
+  if (input_done_ && !session.finished()) session.Finish();
+}
+
+void StreamReactor::AfterStep(StreamSession& session) {
+  absl::MutexLock lock(&mu_);
+  if (finished_) return;
+  std::vector<int> labels;
+  std::vector<float> confidence;
+  const int64_t first = session.TakeFinal(&labels, &confidence);
+  if (!labels.empty()) {
+    const v1::ModelCard& card = served_->servable->card();
+    v1::StreamSegmentResponse update;
+    v1::LabelUpdate* u = update.mutable_labels();
+    u->set_first_frame(first);
+    u->set_final(true);
+    for (size_t i = 0; i < labels.size(); ++i) {
+      u->add_labels(card.label_names(labels[i]));
+      u->add_confidences(confidence[i]);
+    }
+    Enqueue(std::move(update));
+    for (size_t i = 0; i < labels.size(); ++i) {
+      const int64_t frame = first + static_cast<int64_t>(i);
+      if (labels[i] != run_label_) {
+        if (run_label_ >= 0) CloseRun(frame);
+        run_label_ = labels[i];
+        run_start_ = frame;
+        run_confidence_ = 0;
+        v1::StreamSegmentResponse open;
+        open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
+        open.mutable_event()->mutable_segment()->set_label(card.label_names(run_label_));
+        open.mutable_event()->mutable_segment()->set_start_frame(frame);
+        Enqueue(std::move(open));
+      }
+      run_confidence_ += confidence[i];
+    }
+    metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
+  }
+  if (session.done() && !all_final_) {
+    all_final_ = true;
+    if (run_label_ >= 0) CloseRun(session.frames_final());
+    if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
+  }
+}
+
+void StreamReactor::CloseRun(int64_t end) {
+  v1::StreamSegmentResponse close;
+  v1::Segment* s = close.mutable_event()->mutable_segment();
+  close.mutable_event()->set_kind(v1::SegmentEvent::CLOSE);
+  s->set_label(served_->servable->card().label_names(run_label_));
+  s->set_start_frame(run_start_);
+  s->set_end_frame(end);
+  s->set_confidence(static_cast<float>(run_confidence_ / static_cast<double>(std::max<int64_t>(end - run_start_, 1))));
+  Enqueue(std::move(close));
+}
+
+void StreamReactor::Enqueue(v1::StreamSegmentResponse response) {
+  writes_.push_back(std::move(response));
+  if (!write_in_flight_) {
+    write_in_flight_ = true;
+    StartWrite(&writes_.front());
+  }
+}
+
+void StreamReactor::OnWriteDone(bool ok) {
+  absl::MutexLock lock(&mu_);
+  write_in_flight_ = false;
+  if (!ok) {
+    FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the client stopped reading"));
+    return;
+  }
+  writes_.pop_front();
+  if (!writes_.empty()) {
+    write_in_flight_ = true;
+    StartWrite(&writes_.front());
+  } else if (all_final_) {
+    FinishOnce(grpc::Status::OK);
+  }
+  MaybeReadMore();
+}
+
+void StreamReactor::MaybeReadMore() {
+  if (finished_ || input_done_ || read_in_flight_) return;
+  if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;  // back-pressure
+  read_in_flight_ = true;
+  StartRead(&request_);
+}
+
+void StreamReactor::FinishOnce(const grpc::Status& status) {
+  if (finished_) return;
+  finished_ = true;
+  Finish(status);
+}
+
+void StreamReactor::OnCancel() {
+  absl::MutexLock lock(&mu_);
+  FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
+}
+
+void StreamReactor::OnDone() {
+  if (registered_) scheduler_->Remove(this);
+  if (counted_) {
+    sessions_->fetch_sub(1);
+    metrics_->active_streams().Decrement();
+  }
+  delete this;
+}
+
+}  // namespace dtfcn::server

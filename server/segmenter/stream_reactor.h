@@ -1,0 +1,79 @@
+// One StreamSegment call: a config message, then frame chunks; final labels
+// and segment events go back as soon as the engine has them. Reads pause
+// while too many responses wait to be written, so a slow reader cannot make
+// the server buffer without bound.
+#ifndef DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
+#define DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
+
+#include <atomic>
+#include <deque>
+#include <memory>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/synchronization/mutex.h"
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "model/repository/repository.h"
+#include "server/common/metrics.h"
+#include "server/segmenter/stream_scheduler.h"
+
+namespace dtfcn::server {
+
+struct StreamLimits {
+  int max_sessions = 2000;
+  int max_pending_writes = 64;
+  int64_t max_chunk_frames = 1 << 16;
+};
+
+class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>,
+                            public StreamClient {
+ public:
+  StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
+                ServerMetrics* metrics, std::atomic<int>* sessions, StreamLimits limits);
+
+  void OnReadDone(bool ok) override;
+  void OnWriteDone(bool ok) override;
+  void OnCancel() override;
+  void OnDone() override;
+
+  void FeedInput(StreamSession& session) override;
+  void AfterStep(StreamSession& session) override;
+
+ private:
+  absl::Status Configure(const v1::StreamConfig& config);
+  absl::Status AcceptFrames(const v1::FrameChunk& chunk);
+  void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void CloseRun(int64_t end) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  grpc::CallbackServerContext* context_;
+  ModelRepository* repository_;
+  StreamScheduler* scheduler_;
+  ServerMetrics* metrics_;
+  std::atomic<int>* sessions_;
+  const StreamLimits limits_;
+  bool counted_ = false;   // holds a slot of *sessions_
+  bool registered_ = false;
+
+  v1::StreamSegmentRequest request_;  // the read in flight
+  absl::Mutex mu_;  // guards everything below
+  std::shared_ptr<const ServedVersion> served_ ABSL_GUARDED_BY(mu_);
+  std::vector<int> joint_map_ ABSL_GUARDED_BY(mu_);  // model joint -> input joint
+  int input_joints_ ABSL_GUARDED_BY(mu_) = 0;
+  int64_t frames_in_ ABSL_GUARDED_BY(mu_) = 0;
+  std::vector<float> pending_ ABSL_GUARDED_BY(mu_);  // model-order positions not yet pushed
+  bool input_done_ ABSL_GUARDED_BY(mu_) = false;
+  bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
+  std::deque<v1::StreamSegmentResponse> writes_ ABSL_GUARDED_BY(mu_);
+  bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
+  bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  bool all_final_ ABSL_GUARDED_BY(mu_) = false;
+  // The open run of one label, for segment events.
+  int run_label_ ABSL_GUARDED_BY(mu_) = -1;
+  int64_t run_start_ ABSL_GUARDED_BY(mu_) = 0;
+  double run_confidence_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
