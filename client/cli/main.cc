@@ -14,6 +14,7 @@
 #include "absl/flags/usage.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/data_commands.h"
+#include "client/cli/segment_command.h"
 #include "client/cli/train_commands.h"
 
 ABSL_FLAG(std::string, out, "", "synth: output dataset folder; train: model folder REPO/NAME to publish to");
@@ -49,7 +50,10 @@ ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
 ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
 ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
-ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION)");
+ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION); segment: model name");
+ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address");
+ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
+ABSL_FLAG(std::string, format, "table", "segment: table or json");
 
 namespace {
 
@@ -58,6 +62,8 @@ constexpr char kUsage[] = R"(dtfcn: motion-capture segmentation tool.
 Commands:
   synth --out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]
         generate a synthetic labelled dataset (BVH + segments + manifest.json)
+  segment FILE.bvh... [--server HOST:PORT] [--model NAME] [--format table|json]
+        segment recordings through a running dtfcn-server
   inspect FILE.bvh...   print skeleton, frame count and rate of BVH files
   dataset DIR           validate a dataset folder and print its label statistics
   train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]
@@ -135,6 +141,13 @@ int main(int argc, char** argv) {
     }
   } else if (command == "eval") {
     status = dtfcn::cli::RunEval(absl::GetFlag(FLAGS_model), absl::GetFlag(FLAGS_data), std::cout);
+  } else if (command == "segment") {
+    dtfcn::cli::SegmentCommandOptions options;
+    options.server = absl::GetFlag(FLAGS_server);
+    options.model = absl::GetFlag(FLAGS_model);
+    options.version = absl::GetFlag(FLAGS_version);
+    options.format = absl::GetFlag(FLAGS_format);
+    status = dtfcn::cli::RunSegment(operands, options, std::cout);
   } else if (command == "inspect") {
     status = dtfcn::cli::RunInspect(operands, std::cout);
   } else if (command == "dataset") {

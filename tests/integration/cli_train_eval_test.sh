@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The offline pipeline through the real `dtfcn` binary: synth -> train (CV +
 # publish) -> eval of the published package; and the errors a user sees.
-#   cli_train_eval_test.sh DTFCN_BINARY
+# Then `dtfcn segment` against a real dtfcn-server serving the published model.
+#   cli_train_eval_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY
 set -euo pipefail
 dtfcn=$1
+server=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
@@ -33,4 +35,24 @@ if "$dtfcn" train --data "$work/data" --arch transformer 2>"$work/err.txt"; then
 grep -q "unknown architecture 'transformer'" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 if "$dtfcn" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "negative lr accepted"; fi
 grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
-echo "cli train/eval: all checks passed"
+# segment through a real server on a free port.
+"$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
+pid=$!
+trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
+for _ in $(seq 1 100); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
+port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
+[[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
+cmu=/usr/share/assimp/models/BVH/01_01.bvh
+"$dtfcn" segment "$cmu" --server "127.0.0.1:$port" >"$work/segment.txt"
+grep -q "01_01.bvh: 2752 frames, model walker version 2" "$work/segment.txt" || fail "segment: $(head -3 "$work/segment.txt")"
+grep -q "confidence" "$work/segment.txt" || fail "no segment table"
+"$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json >"$work/segment.json"
+/usr/bin/python3 -c "import json,sys; r=json.load(open(sys.argv[1]))['result']; assert r['segments'][-1]['end_frame']=='2752', r['segments'][-1]" \
+  "$work/segment.json" || fail "json output: $(head -c 300 "$work/segment.json")"
+if "$dtfcn" segment /usr/share/assimp/models/BVH/Boxing_Toes.bvh --server "127.0.0.1:$port" 2>"$work/err.txt"; then
+  fail "a take with another skeleton was accepted"
+fi
+grep -q "lacks .* joint(s) the model needs" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+if "$dtfcn" segment "$cmu" --server 127.0.0.1:1 2>"$work/err.txt"; then fail "no server, yet success"; fi
+grep -q "is dtfcn-server running" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+echo "cli train/eval/segment: all checks passed"
