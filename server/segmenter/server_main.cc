@@ -40,6 +40,7 @@ ABSL_FLAG(int, intra_op_threads, 1, "LibTorch threads per forward pass");
 ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
+ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_EXHAUSTED");
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
@@ -52,6 +53,7 @@ struct Options {
   std::string model_repository, host, version_policy, tls_cert, tls_key, tls_client_ca;
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
   int max_message_mb = 256;
+  int max_streams = 2000;
   double poll_seconds = 5, drain_seconds = 10;
   int64_t max_frames = 0;
 };
@@ -91,7 +93,8 @@ absl::Status Run(const Options& o) {
   ASSIGN_OR_RETURN(std::unique_ptr<ModelRepository> repository, ModelRepository::Create(repo_options));
 
   WorkPool pool(o.inference_threads, o.max_queued);
-  SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames});
+  SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
+                           StreamLimits{.max_sessions = o.max_streams});
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -166,6 +169,7 @@ int main(int argc, char** argv) {
   o.max_frames = absl::GetFlag(FLAGS_max_frames);
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);
   o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
+  o.max_streams = absl::GetFlag(FLAGS_max_streams);
   o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   o.tls_key = absl::GetFlag(FLAGS_tls_key);
   o.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
