@@ -17,6 +17,8 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
@@ -147,6 +149,10 @@ absl::Status Run(const Options& o) {
 }  // namespace dtfcn::server
 
 int main(int argc, char** argv) {
+  // --help lists the flags of this file (absl matches the file name to the binary's otherwise).
+  absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
+    return absl::EndsWith(file, "server/segmenter/server_main.cc");
+  }});
   absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
   absl::ParseCommandLine(argc, argv);
   // Signals are taken synchronously by the main loop; block them before any thread starts.
