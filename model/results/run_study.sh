@@ -15,6 +15,7 @@ dtfcn=${DTFCN:-$src/build/client/cli/dtfcn}
 data=${DATA:-$src/build/study/synth70}
 ckpt=${CKPT:-$src/build/study/ckpt}
 what=${1:-all}
+dtfcn=$(realpath -m "$dtfcn"); data=$(realpath -m "$data"); ckpt=$(realpath -m "$ckpt")
 
 [[ -f "$data/manifest.json" ]] || "$dtfcn" synth --out "$data" --sequences 70 --seed 1 >/dev/null
 
@@ -28,8 +29,9 @@ run() {
   fi
   echo "study: $name ($*) started $(date -u +%FT%TZ)"
   local start=$SECONDS
-  "$dtfcn" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$out/$name.json.tmp" "$@" \
-    >"$out/$name.log" 2>&1
+  # Relative names, so that the logs name no path of this machine.
+  (cd "$out" && "$dtfcn" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$name.json.tmp" "$@" \
+    >"$name.log" 2>&1)
   mv "$out/$name.json.tmp" "$out/$name.json"
   echo "study: $name finished in $((SECONDS - start)) s"
 }
