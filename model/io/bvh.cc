@@ -96,6 +96,11 @@ class Lexer {
   absl::Status ErrorAt(int64_t line, int64_t col, absl::string_view message) const {
     return absl::InvalidArgumentError(absl::StrCat(source_, ":", line, ":", col, ": ", message));
   }
+  // A size over one of the BvhReadOptions limits: RESOURCE_EXHAUSTED.
+  absl::Status LimitError(absl::string_view message) const { return LimitErrorAt(token_line_, token_col_, message); }
+  absl::Status LimitErrorAt(int64_t line, int64_t col, absl::string_view message) const {
+    return absl::ResourceExhaustedError(absl::StrCat(source_, ":", line, ":", col, ": ", message));
+  }
   static std::string Got(absl::string_view token) {
     if (token.empty()) return ", got end of file";
     if (token.size() > 40) token = token.substr(0, 40);
@@ -167,7 +172,7 @@ class Parser {
  private:
   absl::Status ParseJoint(int parent, int depth) {
     if (depth > options_.max_depth) {
-      return lex_.Error(absl::StrCat("hierarchy deeper than ", options_.max_depth, " joints"));
+      return lex_.LimitError(absl::StrCat("hierarchy deeper than ", options_.max_depth, " joints"));
     }
     absl::string_view name = lex_.RestOfLine();
     bool brace_on_name_line = false;
@@ -184,7 +189,7 @@ class Parser {
       return lex_.Error(absl::StrCat("duplicate joint name '", name, "'"));
     }
     if (static_cast<int>(clip_.skeleton.joints.size()) >= options_.max_joints) {
-      return lex_.Error(absl::StrCat("more than ", options_.max_joints, " joints"));
+      return lex_.LimitError(absl::StrCat("more than ", options_.max_joints, " joints"));
     }
     const int index = static_cast<int>(clip_.skeleton.joints.size());
     clip_.skeleton.joints.push_back(BvhJoint{.name = std::string(name), .parent = parent, .offset = {}, .channels = {}, .first_channel = 0, .end_site = std::nullopt});
@@ -276,12 +281,12 @@ class Parser {
       return lex_.Error(absl::StrCat("expected a non-negative frame count", Lexer::Got(token)));
     }
     if (header_frames > options_.max_frames) {
-      return lex_.Error(absl::StrCat("Frames: ", header_frames, " exceeds the limit of ",
+      return lex_.LimitError(absl::StrCat("Frames: ", header_frames, " exceeds the limit of ",
                                      options_.max_frames, " frames"));
     }
     const int channels = clip_.skeleton.num_channels;
     if (channels > 0 && header_frames > options_.max_values / channels) {
-      return lex_.Error(absl::StrCat("Frames: ", header_frames, " x ", channels,
+      return lex_.LimitError(absl::StrCat("Frames: ", header_frames, " x ", channels,
                                      " channels exceeds the limit of ", options_.max_values,
                                      " values"));
     }
@@ -375,7 +380,7 @@ class Parser {
         ++clip_.num_frames;
         if (clip_.num_frames > options_.max_frames ||
             clip_.num_frames * channels > options_.max_values) {
-          return lex_.ErrorAt(line, 1, absl::StrCat("more than ", options_.max_frames,
+          return lex_.LimitErrorAt(line, 1, absl::StrCat("more than ", options_.max_frames,
                                                     " frames (or ", options_.max_values,
                                                     " values)"));
         }

@@ -2,8 +2,9 @@
 //
 // The reader accepts any channel order per joint, position channels on any
 // joint, tabs/spaces/CRLF, scientific notation and zero-length bones. Every
-// error is INVALID_ARGUMENT with "<source>:<line>:<column>: <what was expected>".
-// Sizes are checked against limits before anything is allocated for them.
+// error reads "<source>:<line>:<column>: <what was expected>": malformed text
+// is INVALID_ARGUMENT, a size over a BvhReadOptions limit RESOURCE_EXHAUSTED
+// (checked before anything is allocated for it).
 #ifndef DTFCN_MODEL_IO_BVH_H_
 #define DTFCN_MODEL_IO_BVH_H_
 

@@ -36,15 +36,8 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterL
     BvhReadOptions options;
     options.max_frames = limits.max_frames;
     options.max_joints = limits.max_joints;
-    auto clip = ParseBvh(proto.bvh(), name, options);
-    if (!clip.ok()) {
-      if (absl::StrContains(clip.status().message(), "exceeds the limit") ||
-          absl::StrContains(clip.status().message(), "more than")) {
-        return absl::ResourceExhaustedError(clip.status().message());
-      }
-      return clip.status();
-    }
-    return ForwardKinematics(*clip);
+    ASSIGN_OR_RETURN(BvhClip clip, ParseBvh(proto.bvh(), name, options));
+    return ForwardKinematics(clip);
   }
   Motion motion;
   motion.joint_names.assign(proto.joint_names().begin(), proto.joint_names().end());

@@ -16,7 +16,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                                       .max_values = 1 << 20};
   auto clip = dtfcn::ParseBvh(text, "fuzz.bvh", options);
   if (!clip.ok()) {
-    if (clip.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
+    if (clip.status().code() != absl::StatusCode::kInvalidArgument &&
+        clip.status().code() != absl::StatusCode::kResourceExhausted) {
+      std::abort();
+    }
     return 0;
   }
   auto motion = dtfcn::ForwardKinematics(*clip);

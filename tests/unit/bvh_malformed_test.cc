@@ -1,7 +1,9 @@
-// Malformed BVH input: every case is INVALID_ARGUMENT with a message naming
-// the source, line and column, and what was expected. None may crash.
+// Malformed BVH input: every case is INVALID_ARGUMENT (RESOURCE_EXHAUSTED for
+// sizes over a limit) with a message naming the source, line and column, and
+// what was expected. None may crash.
 #include <string>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
 #include "gtest/gtest.h"
@@ -46,7 +48,10 @@ struct BadCase {
   const char* message;   // substring of the error
   const char* location;  // "line:col" expected after "bad.bvh:", or "" to skip
   BvhReadOptions options = {};
+  absl::StatusCode code = absl::StatusCode::kInvalidArgument;  // sizes over a limit: kResourceExhausted
 };
+
+constexpr absl::StatusCode kLimit = absl::StatusCode::kResourceExhausted;
 
 void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
 
@@ -56,7 +61,7 @@ TEST_P(BvhMalformedTest, RefusedWithClearError) {
   const BadCase& c = GetParam();
   auto clip = ParseBvh(c.text, "bad.bvh", c.options);
   ASSERT_FALSE(clip.ok()) << c.name;
-  EXPECT_EQ(clip.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(clip.status().code(), c.code);
   const std::string message(clip.status().message());
   EXPECT_NE(message.find(c.message), std::string::npos) << "got: " << message;
   EXPECT_EQ(message.rfind("bad.bvh:", 0), 0u) << message;
@@ -102,13 +107,13 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"NegativeFrames", Replace("Frames: 2", "Frames: -3"), "non-negative frame count", "17:9"},
         BadCase{"DuplicateJoint", Replace("JOINT Chest", "JOINT Hips"), "duplicate joint name 'Hips'", "6:9"},
         BadCase{"AbsurdFrameCount", Replace("Frames: 2", "Frames: 99999999999"),
-                "exceeds the limit of 16777216 frames", "17:9"},
+                "exceeds the limit of 16777216 frames", "17:9", {}, kLimit},
         BadCase{"AbsurdValueCount", Replace("Frames: 2", "Frames: 1000"), "exceeds the limit of 100 values", "",
-                BvhReadOptions{.max_values = 100}},
+                BvhReadOptions{.max_values = 100}, kLimit},
         BadCase{"HeaderOverFrameLimit", kValid, "Frames: 2 exceeds the limit of 1 frames", "17:9",
-                BvhReadOptions{.max_frames = 1}},
+                BvhReadOptions{.max_frames = 1}, kLimit},
         BadCase{"RowsOverFrameLimit", Replace("Frames: 2", "Frames: 1"), "more than 1 frames", "20:1",
-                BvhReadOptions{.max_frames = 1}},
+                BvhReadOptions{.max_frames = 1}, kLimit},
         BadCase{"ChannelCountTooLarge", Replace("CHANNELS 3", "CHANNELS 7"), "channel count must be 0..6", "9:14"},
         BadCase{"ChannelCountNotNumber", Replace("CHANNELS 3", "CHANNELS three"), "expected channel count", "9:14"},
         BadCase{"ChannelListedTwice", Replace("CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 3 Zrotation Zrotation Yrotation"),
@@ -124,8 +129,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "expected OFFSET Z value, got 'CHANNELS'", "9:5"},
         BadCase{"BraceInJointName", Replace("JOINT Chest", "JOINT Ch{est"), "joint name 'Ch{est' contains a brace", "6:9"},
         BadCase{"EmptyJointName", Replace("JOINT Chest", "JOINT"), "expected a joint name", ""},
-        BadCase{"TooDeep", Nested(200), "hierarchy deeper than 128 joints", ""},
-        BadCase{"TooManyJoints", kValid, "more than 1 joints", "6:9", BvhReadOptions{.max_joints = 1}}),
+        BadCase{"TooDeep", Nested(200), "hierarchy deeper than 128 joints", "", {}, kLimit},
+        BadCase{"TooManyJoints", kValid, "more than 1 joints", "6:9", BvhReadOptions{.max_joints = 1}, kLimit}),
     [](const auto& info) { return std::string(info.param.name); });
 
 TEST(BvhMalformedTest, DeepButAllowedHierarchyParses) {
