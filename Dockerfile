@@ -17,4 +17,7 @@ COPY --from=build /opt/dtfcn /opt/dtfcn
 ENV PATH=/opt/dtfcn/bin:$PATH
 USER dtfcn
 WORKDIR /var/lib/dtfcn
-ENTRYPOINT ["dtfcn"]
+# gRPC and Prometheus /metrics. The model repository is a mounted volume.
+EXPOSE 8500 9090
+ENTRYPOINT ["dtfcn-server"]
+CMD ["--model_repository=/models", "--host=0.0.0.0", "--port=8500", "--metrics_port=9090"]
