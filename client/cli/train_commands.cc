@@ -48,24 +48,18 @@ absl::Status RunTrain(const TrainCommandOptions& options, std::ostream& out) {
     }
     return true;
   };
-  // The final fit reports as fold == folds.
-  ProgressCallback wrapped = [&](const EpochReport& r) {
-    EpochReport copy = r;
-    if (copy.fold < 0) copy.fold = copy.folds;
-    return progress(copy);
-  };
   if (options.only_fold > 0) {
     if (options.only_fold > train.training.folds()) {
       return absl::InvalidArgumentError(absl::StrCat("--fold must be 1..", train.training.folds()));
     }
-    ASSIGN_OR_RETURN(v1::FoldResult fold, RunFold(dataset, train, options.only_fold - 1, wrapped));
+    ASSIGN_OR_RETURN(v1::FoldResult fold, RunFold(dataset, train, options.only_fold - 1, progress));
     v1::CrossValidation cv;
     *cv.add_folds() = fold;
     AggregateFolds(&cv);
     out << "\n" << FormatCrossValidation(cv);
     return absl::OkStatus();
   }
-  ASSIGN_OR_RETURN(CrossValidationOutcome outcome, RunCrossValidation(dataset, train, wrapped));
+  ASSIGN_OR_RETURN(CrossValidationOutcome outcome, RunCrossValidation(dataset, train, progress));
   out << "\n" << FormatCrossValidation(outcome.cross_validation);
   if (!options.results_json.empty()) {
     std::string json;

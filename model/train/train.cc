@@ -35,31 +35,34 @@ double TrainingRate(const Dataset& dataset, const TrainOptions& options) {
   return options.frame_rate > 0 ? options.frame_rate : dataset.frame_rate;
 }
 
-std::vector<Example> Encode(const Dataset& dataset, const std::vector<int>& indices, const NormalizationStats& stats,
-                            double rate) {
+// The sequences `indices` of the dataset at the training rate.
+std::vector<Motion> Resampled(const Dataset& dataset, const std::vector<int>& indices, double rate) {
+  std::vector<Motion> motions;
+  motions.reserve(indices.size());
+  for (int i : indices) motions.push_back(ResampleMotion(dataset.sequences[i].motion, rate));
+  return motions;
+}
+
+// `motions` are the sequences `indices`, already at `rate`.
+std::vector<Example> Encode(const Dataset& dataset, const std::vector<int>& indices, const std::vector<Motion>& motions,
+                            const NormalizationStats& stats, double rate) {
   std::vector<Example> examples;
   examples.reserve(indices.size());
-  for (int i : indices) {
-    const LabeledSequence& seq = dataset.sequences[i];
-    Motion motion = ResampleMotion(seq.motion, rate);
-    MotionImage image = EncodeMotion(motion, stats);
+  for (size_t k = 0; k < indices.size(); ++k) {
+    MotionImage image = EncodeMotion(motions[k], stats);
     Example e;
     e.image = torch::from_blob(image.data.data(), {3, image.joints, image.frames}, torch::kFloat32).clone();
-    e.labels = ResampleLabels(seq.labels, dataset.frame_rate, rate, motion.num_frames);
+    e.labels = ResampleLabels(dataset.sequences[indices[k]].labels, dataset.frame_rate, rate, motions[k].num_frames);
     examples.push_back(std::move(e));
   }
   return examples;
 }
 
-absl::StatusOr<NormalizationStats> FitStats(const Dataset& dataset, const std::vector<int>& indices,
-                                            const TrainOptions& options, double rate) {
-  std::vector<Motion> resampled;
-  resampled.reserve(indices.size());
-  for (int i : indices) resampled.push_back(ResampleMotion(dataset.sequences[i].motion, rate));
+absl::StatusOr<NormalizationStats> FitStats(const std::vector<Motion>& motions, const std::vector<std::string>& joints,
+                                            const TrainOptions& options) {
   std::vector<const Motion*> pointers;
-  for (const Motion& m : resampled) pointers.push_back(&m);
-  ASSIGN_OR_RETURN(NormalizationStats layout,
-                   DefaultStatsLayout(dataset.sequences.front().motion.joint_names, options.body_frame));
+  for (const Motion& m : motions) pointers.push_back(&m);
+  ASSIGN_OR_RETURN(NormalizationStats layout, DefaultStatsLayout(joints, options.body_frame));
   return FitNormalization(pointers, std::move(layout));
 }
 
@@ -318,9 +321,11 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   options.architecture = arch;
 
   const double rate = TrainingRate(dataset, options);
-  ASSIGN_OR_RETURN(NormalizationStats stats, FitStats(dataset, train, options, rate));
-  const std::vector<Example> train_set = Encode(dataset, train, stats, rate);
-  const std::vector<Example> test_set = Encode(dataset, test, stats, rate);
+  const std::vector<Motion> train_motions = Resampled(dataset, train, rate);
+  ASSIGN_OR_RETURN(NormalizationStats stats,
+                   FitStats(train_motions, dataset.sequences.front().motion.joint_names, options));
+  const std::vector<Example> train_set = Encode(dataset, train, train_motions, stats, rate);
+  const std::vector<Example> test_set = Encode(dataset, test, Resampled(dataset, test, rate), stats, rate);
   const int num_classes = dataset.labels.size();
   // Noisy labels are drawn once per fold and sequence; test labels stay clean.
   std::vector<std::vector<int>> train_labels;
@@ -340,6 +345,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   torch::optim::Adam optimizer(module.parameters(),
                                torch::optim::AdamOptions(tp.learning_rate()).weight_decay(tp.weight_decay()));
 
+  const int report_fold = fold < 0 ? tp.folds() : fold;  // EpochReport: the final fit is fold == folds
   const std::string signature = CheckpointSignature(options, dataset, fold);
   History history;
   int done = 0;
@@ -348,7 +354,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
     fs::create_directories(options.checkpoint_dir, ec);
     ASSIGN_OR_RETURN(done, LoadCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, &history));
     if (done > 0 && progress) {
-      progress({fold, tp.folds(), done, tp.epochs(), history.loss.back(), history.accuracy.back(),
+      progress({report_fold, tp.folds(), done, tp.epochs(), history.loss.back(), history.accuracy.back(),
                 history.seconds.back(), /*resumed=*/true});
     }
   }
@@ -385,7 +391,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
       if (!options.checkpoint_dir.empty()) {
         RETURN_IF_ERROR(SaveCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, epoch, history));
       }
-      if (progress && !progress({fold, tp.folds(), epoch, tp.epochs(), history.loss.back(), history.accuracy.back(),
+      if (progress && !progress({report_fold, tp.folds(), epoch, tp.epochs(), history.loss.back(), history.accuracy.back(),
                                  seconds, false})) {
         return absl::CancelledError(absl::StrCat("stopped after epoch ", epoch));
       }
@@ -497,7 +503,8 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
     positions.push_back(static_cast<int>(mapped.sequences.size()));
     mapped.sequences.push_back(std::move(seq));
   }
-  const std::vector<Example> examples = Encode(mapped, positions, bundle.stats, bundle.card.frame_rate());
+  const double rate = bundle.card.frame_rate();
+  const std::vector<Example> examples = Encode(mapped, positions, Resampled(mapped, positions, rate), bundle.stats, rate);
   try {
     return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);
   } catch (const c10::Error& e) {
