@@ -58,11 +58,11 @@ fi
 
 if [[ $what == fig5 || $what == all ]]; then
   # Fig. 5: label noise 0-80 % for receptive fields 32, 243, 1024 (w = 2, 3, 4);
-  # 7 folds x 30 epochs at 30 Hz with 64 channels to fit the compute budget.
+  # 3 folds x 30 epochs at 30 Hz with 64 channels to fit the compute budget.
   for w in 2 3 4; do
     for noise in 0 20 40 60 80; do
       run fig5_w${w}_noise$noise --arch dtfcn --kernel_width $w --channels 64 --train_fps 30 \
-        --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 7 --epochs 30
+        --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 3 --epochs 30
     done
   done
 fi

@@ -165,6 +165,24 @@ int64_t StreamSession::TakeFinal(std::vector<int>* labels, std::vector<float>* c
   return first;
 }
 
+int64_t StreamSession::Provisional(std::vector<int>* labels, std::vector<float>* confidence) const {
+  labels->clear();
+  confidence->clear();
+  if (finished_ || caller_final_ == input_frames_) return caller_final_;
+  StreamSession ended(*this);
+  ended.Finish();
+  StreamSession* one[] = {&ended};
+  AdvanceSessions(one);
+  std::vector<int> all_labels;
+  std::vector<float> all_confidence;
+  const int64_t first = ended.TakeFinal(&all_labels, &all_confidence);
+  // `ended` also returns this session's final frames not yet taken; skip them.
+  const int64_t skip = caller_final_ - first;
+  labels->assign(all_labels.begin() + skip, all_labels.end());
+  confidence->assign(all_confidence.begin() + skip, all_confidence.end());
+  return caller_final_;
+}
+
 bool StreamSession::done() const { return finished_ && caller_final_ == input_frames_ && out_labels_.empty(); }
 
 int64_t StreamSession::buffered_floats() const {

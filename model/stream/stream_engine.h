@@ -56,7 +56,6 @@ class StreamSession {
  public:
   StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate);
   ~StreamSession();
-  StreamSession(const StreamSession&) = delete;
   StreamSession& operator=(const StreamSession&) = delete;
 
   // Appends frames of positions [n, J, 3] in the model's joint order.
@@ -71,6 +70,13 @@ class StreamSession {
   int64_t TakeFinal(std::vector<int>* labels, std::vector<float>* confidence,
                     std::vector<float>* probabilities = nullptr);
 
+  // Labels of the frames received but not final yet (from frames_final() on,
+  // after TakeFinal): what offline segmentation of the take so far gives
+  // them, i.e. as if the stream ended now. Computes the lookahead cone on a
+  // copy of the session (about a receptive-field window of work), so callers
+  // should ask at a bounded rate. Returns the index of the first frame.
+  int64_t Provisional(std::vector<int>* labels, std::vector<float>* confidence) const;
+
   int64_t frames_received() const { return input_frames_; }
   int64_t frames_final() const { return caller_final_; }
   bool finished() const { return finished_; }
@@ -84,6 +90,7 @@ class StreamSession {
  private:
   friend void AdvanceSessions(std::span<StreamSession* const> sessions);
   struct LayerState;
+  StreamSession(const StreamSession&) = default;  // for Provisional()
   void ResampleAvailable();
   void EmitCallerFrames();
 

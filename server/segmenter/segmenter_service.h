@@ -43,6 +43,10 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
 
   // New calls get UNAVAILABLE once draining.
   void StartDraining() { draining_ = true; }
+  // Live StreamSegment sessions.
+  int live_streams() const { return sessions_.load(); }
+  // Ends every open stream with UNAVAILABLE (at the end of the grace period).
+  void StopStreams() { scheduler_.StopAll(); }
 
  private:
   // Runs the whole Segment request on a pool thread.

@@ -4,10 +4,9 @@
 //
 // SIGTERM/SIGINT: health goes NOT_SERVING, new calls get UNAVAILABLE,
 // running calls get --drain_seconds to finish, then the process exits 0.
-#include <signal.h>
-
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -28,6 +27,7 @@
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
+#include "server/common/stop_signal.h"
 #include "server/common/work_pool.h"
 #include "server/segmenter/segmenter_service.h"
 
@@ -43,7 +43,8 @@ ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EX
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
 ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_EXHAUSTED");
-ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM");
+ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
+ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
@@ -56,7 +57,7 @@ struct Options {
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
   int max_message_mb = 256;
   int max_streams = 2000;
-  double poll_seconds = 5, drain_seconds = 10;
+  double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
   int64_t max_frames = 0;
 };
 
@@ -96,7 +97,8 @@ absl::Status Run(const Options& o) {
 
   WorkPool pool(o.inference_threads, o.max_queued);
   SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
-                           StreamLimits{.max_sessions = o.max_streams});
+                           StreamLimits{.max_sessions = o.max_streams,
+                                        .idle_timeout = absl::Seconds(o.stream_idle_seconds)});
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -120,14 +122,7 @@ absl::Status Run(const Options& o) {
             << metrics->port() << "/metrics, models from " << o.model_repository << std::endl;
 
   // Health follows the repository; SIGTERM or SIGINT ends the loop.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  timespec tick{0, 200'000'000};
-  while (true) {
-    const int sig = sigtimedwait(&signals, nullptr, &tick);
-    if (sig == SIGTERM || sig == SIGINT) break;
+  while (!WaitForStopSignal(absl::Milliseconds(200))) {
     set_health(repository->AnyReady());
     for (const ModelStatus& m : repository->List()) {
       int64_t ready = 0;
@@ -138,8 +133,23 @@ absl::Status Run(const Options& o) {
   std::cout << "dtfcn-server: draining for up to " << o.drain_seconds << " s" << std::endl;
   set_health(false);
   service.StartDraining();
-  server->Shutdown(std::chrono::system_clock::now() +
-                   std::chrono::milliseconds(static_cast<int64_t>(o.drain_seconds * 1000)));
+  // Shutdown() refuses new calls and waits for running ones; streams still
+  // open when the grace period ends get UNAVAILABLE (not a bare cancellation),
+  // and a second later whatever remains is cancelled.
+  const auto grace_end = std::chrono::steady_clock::now() +
+                         std::chrono::milliseconds(static_cast<int64_t>(o.drain_seconds * 1000));
+  std::thread shutdown([&] {
+    server->Shutdown(std::chrono::system_clock::now() +
+                     std::chrono::milliseconds(static_cast<int64_t>(o.drain_seconds * 1000) + 1000));
+  });
+  while (service.live_streams() > 0 && std::chrono::steady_clock::now() < grace_end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (service.live_streams() > 0) {
+    std::cout << "dtfcn-server: ending " << service.live_streams() << " open stream(s) with UNAVAILABLE" << std::endl;
+    service.StopStreams();
+  }
+  shutdown.join();
   server->Wait();
   std::cout << "dtfcn-server: stopped" << std::endl;
   return absl::OkStatus();
@@ -155,12 +165,7 @@ int main(int argc, char** argv) {
   }});
   absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
   absl::ParseCommandLine(argc, argv);
-  // Signals are taken synchronously by the main loop; block them before any thread starts.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  dtfcn::server::InstallStopSignalHandlers();
 
   dtfcn::server::Options o;
   o.model_repository = absl::GetFlag(FLAGS_model_repository);
@@ -175,14 +180,16 @@ int main(int argc, char** argv) {
   o.max_frames = absl::GetFlag(FLAGS_max_frames);
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);
   o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
+  o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);
   o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   o.tls_key = absl::GetFlag(FLAGS_tls_key);
   o.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
   const absl::Status status = dtfcn::server::Run(o);
-  if (!status.ok()) {
-    std::cerr << "dtfcn-server: " << status.message() << std::endl;
-    return 1;
-  }
-  return 0;
+  if (!status.ok()) std::cerr << "dtfcn-server: " << status.message() << std::endl;
+  // Run() has drained and stopped everything; the static teardown exit()
+  // would run next (gRPC and LibTorch thread pools) has nothing left to save.
+  std::cout.flush();
+  std::cerr.flush();
+  std::_Exit(status.ok() ? 0 : 1);
 }

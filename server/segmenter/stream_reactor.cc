@@ -17,15 +17,20 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
       metrics_(metrics),
       sessions_(sessions),
       limits_(limits) {
-  absl::MutexLock lock(&mu_);
   if (sessions_->fetch_add(1) >= limits_.max_sessions) {
     sessions_->fetch_sub(1);
+    absl::MutexLock lock(&mu_);
     FinishOnce(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                             absl::StrCat("the server already has ", limits_.max_sessions, " live sessions")));
     return;
   }
+  // Registered from the start, so that a client that never sends a config still times out.
+  scheduler_->Add(this);
+  registered_ = true;
+  absl::MutexLock lock(&mu_);
   counted_ = true;
   metrics_->active_streams().Increment();
+  last_activity_ = absl::Now();
   read_in_flight_ = true;
   StartRead(&request_);
 }
@@ -54,6 +59,7 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
                                                    " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
   }
   served_ = *served;
+  want_provisional_ = config.provisional_labels();
   joint_map_ = std::move(map);
   input_joints_ = config.joint_names_size();
   v1::StreamSegmentResponse ready;
@@ -108,6 +114,7 @@ void StreamReactor::OnReadDone(bool ok) {
     absl::MutexLock lock(&mu_);
     read_in_flight_ = false;
     if (finished_) return;
+    last_activity_ = absl::Now();
     if (!ok) {  // the client half-closed: flush the tail
       if (served_ == nullptr) {
         FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "stream ended before a config message"));
@@ -137,11 +144,7 @@ void StreamReactor::OnReadDone(bool ok) {
     }
   }
   // Scheduler calls take its lock, which is held while it calls into us: never under mu_.
-  if (new_session != nullptr) {
-    scheduler_->Add(this, std::move(new_session));
-    absl::MutexLock lock(&mu_);
-    registered_ = true;
-  }
+  if (new_session != nullptr) scheduler_->Attach(this, std::move(new_session));
   if (wake) scheduler_->Wake(this);
   absl::MutexLock lock(&mu_);
   MaybeReadMore();
@@ -159,42 +162,84 @@ void StreamReactor::FeedInput(StreamSession& session) {
 void StreamReactor::AfterStep(StreamSession& session) {
   absl::MutexLock lock(&mu_);
   if (finished_) return;
-  std::vector<int> labels;
-  std::vector<float> confidence;
-  const int64_t first = session.TakeFinal(&labels, &confidence);
-  if (!labels.empty()) {
-    const v1::ModelCard& card = served_->servable->card();
-    v1::StreamSegmentResponse update;
-    v1::LabelUpdate* u = update.mutable_labels();
-    u->set_first_frame(first);
-    u->set_final(true);
-    for (size_t i = 0; i < labels.size(); ++i) {
-      u->add_labels(card.label_names(labels[i]));
-      u->add_confidences(confidence[i]);
-    }
-    Enqueue(std::move(update));
-    for (size_t i = 0; i < labels.size(); ++i) {
-      const int64_t frame = first + static_cast<int64_t>(i);
-      if (labels[i] != run_label_) {
-        if (run_label_ >= 0) CloseRun(frame);
-        run_label_ = labels[i];
-        run_start_ = frame;
-        run_confidence_ = 0;
-        v1::StreamSegmentResponse open;
-        open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
-        open.mutable_event()->mutable_segment()->set_label(card.label_names(run_label_));
-        open.mutable_event()->mutable_segment()->set_start_frame(frame);
-        Enqueue(std::move(open));
-      }
-      run_confidence_ += confidence[i];
-    }
-    metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
-  }
+  SendFinal(session);
   if (session.done() && !all_final_) {
     all_final_ = true;
     if (run_label_ >= 0) CloseRun(session.frames_final());
     if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
+    return;
   }
+  MaybeSendProvisional(session);
+}
+
+void StreamReactor::SendFinal(StreamSession& session) {
+  std::vector<int> labels;
+  std::vector<float> confidence;
+  const int64_t first = session.TakeFinal(&labels, &confidence);
+  if (labels.empty()) return;
+  const v1::ModelCard& card = served_->servable->card();
+  v1::StreamSegmentResponse update;
+  v1::LabelUpdate* u = update.mutable_labels();
+  u->set_first_frame(first);
+  u->set_final(true);
+  for (size_t i = 0; i < labels.size(); ++i) {
+    u->add_labels(card.label_names(labels[i]));
+    u->add_confidences(confidence[i]);
+  }
+  Enqueue(std::move(update));
+  for (size_t i = 0; i < labels.size(); ++i) {
+    const int64_t frame = first + static_cast<int64_t>(i);
+    if (labels[i] != run_label_) {
+      if (run_label_ >= 0) CloseRun(frame);
+      run_label_ = labels[i];
+      run_start_ = frame;
+      run_confidence_ = 0;
+      v1::StreamSegmentResponse open;
+      open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
+      open.mutable_event()->mutable_segment()->set_label(card.label_names(run_label_));
+      open.mutable_event()->mutable_segment()->set_start_frame(frame);
+      Enqueue(std::move(open));
+    }
+    run_confidence_ += confidence[i];
+  }
+  metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
+}
+
+// Provisional labels cost a receptive-field window of work, so they go out
+// at a bounded rate, and not while the client is behind on reading.
+void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
+  if (!want_provisional_ || session.finished() || session.frames_final() == session.frames_received()) return;
+  if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;
+  const absl::Time now = absl::Now();
+  if (now - last_provisional_ < limits_.provisional_interval) return;
+  last_provisional_ = now;
+  std::vector<int> labels;
+  std::vector<float> confidence;
+  const int64_t first = session.Provisional(&labels, &confidence);
+  const v1::ModelCard& card = served_->servable->card();
+  v1::StreamSegmentResponse update;
+  v1::LabelUpdate* u = update.mutable_labels();
+  u->set_first_frame(first);
+  u->set_final(false);
+  for (size_t i = 0; i < labels.size(); ++i) {
+    u->add_labels(card.label_names(labels[i]));
+    u->add_confidences(confidence[i]);
+  }
+  Enqueue(std::move(update));
+}
+
+void StreamReactor::CheckIdle(absl::Time now) {
+  absl::MutexLock lock(&mu_);
+  if (finished_ || input_done_ || now - last_activity_ < limits_.idle_timeout) return;
+  FinishOnce(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                          absl::StrCat("no message read or written for ", absl::FormatDuration(limits_.idle_timeout),
+                                       " (the server's --stream_idle_seconds)")));
+}
+
+void StreamReactor::Stop() {
+  absl::MutexLock lock(&mu_);
+  FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                          "the server is shutting down and its grace period ended; reconnect elsewhere"));
 }
 
 void StreamReactor::CloseRun(int64_t end) {
@@ -219,6 +264,7 @@ void StreamReactor::Enqueue(v1::StreamSegmentResponse response) {
 void StreamReactor::OnWriteDone(bool ok) {
   absl::MutexLock lock(&mu_);
   write_in_flight_ = false;
+  last_activity_ = absl::Now();
   if (!ok) {
     FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the client stopped reading"));
     return;

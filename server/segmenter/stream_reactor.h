@@ -22,6 +22,10 @@ struct StreamLimits {
   int max_sessions = 2000;
   int max_pending_writes = 64;
   int64_t max_chunk_frames = 1 << 16;
+  // A session with no message read or written for this long ends with DEADLINE_EXCEEDED.
+  absl::Duration idle_timeout = absl::Seconds(60);
+  // Provisional labels (when asked for) at most this often per session.
+  absl::Duration provisional_interval = absl::Milliseconds(100);
 };
 
 class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>,
@@ -37,6 +41,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
 
   void FeedInput(StreamSession& session) override;
   void AfterStep(StreamSession& session) override;
+  void CheckIdle(absl::Time now) override;
+  void Stop() override;
 
  private:
   absl::Status Configure(const v1::StreamConfig& config);
@@ -45,6 +51,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CloseRun(int64_t end) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void SendFinal(StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeSendProvisional(const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   grpc::CallbackServerContext* context_;
   ModelRepository* repository_;
@@ -68,6 +76,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);
+  bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
   // The open run of one label, for segment events.
   int run_label_ ABSL_GUARDED_BY(mu_) = -1;
   int64_t run_start_ ABSL_GUARDED_BY(mu_) = 0;

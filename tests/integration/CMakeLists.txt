@@ -21,13 +21,19 @@ add_library(dtfcn_server_process server_process.cc)
 target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
 
 find_package(Torch REQUIRED CONFIG)
-add_executable(segmenter_server_test segmenter_server_test.cc)
-target_link_libraries(segmenter_server_test PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_test_health
-                                                    dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
-target_include_directories(segmenter_server_test PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_definitions(segmenter_server_test PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
-                                                         DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
-target_precompile_headers(segmenter_server_test PRIVATE <torch/torch.h>)
-add_dependencies(segmenter_server_test dtfcn-server)
-add_test(NAME segmenter_server_test COMMAND segmenter_server_test)
-set_tests_properties(segmenter_server_test PROPERTIES LABELS integration TIMEOUT 600)
+# gtest programs that spawn dtfcn-server.
+function(dtfcn_server_test name)
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_test_health
+                                        dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
+                                             DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
+  target_precompile_headers(${name} PRIVATE <torch/torch.h>)
+  add_dependencies(${name} dtfcn-server)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 600)
+endfunction()
+
+dtfcn_server_test(segmenter_server_test)
+dtfcn_server_test(segmenter_lifecycle_test)

@@ -217,14 +217,20 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
 
 struct StreamResult {
   grpc::Status status;
-  std::vector<std::string> labels;  // by frame
+  std::vector<std::string> labels;  // final, by frame
   std::vector<v1::SegmentEvent> events;
   int64_t lookahead = 0;
+  int provisional_updates = 0;
+};
+
+struct StreamOptions {
+  bool out_of_order = false;
+  bool skip_config = false;
+  bool provisional = false;  // also paces the chunks, as a live capture would
 };
 
 // Streams `motion` in chunks of random size while another thread reads.
-StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_t seed, bool out_of_order = false,
-                        bool skip_config = false) {
+StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_t seed, StreamOptions options = {}) {
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   auto stream = stub->StreamSegment(&ctx);
@@ -233,18 +239,26 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
     v1::StreamSegmentResponse r;
     while (stream->Read(&r)) {
       if (r.has_ready()) result.lookahead = r.ready().lookahead_frames();
-      if (r.has_labels()) {
+      if (r.has_labels() && r.labels().final()) {
         EXPECT_EQ(r.labels().first_frame(), static_cast<int64_t>(result.labels.size()));
         for (const std::string& l : r.labels().labels()) result.labels.push_back(l);
+      } else if (r.has_labels()) {
+        // Provisional labels cover the frames after the last final one.
+        EXPECT_TRUE(options.provisional);
+        EXPECT_EQ(r.labels().first_frame(), static_cast<int64_t>(result.labels.size()));
+        EXPECT_GT(r.labels().labels_size(), 0);
+        EXPECT_EQ(r.labels().labels_size(), r.labels().confidences_size());
+        ++result.provisional_updates;
       }
       if (r.has_event()) result.events.push_back(r.event());
     }
   });
-  if (!skip_config) {
+  if (!options.skip_config) {
     v1::StreamSegmentRequest config;
     config.mutable_config()->set_model("walker");
     for (const std::string& j : motion.joint_names) config.mutable_config()->add_joint_names(j);
     config.mutable_config()->set_frame_rate(motion.frame_rate);
+    config.mutable_config()->set_provisional_labels(options.provisional);
     stream->Write(config);
   }
   const int64_t per_frame = int64_t{motion.num_joints()} * 3;
@@ -254,11 +268,12 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
     state = state * 6364136223846793005ull + 1442695040888963407ull;
     const int64_t n = std::min<int64_t>(1 + static_cast<int64_t>((state >> 33) % 200), motion.num_frames - sent);
     v1::StreamSegmentRequest chunk;
-    chunk.mutable_frames()->set_first_frame(out_of_order && sent > 0 ? sent + 5 : sent);
+    chunk.mutable_frames()->set_first_frame(options.out_of_order && sent > 0 ? sent + 5 : sent);
     chunk.mutable_frames()->mutable_positions()->Assign(motion.positions.begin() + sent * per_frame,
                                                         motion.positions.begin() + (sent + n) * per_frame);
     if (!stream->Write(chunk)) break;
     sent += n;
+    if (options.provisional) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   stream->WritesDone();
   reader.join();
@@ -279,7 +294,9 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
   v1::SegmentResponse offline;
   ASSERT_TRUE(Segment(request, &offline).ok());
   for (uint64_t seed : {1, 2}) {
-    StreamResult streamed = StreamTake(stub_.get(), *motion, seed);
+    // The second run also asks for provisional labels, which must change nothing final.
+    StreamResult streamed = StreamTake(stub_.get(), *motion, seed, {.provisional = seed == 2});
+    if (seed == 2) EXPECT_GT(streamed.provisional_updates, 0);
     ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
     // 121 model frames at 60 Hz are 242.001 frames at the file's 120.0005 Hz, plus one to interpolate.
     EXPECT_EQ(streamed.lookahead, 244);
@@ -297,10 +314,10 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
 TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {
   auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
   ASSERT_OK(motion);
-  StreamResult gap = StreamTake(stub_.get(), *motion, 3, /*out_of_order=*/true);
+  StreamResult gap = StreamTake(stub_.get(), *motion, 3, {.out_of_order = true});
   EXPECT_EQ(gap.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(gap.status.error_message().find("expected frame"), std::string::npos) << gap.status.error_message();
-  StreamResult no_config = StreamTake(stub_.get(), *motion, 4, false, /*skip_config=*/true);
+  StreamResult no_config = StreamTake(stub_.get(), *motion, 4, {.skip_config = true});
   EXPECT_EQ(no_config.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(no_config.status.error_message().find("config"), std::string::npos);
   Motion renamed = *motion;

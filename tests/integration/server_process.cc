@@ -57,6 +57,15 @@ ServerProcess::~ServerProcess() {
   ::unlink(log_path_.c_str());
 }
 
+int64_t ServerProcess::ResidentBytes() const {
+  std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stoll(line.substr(6)) * 1024;  // "VmRSS:  1234 kB"
+  }
+  return 0;
+}
+
 int ServerProcess::Stop(int signal, double timeout_seconds) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, signal);

@@ -5,6 +5,7 @@
 
 #include <sys/types.h>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,9 @@ class ServerProcess {
   bool started() const { return port_ > 0; }
   int port() const { return port_; }
   int metrics_port() const { return metrics_port_; }
+  pid_t pid() const { return pid_; }
+  // Resident memory of the process in bytes, from /proc (0 if unknown).
+  int64_t ResidentBytes() const;
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   // Sends `signal` and waits for the exit status (-1 if it did not exit in time).
   int Stop(int signal, double timeout_seconds = 30);

@@ -64,22 +64,28 @@ Streamed Stream(const std::shared_ptr<const StreamingModel>& model, const Motion
   return out;
 }
 
-void ExpectEqualsOffline(const ModelBundle& bundle_for_servable, const std::shared_ptr<const StreamingModel>& model,
-                         const Motion& m, uint64_t seed) {
-  const Streamed streamed = Stream(model, m, seed);
+// A Servable of the same weights (Servable::Create takes the bundle).
+std::unique_ptr<Servable> OfflineServable(const ModelBundle& bundle) {
   ModelBundle copy;
-  copy.card = bundle_for_servable.card;
-  copy.stats = bundle_for_servable.stats;
+  copy.card = bundle.card;
+  copy.stats = bundle.stats;
   copy.network = *CreateNetwork(copy.card.architecture());
   {
     torch::NoGradGuard g;
-    auto src = bundle_for_servable.network->module()->parameters();
+    auto src = bundle.network->module()->parameters();
     auto dst = copy.network->module()->parameters();
     for (size_t i = 0; i < src.size(); ++i) dst[i].copy_(src[i]);
   }
   auto servable = Servable::Create(std::move(copy));
-  ASSERT_OK(servable);
-  auto offline = (*servable)->Segment(m, true);
+  EXPECT_OK(servable);
+  return std::move(*servable);
+}
+
+void ExpectEqualsOffline(const ModelBundle& bundle_for_servable, const std::shared_ptr<const StreamingModel>& model,
+                         const Motion& m, uint64_t seed) {
+  const Streamed streamed = Stream(model, m, seed);
+  std::unique_ptr<Servable> servable = OfflineServable(bundle_for_servable);
+  auto offline = servable->Segment(m, true);
   ASSERT_OK(offline);
   ASSERT_EQ(streamed.labels.size(), offline->labels.size());
   ASSERT_EQ(streamed.probabilities.size(), offline->probabilities.size());
@@ -169,6 +175,47 @@ TEST(StreamEngineTest, LabelsAreFinalAfterTheLookaheadAndMemoryStaysBounded) {
   }
   // Buffers hold about a receptive field of columns, however long the session.
   EXPECT_LT(most, 3 * (243 * 16 + 243 * 93));
+}
+
+TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
+  ModelBundle bundle = Bundle(3, 60);  // 120 Hz in, 60 Hz model: resampling at the cut too
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  std::unique_ptr<Servable> servable = OfflineServable(bundle);
+  const Motion m = Take(900);
+  const int64_t per_frame = 31 * 3;
+  StreamSession session(*model, m.frame_rate);
+  std::vector<int> final_labels, labels;
+  std::vector<float> conf;
+  int checked = 0;
+  for (int64_t sent = 0; sent < m.num_frames;) {
+    const int64_t n = std::min<int64_t>(37, m.num_frames - sent);
+    session.Push(std::span<const float>(m.positions.data() + sent * per_frame, n * per_frame));
+    sent += n;
+    StreamSession* s = &session;
+    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    session.TakeFinal(&labels, &conf);
+    final_labels.insert(final_labels.end(), labels.begin(), labels.end());
+    if (sent == m.num_frames) break;
+    std::vector<float> provisional_conf;
+    const int64_t first = session.Provisional(&labels, &provisional_conf);
+    ASSERT_EQ(first, session.frames_final());
+    ASSERT_EQ(first + static_cast<int64_t>(labels.size()), sent) << "every frame not final yet has a label";
+    auto offline = servable->Segment(Take(sent), false);
+    ASSERT_OK(offline);
+    for (size_t i = 0; i < labels.size(); ++i) {
+      ASSERT_EQ(labels[i], offline->labels[first + i]) << "frame " << first + i << " after " << sent << " frames";
+      ASSERT_NEAR(provisional_conf[i], offline->confidence[first + i], 1e-4);
+    }
+    ++checked;
+  }
+  EXPECT_GT(checked, 20);
+  session.Finish();
+  StreamSession* s = &session;
+  AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+  session.TakeFinal(&labels, &conf);
+  final_labels.insert(final_labels.end(), labels.begin(), labels.end());
+  EXPECT_EQ(final_labels, Stream(*model, m, 11).labels) << "asking for provisional labels changes nothing final";
 }
 
 TEST(StreamEngineTest, OnlyDtfcnStreams) {

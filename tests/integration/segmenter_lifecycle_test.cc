@@ -1,0 +1,243 @@
+// dtfcn-server lifecycle, each test on its own real server process: idle
+// streams, the end of the drain grace period, TLS and mutual TLS, and memory
+// across repeated reloads.
+#include <signal.h>
+#include <torch/torch.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "model/package/package.h"
+#include "model/util/file_util.h"
+#include "tests/integration/server_process.h"
+#include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+class SegmenterLifecycleTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("lifecycle_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+    ASSERT_OK(motion);
+    motion_ = *std::move(motion);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  int64_t Publish(int channels = 8, uint64_t seed = 1) {
+    ModelBundle bundle = testing::TinyCmuModel({.channels = channels, .seed = seed});
+    auto v = PublishPackage((dir_ / "repo" / "walker").string(), bundle);
+    EXPECT_OK(v);
+    return v.ok() ? *v : -1;
+  }
+  std::unique_ptr<testing::ServerProcess> Start(std::vector<std::string> extra, bool expect_start = true) {
+    std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(), "--port", "0",
+                                     "--metrics_port", "0"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    auto server = std::make_unique<testing::ServerProcess>(argv);
+    EXPECT_EQ(server->started(), expect_start) << server->output();
+    return server;
+  }
+  v1::StreamSegmentRequest Config() const {
+    v1::StreamSegmentRequest config;
+    config.mutable_config()->set_model("walker");
+    for (const std::string& j : motion_.joint_names) config.mutable_config()->add_joint_names(j);
+    config.mutable_config()->set_frame_rate(motion_.frame_rate);
+    return config;
+  }
+  v1::StreamSegmentRequest Frames(int64_t first, int64_t n) const {
+    v1::StreamSegmentRequest chunk;
+    chunk.mutable_frames()->set_first_frame(first);
+    const int64_t per_frame = 31 * 3;
+    chunk.mutable_frames()->mutable_positions()->Assign(motion_.positions.begin() + first * per_frame,
+                                                        motion_.positions.begin() + (first + n) * per_frame);
+    return chunk;
+  }
+  // A unary Segment of the first `frames` frames; returns the answering version or -1.
+  static int64_t SegmentVersion(v1::Segmenter::Stub* stub, const Motion& m, int64_t frames) {
+    v1::SegmentRequest request;
+    request.set_model("walker");
+    request.mutable_motion()->mutable_positions()->Assign(m.positions.begin(), m.positions.begin() + frames * 93);
+    for (const std::string& j : m.joint_names) request.mutable_motion()->add_joint_names(j);
+    request.mutable_motion()->set_frame_rate(m.frame_rate);
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::SegmentResponse response;
+    return stub->Segment(&ctx, request, &response).ok() ? response.version() : -1;
+  }
+  static std::unique_ptr<v1::Segmenter::Stub> InsecureStub(const testing::ServerProcess& server) {
+    return v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  }
+
+  fs::path dir_;
+  Motion motion_;
+};
+
+TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {
+  Publish();
+  auto server = Start({"--stream_idle_seconds", "1"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  for (bool send_config : {true, false}) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    auto stream = stub->StreamSegment(&ctx);
+    const auto start = Clock::now();
+    if (send_config) {
+      ASSERT_TRUE(stream->Write(Config()));
+      ASSERT_TRUE(stream->Write(Frames(0, 10)));
+    }
+    v1::StreamSegmentResponse r;
+    int ready = 0;
+    while (stream->Read(&r)) ready += r.has_ready();
+    const grpc::Status status = stream->Finish();
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << status.error_message();
+    EXPECT_NE(status.error_message().find("--stream_idle_seconds"), std::string::npos) << status.error_message();
+    EXPECT_EQ(ready, send_config ? 1 : 0);
+    EXPECT_GE(Clock::now() - start, std::chrono::milliseconds(900)) << "not before the idle timeout";
+  }
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavailable) {
+  Publish();
+  auto server = Start({"--drain_seconds", "2"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  // Two live sessions: one finishes its take during the grace period, one stays open.
+  grpc::ClientContext finishing_ctx, open_ctx;
+  auto finishing = stub->StreamSegment(&finishing_ctx);
+  auto open = stub->StreamSegment(&open_ctx);
+  ASSERT_TRUE(finishing->Write(Config()));
+  ASSERT_TRUE(open->Write(Config()));
+  ASSERT_TRUE(finishing->Write(Frames(0, 300)));
+  ASSERT_TRUE(open->Write(Frames(0, 300)));
+  v1::StreamSegmentResponse r;
+  ASSERT_TRUE(finishing->Read(&r) && r.has_ready());
+  ASSERT_TRUE(open->Read(&r) && r.has_ready());
+
+  ASSERT_EQ(::kill(server->pid(), SIGTERM), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // A new call is refused while draining.
+  EXPECT_EQ(SegmentVersion(stub.get(), motion_, 100), -1);
+
+  ASSERT_TRUE(finishing->Write(Frames(300, 200)));
+  finishing->WritesDone();
+  int64_t final_frames = 0;
+  while (finishing->Read(&r)) {
+    if (r.has_labels() && r.labels().final()) final_frames += r.labels().labels_size();
+  }
+  grpc::Status status = finishing->Finish();
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(final_frames, 500) << "every frame sent before the grace period ended gets its final label";
+
+  const auto start = Clock::now();
+  while (open->Read(&r)) {
+  }
+  status = open->Finish();
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
+  EXPECT_NE(status.error_message().find("shutting down"), std::string::npos) << status.error_message();
+  EXPECT_LT(Clock::now() - start, std::chrono::seconds(10));
+  EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+  EXPECT_NE(server->output().find("ending 1 open stream(s) with UNAVAILABLE"), std::string::npos) << server->output();
+}
+
+// Certificates from the openssl command line: a CA, a server certificate
+// for 127.0.0.1, a client certificate.
+void MakeCertificates(const fs::path& dir) {
+  const std::string d = dir.string();
+  const std::string key = " -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
+  const std::string script =
+      "set -e; cd '" + d + "'; " +
+      "openssl req -x509" + key + " -keyout ca.key -out ca.pem -days 2 -subj /CN=dtfcn-test-ca; " +
+      "openssl req" + key + " -keyout server.key -out server.csr -subj /CN=localhost; " +
+      "printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.ext; " +
+      "openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2 -extfile san.ext; " +
+      "openssl req" + key + " -keyout client.key -out client.csr -subj /CN=dtfcn-test-client; " +
+      "openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out client.pem -days 2";
+  ASSERT_EQ(std::system(("bash -c \"" + script + "\" >/dev/null 2>&1").c_str()), 0) << "openssl failed";
+}
+
+grpc::Status ListModels(const std::shared_ptr<grpc::Channel>& channel) {
+  auto stub = v1::Segmenter::NewStub(channel);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  v1::ListModelsResponse response;
+  return stub->ListModels(&ctx, v1::ListModelsRequest(), &response);
+}
+
+TEST_F(SegmenterLifecycleTest, TlsAndMutualTls) {
+  Publish();
+  MakeCertificates(dir_);
+  auto file = [&](const char* name) { return *ReadFile((dir_ / name).string()); };
+  grpc::SslCredentialsOptions trusting;
+  trusting.pem_root_certs = file("ca.pem");
+  grpc::SslCredentialsOptions with_cert = trusting;
+  with_cert.pem_private_key = file("client.key");
+  with_cert.pem_cert_chain = file("client.pem");
+  {
+    auto server = Start({"--tls_cert", (dir_ / "server.pem").string(), "--tls_key", (dir_ / "server.key").string()});
+    ASSERT_TRUE(server->started());
+    const grpc::Status tls = ListModels(grpc::CreateChannel(server->address(), grpc::SslCredentials(trusting)));
+    EXPECT_TRUE(tls.ok()) << tls.error_message();
+    EXPECT_FALSE(ListModels(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials())).ok())
+        << "plaintext is refused";
+    EXPECT_EQ(server->Stop(SIGTERM), 0);
+  }
+  {
+    auto server = Start({"--tls_cert", (dir_ / "server.pem").string(), "--tls_key", (dir_ / "server.key").string(),
+                         "--tls_client_ca", (dir_ / "ca.pem").string()});
+    ASSERT_TRUE(server->started());
+    const grpc::Status mtls = ListModels(grpc::CreateChannel(server->address(), grpc::SslCredentials(with_cert)));
+    EXPECT_TRUE(mtls.ok()) << mtls.error_message();
+    EXPECT_FALSE(ListModels(grpc::CreateChannel(server->address(), grpc::SslCredentials(trusting))).ok())
+        << "a client without a certificate is refused";
+    EXPECT_EQ(server->Stop(SIGTERM), 0);
+  }
+  auto bad = Start({"--tls_cert", (dir_ / "server.pem").string()}, /*expect_start=*/false);
+  EXPECT_FALSE(bad->started());
+  EXPECT_NE(bad->output().find("--tls_cert and --tls_key go together"), std::string::npos) << bad->output();
+}
+
+TEST_F(SegmenterLifecycleTest, MemoryDoesNotGrowAcrossReloads) {
+  // Wide enough that a leaked version (about 2 MB of weights) would show.
+  constexpr int kChannels = 192;
+  Publish(kChannels, 1);
+  auto server = Start({"--repository_poll_seconds", "0.05"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  auto reload = [&](uint64_t seed) {
+    const int64_t version = Publish(kChannels, seed);
+    for (int i = 0; i < 400; ++i) {
+      if (SegmentVersion(stub.get(), motion_, 600) == version) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(25));
+    }
+    return false;
+  };
+  for (uint64_t i = 0; i < 10; ++i) ASSERT_TRUE(reload(100 + i)) << server->output();
+  const int64_t warm = server->ResidentBytes();
+  for (uint64_t i = 0; i < 30; ++i) ASSERT_TRUE(reload(200 + i)) << server->output();
+  const int64_t after = server->ResidentBytes();
+  ASSERT_GT(warm, 0);
+  std::cout << "resident after 10 reloads: " << warm / 1e6 << " MB, after 40: " << after / 1e6 << " MB\n";
+  EXPECT_LT(after - warm, 16'000'000) << "30 leaked versions would be about 60 MB";
+  const std::string metrics = testing::HttpGet(server->metrics_port(), "/metrics");
+  EXPECT_NE(metrics.find("dtfcn_loaded_versions{model=\"walker\"} 1"), std::string::npos) << metrics;
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+}  // namespace
+}  // namespace dtfcn
