@@ -1,5 +1,6 @@
 #include "model/nets/networks.h"
 
+#include <dlfcn.h>
 #include <torch/torch.h>
 
 #include <malloc.h>
@@ -416,7 +417,16 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
   return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", config.name(), "'"));
 }
 
-void SetIntraOpThreads(int threads) { at::set_num_threads(std::max(threads, 1)); }
+void SetIntraOpThreads(int threads) {
+  threads = std::max(threads, 1);
+  at::set_num_threads(threads);
+  // LibTorch does not pass the count on to a pthreads OpenBLAS (Debian's
+  // libblas.so.3 alternative), which would otherwise run every GEMM on all
+  // cores: oversubscribed under the server's inference pool, and not what
+  // "1 thread" means in a benchmark. Looked up, as the BLAS may be another.
+  using SetThreads = void (*)(int);
+  if (auto set = reinterpret_cast<SetThreads>(::dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
+}
 
 int64_t CountParameters(Network& network) {
   int64_t count = 0;

@@ -66,8 +66,8 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
 
 int64_t CountParameters(Network& network);
 
-// LibTorch's intra-op thread count for this process (it defaults to 1 in a
-// plain C++ program).
+// Threads per forward pass for this process: LibTorch's intra-op pool and,
+// if it is OpenBLAS, the BLAS (which LibTorch leaves at all cores).
 void SetIntraOpThreads(int threads);
 
 }  // namespace dtfcn

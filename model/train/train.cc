@@ -334,7 +334,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
                                            Rng::For(tp.seed(), 0x401e, static_cast<uint64_t>(fold + 1), train[i]).Next()));
   }
 
-  at::set_num_threads(tp.threads());
+  SetIntraOpThreads(tp.threads());
   std::unique_ptr<Network> net;
   {
     std::lock_guard<std::mutex> lock(InitMutex());

@@ -1,6 +1,7 @@
 # dtfcn-server: the Segmenter service over the model repository.
 add_library(dtfcn_segmenter segmenter_service.cc stream_reactor.cc stream_scheduler.cc)
-target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc)
+target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc
+                                       absl::flat_hash_map)
 
 add_executable(dtfcn-server server_main.cc)
 target_link_libraries(dtfcn-server PRIVATE dtfcn_segmenter dtfcn_nets gRPC::grpc++_reflection

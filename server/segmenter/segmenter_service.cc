@@ -63,8 +63,13 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterL
 }
 
 SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics,
-                                   SegmenterLimits limits, StreamLimits stream_limits)
-    : repository_(repository), pool_(pool), metrics_(metrics), limits_(limits), stream_limits_(stream_limits) {}
+                                   SegmenterLimits limits, StreamLimits stream_limits, int stream_threads)
+    : repository_(repository),
+      pool_(pool),
+      metrics_(metrics),
+      limits_(limits),
+      stream_limits_(stream_limits),
+      scheduler_(stream_threads) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
                                          v1::SegmentResponse* response, std::string* model, int64_t* version) {

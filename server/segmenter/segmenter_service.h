@@ -30,7 +30,7 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterL
 class SegmenterService final : public v1::Segmenter::CallbackService {
  public:
   SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics, SegmenterLimits limits,
-                   StreamLimits stream_limits = {});
+                   StreamLimits stream_limits = {}, int stream_threads = 1);
 
   grpc::ServerUnaryReactor* Segment(grpc::CallbackServerContext* context, const v1::SegmentRequest* request,
                                     v1::SegmentResponse* response) override;

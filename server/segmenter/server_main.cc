@@ -19,6 +19,7 @@
 #include "absl/flags/usage_config.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
@@ -39,6 +40,7 @@ ABSL_FLAG(double, repository_poll_seconds, 5, "seconds between repository scans;
 ABSL_FLAG(std::string, version_policy, "latest", "latest, latest:N, all or specific:V1,V2");
 ABSL_FLAG(int, inference_threads, 2, "threads running forward passes");
 ABSL_FLAG(int, intra_op_threads, 1, "LibTorch threads per forward pass");
+ABSL_FLAG(int, stream_threads, 2, "threads sharing a streaming step when many sessions are live");
 ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
@@ -55,6 +57,7 @@ namespace {
 struct Options {
   std::string model_repository, host, version_policy, tls_cert, tls_key, tls_client_ca;
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
+  int stream_threads = 2;
   int max_message_mb = 256;
   int max_streams = 2000;
   double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
@@ -98,7 +101,8 @@ absl::Status Run(const Options& o) {
   WorkPool pool(o.inference_threads, o.max_queued);
   SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
                            StreamLimits{.max_sessions = o.max_streams,
-                                        .idle_timeout = absl::Seconds(o.stream_idle_seconds)});
+                                        .idle_timeout = absl::Seconds(o.stream_idle_seconds)},
+                           o.stream_threads);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -166,6 +170,10 @@ int main(int argc, char** argv) {
   absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
   absl::ParseCommandLine(argc, argv);
   dtfcn::server::InstallStopSignalHandlers();
+  // Debian's Abseil checks every Mutex acquisition for lock-order cycles, a
+  // measurable cost at thousands of stream messages a second. The order is
+  // fixed by design: a reactor never holds its lock while calling the scheduler.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
 
   dtfcn::server::Options o;
   o.model_repository = absl::GetFlag(FLAGS_model_repository);
@@ -176,6 +184,7 @@ int main(int argc, char** argv) {
   o.version_policy = absl::GetFlag(FLAGS_version_policy);
   o.inference_threads = absl::GetFlag(FLAGS_inference_threads);
   o.intra_op_threads = absl::GetFlag(FLAGS_intra_op_threads);
+  o.stream_threads = absl::GetFlag(FLAGS_stream_threads);
   o.max_queued = absl::GetFlag(FLAGS_max_queued_requests);
   o.max_frames = absl::GetFlag(FLAGS_max_frames);
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);

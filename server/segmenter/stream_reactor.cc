@@ -155,6 +155,7 @@ void StreamReactor::FeedInput(StreamSession& session) {
   if (!pending_.empty()) {
     session.Push(pending_);
     pending_.clear();
+    MaybeReadMore();  // reads may have paused for the engine to catch up
   }
   if (input_done_ && !session.finished()) session.Finish();
 }
@@ -281,7 +282,11 @@ void StreamReactor::OnWriteDone(bool ok) {
 
 void StreamReactor::MaybeReadMore() {
   if (finished_ || input_done_ || read_in_flight_) return;
-  if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;  // back-pressure
+  // Back-pressure both ways: a client that does not read, or a server behind
+  // on computing, stops our reads, and HTTP/2 flow control then stops the client.
+  if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;
+  const int64_t pending_frames = joint_map_.empty() ? 0 : static_cast<int64_t>(pending_.size() / (joint_map_.size() * 3));
+  if (pending_frames >= limits_.max_pending_frames) return;
   read_in_flight_ = true;
   StartRead(&request_);
 }

@@ -22,6 +22,8 @@ struct StreamLimits {
   int max_sessions = 2000;
   int max_pending_writes = 64;
   int64_t max_chunk_frames = 1 << 16;
+  // Frames received but not yet taken by the engine before reads pause.
+  int64_t max_pending_frames = 1024;
   // A session with no message read or written for this long ends with DEADLINE_EXCEEDED.
   absl::Duration idle_timeout = absl::Seconds(60);
   // Provisional labels (when asked for) at most this often per session.

@@ -1,19 +1,29 @@
 #include "server/segmenter/stream_scheduler.h"
 
+#include <algorithm>
 #include <map>
+#include <span>
 
 #include "absl/time/clock.h"
 
 namespace dtfcn::server {
 namespace {
 constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
+// Below this many sessions per thread a split step costs more than it saves
+// (batched columns amortise the per-product overhead).
+constexpr size_t kMinSessionsPerThread = 48;
+
+void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
+  AdvanceSessions(sessions);
+  for (size_t i = 0; i < clients.size(); ++i) clients[i]->AfterStep(*sessions[i]);
+}
 }  // namespace
 
-StreamScheduler::StreamScheduler() : thread_([this] { Loop(); }) {}
+StreamScheduler::StreamScheduler(int threads) : threads_(std::max(threads, 1)), thread_([this] { Loop(); }) {}
 
 StreamScheduler::~StreamScheduler() {
   {
-    absl::MutexLock lock(&mu_);
+    absl::MutexLock lock(&wake_mu_);
     exit_ = true;
   }
   thread_.join();
@@ -21,73 +31,89 @@ StreamScheduler::~StreamScheduler() {
 
 void StreamScheduler::Add(StreamClient* client) {
   absl::MutexLock lock(&mu_);
-  entries_.push_back({client, nullptr, false});
+  entries_[client];
 }
 
 void StreamScheduler::Attach(StreamClient* client, std::unique_ptr<StreamSession> session) {
   absl::MutexLock lock(&mu_);
-  for (Entry& e : entries_) {
-    if (e.client == client) e.session = std::move(session);
-  }
+  if (auto it = entries_.find(client); it != entries_.end()) it->second.session = std::move(session);
 }
 
 void StreamScheduler::Remove(StreamClient* client) {
   absl::MutexLock lock(&mu_);
-  std::erase_if(entries_, [client](const Entry& e) { return e.client == client; });
+  entries_.erase(client);
 }
 
+// The pointer is only a key: a client removed before the step is skipped.
 void StreamScheduler::Wake(StreamClient* client) {
-  absl::MutexLock lock(&mu_);
-  for (Entry& e : entries_) {
-    if (e.client == client) e.wanted = true;
-  }
-  any_wanted_ = true;
+  absl::MutexLock lock(&wake_mu_);
+  woken_.push_back(client);
 }
 
 void StreamScheduler::StopAll() {
-  absl::MutexLock lock(&mu_);
+  absl::MutexLock lock(&wake_mu_);
   stop_all_ = true;
 }
 
 void StreamScheduler::Loop() {
-  absl::MutexLock lock(&mu_);
   absl::Time next_idle_check = absl::Now() + kIdleCheckInterval;
-  auto has_work = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->mu_) {
-    return s->exit_ || s->any_wanted_ || s->stop_all_;
+  auto has_work = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->wake_mu_) {
+    return s->exit_ || s->stop_all_ || !s->woken_.empty();
   };
+  std::vector<StreamClient*> woken;
   while (true) {
-    mu_.AwaitWithDeadline(absl::Condition(has_work, this), next_idle_check);
-    if (exit_) return;
-    // Clients are called on this thread only, so they never race each other's callbacks here.
-    if (stop_all_) {
-      stop_all_ = false;
-      for (Entry& e : entries_) e.client->Stop();
+    bool stop_all = false;
+    woken.clear();
+    {
+      absl::MutexLock lock(&wake_mu_);
+      wake_mu_.AwaitWithDeadline(absl::Condition(has_work, this), next_idle_check);
+      if (exit_) return;
+      std::swap(stop_all, stop_all_);
+      woken.swap(woken_);
     }
-    if (any_wanted_) Step();
+    absl::MutexLock lock(&mu_);
+    if (stop_all) {
+      for (auto& [client, entry] : entries_) client->Stop();
+    }
+    if (!woken.empty()) Step(woken);
     const absl::Time now = absl::Now();
     if (now >= next_idle_check) {
-      for (Entry& e : entries_) e.client->CheckIdle(now);
+      for (auto& [client, entry] : entries_) client->CheckIdle(now);
       next_idle_check = now + kIdleCheckInterval;
     }
   }
 }
 
 // One batched step per model version over every session that asked.
-void StreamScheduler::Step() {
-  any_wanted_ = false;
-  std::map<const StreamingModel*, std::vector<Entry*>> groups;
-  for (Entry& e : entries_) {
-    if (!e.wanted || e.session == nullptr) continue;
-    e.wanted = false;
-    e.client->FeedInput(*e.session);
-    groups[&e.session->model()].push_back(&e);
+void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
+  std::map<const StreamingModel*, std::vector<std::pair<StreamClient*, StreamSession*>>> groups;
+  for (StreamClient* client : woken) {
+    auto it = entries_.find(client);
+    if (it == entries_.end() || it->second.session == nullptr || it->second.wanted) continue;
+    it->second.wanted = true;  // once per step, however many wakes
+    client->FeedInput(*it->second.session);
+    groups[&it->second.session->model()].emplace_back(client, it->second.session.get());
   }
+  std::vector<StreamClient*> clients;
   std::vector<StreamSession*> sessions;
   for (auto& [model, group] : groups) {
+    clients.clear();
     sessions.clear();
-    for (Entry* e : group) sessions.push_back(e->session.get());
-    AdvanceSessions(sessions);
-    for (Entry* e : group) e->client->AfterStep(*e->session);
+    for (auto [client, session] : group) {
+      clients.push_back(client);
+      sessions.push_back(session);
+      entries_[client].wanted = false;
+    }
+    const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
+    std::vector<std::thread> helpers;
+    const size_t share = (sessions.size() + parts - 1) / parts;
+    for (size_t p = 1; p < parts; ++p) {
+      const size_t from = p * share, n = std::min(share, sessions.size() - from);
+      helpers.emplace_back(AdvanceAndNotify, std::span(clients).subspan(from, n), std::span(sessions).subspan(from, n));
+    }
+    AdvanceAndNotify(std::span(clients).first(std::min(share, clients.size())),
+                     std::span(sessions).first(std::min(share, sessions.size())));
+    for (std::thread& h : helpers) h.join();
   }
 }
 

@@ -1,7 +1,8 @@
 // Runs the streaming engine for every live session on one thread, batching
 // all sessions of a model version into one AdvanceSessions() step, so that
 // sessions never hold a thread of their own and no gRPC callback blocks.
-// The same thread checks idle sessions a few times a second.
+// The same thread checks idle sessions a few times a second; large steps
+// are shared with helper threads.
 #ifndef DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 #define DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "model/stream/stream_engine.h"
@@ -35,7 +37,9 @@ class StreamClient {
 
 class StreamScheduler {
  public:
-  StreamScheduler();
+  // `threads` > 1 splits large steps (many sessions of one version) across
+  // that many threads, each advancing its share of the sessions.
+  explicit StreamScheduler(int threads = 1);
   ~StreamScheduler();
 
   // Registers a client (for idle checks and Stop); `client` must outlive Remove().
@@ -49,18 +53,23 @@ class StreamScheduler {
   void StopAll();
 
  private:
-  void Loop();
-  void Step() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   struct Entry {
-    StreamClient* client;
     std::unique_ptr<StreamSession> session;  // null until Attach()
     bool wanted = false;
   };
-  absl::Mutex mu_;  // guards everything below; held across a step so Remove() waits for it
-  std::vector<Entry> entries_ ABSL_GUARDED_BY(mu_);
-  bool any_wanted_ ABSL_GUARDED_BY(mu_) = false;
-  bool stop_all_ ABSL_GUARDED_BY(mu_) = false;
-  bool exit_ ABSL_GUARDED_BY(mu_) = false;
+  void Loop();
+  void Step(const std::vector<StreamClient*>& woken) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  const int threads_;
+
+  // Wake() is called for every message received, so it takes only this
+  // short-held lock, never the one held across a step.
+  absl::Mutex wake_mu_;
+  std::vector<StreamClient*> woken_ ABSL_GUARDED_BY(wake_mu_);
+  bool stop_all_ ABSL_GUARDED_BY(wake_mu_) = false;
+  bool exit_ ABSL_GUARDED_BY(wake_mu_) = false;
+
+  absl::Mutex mu_;  // held across a step, so that Remove() waits for it
+  absl::flat_hash_map<StreamClient*, Entry> entries_ ABSL_GUARDED_BY(mu_);
   std::thread thread_;
 };
 

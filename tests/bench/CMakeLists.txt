@@ -15,3 +15,20 @@ dtfcn_bench(io_bench dtfcn_io dtfcn_encode)
 find_package(Torch REQUIRED CONFIG)
 dtfcn_bench(nets_bench dtfcn_nets ${TORCH_LIBRARIES})
 dtfcn_bench(stream_bench dtfcn_stream ${TORCH_LIBRARIES})
+
+# Programs that drive a real dtfcn-server (commands, not Google Benchmark):
+# serving overhead of Segment, and concurrent live sessions.
+function(dtfcn_server_bench name)
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc
+                                        dtfcn_server_process absl::flags absl::flags_parse ${TORCH_LIBRARIES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
+                                             DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
+  add_dependencies(${name} dtfcn-server)
+  add_test(NAME ${name}_smoke COMMAND ${name} ${ARGN})
+  set_tests_properties(${name}_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
+endfunction()
+
+dtfcn_server_bench(segment_bench --requests 3)
+dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1)

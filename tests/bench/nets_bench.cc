@@ -2,7 +2,9 @@
 //   build/tests/bench/nets_bench [--benchmark_filter=...]
 // Reports ms per forward of a 1500-frame, 31-joint take (w=3, C=128,
 // K=10) with 1 and 2 intra-op threads, the model's FLOPs and GFLOP/s, and
-// a 2048^2 fp32 GEMM through the same BLAS for comparison.
+// a 2048^2 fp32 GEMM through the same BLAS for comparison. BM_Batched asks
+// whether dynamic batching of concurrent requests would pay on CPU: B takes
+// in one forward vs the same B takes one after another.
 #include <torch/torch.h>
 
 #include "benchmark/benchmark.h"
@@ -21,7 +23,7 @@ v1::ArchitectureConfig Reference(const std::string& name) {
 }
 
 void BM_Gemm(benchmark::State& state) {
-  at::set_num_threads(static_cast<int>(state.range(0)));
+  SetIntraOpThreads(static_cast<int>(state.range(0)));
   const int64_t n = 2048;
   torch::Tensor a = torch::rand({n, n}), b = torch::rand({n, n}), c = torch::empty({n, n});
   for (auto _ : state) {
@@ -34,7 +36,7 @@ void BM_Gemm(benchmark::State& state) {
 BENCHMARK(BM_Gemm)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_Forward(benchmark::State& state, const std::string& arch) {
-  at::set_num_threads(static_cast<int>(state.range(0)));
+  SetIntraOpThreads(static_cast<int>(state.range(0)));
   const int64_t frames = 1500;
   const v1::ArchitectureConfig config = Reference(arch);
   torch::manual_seed(1);
@@ -54,6 +56,33 @@ void BM_Forward(benchmark::State& state, const std::string& arch) {
 }
 BENCHMARK_CAPTURE(BM_Forward, dtfcn, std::string("dtfcn"))
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// threads x batch: per-take time of B takes in one [B, 3, J, T] forward
+// ("batched") and of B forwards of one take each ("one_by_one").
+void BM_Batched(benchmark::State& state, bool batched) {
+  SetIntraOpThreads(static_cast<int>(state.range(0)));
+  const int64_t frames = 1500, batch = state.range(1);
+  const v1::ArchitectureConfig config = Reference("dtfcn");
+  torch::manual_seed(1);
+  auto net = *CreateNetwork(config);
+  net->module()->eval();
+  torch::InferenceMode guard;
+  torch::Tensor many = torch::rand({batch, 3, 31, frames});
+  for (int i = 0; i < 3; ++i) net->Forward(many, {});
+  for (auto _ : state) {
+    if (batched) {
+      benchmark::DoNotOptimize(net->Forward(many, {}).data_ptr<float>());
+    } else {
+      for (int64_t b = 0; b < batch; ++b) benchmark::DoNotOptimize(net->Forward(many.narrow(0, b, 1), {}).data_ptr<float>());
+    }
+  }
+  state.counters["takes/s"] =
+      benchmark::Counter(static_cast<double>(batch * static_cast<int64_t>(state.iterations())), benchmark::Counter::kIsRate);
+}
+BENCHMARK_CAPTURE(BM_Batched, batched, true)
+    ->ArgNames({"threads", "batch"})->ArgsProduct({{1, 2}, {2, 4, 8}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Batched, one_by_one, false)
+    ->ArgNames({"threads", "batch"})->ArgsProduct({{1, 2}, {2, 4, 8}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace dtfcn

@@ -7,6 +7,7 @@
 
 #include "benchmark/benchmark.h"
 #include "model/encode/encode.h"
+#include "model/nets/networks.h"
 #include "model/stream/stream_engine.h"
 
 namespace dtfcn {
@@ -36,7 +37,7 @@ ModelBundle Reference() {
 
 // One step = every session receives one 120 Hz frame, then one AdvanceSessions.
 void BM_IncrementalStep(benchmark::State& state) {
-  at::set_num_threads(2);
+  SetIntraOpThreads(static_cast<int>(state.range(1)));
   static const ModelBundle bundle = Reference();
   auto model = *StreamingModel::Create(bundle);
   const int n = static_cast<int>(state.range(0));
@@ -65,13 +66,13 @@ void BM_IncrementalStep(benchmark::State& state) {
   state.counters["us_per_frame"] = benchmark::Counter(frames, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.counters["sessions_at_120Hz"] = benchmark::Counter(frames / 120.0, benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_IncrementalStep)->ArgName("sessions")->Arg(1)->Arg(64)->Arg(256)->Arg(1024)->UseRealTime()
+BENCHMARK(BM_IncrementalStep)->ArgNames({"sessions", "threads"})->ArgsProduct({{1, 64, 256, 1024}, {1, 2}})->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
 // The naive alternative: per new model frame, a full forward over the
 // window of 243 + 121 frames that the newly final frame depends on.
 void BM_WindowRecompute(benchmark::State& state) {
-  at::set_num_threads(2);
+  SetIntraOpThreads(2);
   static const ModelBundle bundle = Reference();
   torch::InferenceMode guard;
   torch::Tensor window = torch::rand({1, 3, 31, 243 + 121});

@@ -1,0 +1,134 @@
+// Serving overhead of Segment: the same model and take, in process and
+// through a real dtfcn-server on loopback, same run, same thread counts.
+//
+//   build/tests/bench/segment_bench [--requests 200] [--threads 1]
+//
+// Model: DTFCN w=3, C=128, K=10 on the CMU skeleton at 120 Hz; take: the
+// first 1500 frames (31 joints) of 01_01.bvh as packed positions. Prints
+// p50/p99 latency and throughput of (a) Servable::Segment called directly
+// and (b) gRPC Segment against dtfcn-server --inference_threads T
+// --intra_op_threads 1, with T concurrent callers in both, and the ratios.
+#include <signal.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "model/io/kinematics.h"
+#include "model/nets/networks.h"
+#include "model/package/package.h"
+#include "model/package/servable.h"
+#include "tests/integration/server_process.h"
+#include "tests/unit/test_models.h"
+
+ABSL_FLAG(int, requests, 200, "requests per caller and path");
+ABSL_FLAG(int, threads, 1, "concurrent callers = server inference threads");
+
+namespace dtfcn {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Figures {
+  double p50_ms, p99_ms, per_second;
+};
+
+// Runs `call` `requests` times on each of `threads` threads; latencies and throughput.
+Figures Measure(int threads, int requests, const std::function<void()>& call) {
+  for (int i = 0; i < 5; ++i) call();  // warm-up
+  std::vector<std::vector<double>> latencies(threads);
+  const auto start = Clock::now();
+  std::vector<std::thread> callers;
+  for (int t = 0; t < threads; ++t) {
+    callers.emplace_back([&, t] {
+      for (int i = 0; i < requests; ++i) {
+        const auto a = Clock::now();
+        call();
+        latencies[t].push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+      }
+    });
+  }
+  for (std::thread& c : callers) c.join();
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  std::vector<double> all;
+  for (const auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
+  std::sort(all.begin(), all.end());
+  return {all[all.size() / 2], all[std::min(all.size() - 1, all.size() * 99 / 100)],
+          static_cast<double>(all.size()) / seconds};
+}
+
+int Main() {
+  const int requests = absl::GetFlag(FLAGS_requests), threads = absl::GetFlag(FLAGS_threads);
+  auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
+  if (!motion.ok()) return std::fprintf(stderr, "%s\n", motion.status().ToString().c_str()), 1;
+  Motion take = *motion;
+  take.num_frames = 1500;
+  take.positions.resize(1500 * 31 * 3);
+  const testing::TinyModelOptions options{.channels = 128, .num_labels = 10, .frame_rate = take.frame_rate};
+
+  // (a) In process, one LibTorch thread per forward as the server runs them.
+  SetIntraOpThreads(1);
+  auto servable = Servable::Create(testing::TinyCmuModel(options));
+  if (!servable.ok()) return std::fprintf(stderr, "%s\n", servable.status().ToString().c_str()), 1;
+  const Figures direct = Measure(threads, requests, [&] {
+    if (!(*servable)->Segment(take, false).ok()) std::abort();
+  });
+
+  // (b) Through dtfcn-server.
+  const std::filesystem::path repo = std::filesystem::temp_directory_path() / "segment_bench_repo";
+  std::filesystem::remove_all(repo);
+  ModelBundle bundle = testing::TinyCmuModel(options);
+  if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
+  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+                                 "--metrics_port", "0", "--inference_threads", std::to_string(threads),
+                                 "--intra_op_threads", "1", "--repository_poll_seconds", "0"});
+  if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
+  v1::SegmentRequest request;
+  request.set_model("bench");
+  request.mutable_motion()->mutable_positions()->Assign(take.positions.begin(), take.positions.end());
+  for (const std::string& j : take.joint_names) request.mutable_motion()->add_joint_names(j);
+  request.mutable_motion()->set_frame_rate(take.frame_rate);
+  auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  for (int i = 0; i < 100; ++i) {  // wait for the model to load
+    grpc::ClientContext ctx;
+    v1::SegmentResponse response;
+    if (stub->Segment(&ctx, request, &response).ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  const Figures served = Measure(threads, requests, [&] {
+    grpc::ClientContext ctx;
+    v1::SegmentResponse response;
+    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    if (!s.ok() || response.frame_labels_size() != 1500) {
+      std::fprintf(stderr, "Segment failed: %s\n", s.error_message().c_str());
+      std::abort();
+    }
+  });
+  server.Stop(SIGTERM);
+  std::filesystem::remove_all(repo);
+
+  std::printf("Segment, 1500 frames x 31 joints, DTFCN w=3 C=128, %d caller(s) x %d requests\n", threads, requests);
+  std::printf("%-22s %9s %9s %10s\n", "path", "p50 ms", "p99 ms", "takes/s");
+  std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process", direct.p50_ms, direct.p99_ms, direct.per_second);
+  std::printf("%-22s %9.2f %9.2f %10.1f\n", "dtfcn-server (gRPC)", served.p50_ms, served.p99_ms, served.per_second);
+  std::printf("overhead: p50 %+.1f %%, p99 %+.1f %%, throughput %+.1f %%\n", 100 * (served.p50_ms / direct.p50_ms - 1),
+              100 * (served.p99_ms / direct.p99_ms - 1), 100 * (1 - served.per_second / direct.per_second));
+  return 0;
+}
+
+}  // namespace
+}  // namespace dtfcn
+
+int main(int argc, char** argv) {
+  absl::ParseCommandLine(argc, argv);
+  return dtfcn::Main();
+}
