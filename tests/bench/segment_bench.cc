@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -113,6 +114,14 @@ int Main() {
       std::abort();
     }
   });
+  // The server's own view: mean time from the call's arrival to its reply.
+  const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
+  auto value = [&](const std::string& series) {
+    const size_t at = page.find(series);
+    return at == std::string::npos ? 0.0 : std::atof(page.c_str() + at + series.size());
+  };
+  const double server_mean_ms = 1000 * value("dtfcn_request_duration_seconds_sum{method=\"Segment\"} ") /
+                                std::max(1.0, value("dtfcn_request_duration_seconds_count{method=\"Segment\"} "));
   server.Stop(SIGTERM);
   std::filesystem::remove_all(repo);
 
@@ -120,6 +129,7 @@ int Main() {
   std::printf("%-22s %9s %9s %10s\n", "path", "p50 ms", "p99 ms", "takes/s");
   std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process", direct.p50_ms, direct.p99_ms, direct.per_second);
   std::printf("%-22s %9.2f %9.2f %10.1f\n", "dtfcn-server (gRPC)", served.p50_ms, served.p99_ms, served.per_second);
+  std::printf("inside the server (its latency histogram, warm-up included): mean %.2f ms\n", server_mean_ms);
   std::printf("overhead: p50 %+.1f %%, p99 %+.1f %%, throughput %+.1f %%\n", 100 * (served.p50_ms / direct.p50_ms - 1),
               100 * (served.p99_ms / direct.p99_ms - 1), 100 * (1 - served.per_second / direct.per_second));
   return 0;
