@@ -4,7 +4,10 @@
 # after an interruption resumes where it stopped; finished runs (their JSON
 # exists) are skipped. Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|lstm|all]   (default all)
+#
+# "all" runs the stages in that order: the LSTM row of Table 1, much the
+# slowest (its recurrence is sequential over ~1000 frames), comes last.
 #
 # Environment: DTFCN (binary, default build/client/cli/dtfcn), DATA (default
 # build/study/synth70, generated if missing), CKPT (default build/study/ckpt).
@@ -42,7 +45,6 @@ if [[ $what == table1 || $what == all ]]; then
   run table1_tdnn --arch tdnn --folds 7 --epochs 100
   run table1_ed_tcn --arch ed_tcn --folds 7 --epochs 100
   run table1_wavenet --arch wavenet --folds 7 --epochs 100
-  run table1_lstm --arch lstm --folds 7 --epochs 100
 fi
 
 if [[ $what == ablations || $what == all ]]; then
@@ -65,4 +67,8 @@ if [[ $what == fig5 || $what == all ]]; then
         --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 3 --epochs 30
     done
   done
+fi
+
+if [[ $what == lstm || $what == all ]]; then
+  run table1_lstm --arch lstm --folds 7 --epochs 100
 fi

@@ -61,6 +61,17 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                             .Help("Open StreamSegment sessions.")
                             .Register(r)
                             .Add({});
+  m->step_sessions_ = &prometheus::BuildHistogram()
+                           .Name("dtfcn_stream_step_sessions")
+                           .Help("Sessions advanced together in one batched streaming step.")
+                           .Register(r)
+                           .Add({}, prometheus::Histogram::BucketBoundaries{1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096});
+  m->final_label_delay_ =
+      &prometheus::BuildHistogram()
+           .Name("dtfcn_stream_final_label_delay_seconds")
+           .Help("Streaming: from the arrival of the frames that made labels final to sending those labels.")
+           .Register(r)
+           .Add({}, prometheus::Histogram::BucketBoundaries{0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1});
   prometheus::BuildGauge()
       .Name("dtfcn_build_info")
       .Help("Always 1; the labels say what is running.")
@@ -134,5 +145,9 @@ void ServerMetrics::RecordModelLoad(const std::string& model, bool ok, double se
 void ServerMetrics::SetLoadedVersions(const std::string& model, int64_t versions) {
   loaded_versions_->Add({{"model", model}}).Set(static_cast<double>(versions));
 }
+
+void ServerMetrics::RecordStreamStep(int64_t sessions) { step_sessions_->Observe(static_cast<double>(sessions)); }
+
+void ServerMetrics::RecordFinalLabelDelay(double seconds) { final_label_delay_->Observe(seconds); }
 
 }  // namespace dtfcn::server

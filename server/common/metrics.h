@@ -32,6 +32,10 @@ class ServerMetrics {
   void AddFramesSegmented(const std::string& model, int64_t frames);
   void RecordModelLoad(const std::string& model, bool ok, double seconds);
   void SetLoadedVersions(const std::string& model, int64_t versions);
+  // Sessions advanced together in one streaming step (the batch size).
+  void RecordStreamStep(int64_t sessions);
+  // From the arrival of the input that made labels final to sending them.
+  void RecordFinalLabelDelay(double seconds);
   prometheus::Gauge& active_streams() { return *active_streams_; }
   prometheus::Registry& registry() { return *registry_; }
 
@@ -55,6 +59,8 @@ class ServerMetrics {
   prometheus::Family<prometheus::Histogram>* load_seconds_ = nullptr;
   prometheus::Family<prometheus::Gauge>* loaded_versions_ = nullptr;
   prometheus::Gauge* active_streams_ = nullptr;
+  prometheus::Histogram* step_sessions_ = nullptr;
+  prometheus::Histogram* final_label_delay_ = nullptr;
 };
 
 }  // namespace dtfcn::server

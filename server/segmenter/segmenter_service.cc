@@ -69,7 +69,7 @@ SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, 
       metrics_(metrics),
       limits_(limits),
       stream_limits_(stream_limits),
-      scheduler_(stream_threads) {}
+      scheduler_(stream_threads, metrics) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
                                          v1::SegmentResponse* response, std::string* model, int64_t* version) {

@@ -96,6 +96,7 @@ absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
     }
   }
   const size_t model_joints = joint_map_.size();
+  if (pending_.empty()) pending_since_ = absl::Now();
   for (int64_t f = 0; f < n; ++f) {
     const float* in = chunk.positions().data() + f * per_frame;
     for (size_t j = 0; j < model_joints; ++j) {
@@ -155,6 +156,7 @@ void StreamReactor::FeedInput(StreamSession& session) {
   if (!pending_.empty()) {
     session.Push(pending_);
     pending_.clear();
+    fed_since_ = pending_since_;
     MaybeReadMore();  // reads may have paused for the engine to catch up
   }
   if (input_done_ && !session.finished()) session.Finish();
@@ -204,6 +206,7 @@ void StreamReactor::SendFinal(StreamSession& session) {
     run_confidence_ += confidence[i];
   }
   metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
+  if (fed_since_ != absl::InfiniteFuture()) metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - fed_since_));
 }
 
 // Provisional labels cost a receptive-field window of work, so they go out

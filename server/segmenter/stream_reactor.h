@@ -72,6 +72,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   int input_joints_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t frames_in_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<float> pending_ ABSL_GUARDED_BY(mu_);  // model-order positions not yet pushed
+  absl::Time pending_since_ ABSL_GUARDED_BY(mu_);  // arrival of the oldest frame in pending_
+  absl::Time fed_since_ ABSL_GUARDED_BY(mu_) = absl::InfiniteFuture();  // ... of the last input pushed
   bool input_done_ ABSL_GUARDED_BY(mu_) = false;
   bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   std::deque<v1::StreamSegmentResponse> writes_ ABSL_GUARDED_BY(mu_);

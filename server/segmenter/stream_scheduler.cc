@@ -19,7 +19,8 @@ void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSe
 }
 }  // namespace
 
-StreamScheduler::StreamScheduler(int threads) : threads_(std::max(threads, 1)), thread_([this] { Loop(); }) {}
+StreamScheduler::StreamScheduler(int threads, ServerMetrics* metrics)
+    : threads_(std::max(threads, 1)), metrics_(metrics), thread_([this] { Loop(); }) {}
 
 StreamScheduler::~StreamScheduler() {
   {
@@ -104,6 +105,7 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
       sessions.push_back(session);
       entries_[client].wanted = false;
     }
+    if (metrics_ != nullptr) metrics_->RecordStreamStep(static_cast<int64_t>(sessions.size()));
     const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
     std::vector<std::thread> helpers;
     const size_t share = (sessions.size() + parts - 1) / parts;

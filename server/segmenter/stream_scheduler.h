@@ -16,6 +16,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "model/stream/stream_engine.h"
+#include "server/common/metrics.h"
 
 namespace dtfcn::server {
 
@@ -39,7 +40,8 @@ class StreamScheduler {
  public:
   // `threads` > 1 splits large steps (many sessions of one version) across
   // that many threads, each advancing its share of the sessions.
-  explicit StreamScheduler(int threads = 1);
+  // `metrics` (may be null) gets the size of every batched step.
+  explicit StreamScheduler(int threads = 1, ServerMetrics* metrics = nullptr);
   ~StreamScheduler();
 
   // Registers a client (for idle checks and Stop); `client` must outlive Remove().
@@ -60,6 +62,7 @@ class StreamScheduler {
   void Loop();
   void Step(const std::vector<StreamClient*>& woken) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   const int threads_;
+  ServerMetrics* const metrics_;
 
   // Wake() is called for every message received, so it takes only this
   // short-held lock, never the one held across a step.

@@ -309,6 +309,15 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
     for (const auto& s : offline.segments()) segments.emplace_back(s.start_frame(), s.end_frame());
     EXPECT_EQ(closes, segments);
   }
+  // The streaming series count what just happened.
+  const std::string page = testing::HttpGet(server_->metrics_port(), "/metrics");
+  auto count = [&](const std::string& series) {
+    const size_t at = page.find(series + " ");
+    return at == std::string::npos ? -1.0 : std::atof(page.c_str() + at + series.size() + 1);
+  };
+  EXPECT_GT(count("dtfcn_stream_step_sessions_count"), 0) << page;
+  EXPECT_GT(count("dtfcn_stream_final_label_delay_seconds_count"), 0) << page;
+  EXPECT_EQ(count("dtfcn_active_streams"), 0) << "both sessions have ended";
 }
 
 TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {
