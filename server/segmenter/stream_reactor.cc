@@ -297,6 +297,13 @@ void StreamReactor::MaybeReadMore() {
 void StreamReactor::FinishOnce(const grpc::Status& status) {
   if (finished_) return;
   finished_ = true;
+  // The slot frees with the final status, so a client that saw its stream
+  // end can open the next one at once (OnDone may come later).
+  if (counted_) {
+    counted_ = false;
+    sessions_->fetch_sub(1);
+    metrics_->active_streams().Decrement();
+  }
   Finish(status);
 }
 
@@ -307,10 +314,6 @@ void StreamReactor::OnCancel() {
 
 void StreamReactor::OnDone() {
   if (registered_) scheduler_->Remove(this);
-  if (counted_) {
-    sessions_->fetch_sub(1);
-    metrics_->active_streams().Decrement();
-  }
   delete this;
 }
 

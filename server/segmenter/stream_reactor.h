@@ -62,7 +62,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   ServerMetrics* metrics_;
   std::atomic<int>* sessions_;
   const StreamLimits limits_;
-  bool counted_ = false;   // holds a slot of *sessions_
+  bool counted_ ABSL_GUARDED_BY(mu_) = false;  // holds a slot of *sessions_ until FinishOnce
   bool registered_ = false;
 
   v1::StreamSegmentRequest request_;  // the read in flight

@@ -1,6 +1,6 @@
-// dtfcn-server lifecycle, each test on its own real server process: idle
-// streams, the end of the drain grace period, TLS and mutual TLS, and memory
-// across repeated reloads.
+// dtfcn-server lifecycle, each test on its own real server process: health
+// following the repository, session limits, idle streams, the end of the
+// drain grace period, TLS and mutual TLS, and memory across repeated reloads.
 #include <signal.h>
 #include <torch/torch.h>
 
@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "model/io/kinematics.h"
@@ -86,6 +87,86 @@ class SegmenterLifecycleTest : public ::testing::Test {
   Motion motion_;
 };
 
+grpc::health::v1::HealthCheckResponse::ServingStatus Health(const testing::ServerProcess& server) {
+  auto stub = grpc::health::v1::Health::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service("dtfcn.v1.Segmenter");
+  grpc::health::v1::HealthCheckResponse response;
+  return stub->Check(&ctx, request, &response).ok() ? response.status()
+                                                    : grpc::health::v1::HealthCheckResponse::UNKNOWN;
+}
+
+TEST_F(SegmenterLifecycleTest, HealthFollowsTheRepository) {
+  // A model whose only version is broken: known, but nothing ready.
+  fs::create_directories(dir_ / "repo" / "walker" / "1");
+  ASSERT_OK(WriteFileAtomically((dir_ / "repo" / "walker" / "1" / "model_card.json").string(), "{ not json"));
+  auto server = Start({"--repository_poll_seconds", "0.1"});
+  ASSERT_TRUE(server->started());
+  EXPECT_EQ(Health(*server), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  auto stub = InsecureStub(*server);
+  v1::SegmentRequest request;
+  request.set_model("walker");
+  request.mutable_motion()->mutable_positions()->Assign(motion_.positions.begin(), motion_.positions.begin() + 93 * 50);
+  for (const std::string& j : motion_.joint_names) request.mutable_motion()->add_joint_names(j);
+  request.mutable_motion()->set_frame_rate(motion_.frame_rate);
+  grpc::ClientContext ctx;
+  v1::SegmentResponse response;
+  const grpc::Status status = stub->Segment(&ctx, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << status.error_message();
+
+  const int64_t version = Publish();
+  EXPECT_EQ(version, 2);
+  grpc::health::v1::HealthCheckResponse::ServingStatus health = grpc::health::v1::HealthCheckResponse::UNKNOWN;
+  for (int i = 0; i < 100 && health != grpc::health::v1::HealthCheckResponse::SERVING; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    health = Health(*server);
+  }
+  EXPECT_EQ(health, grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(SegmentVersion(stub.get(), motion_, 50), 2);
+  EXPECT_NE(server->output().find("failed to load walker/1"), std::string::npos) << server->output();
+  stub.reset();  // closes the connection: shutdown need not wait for an idle client
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+TEST_F(SegmenterLifecycleTest, SessionsOverTheLimitAreResourceExhausted) {
+  Publish();
+  auto server = Start({"--max_streams", "2"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  grpc::ClientContext a_ctx, b_ctx, c_ctx;
+  auto a = stub->StreamSegment(&a_ctx);
+  auto b = stub->StreamSegment(&b_ctx);
+  v1::StreamSegmentResponse r;
+  for (auto* s : {a.get(), b.get()}) {
+    ASSERT_TRUE(s->Write(Config()));
+    ASSERT_TRUE(s->Read(&r) && r.has_ready());
+  }
+  auto c = stub->StreamSegment(&c_ctx);
+  c->Write(Config());
+  while (c->Read(&r)) {
+  }
+  const grpc::Status refused = c->Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("2 live sessions"), std::string::npos) << refused.error_message();
+  // Ending a session frees its slot.
+  a->WritesDone();
+  while (a->Read(&r)) {
+  }
+  EXPECT_TRUE(a->Finish().ok());
+  grpc::ClientContext d_ctx;
+  auto d = stub->StreamSegment(&d_ctx);
+  ASSERT_TRUE(d->Write(Config()));
+  EXPECT_TRUE(d->Read(&r) && r.has_ready());
+  for (auto* s : {b.get(), d.get()}) {
+    s->WritesDone();
+    while (s->Read(&r)) {
+    }
+    EXPECT_TRUE(s->Finish().ok());
+  }
+}
+
 TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {
   Publish();
   auto server = Start({"--stream_idle_seconds", "1"});
@@ -109,6 +190,7 @@ TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {
     EXPECT_EQ(ready, send_config ? 1 : 0);
     EXPECT_GE(Clock::now() - start, std::chrono::milliseconds(900)) << "not before the idle timeout";
   }
+  stub.reset();  // closes the connection: shutdown need not wait for an idle client
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 
@@ -151,6 +233,7 @@ TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavaila
   EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
   EXPECT_NE(status.error_message().find("shutting down"), std::string::npos) << status.error_message();
   EXPECT_LT(Clock::now() - start, std::chrono::seconds(10));
+  stub.reset();  // closes the connection: shutdown need not wait for an idle client
   EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
   EXPECT_NE(server->output().find("ending 1 open stream(s) with UNAVAILABLE"), std::string::npos) << server->output();
 }
@@ -236,6 +319,7 @@ TEST_F(SegmenterLifecycleTest, MemoryDoesNotGrowAcrossReloads) {
   EXPECT_LT(after - warm, 16'000'000) << "30 leaked versions would be about 60 MB";
   const std::string metrics = testing::HttpGet(server->metrics_port(), "/metrics");
   EXPECT_NE(metrics.find("dtfcn_loaded_versions{model=\"walker\"} 1"), std::string::npos) << metrics;
+  stub.reset();  // closes the connection: shutdown need not wait for an idle client
   EXPECT_EQ(server->Stop(SIGTERM), 0);
 }
 
