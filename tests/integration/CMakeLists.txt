@@ -28,12 +28,15 @@ function(dtfcn_server_test name)
                                         dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
-                                             DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
+                                             DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>"
+                                             DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>"
+                                             DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>")
   target_precompile_headers(${name} PRIVATE <torch/torch.h>)
-  add_dependencies(${name} dtfcn-server)
+  add_dependencies(${name} dtfcn-server dtfcn-trainer dtfcn)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 600)
 endfunction()
 
 dtfcn_server_test(segmenter_server_test)
 dtfcn_server_test(segmenter_lifecycle_test)
+dtfcn_server_test(trainer_server_test)

@@ -1,0 +1,10 @@
+# dtfcn-trainer: cross-validation jobs over gRPC, publishing into the model repository.
+find_package(SQLite3 REQUIRED)
+add_library(dtfcn_trainer job_store.cc job_runner.cc job_manager.cc trainer_service.cc)
+target_link_libraries(dtfcn_trainer PUBLIC dtfcn_server_common dtfcn_train dtfcn_package dtfcn_io dtfcn_proto_grpc
+                                           SQLite::SQLite3 absl::synchronization absl::time)
+
+add_executable(dtfcn-trainer trainer_main.cc)
+target_link_libraries(dtfcn-trainer PRIVATE dtfcn_trainer gRPC::grpc++_reflection absl::flags absl::flags_parse
+                                            absl::flags_usage)
+install(TARGETS dtfcn-trainer RUNTIME DESTINATION bin)

@@ -1,0 +1,340 @@
+#include "server/trainer/job_manager.h"
+
+#include <filesystem>
+#include <iostream>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "model/io/dataset.h"
+#include "model/util/status_macros.h"
+#include "server/trainer/job_runner.h"
+
+namespace dtfcn::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Now() { return absl::FormatTime(absl::RFC3339_sec, absl::Now(), absl::UTCTimeZone()); }
+
+// Sortable and unique enough for one trainer: time of submission plus 24 random bits.
+std::string NewJobId() {
+  static std::mt19937 rng(std::random_device{}());
+  return absl::StrFormat("job-%s-%06x", absl::FormatTime("%Y%m%d-%H%M%S", absl::Now(), absl::UTCTimeZone()),
+                         rng() & 0xffffff);
+}
+
+std::string StateName(v1::Job::State s) { return v1::Job::State_Name(s); }
+
+std::string EpochLine(const EpochReport& r) {
+  const std::string fold = r.fold == r.folds ? std::string("final fit") : absl::StrFormat("fold %d/%d", r.fold + 1, r.folds);
+  return absl::StrFormat("%s epoch %d/%d loss %.4f acc %.2f%% %.2fs%s", fold, r.epoch, r.epochs, r.loss, r.accuracy,
+                         r.seconds, r.resumed ? " (from checkpoint)" : "");
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerOptions& options,
+                                                               prometheus::Registry* registry) {
+  if (options.data_root.empty() || options.model_repository.empty() || options.state_dir.empty()) {
+    return absl::InvalidArgumentError("the trainer needs a data root, a model repository and a state folder");
+  }
+  std::error_code ec;
+  fs::create_directories(fs::path(options.state_dir) / "checkpoints", ec);
+  if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", options.state_dir, ": ", ec.message()));
+  ASSIGN_OR_RETURN(std::unique_ptr<JobStore> store, JobStore::Open((fs::path(options.state_dir) / "jobs.db").string()));
+  std::unique_ptr<JobManager> m(new JobManager(options, std::move(store)));
+  if (registry != nullptr) {
+    m->metrics_.jobs = &prometheus::BuildGauge().Name("dtfcn_trainer_jobs").Help("Jobs by state.").Register(*registry);
+    m->metrics_.epoch_seconds =
+        &prometheus::BuildHistogram()
+             .Name("dtfcn_trainer_epoch_duration_seconds")
+             .Help("Wall time of one training epoch.")
+             .Register(*registry)
+             .Add({}, prometheus::Histogram::BucketBoundaries{0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60});
+    m->metrics_.folds_completed = &prometheus::BuildCounter()
+                                       .Name("dtfcn_trainer_folds_completed_total")
+                                       .Help("Cross-validation folds finished.")
+                                       .Register(*registry)
+                                       .Add({});
+    m->metrics_.publish_decisions = &prometheus::BuildCounter()
+                                         .Name("dtfcn_trainer_publish_decisions_total")
+                                         .Help("Publish decisions of finished jobs (published or skipped).")
+                                         .Register(*registry);
+    m->metrics_.published_version = &prometheus::BuildGauge()
+                                         .Name("dtfcn_trainer_published_version")
+                                         .Help("Last version this trainer published, per model.")
+                                         .Register(*registry);
+  }
+  // Recovery: what was queued stays queued; what was running runs again from its checkpoints.
+  ASSIGN_OR_RETURN(std::vector<v1::Job> jobs, m->store_->List(v1::Job::STATE_UNSPECIFIED));
+  {
+    absl::MutexLock lock(&m->mu_);
+    for (v1::Job& job : jobs) {
+      if (Finished(job.state())) continue;
+      const bool was_running = job.state() == v1::Job::RUNNING;
+      job.set_state(v1::Job::QUEUED);
+      m->live_[job.id()] = job;
+      m->queue_.push_back(job.id());
+      if (was_running) m->Record(job, "requeued after a restart; resumes from its last checkpoint");
+    }
+    m->CountStates();
+  }
+  const int workers = std::max(options.max_concurrent_jobs, 1);
+  for (int i = 0; i < workers; ++i) m->workers_.emplace_back([p = m.get()] { p->Work(); });
+  return m;
+}
+
+JobManager::JobManager(JobManagerOptions options, std::unique_ptr<JobStore> store)
+    : options_(std::move(options)), store_(std::move(store)) {}
+
+JobManager::~JobManager() {
+  {
+    absl::MutexLock lock(&mu_);
+    stopping_ = true;
+  }
+  for (std::thread& w : workers_) w.join();
+}
+
+absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
+  RETURN_IF_ERROR(CompleteJobSpec(options_.data_root, &spec));
+  // Loading now turns a broken dataset into an immediate INVALID_ARGUMENT naming the file.
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset((fs::path(options_.data_root) / spec.dataset()).string()));
+  if (dataset.sequences.size() < static_cast<size_t>(spec.training().folds())) {
+    return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.sequences.size(),
+                                                   " sequences, fewer than spec.training.folds = ",
+                                                   spec.training().folds()));
+  }
+  v1::Job job;
+  job.set_id(NewJobId());
+  *job.mutable_spec() = std::move(spec);
+  job.set_state(v1::Job::QUEUED);
+  job.set_created_at(Now());
+  job.set_dataset_fingerprint(dataset.fingerprint);
+  job.mutable_progress()->set_folds(job.spec().training().folds());
+  job.mutable_progress()->set_epochs(job.spec().training().epochs());
+  RETURN_IF_ERROR(store_->Insert(job));
+  absl::MutexLock lock(&mu_);
+  live_[job.id()] = job;
+  queue_.push_back(job.id());
+  Record(job, absl::StrCat("queued: ", job.spec().architecture().name(), " on ", job.spec().dataset(), ", ",
+                           job.spec().training().folds(), " folds x ", job.spec().training().epochs(), " epochs"));
+  CountStates();
+  return job;
+}
+
+absl::StatusOr<v1::Job> JobManager::Get(const std::string& id) {
+  {
+    absl::MutexLock lock(&mu_);
+    if (auto it = live_.find(id); it != live_.end()) return it->second;
+  }
+  return store_->Get(id);
+}
+
+absl::StatusOr<std::vector<v1::Job>> JobManager::List(v1::Job::State state) { return store_->List(state); }
+
+absl::StatusOr<std::vector<std::string>> JobManager::Log(const std::string& id) {
+  RETURN_IF_ERROR(Get(id).status());
+  return store_->Log(id);
+}
+
+absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
+  absl::MutexLock lock(&mu_);
+  auto it = live_.find(id);
+  if (it == live_.end()) {
+    ASSIGN_OR_RETURN(v1::Job job, store_->Get(id));
+    if (job.state() == v1::Job::CANCELLED) return job;
+    return absl::FailedPreconditionError(absl::StrCat("job ", id, " has ended already (", StateName(job.state()), ")"));
+  }
+  v1::Job& job = it->second;
+  if (job.state() == v1::Job::RUNNING) {
+    cancel_[id] = true;  // the worker ends it at the next epoch
+    return job;
+  }
+  std::erase(queue_, id);
+  job.set_state(v1::Job::CANCELLED);
+  job.set_finished_at(Now());
+  const v1::Job ended = job;
+  live_.erase(it);
+  Record(ended, "cancelled before it started");
+  CountStates();
+  return ended;
+}
+
+std::vector<v1::Dataset> JobManager::ListDatasets() {
+  std::vector<v1::Dataset> out;
+  std::error_code ec;
+  std::vector<fs::path> dirs;
+  for (const auto& entry : fs::directory_iterator(options_.data_root, ec)) {
+    if (entry.is_directory() && fs::exists(entry.path() / kManifestFileName)) dirs.push_back(entry.path());
+  }
+  std::sort(dirs.begin(), dirs.end());
+  for (const fs::path& dir : dirs) {
+    auto dataset = LoadDataset(dir.string());
+    if (!dataset.ok()) {
+      std::cerr << "dtfcn-trainer: skipping dataset " << dir.filename() << ": " << dataset.status().message() << "\n";
+      continue;
+    }
+    v1::Dataset& d = out.emplace_back();
+    d.set_name(dir.filename().string());
+    d.set_num_sequences(static_cast<int32_t>(dataset->sequences.size()));
+    d.set_num_frames(dataset->num_frames());
+    d.set_fingerprint(dataset->fingerprint);
+    for (const std::string& label : dataset->labels.names()) d.add_label_names(label);
+  }
+  return out;
+}
+
+absl::StatusOr<int> JobManager::Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event) {
+  ASSIGN_OR_RETURN(v1::Job job, Get(id));
+  absl::MutexLock lock(&mu_);
+  if (auto it = live_.find(id); it != live_.end()) job = it->second;  // it may have moved on meanwhile
+  v1::JobEvent first;
+  *first.mutable_job() = job;
+  first.set_message(absl::StrCat("job ", id, " is ", StateName(job.state())));
+  on_event(first);
+  const int token = next_token_++;
+  watchers_[token] = {id, std::move(on_event)};
+  return token;
+}
+
+void JobManager::Unsubscribe(int token) {
+  absl::MutexLock lock(&mu_);
+  watchers_.erase(token);
+}
+
+void JobManager::Record(const v1::Job& job, const std::string& message) {
+  if (absl::Status s = store_->Update(job); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+  if (!message.empty()) {
+    if (absl::Status s = store_->AppendLog(job.id(), message); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+    std::cout << job.id() << ": " << message << std::endl;  // the service log
+  }
+  v1::JobEvent event;
+  *event.mutable_job() = job;
+  event.set_message(message);
+  for (auto& [token, watcher] : watchers_) {
+    if (watcher.job_id == job.id()) watcher.on_event(event);
+  }
+}
+
+void JobManager::CountStates() {
+  if (metrics_.jobs == nullptr) return;
+  int queued = 0, running = 0;
+  for (const auto& [id, job] : live_) (job.state() == v1::Job::RUNNING ? running : queued)++;
+  metrics_.jobs->Add({{"state", "queued"}}).Set(queued);
+  metrics_.jobs->Add({{"state", "running"}}).Set(running);
+}
+
+void JobManager::Work() {
+  while (true) {
+    v1::Job job;
+    {
+      absl::MutexLock lock(&mu_);
+      mu_.Await(absl::Condition(
+          +[](JobManager* m) ABSL_EXCLUSIVE_LOCKS_REQUIRED(m->mu_) { return m->stopping_ || !m->queue_.empty(); },
+          this));
+      if (stopping_) return;
+      const std::string id = queue_.front();
+      queue_.pop_front();
+      v1::Job& live = live_[id];
+      const bool resumed = !live.started_at().empty();
+      live.set_state(v1::Job::RUNNING);
+      if (!resumed) live.set_started_at(Now());
+      cancel_[id] = false;
+      job = live;
+      Record(job, resumed ? "running again, from its checkpoints" : "running");
+      CountStates();
+    }
+    RunOne(std::move(job));
+  }
+}
+
+void JobManager::RunOne(v1::Job job) {
+  const std::string id = job.id();
+  JobEnvironment env;
+  env.data_root = options_.data_root;
+  env.model_repository = options_.model_repository;
+  env.checkpoint_dir = (fs::path(options_.state_dir) / "checkpoints" / id).string();
+  env.threads = std::max(1, options_.threads / std::max(options_.max_concurrent_jobs, 1));
+  const absl::Time started = absl::Now();
+  int epochs_done = 0;
+  JobHooks hooks;
+  hooks.on_epoch = [&](const EpochReport& r) {
+    absl::MutexLock lock(&mu_);
+    if (stopping_ || cancel_[id]) return false;
+    if (!r.resumed && metrics_.epoch_seconds != nullptr) metrics_.epoch_seconds->Observe(r.seconds);
+    ++epochs_done;
+    v1::Job& live = live_[id];
+    v1::JobProgress* p = live.mutable_progress();
+    p->set_fold(r.fold);
+    p->set_folds(r.folds);
+    p->set_epoch(r.epoch);
+    p->set_epochs(r.epochs);
+    p->set_train_loss(r.loss);
+    p->set_train_accuracy(r.accuracy);
+    p->set_epoch_seconds(r.seconds);
+    const bool final_fit = live.spec().training().final_fit() || live.spec().publish().mode() != v1::PublishPolicy::NEVER;
+    const int64_t total = int64_t{r.folds + (final_fit ? 1 : 0)} * r.epochs;
+    const int64_t done = int64_t{r.fold} * r.epochs + r.epoch;
+    const double per_epoch = absl::ToDoubleSeconds(absl::Now() - started) / std::max(epochs_done, 1);
+    p->set_eta_seconds(static_cast<double>(std::max<int64_t>(total - done, 0)) * per_epoch);
+    Record(live, EpochLine(r));
+    return true;
+  };
+  hooks.on_progress = [&](const v1::Job& updated) {
+    absl::MutexLock lock(&mu_);
+    v1::Job& live = live_[id];
+    *live.mutable_cross_validation() = updated.cross_validation();
+    const v1::FoldResult& fold = updated.cross_validation().folds(updated.cross_validation().folds_size() - 1);
+    if (metrics_.folds_completed != nullptr) metrics_.folds_completed->Increment();
+    Record(live, absl::StrFormat("fold %d/%d done: test accuracy %.2f%%, edit %.2f, F1@50 %.2f", fold.fold() + 1,
+                                 updated.spec().training().folds(), fold.test().frame_accuracy(),
+                                 fold.test().edit_score(), fold.test().f1_at_50()));
+  };
+  const absl::Status status = RunJob(env, &job, hooks);
+
+  absl::MutexLock lock(&mu_);
+  v1::Job& live = live_[id];
+  if (stopping_) {
+    live.set_state(v1::Job::QUEUED);
+    Record(live, "interrupted by shutdown; resumes at the next start");
+    return;
+  }
+  std::string message;
+  if (cancel_[id]) {
+    live.set_state(v1::Job::CANCELLED);
+    message = "cancelled; nothing published";
+  } else if (status.ok()) {
+    live.set_state(v1::Job::SUCCEEDED);
+    *live.mutable_cross_validation() = job.cross_validation();
+    live.set_published(job.published());
+    live.set_published_version(job.published_version());
+    live.set_publish_reason(job.publish_reason());
+    message = job.published() ? absl::StrFormat("succeeded; published %s version %d (%s)", job.spec().model_name(),
+                                                job.published_version(), job.publish_reason())
+                              : absl::StrCat("succeeded; not published: ", job.publish_reason());
+    if (metrics_.publish_decisions != nullptr) {
+      metrics_.publish_decisions->Add({{"decision", job.published() ? "published" : "skipped"}}).Increment();
+    }
+    if (job.published() && metrics_.published_version != nullptr) {
+      metrics_.published_version->Add({{"model", job.spec().model_name()}}).Set(static_cast<double>(job.published_version()));
+    }
+  } else {
+    live.set_state(v1::Job::FAILED);
+    live.set_error(std::string(status.message()));
+    message = absl::StrCat("failed: ", status.message());
+  }
+  live.set_finished_at(Now());
+  const v1::Job ended = live;
+  live_.erase(id);
+  cancel_.erase(id);
+  Record(ended, message);
+  CountStates();
+  // Checkpoints only serve resumption; a finished job keeps its results in the store.
+  std::error_code ec;
+  fs::remove_all(env.checkpoint_dir, ec);
+}
+
+}  // namespace dtfcn::server

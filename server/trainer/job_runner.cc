@@ -1,0 +1,140 @@
+#include "server/trainer/job_runner.h"
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "model/io/dataset.h"
+#include "model/package/package.h"
+#include "model/util/file_util.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+TrainOptions OptionsOf(const v1::JobSpec& spec, const JobEnvironment& env) {
+  TrainOptions options;
+  options.architecture = spec.architecture();
+  options.training = spec.training();
+  options.training.set_threads(env.threads);
+  options.checkpoint_dir = env.checkpoint_dir;
+  return options;
+}
+
+std::optional<v1::ModelCard> LatestCard(const std::string& model_dir) {
+  const std::vector<int64_t> versions = ListVersions(model_dir);
+  if (versions.empty()) return std::nullopt;
+  const std::string path = (fs::path(model_dir) / std::to_string(versions.back()) / kModelCardFile).string();
+  auto json = ReadFile(path);
+  if (!json.ok()) return std::nullopt;
+  auto card = CardFromJson(*json, path);
+  if (!card.ok()) return std::nullopt;
+  return *card;
+}
+
+}  // namespace
+
+absl::Status CheckFolderName(absl::string_view field, absl::string_view name) {
+  if (name.empty()) return absl::InvalidArgumentError(absl::StrCat(field, " is empty"));
+  if (name.size() > 100) return absl::InvalidArgumentError(absl::StrCat(field, " is longer than 100 characters"));
+  if (name == "." || name == "..") return absl::InvalidArgumentError(absl::StrCat(field, " '", name, "' is not a name"));
+  for (char c : name) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) {
+      return absl::InvalidArgumentError(absl::StrCat(field, " '", name,
+                                                     "' may only hold letters, digits, '.', '_' and '-' (it names a "
+                                                     "folder directly under the root)"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
+  RETURN_IF_ERROR(CheckFolderName("spec.dataset", spec->dataset()));
+  RETURN_IF_ERROR(CheckFolderName("spec.model_name", spec->model_name()));
+  const fs::path dir = fs::path(data_root) / spec->dataset();
+  if (!fs::exists(dir / kManifestFileName)) {
+    return absl::NotFoundError(absl::StrCat("no dataset '", spec->dataset(), "' under the trainer's data root"));
+  }
+  if (spec->architecture().name().empty()) spec->mutable_architecture()->set_name("dtfcn");
+  TrainOptions options;
+  options.architecture = spec->architecture();
+  options.training = spec->training();
+  RETURN_IF_ERROR(CompleteTrainOptions(&options));
+  // The architecture is checked against a dataset-sized config at run time;
+  // here its name and widths are checked with placeholder sizes.
+  v1::ArchitectureConfig probe = options.architecture;
+  probe.set_num_joints(31);
+  probe.set_num_classes(2);
+  RETURN_IF_ERROR(CompleteArchitecture(&probe));
+  *spec->mutable_training() = options.training;
+  const v1::PublishPolicy& p = spec->publish();
+  if (p.min_accuracy() < 0 || p.min_accuracy() > 100) {
+    return absl::InvalidArgumentError("spec.publish.min_accuracy must be a percentage in [0, 100]");
+  }
+  return absl::OkStatus();
+}
+
+PublishDecision DecidePublish(const v1::PublishPolicy& policy, const v1::CrossValidation& cv,
+                              const std::optional<v1::ModelCard>& latest) {
+  const double accuracy = cv.mean_test().frame_accuracy();
+  switch (policy.mode()) {
+    case v1::PublishPolicy::ALWAYS:
+      return {true, "publish policy ALWAYS"};
+    case v1::PublishPolicy::IF_BETTER: {
+      if (accuracy < policy.min_accuracy()) {
+        return {false, absl::StrFormat("mean CV test accuracy %.2f%% is below the policy's minimum %.2f%%", accuracy,
+                                       policy.min_accuracy())};
+      }
+      if (latest.has_value()) {
+        const double current = latest->cross_validation().mean_test().frame_accuracy();
+        if (accuracy < current + policy.min_improvement()) {
+          return {false, absl::StrFormat("mean CV test accuracy %.2f%% does not beat version %d's %.2f%% by %.2f points",
+                                         accuracy, latest->version(), current, policy.min_improvement())};
+        }
+        return {true, absl::StrFormat("mean CV test accuracy %.2f%% beats version %d's %.2f%% by %.2f points or more",
+                                      accuracy, latest->version(), current, policy.min_improvement())};
+      }
+      return {true, absl::StrFormat("mean CV test accuracy %.2f%% reaches the minimum %.2f%%; first version", accuracy,
+                                    policy.min_accuracy())};
+    }
+    default:
+      return {false, "publish policy NEVER"};
+  }
+}
+
+absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks) {
+  const v1::JobSpec& spec = job->spec();
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset((fs::path(env.data_root) / spec.dataset()).string()));
+  if (dataset.sequences.size() < static_cast<size_t>(spec.training().folds())) {
+    return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.sequences.size(),
+                                                   " sequences, fewer than the ", spec.training().folds(), " folds"));
+  }
+  job->set_dataset_fingerprint(dataset.fingerprint);
+  const TrainOptions options = OptionsOf(spec, env);
+  v1::CrossValidation* cv = job->mutable_cross_validation();
+  for (int fold = cv->folds_size(); fold < spec.training().folds(); ++fold) {
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(dataset, options, fold, hooks.on_epoch));
+    *cv->add_folds() = std::move(result);
+    AggregateFolds(cv);
+    if (hooks.on_progress) hooks.on_progress(*job);
+  }
+  const std::string model_dir = (fs::path(env.model_repository) / spec.model_name()).string();
+  const PublishDecision decision = DecidePublish(spec.publish(), *cv, LatestCard(model_dir));
+  job->set_publish_reason(decision.reason);
+  if (!decision.publish && !spec.training().final_fit()) return absl::OkStatus();
+  ModelBundle bundle;
+  RETURN_IF_ERROR(RunFold(dataset, options, -1, hooks.on_epoch, &bundle).status());
+  if (!decision.publish) return absl::OkStatus();
+  bundle.card.set_model_name(spec.model_name());
+  *bundle.card.mutable_cross_validation() = *cv;
+  bundle.card.set_dataset_fingerprint(dataset.fingerprint);
+  bundle.card.set_job_id(job->id());
+  ASSIGN_OR_RETURN(const int64_t version, PublishPackage(model_dir, bundle));
+  job->set_published(true);
+  job->set_published_version(version);
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::server

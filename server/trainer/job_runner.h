@@ -1,0 +1,60 @@
+// One training job, start to end, without gRPC: validate the spec, run (or
+// resume) its cross-validation folds, decide whether to publish, fit the
+// final model and publish it into the model repository.
+#ifndef DTFCN_SERVER_TRAINER_JOB_RUNNER_H_
+#define DTFCN_SERVER_TRAINER_JOB_RUNNER_H_
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/strings/string_view.h"
+#include "dtfcn/v1/trainer.pb.h"
+#include "model/train/train.h"
+
+namespace dtfcn::server {
+
+// A dataset or model name: 1-100 characters of [A-Za-z0-9._-], not "." or
+// "..", so that it can only name a folder directly under its root.
+// INVALID_ARGUMENT naming `field` otherwise.
+absl::Status CheckFolderName(absl::string_view field, absl::string_view name);
+
+// Checks a submitted spec and fills its defaults (TrainingParams as
+// CompleteTrainOptions; architecture "dtfcn"): the dataset must be a folder
+// with a manifest under `data_root` (NOT_FOUND otherwise), names safe,
+// hyper-parameters in range (INVALID_ARGUMENT naming the field).
+absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec);
+
+struct PublishDecision {
+  bool publish = false;
+  std::string reason;
+};
+// `latest` is the card of the model's current latest version, if any.
+PublishDecision DecidePublish(const v1::PublishPolicy& policy, const v1::CrossValidation& cv,
+                              const std::optional<v1::ModelCard>& latest);
+
+struct JobEnvironment {
+  std::string data_root;
+  std::string model_repository;
+  std::string checkpoint_dir;  // this job's; folds resume from it
+  int threads = 2;
+};
+
+struct JobHooks {
+  // After every epoch; return false to stop (the job then ends CANCELLED).
+  ProgressCallback on_epoch;
+  // After every fold result is added to the job and at the end: persist it.
+  std::function<void(const v1::Job&)> on_progress;
+};
+
+// Runs `job` (spec completed) to its end: folds already in
+// job->cross_validation() are kept, a fold in progress resumes from its
+// checkpoint, so a job interrupted at any point and run again ends exactly
+// as if it had never stopped. Fills cross_validation, dataset_fingerprint,
+// published, published_version and publish_reason; leaves the state to the caller.
+absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks);
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_TRAINER_JOB_RUNNER_H_

@@ -1,0 +1,111 @@
+// dtfcn-trainer: cross-validation jobs as a gRPC service; publishes model
+// versions into the repository dtfcn-server watches.
+//
+//   dtfcn-trainer --data_root DIR --model_repository DIR [--state_dir DIR]
+//                 [--port 8501] [--metrics_port 9091]
+//
+// Jobs live in <state_dir>/jobs.db (SQLite) with their checkpoints beside
+// it: after a restart, or kill -9, queued jobs stay queued and a running one
+// resumes from its last epoch. SIGTERM: health NOT_SERVING, new calls get
+// UNAVAILABLE, the running job stops at its next epoch (it resumes at the
+// next start), exit 0.
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "model/util/file_util.h"
+#include "model/util/status_macros.h"
+#include "server/common/metrics.h"
+#include "server/common/stop_signal.h"
+#include "server/trainer/job_manager.h"
+#include "server/trainer/trainer_service.h"
+
+ABSL_FLAG(std::string, data_root, "", "folder of dataset folders, each with a manifest.json (required)");
+ABSL_FLAG(std::string, model_repository, "", "model repository to publish versions into (required)");
+ABSL_FLAG(std::string, state_dir, "", "job database and checkpoints (default: <data_root>/.dtfcn-trainer)");
+ABSL_FLAG(std::string, host, "127.0.0.1", "address to listen on (0.0.0.0 for all interfaces)");
+ABSL_FLAG(int, port, 8501, "gRPC port; 0 picks a free one (it is logged)");
+ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one");
+ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
+ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
+ABSL_FLAG(std::string, auth_token_file, "",
+          "file holding a bearer token; when set, SubmitJob, CancelJob and UploadDataset need it");
+
+namespace dtfcn::server {
+namespace {
+
+absl::Status Run() {
+  JobManagerOptions options;
+  options.data_root = absl::GetFlag(FLAGS_data_root);
+  options.model_repository = absl::GetFlag(FLAGS_model_repository);
+  options.state_dir = absl::GetFlag(FLAGS_state_dir);
+  if (options.data_root.empty()) return absl::InvalidArgumentError("--data_root DIR is required");
+  if (options.model_repository.empty()) return absl::InvalidArgumentError("--model_repository DIR is required");
+  if (options.state_dir.empty()) options.state_dir = options.data_root + "/.dtfcn-trainer";
+  options.max_concurrent_jobs = absl::GetFlag(FLAGS_max_concurrent_jobs);
+  options.threads = absl::GetFlag(FLAGS_threads);
+  std::string token;
+  if (const std::string file = absl::GetFlag(FLAGS_auth_token_file); !file.empty()) {
+    ASSIGN_OR_RETURN(token, ReadFile(file));
+    token = std::string(absl::StripAsciiWhitespace(token));
+    if (token.empty()) return absl::InvalidArgumentError(absl::StrCat("--auth_token_file ", file, " is empty"));
+  }
+  const std::string host = absl::GetFlag(FLAGS_host);
+  ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
+                   ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
+  ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
+  TrainerService service(jobs.get(), metrics.get(), token);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(absl::StrCat(host, ":", absl::GetFlag(FLAGS_port)), grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || port == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", host, ":", absl::GetFlag(FLAGS_port)));
+  }
+  server->GetHealthCheckService()->SetServingStatus(true);
+  server->GetHealthCheckService()->SetServingStatus("dtfcn.v1.Trainer", true);
+  std::cout << "dtfcn-trainer listening on " << host << ":" << port << ", metrics on " << host << ":"
+            << metrics->port() << "/metrics, datasets from " << options.data_root << ", publishing to "
+            << options.model_repository << std::endl;
+  while (!WaitForStopSignal(absl::Milliseconds(200))) {
+  }
+  std::cout << "dtfcn-trainer: stopping" << std::endl;
+  server->GetHealthCheckService()->SetServingStatus(false);
+  service.StartDraining();
+  jobs.reset();  // the running job stops at its next epoch and stays resumable
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+  server->Wait();
+  std::cout << "dtfcn-trainer: stopped" << std::endl;
+  return absl::OkStatus();
+}
+
+}  // namespace
+}  // namespace dtfcn::server
+
+int main(int argc, char** argv) {
+  absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
+    return absl::EndsWith(file, "server/trainer/trainer_main.cc");
+  }});
+  absl::SetProgramUsageMessage("dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]");
+  absl::ParseCommandLine(argc, argv);
+  dtfcn::server::InstallStopSignalHandlers();
+  const absl::Status status = dtfcn::server::Run();
+  if (!status.ok()) std::cerr << "dtfcn-trainer: " << status.message() << std::endl;
+  std::cout.flush();
+  std::cerr.flush();
+  std::_Exit(status.ok() ? 0 : 1);
+}

@@ -1,0 +1,302 @@
+// dtfcn-trainer end to end: the real binary on loopback, real gRPC, a small
+// synthetic dataset; a real dtfcn-server picks up what the trainer publishes.
+#include <signal.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "dtfcn/v1/trainer.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "model/package/package.h"
+#include "model/util/file_util.h"
+#include "tests/integration/server_process.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TrainerServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::path(::testing::TempDir()) / "trainer_server_test");
+    fs::remove_all(*root_);
+    fs::create_directories(*root_ / "data");
+    const std::string synth = std::string(DTFCN_CLI_BINARY) + " synth --out " + (*root_ / "data" / "small").string() +
+                              " --sequences 6 --seed 3 --min_frames 240 --max_frames 360 >/dev/null";
+    ASSERT_EQ(std::system(synth.c_str()), 0);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete root_;
+  }
+  void SetUp() override {
+    dir_ = *root_ / ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "repo");
+  }
+
+  std::unique_ptr<testing::ServerProcess> StartTrainer(std::vector<std::string> extra = {}) {
+    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
+                                     "--model_repository", (dir_ / "repo").string(), "--state_dir",
+                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    auto p = std::make_unique<testing::ServerProcess>(argv);
+    EXPECT_TRUE(p->started()) << p->output();
+    stub_ = v1::Trainer::NewStub(grpc::CreateChannel(p->address(), grpc::InsecureChannelCredentials()));
+    return p;
+  }
+
+  // A job small enough for CI: 6 short takes, 2 folds, a few epochs of a narrow DTFCN.
+  static v1::JobSpec SmallSpec(int epochs, v1::PublishPolicy::Mode mode = v1::PublishPolicy::ALWAYS) {
+    v1::JobSpec spec;
+    spec.set_dataset("small");
+    spec.set_model_name("walker");
+    spec.mutable_architecture()->set_name("dtfcn");
+    spec.mutable_architecture()->set_channels(16);
+    spec.mutable_training()->set_folds(2);
+    spec.mutable_training()->set_epochs(epochs);
+    spec.mutable_training()->set_seed(7);
+    spec.mutable_publish()->set_mode(mode);
+    return spec;
+  }
+
+  grpc::Status Submit(const v1::JobSpec& spec, v1::Job* job, const std::string& token = "") {
+    grpc::ClientContext ctx;
+    if (!token.empty()) ctx.AddMetadata("authorization", "Bearer " + token);
+    v1::SubmitJobRequest request;
+    *request.mutable_spec() = spec;
+    return stub_->SubmitJob(&ctx, request, job);
+  }
+  v1::Job Get(const std::string& id) {
+    grpc::ClientContext ctx;
+    v1::GetJobRequest request;
+    request.set_id(id);
+    v1::Job job;
+    EXPECT_TRUE(stub_->GetJob(&ctx, request, &job).ok());
+    return job;
+  }
+  // Watches a job to its end; returns the events.
+  std::vector<v1::JobEvent> Watch(const std::string& id, grpc::Status* status) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
+    v1::WatchJobRequest request;
+    request.set_id(id);
+    auto reader = stub_->WatchJob(&ctx, request);
+    std::vector<v1::JobEvent> events;
+    v1::JobEvent e;
+    while (reader->Read(&e)) events.push_back(e);
+    *status = reader->Finish();
+    return events;
+  }
+  v1::Job WaitUntil(const std::string& id, const std::function<bool(const v1::Job&)>& done) {
+    v1::Job job;
+    for (int i = 0; i < 3000; ++i) {
+      job = Get(id);
+      if (done(job)) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return job;
+  }
+
+  static fs::path* root_;
+  fs::path dir_;
+  std::unique_ptr<v1::Trainer::Stub> stub_;
+};
+fs::path* TrainerServerTest::root_ = nullptr;
+
+TEST_F(TrainerServerTest, JobRunsPublishesAndTheServerAnswersWithTheNewVersion) {
+  auto server = std::make_unique<testing::ServerProcess>(std::vector<std::string>{
+      DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(), "--port", "0", "--metrics_port", "0",
+      "--repository_poll_seconds", "0.2"});
+  ASSERT_TRUE(server->started()) << server->output();
+  auto trainer = StartTrainer();
+  v1::Job job;
+  grpc::Status s = Submit(SmallSpec(3), &job);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(job.state(), v1::Job::QUEUED);
+  EXPECT_EQ(job.dataset_fingerprint().size(), 64u);
+  grpc::Status watch;
+  const std::vector<v1::JobEvent> events = Watch(job.id(), &watch);
+  ASSERT_TRUE(watch.ok()) << watch.error_message();
+  ASSERT_FALSE(events.empty());
+  const v1::Job& last = events.back().job();
+  ASSERT_EQ(last.state(), v1::Job::SUCCEEDED) << last.error();
+  int epoch_events = 0;
+  for (const auto& e : events) epoch_events += e.message().find(" epoch ") != std::string::npos;
+  EXPECT_EQ(epoch_events, 3 * 3) << "two folds and the final fit, three epochs each";
+  EXPECT_EQ(last.cross_validation().folds_size(), 2);
+  EXPECT_GT(last.cross_validation().mean_test().frame_accuracy(), 0);
+  EXPECT_TRUE(last.published());
+  EXPECT_EQ(last.published_version(), 1);
+  EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
+  auto card = CardFromJson(*ReadFile((dir_ / "repo" / "walker" / "1" / kModelCardFile).string()), "card");
+  ASSERT_OK(card);
+  EXPECT_EQ(card->job_id(), job.id());
+  EXPECT_EQ(card->dataset_fingerprint(), job.dataset_fingerprint());
+  EXPECT_EQ(card->cross_validation().folds_size(), 2);
+
+  // The running dtfcn-server picks the version up by itself and answers with it.
+  auto segmenter = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
+  v1::SegmentRequest request;
+  request.set_model("walker");
+  request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_01.bvh")));
+  v1::SegmentResponse response;
+  grpc::Status answer;
+  for (int i = 0; i < 100; ++i) {
+    grpc::ClientContext ctx;
+    answer = segmenter->Segment(&ctx, request, &response);
+    if (answer.ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(answer.ok()) << answer.error_message();
+  EXPECT_EQ(response.version(), 1);
+  EXPECT_EQ(response.frame_labels_size(), 2752);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0) << trainer->output();
+}
+
+TEST_F(TrainerServerTest, PublishGateBothWays) {
+  auto trainer = StartTrainer();
+  v1::JobSpec strict = SmallSpec(2, v1::PublishPolicy::IF_BETTER);
+  strict.mutable_publish()->set_min_accuracy(100);  // never reached in two epochs
+  v1::JobSpec lenient = SmallSpec(2, v1::PublishPolicy::IF_BETTER);
+  v1::Job a, b;
+  ASSERT_TRUE(Submit(strict, &a).ok());
+  ASSERT_TRUE(Submit(lenient, &b).ok());
+  auto finished = [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; };
+  a = WaitUntil(a.id(), finished);
+  b = WaitUntil(b.id(), finished);
+  ASSERT_EQ(a.state(), v1::Job::SUCCEEDED) << a.error();
+  EXPECT_FALSE(a.published());
+  EXPECT_NE(a.publish_reason().find("below the policy's minimum 100.00%"), std::string::npos) << a.publish_reason();
+  ASSERT_EQ(b.state(), v1::Job::SUCCEEDED) << b.error();
+  EXPECT_TRUE(b.published());
+  EXPECT_NE(b.publish_reason().find("first version"), std::string::npos) << b.publish_reason();
+  EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
+  auto trainer = StartTrainer();
+  v1::Job job;
+  ASSERT_TRUE(Submit(SmallSpec(500), &job).ok());
+  v1::Job running = WaitUntil(job.id(), [](const v1::Job& j) { return j.progress().epoch() >= 1; });
+  ASSERT_EQ(running.state(), v1::Job::RUNNING);
+  grpc::ClientContext ctx;
+  v1::CancelJobRequest cancel;
+  cancel.set_id(job.id());
+  v1::Job answer;
+  ASSERT_TRUE(stub_->CancelJob(&ctx, cancel, &answer).ok());
+  const v1::Job ended = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() == v1::Job::CANCELLED; });
+  EXPECT_EQ(ended.state(), v1::Job::CANCELLED);
+  EXPECT_LT(ended.progress().epoch(), 500);
+  EXPECT_FALSE(ended.published());
+  EXPECT_TRUE(ListVersions((dir_ / "repo" / "walker").string()).empty());
+  // Cancelling a job that has ended is refused, except repeating a cancel.
+  grpc::ClientContext again;
+  EXPECT_TRUE(stub_->CancelJob(&again, cancel, &answer).ok());
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
+  v1::JobSpec spec = SmallSpec(6, v1::PublishPolicy::NEVER);
+  spec.mutable_training()->set_folds(3);
+  // Reference: the same job, uninterrupted, on a trainer of its own.
+  v1::Job reference;
+  {
+    auto trainer = StartTrainer({"--state_dir", (dir_ / "reference_state").string()});
+    v1::Job job;
+    ASSERT_TRUE(Submit(spec, &job).ok());
+    reference = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
+    ASSERT_EQ(reference.state(), v1::Job::SUCCEEDED) << reference.error();
+    stub_.reset();
+  }
+  auto trainer = StartTrainer();
+  v1::Job job;
+  ASSERT_TRUE(Submit(spec, &job).ok());
+  // kill -9 in the middle of the second fold.
+  const v1::Job before =
+      WaitUntil(job.id(), [](const v1::Job& j) { return j.progress().fold() == 1 && j.progress().epoch() >= 3; });
+  stub_.reset();
+  ASSERT_EQ(trainer->Stop(SIGKILL), 128 + SIGKILL);
+  ASSERT_EQ(before.state(), v1::Job::RUNNING);
+  ASSERT_EQ(before.progress().fold(), 1);
+  ASSERT_LT(before.progress().epoch(), 6) << "killed before the fold ended";
+  trainer = StartTrainer();
+  const v1::Job resumed = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
+  ASSERT_EQ(resumed.state(), v1::Job::SUCCEEDED) << resumed.error() << trainer->output();
+  ASSERT_EQ(resumed.cross_validation().folds_size(), 3);
+  EXPECT_NE(trainer->output().find("requeued after a restart"), std::string::npos) << trainer->output();
+  EXPECT_NE(trainer->output().find("(from checkpoint)"), std::string::npos) << "the second fold resumed, not restarted\n" << trainer->output();
+  EXPECT_EQ(trainer->output().find("fold 1/3 epoch"), std::string::npos) << "the first fold was not trained again";
+  for (int f = 0; f < 3; ++f) {
+    const v1::FoldResult& a = resumed.cross_validation().folds(f);
+    const v1::FoldResult& b = reference.cross_validation().folds(f);
+    EXPECT_EQ(a.test().frame_accuracy(), b.test().frame_accuracy()) << "fold " << f;
+    EXPECT_EQ(a.train().loss(), b.train().loss()) << "fold " << f;
+    EXPECT_EQ(a.test().edit_score(), b.test().edit_score()) << "fold " << f;
+  }
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
+  const fs::path token_file = dir_ / "token";
+  ASSERT_OK(WriteFileAtomically(token_file.string(), "s3cret\n"));
+  auto trainer = StartTrainer({"--auth_token_file", token_file.string()});
+  v1::Job job;
+  grpc::Status s = Submit(SmallSpec(1), &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
+  EXPECT_EQ(Submit(SmallSpec(1), &job, "wrong").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+
+  v1::JobSpec escape = SmallSpec(1);
+  escape.set_dataset("../small");
+  s = Submit(escape, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("spec.dataset"), std::string::npos) << s.error_message();
+  v1::JobSpec missing = SmallSpec(1);
+  missing.set_dataset("nothing_here");
+  EXPECT_EQ(Submit(missing, &job, "s3cret").error_code(), grpc::StatusCode::NOT_FOUND);
+  v1::JobSpec arch = SmallSpec(1);
+  arch.mutable_architecture()->set_name("transformer");
+  s = Submit(arch, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("transformer"), std::string::npos) << s.error_message();
+  v1::JobSpec epochs = SmallSpec(1);
+  epochs.mutable_training()->set_epochs(-3);
+  s = Submit(epochs, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("epochs"), std::string::npos) << s.error_message();
+  v1::JobSpec folds = SmallSpec(1);
+  folds.mutable_training()->set_folds(9);  // 6 sequences
+  s = Submit(folds, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("fewer than"), std::string::npos) << s.error_message();
+
+  grpc::ClientContext ctx;
+  v1::GetJobRequest unknown;
+  unknown.set_id("job-none");
+  EXPECT_EQ(stub_->GetJob(&ctx, unknown, &job).error_code(), grpc::StatusCode::NOT_FOUND);
+  grpc::ClientContext list_ctx;
+  v1::ListJobsResponse list;
+  ASSERT_TRUE(stub_->ListJobs(&list_ctx, v1::ListJobsRequest(), &list).ok());
+  EXPECT_EQ(list.jobs_size(), 0) << "nothing refused was stored";
+  grpc::ClientContext datasets_ctx;
+  v1::ListDatasetsResponse datasets;
+  ASSERT_TRUE(stub_->ListDatasets(&datasets_ctx, v1::ListDatasetsRequest(), &datasets).ok());
+  ASSERT_EQ(datasets.datasets_size(), 1);
+  EXPECT_EQ(datasets.datasets(0).name(), "small");
+  EXPECT_EQ(datasets.datasets(0).num_sequences(), 6);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+}  // namespace
+}  // namespace dtfcn
