@@ -206,8 +206,10 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
 }
 
 TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
-  v1::JobSpec spec = SmallSpec(6, v1::PublishPolicy::NEVER);
+  // Wide and long enough that the rest of a fold outlasts the test's reaction to the progress it sees.
+  v1::JobSpec spec = SmallSpec(40, v1::PublishPolicy::NEVER);
   spec.mutable_training()->set_folds(3);
+  spec.mutable_architecture()->set_channels(96);
   // Reference: the same job, uninterrupted, on a trainer of its own.
   v1::Job reference;
   {
@@ -228,7 +230,7 @@ TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
   ASSERT_EQ(trainer->Stop(SIGKILL), 128 + SIGKILL);
   ASSERT_EQ(before.state(), v1::Job::RUNNING);
   ASSERT_EQ(before.progress().fold(), 1);
-  ASSERT_LT(before.progress().epoch(), 6) << "killed before the fold ended";
+  ASSERT_LT(before.progress().epoch(), 40) << "killed before the fold ended";
   trainer = StartTrainer();
   const v1::Job resumed = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
   ASSERT_EQ(resumed.state(), v1::Job::SUCCEEDED) << resumed.error() << trainer->output();
