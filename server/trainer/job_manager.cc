@@ -101,12 +101,7 @@ JobManager::~JobManager() {
 absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
   RETURN_IF_ERROR(CompleteJobSpec(options_.data_root, &spec));
   // Loading now turns a broken dataset into an immediate INVALID_ARGUMENT naming the file.
-  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset((fs::path(options_.data_root) / spec.dataset()).string()));
-  if (dataset.sequences.size() < static_cast<size_t>(spec.training().folds())) {
-    return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.sequences.size(),
-                                                   " sequences, fewer than spec.training.folds = ",
-                                                   spec.training().folds()));
-  }
+  ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset({.data_root = options_.data_root}, spec));
   v1::Job job;
   job.set_id(NewJobId());
   *job.mutable_spec() = std::move(spec);

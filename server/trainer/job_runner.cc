@@ -104,28 +104,48 @@ PublishDecision DecidePublish(const v1::PublishPolicy& policy, const v1::CrossVa
   }
 }
 
-absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks) {
-  const v1::JobSpec& spec = job->spec();
+absl::StatusOr<Dataset> LoadJobDataset(const JobEnvironment& env, const v1::JobSpec& spec) {
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset((fs::path(env.data_root) / spec.dataset()).string()));
   if (dataset.sequences.size() < static_cast<size_t>(spec.training().folds())) {
     return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.sequences.size(),
-                                                   " sequences, fewer than the ", spec.training().folds(), " folds"));
+                                                   " sequences, fewer than spec.training.folds = ",
+                                                   spec.training().folds()));
   }
-  job->set_dataset_fingerprint(dataset.fingerprint);
-  const TrainOptions options = OptionsOf(spec, env);
+  return dataset;
+}
+
+absl::StatusOr<v1::FoldResult> RunJobFold(const JobEnvironment& env, const Dataset& dataset, const v1::JobSpec& spec,
+                                          int fold, const ProgressCallback& on_epoch) {
+  if (fold < 0 || fold >= spec.training().folds()) {
+    return absl::InvalidArgumentError(absl::StrCat("fold ", fold, " is not in 0..", spec.training().folds() - 1));
+  }
+  return RunFold(dataset, OptionsOf(spec, env), fold, on_epoch);
+}
+
+absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job,
+                       const ProgressCallback& on_epoch) {
+  const v1::JobSpec& spec = job->spec();
   v1::CrossValidation* cv = job->mutable_cross_validation();
-  for (int fold = cv->folds_size(); fold < spec.training().folds(); ++fold) {
-    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(dataset, options, fold, hooks.on_epoch));
-    *cv->add_folds() = std::move(result);
-    AggregateFolds(cv);
-    if (hooks.on_progress) hooks.on_progress(*job);
+  if (cv->folds_size() != spec.training().folds()) {
+    return absl::FailedPreconditionError(absl::StrCat("job ", job->id(), " has ", cv->folds_size(), " of ",
+                                                      spec.training().folds(), " fold results"));
   }
+  AggregateFolds(cv);
+  job->set_dataset_fingerprint(dataset.fingerprint);
   const std::string model_dir = (fs::path(env.model_repository) / spec.model_name()).string();
-  const PublishDecision decision = DecidePublish(spec.publish(), *cv, LatestCard(model_dir));
+  const std::optional<v1::ModelCard> latest = LatestCard(model_dir);
+  if (latest.has_value() && !job->id().empty() && latest->job_id() == job->id()) {
+    // A run of this job that published and stopped before it could record it.
+    job->set_published(true);
+    job->set_published_version(latest->version());
+    job->set_publish_reason("published by an earlier run of this job");
+    return absl::OkStatus();
+  }
+  const PublishDecision decision = DecidePublish(spec.publish(), *cv, latest);
   job->set_publish_reason(decision.reason);
   if (!decision.publish && !spec.training().final_fit()) return absl::OkStatus();
   ModelBundle bundle;
-  RETURN_IF_ERROR(RunFold(dataset, options, -1, hooks.on_epoch, &bundle).status());
+  RETURN_IF_ERROR(RunFold(dataset, OptionsOf(spec, env), -1, on_epoch, &bundle).status());
   if (!decision.publish) return absl::OkStatus();
   bundle.card.set_model_name(spec.model_name());
   *bundle.card.mutable_cross_validation() = *cv;
@@ -135,6 +155,19 @@ absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hoo
   job->set_published(true);
   job->set_published_version(version);
   return absl::OkStatus();
+}
+
+absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks) {
+  ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, job->spec()));
+  job->set_dataset_fingerprint(dataset.fingerprint);
+  v1::CrossValidation* cv = job->mutable_cross_validation();
+  for (int fold = cv->folds_size(); fold < job->spec().training().folds(); ++fold) {
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunJobFold(env, dataset, job->spec(), fold, hooks.on_epoch));
+    *cv->add_folds() = std::move(result);
+    AggregateFolds(cv);
+    if (hooks.on_progress) hooks.on_progress(*job);
+  }
+  return FinishJob(env, dataset, job, hooks.on_epoch);
 }
 
 }  // namespace dtfcn::server

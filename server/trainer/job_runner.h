@@ -48,11 +48,25 @@ struct JobHooks {
   std::function<void(const v1::Job&)> on_progress;
 };
 
+// The job's dataset, checked against its spec (enough sequences for the folds).
+absl::StatusOr<Dataset> LoadJobDataset(const JobEnvironment& env, const v1::JobSpec& spec);
+
+// One fold of a job: an independent unit that resumes from its checkpoint
+// in env.checkpoint_dir, so running it again after an interruption gives
+// the same result.
+absl::StatusOr<v1::FoldResult> RunJobFold(const JobEnvironment& env, const Dataset& dataset, const v1::JobSpec& spec,
+                                          int fold, const ProgressCallback& on_epoch);
+
+// After every fold: aggregates them, decides whether to publish, fits the
+// final model when it is published (or final_fit asks) and publishes it.
+// Fills the job's cross_validation means, published, published_version and publish_reason.
+absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job,
+                       const ProgressCallback& on_epoch);
+
 // Runs `job` (spec completed) to its end: folds already in
 // job->cross_validation() are kept, a fold in progress resumes from its
 // checkpoint, so a job interrupted at any point and run again ends exactly
-// as if it had never stopped. Fills cross_validation, dataset_fingerprint,
-// published, published_version and publish_reason; leaves the state to the caller.
+// as if it had never stopped. Leaves the state to the caller.
 absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks);
 
 }  // namespace dtfcn::server

@@ -3,12 +3,19 @@
 //
 //   dtfcn-trainer --data_root DIR --model_repository DIR [--state_dir DIR]
 //                 [--port 8501] [--metrics_port 9091]
+//   dtfcn-trainer run-fold --job_dir DIR --data_root DIR [--fold I]
+//   dtfcn-trainer aggregate --job_dir DIR --data_root DIR --model_repository DIR
+//
+// run-fold and aggregate are the job's units for running beyond one machine
+// (see job_folder.h): --fold defaults to $JOB_COMPLETION_INDEX, as a
+// Kubernetes Indexed Job sets it.
 //
 // Jobs live in <state_dir>/jobs.db (SQLite) with their checkpoints beside
 // it: after a restart, or kill -9, queued jobs stay queued and a running one
 // resumes from its last epoch. SIGTERM: health NOT_SERVING, new calls get
 // UNAVAILABLE, the running job stops at its next epoch (it resumes at the
 // next start), exit 0.
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -18,6 +25,7 @@
 #include "absl/flags/usage.h"
 #include "absl/flags/usage_config.h"
 #include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
@@ -27,6 +35,7 @@
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
+#include "server/trainer/job_folder.h"
 #include "server/trainer/job_manager.h"
 #include "server/trainer/trainer_service.h"
 
@@ -38,6 +47,8 @@ ABSL_FLAG(int, port, 8501, "gRPC port; 0 picks a free one (it is logged)");
 ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one");
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
 ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
+ABSL_FLAG(std::string, job_dir, "", "run-fold/aggregate: the job's folder on shared storage (spec.json inside)");
+ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold; -1 = $JOB_COMPLETION_INDEX");
 ABSL_FLAG(std::string, auth_token_file, "",
           "file holding a bearer token; when set, SubmitJob, CancelJob and UploadDataset need it");
 
@@ -93,6 +104,42 @@ absl::Status Run() {
   return absl::OkStatus();
 }
 
+// Prints epochs as the service's log does.
+bool PrintEpoch(const EpochReport& r) {
+  std::cout << (r.fold == r.folds ? std::string("final fit") : absl::StrCat("fold ", r.fold + 1, "/", r.folds))
+            << " epoch " << r.epoch << "/" << r.epochs << " loss " << r.loss << (r.resumed ? " (from checkpoint)" : "")
+            << std::endl;
+  return true;
+}
+
+absl::Status RunUnit(const std::string& command) {
+  JobFolder folder{.job_dir = absl::GetFlag(FLAGS_job_dir),
+                   .data_root = absl::GetFlag(FLAGS_data_root),
+                   .model_repository = absl::GetFlag(FLAGS_model_repository),
+                   .threads = absl::GetFlag(FLAGS_threads)};
+  if (folder.job_dir.empty()) return absl::InvalidArgumentError(absl::StrCat(command, " needs --job_dir DIR"));
+  if (folder.data_root.empty()) return absl::InvalidArgumentError(absl::StrCat(command, " needs --data_root DIR"));
+  if (command == "run-fold") {
+    int fold = absl::GetFlag(FLAGS_fold);
+    if (fold < 0) {
+      const char* index = std::getenv("JOB_COMPLETION_INDEX");
+      if (index == nullptr || !absl::SimpleAtoi(index, &fold)) {
+        return absl::InvalidArgumentError("run-fold needs --fold I or $JOB_COMPLETION_INDEX");
+      }
+    }
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunFoldUnit(folder, fold, PrintEpoch));
+    std::cout << "fold " << fold + 1 << " done: test accuracy " << result.test().frame_accuracy() << "%" << std::endl;
+    return absl::OkStatus();
+  }
+  if (folder.model_repository.empty()) return absl::InvalidArgumentError("aggregate needs --model_repository DIR");
+  ASSIGN_OR_RETURN(v1::Job job, AggregateJob(folder, PrintEpoch));
+  std::cout << "job " << job.id() << ": mean test accuracy " << job.cross_validation().mean_test().frame_accuracy()
+            << "%; " << (job.published() ? absl::StrCat("published version ", job.published_version(), " (")
+                                         : std::string("not published ("))
+            << job.publish_reason() << ")" << std::endl;
+  return absl::OkStatus();
+}
+
 }  // namespace
 }  // namespace dtfcn::server
 
@@ -101,9 +148,17 @@ int main(int argc, char** argv) {
     return absl::EndsWith(file, "server/trainer/trainer_main.cc");
   }});
   absl::SetProgramUsageMessage("dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]");
-  absl::ParseCommandLine(argc, argv);
-  dtfcn::server::InstallStopSignalHandlers();
-  const absl::Status status = dtfcn::server::Run();
+  const std::vector<char*> args = absl::ParseCommandLine(argc, argv);
+  absl::Status status;
+  if (args.size() > 1) {
+    const std::string command = args[1];
+    status = command == "run-fold" || command == "aggregate"
+                 ? dtfcn::server::RunUnit(command)
+                 : absl::InvalidArgumentError(absl::StrCat("unknown command '", command, "' (run-fold, aggregate)"));
+  } else {
+    dtfcn::server::InstallStopSignalHandlers();
+    status = dtfcn::server::Run();
+  }
   if (!status.ok()) std::cerr << "dtfcn-trainer: " << status.message() << std::endl;
   std::cout.flush();
   std::cerr.flush();

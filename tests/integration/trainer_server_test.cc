@@ -1,6 +1,9 @@
 // dtfcn-trainer end to end: the real binary on loopback, real gRPC, a small
 // synthetic dataset; a real dtfcn-server picks up what the trainer publishes.
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -9,6 +12,7 @@
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "dtfcn/v1/trainer.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
+#include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "model/package/package.h"
 #include "model/util/file_util.h"
@@ -19,6 +23,28 @@ namespace dtfcn {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Starts argv with stdout and stderr into `log`; returns the pid.
+pid_t Spawn(std::vector<std::string> argv, const fs::path& log) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    std::vector<char*> args;
+    for (std::string& a : argv) args.push_back(a.data());
+    args.push_back(nullptr);
+    ::execv(args[0], args.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int Wait(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
 
 class TrainerServerTest : public ::testing::Test {
  protected:
@@ -247,6 +273,86 @@ TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
   }
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// The same three-fold job as KilledMidJobResumesToTheSameResult.
+v1::JobSpec ResumableSpec() {
+  v1::JobSpec spec;
+  spec.set_dataset("small");
+  spec.set_model_name("walker");
+  spec.mutable_architecture()->set_name("dtfcn");
+  spec.mutable_architecture()->set_channels(96);
+  spec.mutable_training()->set_folds(3);
+  spec.mutable_training()->set_epochs(40);
+  spec.mutable_training()->set_seed(7);
+  spec.mutable_publish()->set_mode(v1::PublishPolicy::ALWAYS);
+  return spec;
+}
+
+TEST_F(TrainerServerTest, FoldsAsSeparateProcessesEqualTheService) {
+  v1::Job reference;
+  {
+    auto trainer = StartTrainer({"--model_repository", (dir_ / "reference_repo").string()});
+    v1::Job job;
+    ASSERT_TRUE(Submit(ResumableSpec(), &job).ok());
+    reference = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
+    ASSERT_EQ(reference.state(), v1::Job::SUCCEEDED) << reference.error();
+    stub_.reset();
+  }
+  const fs::path job_dir = dir_ / "shared" / "job-distributed";
+  fs::create_directories(job_dir);
+  std::string json;
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(ResumableSpec(), &json).ok());
+  ASSERT_OK(WriteFileAtomically((job_dir / "spec.json").string(), json));
+  auto unit = [&](const std::string& command, int fold) {
+    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, command, "--job_dir", job_dir.string(), "--data_root",
+                                     (*root_ / "data").string(), "--model_repository", (dir_ / "repo").string()};
+    if (fold >= 0) argv.push_back("--fold=" + std::to_string(fold));
+    return argv;
+  };
+  // Fold 1 is killed part-way (once its checkpoint shows a few epochs) and run again.
+  const fs::path log1 = dir_ / "fold1.log";
+  const pid_t victim = Spawn(unit("run-fold", 1), log1);
+  for (int i = 0; i < 3000; ++i) {
+    const std::string out = ReadFile(log1.string()).value_or("");
+    if (out.find("epoch 3/40") != std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ::kill(victim, SIGKILL);
+  EXPECT_EQ(Wait(victim), 128 + SIGKILL);
+  EXPECT_FALSE(fs::exists(job_dir / "fold_1.json")) << "killed before the fold ended";
+  EXPECT_EQ(Wait(Spawn(unit("aggregate", -1), dir_ / "early.log")), 1) << "aggregation needs every fold";
+  EXPECT_NE(ReadFile((dir_ / "early.log").string()).value_or("").find("lacks the results of fold(s) 0, 1, 2"),
+            std::string::npos);
+  for (int fold : {0, 1, 2}) {
+    const fs::path log = dir_ / ("fold" + std::to_string(fold) + "_again.log");
+    ASSERT_EQ(Wait(Spawn(unit("run-fold", fold), log)), 0) << ReadFile(log.string()).value_or("");
+    if (fold == 1) {
+      EXPECT_NE(ReadFile(log.string())->find("(from checkpoint)"), std::string::npos) << *ReadFile(log.string());
+    }
+  }
+  // A fold already done is not trained again.
+  ASSERT_EQ(Wait(Spawn(unit("run-fold", 0), dir_ / "fold0_third.log")), 0);
+  EXPECT_EQ(ReadFile((dir_ / "fold0_third.log").string())->find(" epoch "), std::string::npos);
+  ASSERT_EQ(Wait(Spawn(unit("aggregate", -1), dir_ / "aggregate.log")), 0)
+      << ReadFile((dir_ / "aggregate.log").string()).value_or("");
+  auto result = ReadFile((job_dir / "result.json").string());
+  ASSERT_OK(result);
+  v1::Job distributed;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(*result, &distributed).ok());
+  ASSERT_EQ(distributed.cross_validation().folds_size(), 3);
+  for (int f = 0; f < 3; ++f) {
+    EXPECT_EQ(distributed.cross_validation().folds(f).test().frame_accuracy(),
+              reference.cross_validation().folds(f).test().frame_accuracy());
+    EXPECT_EQ(distributed.cross_validation().folds(f).train().loss(), reference.cross_validation().folds(f).train().loss());
+  }
+  EXPECT_EQ(distributed.cross_validation().mean_test().frame_accuracy(),
+            reference.cross_validation().mean_test().frame_accuracy());
+  EXPECT_TRUE(distributed.published());
+  EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
+  // Aggregating again publishes nothing new.
+  ASSERT_EQ(Wait(Spawn(unit("aggregate", -1), dir_ / "aggregate2.log")), 0);
+  EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
 }
 
 TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
