@@ -1,6 +1,6 @@
 # dtfcn-trainer: cross-validation jobs over gRPC, publishing into the model repository.
 find_package(SQLite3 REQUIRED)
-add_library(dtfcn_trainer job_store.cc job_runner.cc job_manager.cc job_folder.cc trainer_service.cc)
+add_library(dtfcn_trainer dataset_upload.cc job_store.cc job_runner.cc job_manager.cc job_folder.cc trainer_service.cc)
 target_link_libraries(dtfcn_trainer PUBLIC dtfcn_server_common dtfcn_train dtfcn_package dtfcn_io dtfcn_proto_grpc
                                            SQLite::SQLite3 absl::synchronization absl::time)
 

@@ -163,7 +163,8 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
   std::error_code ec;
   std::vector<fs::path> dirs;
   for (const auto& entry : fs::directory_iterator(options_.data_root, ec)) {
-    if (entry.is_directory() && fs::exists(entry.path() / kManifestFileName)) dirs.push_back(entry.path());
+    const bool hidden = entry.path().filename().string().starts_with(".");  // uploads in progress, trainer state
+    if (!hidden && entry.is_directory() && fs::exists(entry.path() / kManifestFileName)) dirs.push_back(entry.path());
   }
   std::sort(dirs.begin(), dirs.end());
   for (const fs::path& dir : dirs) {

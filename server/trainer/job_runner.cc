@@ -39,7 +39,9 @@ std::optional<v1::ModelCard> LatestCard(const std::string& model_dir) {
 absl::Status CheckFolderName(absl::string_view field, absl::string_view name) {
   if (name.empty()) return absl::InvalidArgumentError(absl::StrCat(field, " is empty"));
   if (name.size() > 100) return absl::InvalidArgumentError(absl::StrCat(field, " is longer than 100 characters"));
-  if (name == "." || name == "..") return absl::InvalidArgumentError(absl::StrCat(field, " '", name, "' is not a name"));
+  if (name.front() == '.') {
+    return absl::InvalidArgumentError(absl::StrCat(field, " '", name, "' may not start with '.' (hidden names are the trainer's)"));
+  }
   for (char c : name) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) {
       return absl::InvalidArgumentError(absl::StrCat(field, " '", name,

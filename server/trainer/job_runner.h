@@ -15,8 +15,9 @@
 
 namespace dtfcn::server {
 
-// A dataset or model name: 1-100 characters of [A-Za-z0-9._-], not "." or
-// "..", so that it can only name a folder directly under its root.
+// A dataset or model name: 1-100 characters of [A-Za-z0-9._-], not
+// starting with '.', so that it can only name a visible folder directly
+// under its root.
 // INVALID_ARGUMENT naming `field` otherwise.
 absl::Status CheckFolderName(absl::string_view field, absl::string_view name);
 

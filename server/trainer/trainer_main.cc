@@ -47,6 +47,7 @@ ABSL_FLAG(int, port, 8501, "gRPC port; 0 picks a free one (it is logged)");
 ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one");
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
 ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
+ABSL_FLAG(int, max_upload_mb, 4096, "largest dataset UploadDataset accepts, MiB");
 ABSL_FLAG(std::string, job_dir, "", "run-fold/aggregate: the job's folder on shared storage (spec.json inside)");
 ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold; -1 = $JOB_COMPLETION_INDEX");
 ABSL_FLAG(std::string, auth_token_file, "",
@@ -75,7 +76,8 @@ absl::Status Run() {
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
   ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
-  TrainerService service(jobs.get(), metrics.get(), token);
+  TrainerService service(jobs.get(), metrics.get(), token, options.data_root,
+                         int64_t{absl::GetFlag(FLAGS_max_upload_mb)} * 1024 * 1024);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/common/status_util.h"
+#include "server/trainer/dataset_upload.h"
 
 namespace dtfcn::server {
 namespace {
@@ -83,10 +84,63 @@ class RefuseUpload final : public grpc::ServerReadReactor<v1::UploadDatasetReque
   void OnDone() override { delete this; }
 };
 
+// One UploadDataset call: header, then chunks, then (on half-close) commit.
+// Reads are sequential, so no lock is needed.
+class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequest> {
+ public:
+  UploadReactor(std::string data_root, int64_t max_bytes, v1::Dataset* response, ServerMetrics* metrics)
+      : data_root_(std::move(data_root)), max_bytes_(max_bytes), response_(response), metrics_(metrics) {
+    StartRead(&request_);
+  }
+  void OnReadDone(bool ok) override {
+    absl::Status s;
+    if (!ok) {
+      if (upload_ == nullptr) return End(absl::InvalidArgumentError("the upload ended before its header"));
+      auto dataset = upload_->Commit();
+      if (dataset.ok()) *response_ = *std::move(dataset);
+      return End(dataset.status());
+    }
+    if (upload_ == nullptr) {
+      if (!request_.has_header()) return End(absl::InvalidArgumentError("the first message of an upload must be its header"));
+      auto upload = DatasetUpload::Start(data_root_, request_.header(), max_bytes_);
+      if (!upload.ok()) return End(upload.status());
+      upload_ = *std::move(upload);
+    } else if (request_.has_chunk()) {
+      if (s = upload_->Append(request_.chunk()); !s.ok()) return End(s);
+    } else {
+      return End(absl::InvalidArgumentError("a second header in one upload"));
+    }
+    StartRead(&request_);
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  void End(const absl::Status& status) {
+    upload_.reset();  // an unfinished upload leaves nothing behind
+    const grpc::Status g = ToGrpcStatus(status);
+    metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()),
+                            std::chrono::duration<double>(Clock::now() - start_).count());
+    Finish(g);
+  }
+
+  const std::string data_root_;
+  const int64_t max_bytes_;
+  v1::Dataset* response_;
+  ServerMetrics* metrics_;
+  const Clock::time_point start_ = Clock::now();
+  v1::UploadDatasetRequest request_;
+  std::unique_ptr<DatasetUpload> upload_;
+};
+
 }  // namespace
 
-TrainerService::TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token)
-    : jobs_(jobs), metrics_(metrics), auth_token_(std::move(auth_token)) {}
+TrainerService::TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token, std::string data_root,
+                               int64_t max_upload_bytes)
+    : jobs_(jobs),
+      metrics_(metrics),
+      auth_token_(std::move(auth_token)),
+      data_root_(std::move(data_root)),
+      max_upload_bytes_(max_upload_bytes) {}
 
 absl::Status TrainerService::Authorize(grpc::CallbackServerContext* context) const {
   if (auth_token_.empty()) return absl::OkStatus();
@@ -161,10 +215,9 @@ grpc::ServerUnaryReactor* TrainerService::CancelJob(grpc::CallbackServerContext*
 
 grpc::ServerReadReactor<v1::UploadDatasetRequest>* TrainerService::UploadDataset(grpc::CallbackServerContext* context,
                                                                                  v1::Dataset* response) {
+  if (draining_) return new RefuseUpload(ToGrpcStatus(Draining()));
   if (absl::Status s = Authorize(context); !s.ok()) return new RefuseUpload(ToGrpcStatus(s));
-  return new RefuseUpload(grpc::Status(grpc::StatusCode::UNIMPLEMENTED,
-                                       "uploads are not implemented yet; copy the dataset folder under the trainer's "
-                                       "--data_root and submit it by name"));
+  return new UploadReactor(data_root_, max_upload_bytes_, response, metrics_);
 }
 
 grpc::ServerUnaryReactor* TrainerService::ListDatasets(grpc::CallbackServerContext* context,

@@ -14,7 +14,9 @@ namespace dtfcn::server {
 class TrainerService final : public v1::Trainer::CallbackService {
  public:
   // `auth_token` non-empty: mutating calls need "authorization: Bearer <token>".
-  TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token);
+  // Uploads go under `data_root`, at most `max_upload_bytes` each.
+  TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token, std::string data_root,
+                 int64_t max_upload_bytes);
 
   grpc::ServerUnaryReactor* SubmitJob(grpc::CallbackServerContext* context, const v1::SubmitJobRequest* request,
                                       v1::Job* response) override;
@@ -43,6 +45,8 @@ class TrainerService final : public v1::Trainer::CallbackService {
   JobManager* jobs_;
   ServerMetrics* metrics_;
   const std::string auth_token_;
+  const std::string data_root_;
+  const int64_t max_upload_bytes_;
   std::atomic<bool> draining_{false};
 };
 

@@ -14,7 +14,9 @@
 #include "grpcpp/grpcpp.h"
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
+#include "model/io/dataset.h"
 #include "model/package/package.h"
+#include "model/util/sha256.h"
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
@@ -402,6 +404,97 @@ TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
   ASSERT_EQ(datasets.datasets_size(), 1);
   EXPECT_EQ(datasets.datasets(0).name(), "small");
   EXPECT_EQ(datasets.datasets(0).num_sequences(), 6);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// Streams the files of `dir` as one upload; `corrupt` changes one byte of the
+// file at that index after its checksum was taken.
+grpc::Status Upload(v1::Trainer::Stub* stub, const fs::path& dir, const std::string& name, v1::Dataset* out,
+                    int corrupt = -1, const std::string& bad_path = "") {
+  std::vector<std::pair<std::string, std::string>> files;  // path, content
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (entry.is_regular_file()) files.emplace_back(fs::relative(entry.path(), dir).string(), *ReadFile(entry.path().string()));
+  }
+  std::sort(files.begin(), files.end());
+  v1::UploadDatasetRequest header;
+  header.mutable_header()->set_name(name);
+  for (const auto& [path, content] : files) {
+    v1::DatasetFile* f = header.mutable_header()->add_files();
+    f->set_path(path);
+    f->set_size_bytes(static_cast<int64_t>(content.size()));
+    f->set_sha256(Sha256Hex(content));
+  }
+  if (!bad_path.empty()) header.mutable_header()->mutable_files(0)->set_path(bad_path);
+  grpc::ClientContext ctx;
+  auto writer = stub->UploadDataset(&ctx, out);
+  writer->Write(header);
+  for (size_t i = 0; i < files.size(); ++i) {
+    std::string content = files[i].second;
+    if (static_cast<int>(i) == corrupt) content[content.size() / 2] ^= 1;
+    for (size_t at = 0; at < content.size(); at += 65536) {
+      v1::UploadDatasetRequest chunk;
+      chunk.mutable_chunk()->set_file(static_cast<int>(i));
+      chunk.mutable_chunk()->set_data(content.substr(at, 65536));
+      if (!writer->Write(chunk)) break;
+    }
+  }
+  writer->WritesDone();
+  return writer->Finish();
+}
+
+TEST_F(TrainerServerTest, UploadsAreCheckedAndAppearWhole) {
+  const fs::path data = dir_ / "data";
+  fs::create_directories(data);
+  auto trainer = StartTrainer({"--data_root", data.string()});
+  const fs::path source = *root_ / "data" / "small";
+  v1::Dataset uploaded;
+  grpc::Status s = Upload(stub_.get(), source, "uploaded", &uploaded);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(uploaded.num_sequences(), 6);
+  auto original = LoadDataset(source.string());
+  ASSERT_OK(original);
+  EXPECT_EQ(uploaded.fingerprint(), original->fingerprint) << "the same files, byte for byte";
+  EXPECT_EQ(Upload(stub_.get(), source, "uploaded", &uploaded).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+
+  s = Upload(stub_.get(), source, "broken", &uploaded, /*corrupt=*/2);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::DATA_LOSS);
+  EXPECT_NE(s.error_message().find("sha256"), std::string::npos) << s.error_message();
+  s = Upload(stub_.get(), source, "escape", &uploaded, -1, "../outside.bvh");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("relative path inside the dataset"), std::string::npos) << s.error_message();
+  s = Upload(stub_.get(), source, "../up", &uploaded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  // Nothing of the refused uploads is left behind.
+  std::vector<std::string> left;
+  for (const auto& entry : fs::directory_iterator(data)) left.push_back(entry.path().filename().string());
+  std::sort(left.begin(), left.end());
+  EXPECT_EQ(left, (std::vector<std::string>{"uploaded"}));
+
+  // The uploaded dataset trains like any other.
+  v1::JobSpec spec = SmallSpec(1, v1::PublishPolicy::NEVER);
+  spec.set_dataset("uploaded");
+  v1::Job job;
+  ASSERT_TRUE(Submit(spec, &job).ok());
+  EXPECT_EQ(job.dataset_fingerprint(), original->fingerprint);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerServerTest, MetricsAreScrapedOverHttp) {
+  auto trainer = StartTrainer();
+  v1::Job job;
+  ASSERT_TRUE(Submit(SmallSpec(2), &job).ok());
+  WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
+  const std::string page = testing::HttpGet(trainer->metrics_port(), "/metrics");
+  for (const char* series : {"dtfcn_trainer_jobs{state=\"queued\"} 0", "dtfcn_trainer_folds_completed_total 2",
+                             "dtfcn_trainer_epoch_duration_seconds_count 6",
+                             "dtfcn_trainer_publish_decisions_total{decision=\"published\"} 1",
+                             "dtfcn_trainer_published_version{model=\"walker\"} 1",
+                             "dtfcn_requests_total{code=\"OK\",method=\"SubmitJob\"",
+                             "dtfcn_build_info{service=\"dtfcn-trainer\""}) {
+    EXPECT_NE(page.find(series), std::string::npos) << series << "\n" << page;
+  }
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }
