@@ -32,3 +32,15 @@ endfunction()
 
 dtfcn_server_bench(segment_bench --requests 3)
 dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1)
+
+# Service overhead of dtfcn-trainer against an in-process cross-validation.
+add_executable(trainer_bench trainer_bench.cc)
+target_link_libraries(trainer_bench PRIVATE dtfcn_train dtfcn_io dtfcn_proto_grpc dtfcn_server_process absl::flags
+                                            absl::flags_parse)
+target_include_directories(trainer_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(trainer_bench PRIVATE DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>")
+add_dependencies(trainer_bench dtfcn-trainer)
+add_test(NAME trainer_bench_smoke
+         COMMAND bash -c "rm -rf \"$0\" && $<TARGET_FILE:dtfcn> synth --out \"$0/small\" --sequences 4 --seed 2 --min_frames 200 --max_frames 260 >/dev/null && $<TARGET_FILE:trainer_bench> --data_root \"$0\" --dataset small --folds 2 --epochs 1"
+                 ${CMAKE_CURRENT_BINARY_DIR}/trainer_bench_smoke)
+set_tests_properties(trainer_bench_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
