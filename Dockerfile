@@ -17,7 +17,9 @@ COPY --from=build /opt/dtfcn /opt/dtfcn
 ENV PATH=/opt/dtfcn/bin:$PATH
 USER dtfcn
 WORKDIR /var/lib/dtfcn
-# gRPC and Prometheus /metrics. The model repository is a mounted volume.
-EXPOSE 8500 9090
+# gRPC and Prometheus /metrics of dtfcn-server (8500, 9090) and of
+# dtfcn-trainer (8501, 9091; run it with --entrypoint dtfcn-trainer). The
+# model repository and the datasets are mounted volumes.
+EXPOSE 8500 9090 8501 9091
 ENTRYPOINT ["dtfcn-server"]
 CMD ["--model_repository=/models", "--host=0.0.0.0", "--port=8500", "--metrics_port=9090"]
