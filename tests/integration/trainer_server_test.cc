@@ -390,6 +390,20 @@ TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("fewer than"), std::string::npos) << s.error_message();
 
+  // A dataset whose label file does not match its recording: refused at submission, naming the file.
+  const fs::path broken = *root_ / "data" / "mismatched";
+  fs::remove_all(broken);
+  fs::copy(*root_ / "data" / "small", broken, fs::copy_options::recursive);
+  std::string segments = *ReadFile((broken / "seq_001.segments").string());
+  segments = segments.substr(0, segments.rfind('\n', segments.size() - 2) + 1);  // drop the last segment
+  ASSERT_OK(WriteFileAtomically((broken / "seq_001.segments").string(), segments));
+  v1::JobSpec mismatched = SmallSpec(1);
+  mismatched.set_dataset("mismatched");
+  s = Submit(mismatched, &job, "s3cret");
+  fs::remove_all(broken);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("seq_001.segments"), std::string::npos) << s.error_message();
+
   grpc::ClientContext ctx;
   v1::GetJobRequest unknown;
   unknown.set_id("job-none");
