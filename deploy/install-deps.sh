@@ -33,7 +33,7 @@ build_packages=(
   # Real CMU recordings used by the tests and the quickstart.
   assimp-testmodels
   # Tools used by tests: HTTP scrapes, certificates, the Python ecosystem check, promtool.
-  curl openssl python3 python3-grpcio python3-protobuf prometheus
+  curl openssl python3 python3-grpcio python3-protobuf python3-yaml prometheus
   # The study plots (model/results) and the PyTorch-from-Python comparison benchmark.
   gnuplot-nox python3-torch
 )

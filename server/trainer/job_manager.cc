@@ -47,7 +47,12 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerO
   ASSIGN_OR_RETURN(std::unique_ptr<JobStore> store, JobStore::Open((fs::path(options.state_dir) / "jobs.db").string()));
   std::unique_ptr<JobManager> m(new JobManager(options, std::move(store)));
   if (registry != nullptr) {
-    m->metrics_.jobs = &prometheus::BuildGauge().Name("dtfcn_trainer_jobs").Help("Jobs by state.").Register(*registry);
+    m->metrics_.jobs =
+        &prometheus::BuildGauge().Name("dtfcn_trainer_jobs").Help("Queued and running jobs.").Register(*registry);
+    m->metrics_.jobs_finished = &prometheus::BuildCounter()
+                                     .Name("dtfcn_trainer_jobs_finished_total")
+                                     .Help("Jobs ended, by final state (SUCCEEDED, FAILED, CANCELLED).")
+                                     .Register(*registry);
     m->metrics_.epoch_seconds =
         &prometheus::BuildHistogram()
              .Name("dtfcn_trainer_epoch_duration_seconds")
@@ -155,6 +160,7 @@ absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
   live_.erase(it);
   Record(ended, "cancelled before it started");
   CountStates();
+  CountFinished(ended.state());
   return ended;
 }
 
@@ -221,6 +227,10 @@ void JobManager::CountStates() {
   for (const auto& [id, job] : live_) (job.state() == v1::Job::RUNNING ? running : queued)++;
   metrics_.jobs->Add({{"state", "queued"}}).Set(queued);
   metrics_.jobs->Add({{"state", "running"}}).Set(running);
+}
+
+void JobManager::CountFinished(v1::Job::State state) {
+  if (metrics_.jobs_finished != nullptr) metrics_.jobs_finished->Add({{"state", StateName(state)}}).Increment();
 }
 
 void JobManager::Work() {
@@ -328,6 +338,7 @@ void JobManager::RunOne(v1::Job job) {
   cancel_.erase(id);
   Record(ended, message);
   CountStates();
+  CountFinished(ended.state());
   // Checkpoints only serve resumption; a finished job keeps its results in the store.
   std::error_code ec;
   fs::remove_all(env.checkpoint_dir, ec);

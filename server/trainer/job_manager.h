@@ -70,6 +70,7 @@ class JobManager {
   };
   struct Metrics {
     prometheus::Family<prometheus::Gauge>* jobs = nullptr;
+    prometheus::Family<prometheus::Counter>* jobs_finished = nullptr;
     prometheus::Histogram* epoch_seconds = nullptr;
     prometheus::Counter* folds_completed = nullptr;
     prometheus::Family<prometheus::Counter>* publish_decisions = nullptr;
@@ -82,6 +83,7 @@ class JobManager {
   // Stores `job`, logs `message` and tells its watchers. Caller holds mu_.
   void Record(const v1::Job& job, const std::string& message) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CountStates() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void CountFinished(v1::Job::State state) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const JobManagerOptions options_;
   std::unique_ptr<JobStore> store_;

@@ -40,3 +40,18 @@ endfunction()
 dtfcn_server_test(segmenter_server_test)
 dtfcn_server_test(segmenter_lifecycle_test)
 dtfcn_server_test(trainer_server_test)
+dtfcn_server_test(prometheus_scrape_test)
+target_compile_definitions(prometheus_scrape_test PRIVATE PROMETHEUS_BINARY="/usr/bin/prometheus"
+                                                          DTFCN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The monitoring files: promtool validates the config and rules and runs the alerts' unit tests.
+add_test(NAME promtool_test
+         COMMAND bash -c "promtool check config prometheus.yml && promtool check rules alerts.yml && promtool test rules alerts_test.yml"
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/deploy/prometheus)
+set_tests_properties(promtool_test PROPERTIES LABELS integration TIMEOUT 120)
+
+# deploy/: manifests, compose, dashboard and Dockerfile agree with the binaries.
+add_test(NAME deploy_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/deploy_test.py ${PROJECT_SOURCE_DIR}
+                 $<TARGET_FILE:dtfcn-server> $<TARGET_FILE:dtfcn-trainer>)
+set_tests_properties(deploy_test PROPERTIES LABELS integration TIMEOUT 120)

@@ -18,19 +18,9 @@ namespace dtfcn::testing {
 
 ServerProcess::ServerProcess(std::vector<std::string> argv) {
   char tmpl[] = "/tmp/dtfcn_server_log_XXXXXX";
-  const int log_fd = ::mkstemp(tmpl);
+  ::close(::mkstemp(tmpl));
   log_path_ = tmpl;
-  pid_ = ::fork();
-  if (pid_ == 0) {
-    ::dup2(log_fd, 1);
-    ::dup2(log_fd, 2);
-    std::vector<char*> args;
-    for (std::string& a : argv) args.push_back(a.data());
-    args.push_back(nullptr);
-    ::execv(args[0], args.data());
-    _exit(127);
-  }
-  ::close(log_fd);
+  pid_ = SpawnProcess(std::move(argv), log_path_);
   const std::regex listening("listening on [0-9.]+:([0-9]+)"), metrics("metrics on [0-9.]+:([0-9]+)");
   for (int i = 0; i < 600; ++i) {
     const std::string out = output();
@@ -104,6 +94,42 @@ std::string HttpGet(int port, const std::string& path) {
   }
   ::close(fd);
   return response;
+}
+
+pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    std::vector<char*> args;
+    for (std::string& a : argv) args.push_back(a.data());
+    args.push_back(nullptr);
+    ::execv(args[0], args.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int WaitProcess(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+int FreePort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof(addr);
+  int port = 0;
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0) {
+    port = ntohs(addr.sin_port);
+  }
+  ::close(fd);
+  return port;
 }
 
 }  // namespace dtfcn::testing

@@ -39,6 +39,13 @@ class ServerProcess {
 // GET http://127.0.0.1:port/path; empty on failure.
 std::string HttpGet(int port, const std::string& path);
 
+// Starts argv (argv[0] the binary) with stdout and stderr into `log_path`; returns the pid.
+pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path);
+// Waits for the process: its exit code, or 128 + the signal that ended it.
+int WaitProcess(pid_t pid);
+// A TCP port on 127.0.0.1 that was free a moment ago (for programs that cannot take port 0).
+int FreePort();
+
 }  // namespace dtfcn::testing
 
 #endif  // DTFCN_TESTS_INTEGRATION_SERVER_PROCESS_H_

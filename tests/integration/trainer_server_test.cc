@@ -1,9 +1,6 @@
 // dtfcn-trainer end to end: the real binary on loopback, real gRPC, a small
 // synthetic dataset; a real dtfcn-server picks up what the trainer publishes.
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -26,27 +23,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Starts argv with stdout and stderr into `log`; returns the pid.
-pid_t Spawn(std::vector<std::string> argv, const fs::path& log) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(fd, 1);
-    ::dup2(fd, 2);
-    std::vector<char*> args;
-    for (std::string& a : argv) args.push_back(a.data());
-    args.push_back(nullptr);
-    ::execv(args[0], args.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-int Wait(pid_t pid) {
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+pid_t Spawn(std::vector<std::string> argv, const fs::path& log) { return testing::SpawnProcess(argv, log.string()); }
+int Wait(pid_t pid) { return testing::WaitProcess(pid); }
 
 class TrainerServerTest : public ::testing::Test {
  protected:
@@ -502,6 +480,7 @@ TEST_F(TrainerServerTest, MetricsAreScrapedOverHttp) {
   WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
   const std::string page = testing::HttpGet(trainer->metrics_port(), "/metrics");
   for (const char* series : {"dtfcn_trainer_jobs{state=\"queued\"} 0", "dtfcn_trainer_folds_completed_total 2",
+                             "dtfcn_trainer_jobs_finished_total{state=\"SUCCEEDED\"} 1",
                              "dtfcn_trainer_epoch_duration_seconds_count 6",
                              "dtfcn_trainer_publish_decisions_total{decision=\"published\"} 1",
                              "dtfcn_trainer_published_version{model=\"walker\"} 1",

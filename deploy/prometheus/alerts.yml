@@ -1,0 +1,60 @@
+# Alerts over the series dtfcn-server and dtfcn-trainer export (see
+# server/common/metrics.cc and server/trainer/job_manager.cc). Unit tests:
+# alerts_test.yml (promtool test rules).
+groups:
+  - name: dtfcn-server
+    rules:
+      - alert: DtfcnServerDown
+        expr: up{job="dtfcn-server"} == 0
+        for: 1m
+        labels: {severity: page}
+        annotations:
+          summary: "dtfcn-server {{ $labels.instance }} is not answering scrapes"
+      - alert: DtfcnNoModelReady
+        expr: max by (instance) (dtfcn_loaded_versions) == 0
+        for: 5m
+        labels: {severity: page}
+        annotations:
+          summary: "dtfcn-server {{ $labels.instance }} has no model version ready (health is NOT_SERVING)"
+      - alert: DtfcnServerErrors
+        # Failures that are the server's, not the caller's (bad input is INVALID_ARGUMENT/NOT_FOUND).
+        expr: |
+          sum by (instance) (rate(dtfcn_requests_total{code=~"INTERNAL|UNKNOWN|UNAVAILABLE|DEADLINE_EXCEEDED|RESOURCE_EXHAUSTED|DATA_LOSS"}[5m]))
+            / sum by (instance) (rate(dtfcn_requests_total[5m])) > 0.05
+        for: 5m
+        labels: {severity: page}
+        annotations:
+          summary: "more than 5% of calls to {{ $labels.instance }} fail on the server's side"
+      - alert: DtfcnSegmentLatencyHigh
+        expr: |
+          histogram_quantile(0.99, sum by (instance, le) (rate(dtfcn_request_duration_seconds_bucket{method="Segment"}[5m]))) > 0.5
+        for: 10m
+        labels: {severity: ticket}
+        annotations:
+          summary: "Segment p99 latency on {{ $labels.instance }} is above 0.5 s"
+      - alert: DtfcnStreamLabelsLate
+        # Beyond the model's lookahead; live capture wants them within 50 ms.
+        expr: |
+          histogram_quantile(0.99, sum by (instance, le) (rate(dtfcn_stream_final_label_delay_seconds_bucket[5m]))) > 0.05
+        for: 5m
+        labels: {severity: page}
+        annotations:
+          summary: "final stream labels on {{ $labels.instance }} arrive more than 50 ms late (p99)"
+      - alert: DtfcnModelLoadFailures
+        expr: increase(dtfcn_model_loads_total{result="failure"}[15m]) > 0
+        labels: {severity: ticket}
+        annotations:
+          summary: "{{ $labels.instance }} failed to load a version of {{ $labels.model }}; the previous one keeps serving"
+  - name: dtfcn-trainer
+    rules:
+      - alert: DtfcnTrainerDown
+        expr: up{job="dtfcn-trainer"} == 0
+        for: 5m
+        labels: {severity: ticket}
+        annotations:
+          summary: "dtfcn-trainer {{ $labels.instance }} is not answering scrapes"
+      - alert: DtfcnTrainingJobsFailing
+        expr: increase(dtfcn_trainer_jobs_finished_total{state="FAILED"}[1h]) > 0
+        labels: {severity: ticket}
+        annotations:
+          summary: "a training job failed on {{ $labels.instance }} in the last hour"
