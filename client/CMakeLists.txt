@@ -1,2 +1,3 @@
-# The `dtfcn` command-line tool (and, later, the C++ client library).
+# The C++ client library and the `dtfcn` command-line tool.
+add_subdirectory(lib)
 add_subdirectory(cli)

@@ -5,6 +5,8 @@ set(DTFCN_PROTO_FILES
   dtfcn/v1/model.proto
   dtfcn/v1/segmenter.proto
   dtfcn/v1/trainer.proto
+  # The standard health-checking contract, for clients (the servers use gRPC's built-in service).
+  grpc/health/v1/health.proto
 )
 
 set(gen_dir "${CMAKE_CURRENT_BINARY_DIR}/gen")

@@ -1,5 +1,5 @@
-add_library(dtfcn_cli_commands data_commands.cc segment_command.cc train_commands.cc)
-target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_io dtfcn_encode dtfcn_train dtfcn_proto_grpc absl::status absl::strings absl::str_format)
+add_library(dtfcn_cli_commands data_commands.cc segment_command.cc service_commands.cc train_commands.cc)
+target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_client dtfcn_io dtfcn_encode dtfcn_train dtfcn_proto_grpc absl::status absl::strings absl::str_format)
 
 add_executable(dtfcn main.cc)
 target_link_libraries(dtfcn PRIVATE dtfcn_cli_commands absl::flags absl::flags_parse absl::flags_usage absl::flags_usage_internal)

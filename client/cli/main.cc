@@ -13,11 +13,15 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/flags/usage_config.h"
+#include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/strip.h"
 #include "client/cli/data_commands.h"
 #include "client/cli/segment_command.h"
+#include "client/cli/service_commands.h"
 #include "client/cli/train_commands.h"
+#include "model/util/file_util.h"
 
 ABSL_FLAG(std::string, out, "", "synth: output dataset folder; train: model folder REPO/NAME to publish to");
 ABSL_FLAG(int, sequences, 70, "synth: number of sequences");
@@ -56,6 +60,16 @@ ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION
 ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address");
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
 ABSL_FLAG(std::string, format, "table", "segment: table or json");
+ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
+ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
+ABSL_FLAG(std::string, tls_ca, "", "PEM CA of the services' certificates (enables TLS)");
+ABSL_FLAG(std::string, tls_cert, "", "PEM client certificate for mutual TLS (with --tls_key)");
+ABSL_FLAG(std::string, tls_key, "", "PEM key of --tls_cert");
+ABSL_FLAG(std::string, publish, "always", "train submit: never, always or if_better");
+ABSL_FLAG(double, min_accuracy, 0, "train submit: with --publish if_better, the least mean CV test accuracy (percent)");
+ABSL_FLAG(double, min_improvement, 0, "train submit: with --publish if_better, points over the current version");
+ABSL_FLAG(bool, watch, false, "train submit: follow the job to its end");
+ABSL_FLAG(std::string, state, "", "train list: only jobs in this state (queued, running, succeeded, failed, cancelled)");
 
 namespace {
 
@@ -69,11 +83,82 @@ Commands:
   inspect FILE.bvh...   print skeleton, frame count and rate of BVH files
   dataset DIR           validate a dataset folder and print its label statistics
   train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]
-        k-fold cross-validation; prints progress and the CV table, publishes a package
+        k-fold cross-validation here; prints progress and the CV table, publishes a package
+  train submit --data NAME --model NAME [--arch A] [--folds 7] [--epochs 100] [--publish P] [--watch]
+  train watch JOB | list [--state S] | cancel JOB   [--trainer HOST:PORT]
+        cross-validation jobs on a running dtfcn-trainer
+  models [NAME] [--server HOST:PORT]   models and versions, or one model card
+  health [--server HOST:PORT] [--trainer HOST:PORT]   health of both services
   eval --model REPO/NAME/VERSION --data DIR
         frame accuracy, edit score, F1@{10,25,50} and confusion matrix
 
 Run 'dtfcn --help' for every flag.)";
+
+// Architecture and training parameters from the flags (local train and train submit).
+dtfcn::TrainOptions TrainOptionsFromFlags() {
+  dtfcn::TrainOptions t;
+  t.architecture.set_name(absl::GetFlag(FLAGS_arch));
+  t.architecture.set_channels(absl::GetFlag(FLAGS_channels));
+  t.architecture.set_kernel_width(absl::GetFlag(FLAGS_kernel_width));
+  t.architecture.set_num_layers(absl::GetFlag(FLAGS_layers));
+  t.architecture.set_dropout(static_cast<float>(absl::GetFlag(FLAGS_dropout)));
+  t.architecture.set_bidirectional(absl::GetFlag(FLAGS_bidirectional));
+  t.training.set_folds(absl::GetFlag(FLAGS_folds));
+  t.training.set_epochs(absl::GetFlag(FLAGS_epochs));
+  t.training.set_batch_size(absl::GetFlag(FLAGS_batch_size));
+  t.training.set_learning_rate(static_cast<float>(absl::GetFlag(FLAGS_lr)));
+  t.training.set_weight_decay(static_cast<float>(absl::GetFlag(FLAGS_weight_decay)));
+  t.training.set_seed(absl::GetFlag(FLAGS_seed));
+  t.training.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
+  t.training.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
+  t.training.set_threads(absl::GetFlag(FLAGS_threads));
+  t.training.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
+  t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit));
+  t.frame_rate = absl::GetFlag(FLAGS_train_fps);
+  t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
+  return t;
+}
+
+absl::StatusOr<dtfcn::client::ConnectOptions> ConnectOptionsFor(const std::string& target) {
+  dtfcn::client::ConnectOptions o;
+  o.target = target;
+  o.tls_ca = absl::GetFlag(FLAGS_tls_ca);
+  o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
+  o.tls_key = absl::GetFlag(FLAGS_tls_key);
+  if (const std::string file = absl::GetFlag(FLAGS_token_file); !file.empty()) {
+    auto token = dtfcn::ReadFile(file);
+    if (!token.ok()) return token.status();
+    o.token = std::string(absl::StripAsciiWhitespace(*token));
+  }
+  return o;
+}
+
+absl::Status RunServiceCommand(const std::string& command, const std::vector<std::string>& operands) {
+  auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+  if (!server.ok()) return server.status();
+  auto trainer = ConnectOptionsFor(absl::GetFlag(FLAGS_trainer));
+  if (!trainer.ok()) return trainer.status();
+  if (command == "models") return dtfcn::cli::RunModels(*server, operands, std::cout);
+  if (command == "health") return dtfcn::cli::RunHealth(*server, *trainer, std::cout);
+  dtfcn::cli::RemoteTrainOptions options;
+  const dtfcn::TrainOptions t = TrainOptionsFromFlags();
+  *options.spec.mutable_architecture() = t.architecture;
+  *options.spec.mutable_training() = t.training;
+  options.spec.mutable_training()->clear_threads();  // the trainer's budget decides
+  options.spec.set_dataset(absl::GetFlag(FLAGS_data));
+  options.spec.set_model_name(absl::GetFlag(FLAGS_model));
+  const std::string publish = absl::GetFlag(FLAGS_publish);
+  dtfcn::v1::PublishPolicy::Mode mode;
+  if (!dtfcn::v1::PublishPolicy::Mode_Parse(absl::AsciiStrToUpper(publish), &mode)) {
+    return absl::InvalidArgumentError("--publish must be never, always or if_better");
+  }
+  options.spec.mutable_publish()->set_mode(mode);
+  options.spec.mutable_publish()->set_min_accuracy(absl::GetFlag(FLAGS_min_accuracy));
+  options.spec.mutable_publish()->set_min_improvement(absl::GetFlag(FLAGS_min_improvement));
+  options.watch = absl::GetFlag(FLAGS_watch);
+  options.state = absl::GetFlag(FLAGS_state);
+  return dtfcn::cli::RunRemoteTrain(*trainer, operands, options, std::cout);
+}
 
 int Fail(const absl::Status& status) {
   std::cerr << "dtfcn: " << status.message() << "\n";
@@ -107,33 +192,19 @@ int main(int argc, char** argv) {
     options.template_bvh = absl::GetFlag(FLAGS_template_bvh);
     options.command_line = absl::StrJoin(argv, argv + argc, " ");
     status = dtfcn::cli::RunSynth(options, std::cout);
+  } else if (command == "train" && dtfcn::cli::IsRemoteTrainCommand(operands)) {
+    status = RunServiceCommand(command, operands);
+  } else if (command == "models" || command == "health") {
+    status = RunServiceCommand(command, operands);
   } else if (command == "train") {
     dtfcn::cli::TrainCommandOptions options;
     options.data_dir = absl::GetFlag(FLAGS_data);
     options.publish_dir = absl::GetFlag(FLAGS_out);
     options.results_json = absl::GetFlag(FLAGS_results);
     options.quiet_epochs = absl::GetFlag(FLAGS_quiet);
+    options.train = TrainOptionsFromFlags();
     auto& t = options.train;
-    t.architecture.set_name(absl::GetFlag(FLAGS_arch));
-    t.architecture.set_channels(absl::GetFlag(FLAGS_channels));
-    t.architecture.set_kernel_width(absl::GetFlag(FLAGS_kernel_width));
-    t.architecture.set_num_layers(absl::GetFlag(FLAGS_layers));
-    t.architecture.set_dropout(static_cast<float>(absl::GetFlag(FLAGS_dropout)));
-    t.architecture.set_bidirectional(absl::GetFlag(FLAGS_bidirectional));
-    t.training.set_folds(absl::GetFlag(FLAGS_folds));
-    t.training.set_epochs(absl::GetFlag(FLAGS_epochs));
-    t.training.set_batch_size(absl::GetFlag(FLAGS_batch_size));
-    t.training.set_learning_rate(static_cast<float>(absl::GetFlag(FLAGS_lr)));
-    t.training.set_weight_decay(static_cast<float>(absl::GetFlag(FLAGS_weight_decay)));
-    t.training.set_seed(absl::GetFlag(FLAGS_seed));
-    t.training.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
-    t.training.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
-    t.training.set_threads(absl::GetFlag(FLAGS_threads));
-    t.training.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
     options.only_fold = absl::GetFlag(FLAGS_fold);
-    t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit));
-    t.frame_rate = absl::GetFlag(FLAGS_train_fps);
-    t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
     const std::string noise = absl::GetFlag(FLAGS_noise_kind);
     const std::string frame = absl::GetFlag(FLAGS_body_frame);
     if (noise != "flip" && noise != "jitter") {

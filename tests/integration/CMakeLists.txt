@@ -2,20 +2,10 @@
 add_test(NAME cli_train_eval_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_train_eval_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>)
 set_tests_properties(cli_train_eval_test PROPERTIES LABELS integration TIMEOUT 600)
-
-# gRPC health stubs for the tests (the standard grpc.health.v1 contract).
-set(health_gen "${CMAKE_CURRENT_BINARY_DIR}/gen")
-file(MAKE_DIRECTORY "${health_gen}")
-add_custom_command(
-  OUTPUT "${health_gen}/grpc/health/v1/health.pb.cc" "${health_gen}/grpc/health/v1/health.grpc.pb.cc"
-  COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR}/proto --cpp_out=${health_gen}
-          --grpc_out=${health_gen} --plugin=protoc-gen-grpc=${GRPC_CPP_PLUGIN}
-          ${CMAKE_CURRENT_SOURCE_DIR}/proto/grpc/health/v1/health.proto
-  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/proto/grpc/health/v1/health.proto)
-add_library(dtfcn_test_health "${health_gen}/grpc/health/v1/health.pb.cc" "${health_gen}/grpc/health/v1/health.grpc.pb.cc")
-target_include_directories(dtfcn_test_health PUBLIC "${health_gen}")
-target_link_libraries(dtfcn_test_health PUBLIC gRPC::grpc++ protobuf::libprotobuf)
-target_compile_options(dtfcn_test_health PRIVATE -w)
+add_test(NAME cli_services_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_services_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
+                 $<TARGET_FILE:dtfcn-trainer>)
+set_tests_properties(cli_services_test PROPERTIES LABELS integration TIMEOUT 600)
 
 add_library(dtfcn_server_process server_process.cc)
 target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
@@ -24,7 +14,7 @@ find_package(Torch REQUIRED CONFIG)
 # gtest programs that spawn dtfcn-server.
 function(dtfcn_server_test name)
   add_executable(${name} ${name}.cc)
-  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_test_health
+  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc
                                         dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"

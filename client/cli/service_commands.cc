@@ -1,0 +1,132 @@
+#include "client/cli/service_commands.h"
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "client/cli/train_commands.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn::cli {
+namespace {
+
+std::string Progress(const v1::Job& job) {
+  const v1::JobProgress& p = job.progress();
+  if (job.state() != v1::Job::RUNNING) return "";
+  const std::string fold = p.fold() >= p.folds() ? "final" : absl::StrFormat("%d/%d", p.fold() + 1, p.folds());
+  return absl::StrFormat("fold %s epoch %d/%d, ETA %.0f s", fold, p.epoch(), p.epochs(), p.eta_seconds());
+}
+
+absl::Status Watch(const client::TrainerClient& trainer, const std::string& id, std::ostream& out) {
+  ASSIGN_OR_RETURN(v1::Job job, trainer.Watch(id, [&](const v1::JobEvent& e) {
+    if (!e.message().empty()) out << e.message() << "\n";
+    out.flush();
+  }));
+  if (job.cross_validation().folds_size() > 0) out << "\n" << FormatCrossValidation(job.cross_validation());
+  switch (job.state()) {
+    case v1::Job::SUCCEEDED:
+      out << (job.published() ? absl::StrFormat("published %s version %d: %s\n", job.spec().model_name(),
+                                                job.published_version(), job.publish_reason())
+                              : absl::StrCat("not published: ", job.publish_reason(), "\n"));
+      return absl::OkStatus();
+    case v1::Job::CANCELLED:
+      return absl::CancelledError(absl::StrCat("job ", id, " was cancelled"));
+    default:
+      return absl::InternalError(absl::StrCat("job ", id, " failed: ", job.error()));
+  }
+}
+
+}  // namespace
+
+absl::Status RunModels(const client::ConnectOptions& server, const std::vector<std::string>& operands,
+                       std::ostream& out) {
+  ASSIGN_OR_RETURN(client::SegmenterClient c, client::SegmenterClient::Create(server));
+  if (operands.empty()) {
+    ASSIGN_OR_RETURN(v1::ListModelsResponse list, c.ListModels());
+    if (list.models().empty()) out << "no models (the repository is empty or still loading)\n";
+    for (const v1::ModelStatus& m : list.models()) {
+      out << m.name() << "\n";
+      for (const v1::ModelVersionStatus& v : m.versions()) {
+        out << absl::StreamFormat("  version %-4d %-10s %s\n", v.version(), v1::ModelVersionStatus::State_Name(v.state()),
+                                  v.reason());
+      }
+    }
+    return absl::OkStatus();
+  }
+  if (operands.size() != 1) return absl::InvalidArgumentError("usage: dtfcn models [NAME] [--version V]");
+  ASSIGN_OR_RETURN(v1::ModelCard card, c.GetModel(operands[0], 0));
+  const v1::ArchitectureConfig& a = card.architecture();
+  out << absl::StreamFormat("%s version %d (parent %d), created %s\n", card.model_name(), card.version(),
+                            card.parent_version(), card.created_at());
+  out << absl::StreamFormat("architecture %s: kernel width %d, %d channels, %d layers, %d parameters\n", a.name(),
+                            a.kernel_width(), a.channels(), a.num_layers(), a.parameter_count());
+  out << absl::StreamFormat("%d joints at %.2f Hz, receptive field %d frames, lookahead %d frames\n",
+                            card.joint_names_size(), card.frame_rate(), a.receptive_field_frames(), a.lookahead_frames());
+  out << "labels: " << absl::StrJoin(card.label_names(), ", ") << "\n";
+  if (!card.job_id().empty()) out << "trained by job " << card.job_id() << "\n";
+  if (!card.dataset_fingerprint().empty()) out << "dataset sha256 " << card.dataset_fingerprint() << "\n";
+  if (card.cross_validation().folds_size() > 0) out << "\n" << FormatCrossValidation(card.cross_validation());
+  return absl::OkStatus();
+}
+
+absl::Status RunHealth(const client::ConnectOptions& server, const client::ConnectOptions& trainer, std::ostream& out) {
+  bool all_serving = true;
+  for (const auto& [name, options, service] :
+       {std::tuple{"dtfcn-server", server, "dtfcn.v1.Segmenter"}, std::tuple{"dtfcn-trainer", trainer, "dtfcn.v1.Trainer"}}) {
+    absl::StatusOr<std::string> status = client::CheckHealth(options, service);
+    out << absl::StreamFormat("%-14s %-22s %s\n", name, options.target,
+                              status.ok() ? *status : absl::StrCat("unreachable: ", status.status().message()));
+    all_serving = all_serving && status.ok() && *status == "SERVING";
+  }
+  if (!all_serving) return absl::UnavailableError("not every service is SERVING");
+  return absl::OkStatus();
+}
+
+bool IsRemoteTrainCommand(const std::vector<std::string>& operands) {
+  return !operands.empty() &&
+         (operands[0] == "submit" || operands[0] == "watch" || operands[0] == "list" || operands[0] == "cancel");
+}
+
+absl::Status RunRemoteTrain(const client::ConnectOptions& trainer_options, const std::vector<std::string>& operands,
+                            const RemoteTrainOptions& options, std::ostream& out) {
+  ASSIGN_OR_RETURN(client::TrainerClient trainer, client::TrainerClient::Create(trainer_options));
+  const std::string& sub = operands[0];
+  if (sub == "submit") {
+    if (options.spec.dataset().empty()) {
+      return absl::InvalidArgumentError("train submit needs --data NAME (a dataset folder under the trainer's --data_root)");
+    }
+    if (options.spec.model_name().empty()) return absl::InvalidArgumentError("train submit needs --model NAME to publish as");
+    ASSIGN_OR_RETURN(v1::Job job, trainer.Submit(options.spec));
+    out << job.id() << "\n";
+    out.flush();
+    return options.watch ? Watch(trainer, job.id(), out) : absl::OkStatus();
+  }
+  if (sub == "watch" || sub == "cancel") {
+    if (operands.size() != 2) return absl::InvalidArgumentError(absl::StrCat("usage: dtfcn train ", sub, " JOB_ID"));
+    if (sub == "watch") return Watch(trainer, operands[1], out);
+    ASSIGN_OR_RETURN(v1::Job job, trainer.Cancel(operands[1]));
+    out << job.id() << " " << v1::Job::State_Name(job.state())
+        << (job.state() == v1::Job::RUNNING ? " (stops at the end of its current epoch)" : "") << "\n";
+    return absl::OkStatus();
+  }
+  v1::Job::State state = v1::Job::STATE_UNSPECIFIED;
+  if (!options.state.empty() && !v1::Job::State_Parse(absl::AsciiStrToUpper(options.state), &state)) {
+    return absl::InvalidArgumentError("--state must be queued, running, succeeded, failed or cancelled");
+  }
+  ASSIGN_OR_RETURN(std::vector<v1::Job> jobs, trainer.List(state));
+  out << absl::StreamFormat("%-28s %-10s %-14s %-8s %9s  %s\n", "job", "state", "dataset", "arch", "test acc",
+                            "progress / publication");
+  for (const v1::Job& j : jobs) {
+    const std::string acc = j.cross_validation().folds_size() > 0
+                                ? absl::StrFormat("%.2f%%", j.cross_validation().mean_test().frame_accuracy())
+                                : "-";
+    const std::string note = j.state() == v1::Job::RUNNING ? Progress(j)
+                             : j.published()               ? absl::StrCat("published version ", j.published_version())
+                                                           : j.error();
+    out << absl::StreamFormat("%-28s %-10s %-14s %-8s %9s  %s\n", j.id(), v1::Job::State_Name(j.state()),
+                              j.spec().dataset(), j.spec().architecture().name(), acc, note);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::cli

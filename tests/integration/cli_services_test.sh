@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# The `dtfcn` commands that talk to the services, against a real
+# dtfcn-trainer and dtfcn-server on loopback: train submit --watch publishes
+# a version the server loads; models, health, train list / cancel; errors.
+#   cli_services_test.sh DTFCN DTFCN_SERVER DTFCN_TRAINER
+set -euo pipefail
+dtfcn=$1
+server_bin=$2
+trainer_bin=$3
+work=$(mktemp -d)
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done; rm -rf "$work"; }
+trap cleanup EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+# start NAME LOG BINARY ARGS...: runs a service on port 0 and sets NAME_port from its log.
+start() {
+  local name=$1 log=$2
+  shift 2
+  "$@" --port 0 --metrics_port 0 >"$log" 2>&1 &
+  pids+=($!)
+  for _ in $(seq 1 100); do grep -q "listening on" "$log" && break; sleep 0.1; done
+  printf -v "${name}_port" '%s' "$(grep -o 'listening on [0-9.]*:[0-9]*' "$log" | grep -o '[0-9]*$')"
+}
+
+mkdir -p "$work/data" "$work/repo"
+"$dtfcn" synth --out "$work/data/small" --sequences 4 --min_frames 200 --max_frames 260 --seed 3 >/dev/null
+start trainer "$work/trainer.log" "$trainer_bin" --data_root "$work/data" --model_repository "$work/repo" --state_dir "$work/state"
+start server "$work/server.log" "$server_bin" --model_repository "$work/repo" --repository_poll_seconds 0.2
+[[ -n "$trainer_port" && -n "$server_port" ]] || fail "services did not start: $(cat "$work"/*.log)"
+T="--trainer 127.0.0.1:$trainer_port"
+S="--server 127.0.0.1:$server_port"
+
+# No model yet: the server is not SERVING, so health fails and says so.
+if "$dtfcn" health $S $T >"$work/health0.txt"; then fail "health passed without a model"; fi
+grep -q "dtfcn-server .* NOT_SERVING" "$work/health0.txt" || fail "health: $(cat "$work/health0.txt")"
+
+"$dtfcn" train submit $T --data small --model walker --folds 2 --epochs 2 --channels 8 --watch >"$work/submit.txt" \
+  || fail "submit --watch: $(cat "$work/submit.txt")"
+job=$(head -1 "$work/submit.txt")
+[[ $job == job-* ]] || fail "no job id: $(head -3 "$work/submit.txt")"
+grep -q "fold 2/2 epoch 2/2" "$work/submit.txt" || fail "no progress lines"
+grep -q "^mean " "$work/submit.txt" || fail "no CV table"
+grep -q "published walker version 1" "$work/submit.txt" || fail "not published: $(tail -3 "$work/submit.txt")"
+
+# The server picks the version up; models lists it and shows its card.
+for _ in $(seq 1 50); do "$dtfcn" models $S 2>/dev/null | grep -q "version 1 .*READY" && break; sleep 0.2; done
+"$dtfcn" models $S >"$work/models.txt"
+grep -q "^walker" "$work/models.txt" && grep -q "version 1 .*READY" "$work/models.txt" || fail "models: $(cat "$work/models.txt")"
+"$dtfcn" models walker $S >"$work/card.txt"
+grep -q "trained by job $job" "$work/card.txt" || fail "card: $(cat "$work/card.txt")"
+grep -q "^mean " "$work/card.txt" || fail "card has no CV table"
+"$dtfcn" health $S $T >"$work/health1.txt" || fail "health: $(cat "$work/health1.txt")"
+[[ $(grep -c " SERVING" "$work/health1.txt") == 2 ]] || fail "health: $(cat "$work/health1.txt")"
+
+# A long job, cancelled while it runs; watch then reports the cancellation.
+long=$("$dtfcn" train submit $T --data small --model walker --folds 2 --epochs 2000 --channels 8)
+for _ in $(seq 1 100); do "$dtfcn" train list $T --state running | grep -q "$long" && break; sleep 0.1; done
+"$dtfcn" train cancel "$long" $T | grep -q "$long" || fail "cancel"
+if "$dtfcn" train watch "$long" $T >"$work/watch.txt" 2>&1; then fail "watch of a cancelled job succeeded"; fi
+grep -q "was cancelled" "$work/watch.txt" || fail "watch: $(cat "$work/watch.txt")"
+"$dtfcn" train list $T >"$work/list.txt"
+grep -q "$job .*SUCCEEDED .*published version 1" "$work/list.txt" || fail "list: $(cat "$work/list.txt")"
+grep -q "$long .*CANCELLED" "$work/list.txt" || fail "list: $(cat "$work/list.txt")"
+
+# Errors name the problem and the way out.
+if "$dtfcn" train submit $T --data nothing --model walker 2>"$work/err1.txt"; then fail "unknown dataset accepted"; fi
+grep -q "no dataset 'nothing'" "$work/err1.txt" || fail "err1: $(cat "$work/err1.txt")"
+if "$dtfcn" models --server 127.0.0.1:1 2>"$work/err2.txt"; then fail "no server, yet success"; fi
+grep -q "is dtfcn-server running at 127.0.0.1:1" "$work/err2.txt" || fail "err2: $(cat "$work/err2.txt")"
+echo "cli_services_test: OK"
