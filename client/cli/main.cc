@@ -59,7 +59,8 @@ ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
 ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION); segment: model name");
 ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address");
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
-ABSL_FLAG(std::string, format, "table", "segment: table or json");
+ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
+ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
 ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
 ABSL_FLAG(std::string, tls_ca, "", "PEM CA of the services' certificates (enables TLS)");
@@ -78,7 +79,7 @@ constexpr char kUsage[] = R"(dtfcn: motion-capture segmentation tool.
 Commands:
   synth --out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]
         generate a synthetic labelled dataset (BVH + segments + manifest.json)
-  segment FILE.bvh... [--server HOST:PORT] [--model NAME] [--format table|json]
+  segment FILE.bvh... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]
         segment recordings through a running dtfcn-server
   inspect FILE.bvh...   print skeleton, frame count and rate of BVH files
   dataset DIR           validate a dataset folder and print its label statistics
@@ -220,11 +221,13 @@ int main(int argc, char** argv) {
     status = dtfcn::cli::RunEval(absl::GetFlag(FLAGS_model), absl::GetFlag(FLAGS_data), std::cout);
   } else if (command == "segment") {
     dtfcn::cli::SegmentCommandOptions options;
-    options.server = absl::GetFlag(FLAGS_server);
     options.model = absl::GetFlag(FLAGS_model);
     options.version = absl::GetFlag(FLAGS_version);
     options.format = absl::GetFlag(FLAGS_format);
-    status = dtfcn::cli::RunSegment(operands, options, std::cout);
+    options.probabilities = absl::GetFlag(FLAGS_probabilities);
+    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+    status = server.ok() ? (options.server = *server, dtfcn::cli::RunSegment(operands, options, std::cout))
+                         : server.status();
   } else if (command == "inspect") {
     status = dtfcn::cli::RunInspect(operands, std::cout);
   } else if (command == "dataset") {

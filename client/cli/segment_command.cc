@@ -1,12 +1,8 @@
 #include "client/cli/segment_command.h"
 
-#include <chrono>
-
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "google/protobuf/util/json_util.h"
-#include "grpcpp/grpcpp.h"
 #include "model/io/bvh.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -16,11 +12,11 @@ namespace dtfcn::cli {
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
                         std::ostream& out) {
   if (files.empty()) return absl::InvalidArgumentError("usage: dtfcn segment FILE.bvh... [--server HOST:PORT]");
-  if (options.format != "table" && options.format != "json") {
-    return absl::InvalidArgumentError("--format must be table or json");
+  if (options.format != "table" && options.format != "json" && options.format != "csv") {
+    return absl::InvalidArgumentError("--format must be table, json or csv");
   }
-  auto channel = grpc::CreateChannel(options.server, grpc::InsecureChannelCredentials());
-  auto stub = v1::Segmenter::NewStub(channel);
+  ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
+  if (options.format == "csv") out << "file,start_frame,end_frame,start_s,end_s,label,confidence\n";
   for (const std::string& file : files) {
     ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
     // Rate of the file, to print times; the server parses the file itself.
@@ -29,23 +25,14 @@ absl::Status RunSegment(const std::vector<std::string>& files, const SegmentComm
     v1::SegmentRequest request;
     request.set_model(options.model);
     request.set_version(options.version);
+    request.set_include_probabilities(options.probabilities);
     request.mutable_motion()->set_bvh(bytes);
     request.mutable_motion()->set_name(file);
-    v1::SegmentResponse response;
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() +
-                     std::chrono::milliseconds(static_cast<int64_t>(options.deadline_seconds * 1000)));
-    const grpc::Status status = stub->Segment(&ctx, request, &response);
-    if (!status.ok()) {
-      std::string hint;
-      if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
-        hint = absl::StrCat(" (is dtfcn-server running at ", options.server, "? see --server)");
-      }
-      return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                          absl::StrCat(file, ": ", status.error_message(), hint));
-    }
+    absl::StatusOr<v1::SegmentResponse> response = segmenter.Segment(request);
+    if (!response.ok()) return absl::Status(response.status().code(), absl::StrCat(file, ": ", response.status().message()));
+    auto seconds = [&](int64_t frame) { return rate > 0 ? static_cast<double>(frame) / rate : 0.0; };
     if (options.format == "json") {
-      v1::SegmentResponse brief = response;
+      v1::SegmentResponse brief = *response;
       brief.clear_frame_labels();
       std::string json;
       google::protobuf::util::JsonPrintOptions print;
@@ -54,14 +41,20 @@ absl::Status RunSegment(const std::vector<std::string>& files, const SegmentComm
       out << "{\"file\":\"" << file << "\",\"result\":" << json << "}\n";
       continue;
     }
-    out << absl::StreamFormat("%s: %d frames, model %s version %d, %d segments\n", file, response.num_frames(),
-                              response.model(), response.version(), response.segments_size());
+    if (options.format == "csv") {
+      for (const v1::Segment& s : response->segments()) {
+        out << absl::StreamFormat("%s,%d,%d,%.3f,%.3f,%s,%.4f\n", file, s.start_frame(), s.end_frame(),
+                                  seconds(s.start_frame()), seconds(s.end_frame()), s.label(), s.confidence());
+      }
+      continue;
+    }
+    out << absl::StreamFormat("%s: %d frames, model %s version %d, %d segments\n", file, response->num_frames(),
+                              response->model(), response->version(), response->segments_size());
     out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label",
                               "confidence");
-    for (const v1::Segment& s : response.segments()) {
+    for (const v1::Segment& s : response->segments()) {
       out << absl::StreamFormat("  %8d %8d %9.2f %9.2f  %-18s %.2f\n", s.start_frame(), s.end_frame(),
-                                rate > 0 ? s.start_frame() / rate : 0.0, rate > 0 ? s.end_frame() / rate : 0.0,
-                                s.label(), s.confidence());
+                                seconds(s.start_frame()), seconds(s.end_frame()), s.label(), s.confidence());
     }
   }
   return absl::OkStatus();

@@ -7,15 +7,16 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "client/lib/client.h"
 
 namespace dtfcn::cli {
 
 struct SegmentCommandOptions {
-  std::string server = "127.0.0.1:8500";
+  client::ConnectOptions server;
   std::string model;  // empty = the server's only model
   int64_t version = 0;
-  std::string format = "table";  // table or json
-  double deadline_seconds = 60;
+  std::string format = "table";  // table, json or csv
+  bool probabilities = false;    // json: also the per-frame probabilities
 };
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
                         std::ostream& out);

@@ -49,6 +49,17 @@ grep -q "confidence" "$work/segment.txt" || fail "no segment table"
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json >"$work/segment.json"
 /usr/bin/python3 -c "import json,sys; r=json.load(open(sys.argv[1]))['result']; assert r['segments'][-1]['end_frame']=='2752', r['segments'][-1]" \
   "$work/segment.json" || fail "json output: $(head -c 300 "$work/segment.json")"
+# CSV: a header, then segments that tile the take.
+"$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format csv >"$work/segment.csv"
+/usr/bin/python3 -c "
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+assert rows and rows[0]['start_frame'] == '0' and rows[-1]['end_frame'] == '2752', rows[-1]
+assert all(a['end_frame'] == b['start_frame'] for a, b in zip(rows, rows[1:]))
+" "$work/segment.csv" || fail "csv output: $(head -3 "$work/segment.csv")"
+"$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json --probabilities >"$work/probs.json"
+/usr/bin/python3 -c "import json,sys; p=json.load(open(sys.argv[1]))['result']['probabilities']; assert len(p['values']) == 2752 * p['num_labels'], len(p['values'])" \
+  "$work/probs.json" || fail "probabilities: $(head -c 300 "$work/probs.json")"
 if "$dtfcn" segment /usr/share/assimp/models/BVH/Boxing_Toes.bvh --server "127.0.0.1:$port" 2>"$work/err.txt"; then
   fail "a take with another skeleton was accepted"
 fi
