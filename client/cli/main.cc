@@ -20,6 +20,7 @@
 #include "client/cli/data_commands.h"
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
+#include "client/cli/stream_command.h"
 #include "client/cli/train_commands.h"
 #include "model/util/file_util.h"
 
@@ -60,6 +61,8 @@ ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION
 ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address");
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
 ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
+ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
+ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
 ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
@@ -88,6 +91,8 @@ Commands:
   train submit --data NAME --model NAME [--arch A] [--folds 7] [--epochs 100] [--publish P] [--watch]
   train watch JOB | list [--state S] | cancel JOB   [--trainer HOST:PORT]
         cross-validation jobs on a running dtfcn-trainer
+  stream FILE.bvh [--rate HZ] [--chunk_frames N] [--server HOST:PORT]
+        replay a recording as a live capture session; segments as they close, label delay
   models [NAME] [--server HOST:PORT]   models and versions, or one model card
   health [--server HOST:PORT] [--trainer HOST:PORT]   health of both services
   eval --model REPO/NAME/VERSION --data DIR
@@ -228,6 +233,21 @@ int main(int argc, char** argv) {
     auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
     status = server.ok() ? (options.server = *server, dtfcn::cli::RunSegment(operands, options, std::cout))
                          : server.status();
+  } else if (command == "stream") {
+    dtfcn::cli::StreamCommandOptions options;
+    options.model = absl::GetFlag(FLAGS_model);
+    options.version = absl::GetFlag(FLAGS_version);
+    options.rate = absl::GetFlag(FLAGS_rate);
+    options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
+    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+    if (!server.ok()) {
+      status = server.status();
+    } else if (operands.size() != 1) {
+      status = absl::InvalidArgumentError("usage: dtfcn stream FILE.bvh [--rate HZ] [--server HOST:PORT]");
+    } else {
+      options.server = *server;
+      status = dtfcn::cli::RunStream(operands[0], options, std::cout);
+    }
   } else if (command == "inspect") {
     status = dtfcn::cli::RunInspect(operands, std::cout);
   } else if (command == "dataset") {

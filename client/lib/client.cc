@@ -108,6 +108,46 @@ absl::StatusOr<v1::ModelCard> SegmenterClient::GetModel(const std::string& model
   return response.card();
 }
 
+absl::StatusOr<std::unique_ptr<LiveSession>> LiveSession::Open(const SegmenterClient& client,
+                                                                 const v1::StreamConfig& config,
+                                                                 ResponseCallback on_response) {
+  std::unique_ptr<LiveSession> session(new LiveSession);
+  session->options_ = client.options();
+  session->values_per_frame_ = config.joint_names_size() * 3;
+  session->stream_ = client.stub().StreamSegment(&session->context_);
+  v1::StreamSegmentRequest first;
+  *first.mutable_config() = config;
+  if (!session->stream_->Write(first)) {
+    RETURN_IF_ERROR(FromGrpc(session->stream_->Finish(), session->options_, "dtfcn-server"));
+    return absl::UnavailableError("the stream ended at once");
+  }
+  session->reader_ = std::thread([s = session.get(), on_response = std::move(on_response)] {
+    v1::StreamSegmentResponse response;
+    while (s->stream_->Read(&response)) on_response(response);
+  });
+  return session;
+}
+
+LiveSession::~LiveSession() {
+  if (!finished_) context_.TryCancel();
+  if (reader_.joinable()) reader_.join();
+}
+
+bool LiveSession::Push(const float* positions, int64_t frames) {
+  v1::StreamSegmentRequest chunk;
+  chunk.mutable_frames()->set_first_frame(sent_);
+  chunk.mutable_frames()->mutable_positions()->Add(positions, positions + frames * values_per_frame_);
+  sent_ += frames;
+  return stream_->Write(chunk);
+}
+
+absl::Status LiveSession::Finish() {
+  finished_ = true;
+  stream_->WritesDone();
+  reader_.join();
+  return FromGrpc(stream_->Finish(), options_, "dtfcn-server");
+}
+
 absl::StatusOr<TrainerClient> TrainerClient::Create(const ConnectOptions& options) {
   ASSIGN_OR_RETURN(auto channel, Connect(options));
   TrainerClient c;

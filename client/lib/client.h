@@ -8,6 +8,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
@@ -47,6 +48,32 @@ class SegmenterClient {
  private:
   ConnectOptions options_;
   std::shared_ptr<v1::Segmenter::Stub> stub_;
+};
+
+// A live capture session (StreamSegment): push frames as they are captured;
+// every response (ready, labels, segment events) goes to `on_response` on a
+// reader thread of the session's own.
+class LiveSession {
+ public:
+  using ResponseCallback = std::function<void(const v1::StreamSegmentResponse&)>;
+  // Sends the config; the session's StreamReady arrives through on_response.
+  static absl::StatusOr<std::unique_ptr<LiveSession>> Open(const SegmenterClient& client, const v1::StreamConfig& config,
+                                                           ResponseCallback on_response);
+  ~LiveSession();  // cancels the call if Finish() was not called
+  // Frames [n, J, 3] in the config's joint order; false once the stream has ended.
+  bool Push(const float* positions, int64_t frames);
+  // No more frames: waits for the last labels and returns the stream's status.
+  absl::Status Finish();
+
+ private:
+  LiveSession() = default;
+  ConnectOptions options_;
+  grpc::ClientContext context_;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::StreamSegmentRequest, v1::StreamSegmentResponse>> stream_;
+  std::thread reader_;
+  int64_t sent_ = 0;
+  int values_per_frame_ = 0;
+  bool finished_ = false;
 };
 
 class TrainerClient {

@@ -49,6 +49,17 @@ grep -q "confidence" "$work/segment.txt" || fail "no segment table"
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json >"$work/segment.json"
 /usr/bin/python3 -c "import json,sys; r=json.load(open(sys.argv[1]))['result']; assert r['segments'][-1]['end_frame']=='2752', r['segments'][-1]" \
   "$work/segment.json" || fail "json output: $(head -c 300 "$work/segment.json")"
+# stream: the take replayed as a live session gives the segments Segment gives.
+"$dtfcn" stream "$cmu" --server "127.0.0.1:$port" --rate 0 --chunk_frames 7 >"$work/stream.txt" \
+  || fail "stream: $(tail -3 "$work/stream.txt")"
+rows() { grep -E '^ +[0-9]+ +[0-9]+ ' "$1" | awk '{print $1, $2, $3, $4, $5}'; }
+[[ -n "$(rows "$work/segment.txt")" ]] || fail "no segment rows"
+diff <(rows "$work/segment.txt") <(rows "$work/stream.txt") >"$work/stream.diff" || fail "stream != segment: $(head "$work/stream.diff")"
+grep -q "2752 final labels" "$work/stream.txt" || fail "stream summary: $(tail -2 "$work/stream.txt")"
+"$dtfcn" stream "$cmu" --server "127.0.0.1:$port" --rate 1500 --chunk_frames 4 >"$work/paced.txt" || fail "paced stream"
+grep -q "delay from a frame's sending to its final label: p50" "$work/paced.txt" || fail "no delay: $(tail -2 "$work/paced.txt")"
+diff <(rows "$work/segment.txt") <(rows "$work/paced.txt") >/dev/null || fail "paced stream != segment"
+
 # CSV: a header, then segments that tile the take.
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format csv >"$work/segment.csv"
 /usr/bin/python3 -c "

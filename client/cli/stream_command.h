@@ -1,0 +1,27 @@
+// `dtfcn stream FILE`: replays a recording as a live capture session.
+#ifndef DTFCN_CLIENT_CLI_STREAM_COMMAND_H_
+#define DTFCN_CLIENT_CLI_STREAM_COMMAND_H_
+
+#include <ostream>
+#include <string>
+
+#include "absl/status/status.h"
+#include "client/lib/client.h"
+
+namespace dtfcn::cli {
+
+struct StreamCommandOptions {
+  client::ConnectOptions server;
+  std::string model;
+  int64_t version = 0;
+  double rate = -1;      // frames sent per second; -1 = the file's rate, 0 = as fast as possible
+  int chunk_frames = 1;  // frames per message
+};
+
+// Prints each segment as it closes, then the delay from a frame's sending
+// to its final label (p50 / p99, and beyond the model's lookahead).
+absl::Status RunStream(const std::string& file, const StreamCommandOptions& options, std::ostream& out);
+
+}  // namespace dtfcn::cli
+
+#endif  // DTFCN_CLIENT_CLI_STREAM_COMMAND_H_
