@@ -1,4 +1,4 @@
-add_library(dtfcn_cli_commands data_commands.cc segment_command.cc service_commands.cc stream_command.cc train_commands.cc)
+add_library(dtfcn_cli_commands data_commands.cc segment_command.cc ingest_command.cc service_commands.cc stream_command.cc train_commands.cc)
 target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_client dtfcn_io dtfcn_encode dtfcn_train dtfcn_proto_grpc absl::status absl::strings absl::str_format)
 
 add_executable(dtfcn main.cc)

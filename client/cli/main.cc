@@ -5,6 +5,8 @@
 //   dtfcn dataset DIR
 //   dtfcn train --data DIR [--arch dtfcn] [--folds 7] [--epochs 100] [--out REPO/NAME]
 //   dtfcn eval --model PKG --data DIR
+#include <unistd.h>
+
 #include <iostream>
 #include <string>
 #include <vector>
@@ -18,13 +20,15 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "client/cli/data_commands.h"
+#include "client/cli/ingest_command.h"
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
 #include "client/cli/stream_command.h"
 #include "client/cli/train_commands.h"
 #include "model/util/file_util.h"
 
-ABSL_FLAG(std::string, out, "", "synth: output dataset folder; train: model folder REPO/NAME to publish to");
+ABSL_FLAG(std::string, out, "",
+          "synth: output dataset folder; train: model folder REPO/NAME to publish to; ingest: JSON-lines file");
 ABSL_FLAG(int, sequences, 70, "synth: number of sequences");
 ABSL_FLAG(uint64_t, seed, 1, "synth: random seed (same seed, same data)");
 ABSL_FLAG(double, fps, 60.0, "synth: frame rate of the generated recordings");
@@ -62,6 +66,7 @@ ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address"
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
 ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
 ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
+ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
@@ -93,6 +98,8 @@ Commands:
         cross-validation jobs on a running dtfcn-trainer
   stream FILE.bvh [--rate HZ] [--chunk_frames N] [--server HOST:PORT]
         replay a recording as a live capture session; segments as they close, label delay
+  ingest DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]
+        segment every BVH under DIR into JSON lines; resumable, failures listed at the end
   models [NAME] [--server HOST:PORT]   models and versions, or one model card
   health [--server HOST:PORT] [--trainer HOST:PORT]   health of both services
   eval --model REPO/NAME/VERSION --data DIR
@@ -233,6 +240,21 @@ int main(int argc, char** argv) {
     auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
     status = server.ok() ? (options.server = *server, dtfcn::cli::RunSegment(operands, options, std::cout))
                          : server.status();
+  } else if (command == "ingest") {
+    dtfcn::cli::IngestCommandOptions options;
+    options.model = absl::GetFlag(FLAGS_model);
+    options.out_path = absl::GetFlag(FLAGS_out);
+    options.jobs = absl::GetFlag(FLAGS_jobs);
+    options.progress_bar = ::isatty(STDOUT_FILENO);
+    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+    if (!server.ok()) {
+      status = server.status();
+    } else if (operands.size() != 1) {
+      status = absl::InvalidArgumentError("usage: dtfcn ingest DIR --out FILE.jsonl [--jobs N] [--server HOST:PORT]");
+    } else {
+      options.server = *server;
+      status = dtfcn::cli::RunIngest(operands[0], options, std::cout);
+    }
   } else if (command == "stream") {
     dtfcn::cli::StreamCommandOptions options;
     options.model = absl::GetFlag(FLAGS_model);

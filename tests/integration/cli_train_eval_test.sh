@@ -60,6 +60,34 @@ grep -q "2752 final labels" "$work/stream.txt" || fail "stream summary: $(tail -
 grep -q "delay from a frame's sending to its final label: p50" "$work/paced.txt" || fail "no delay: $(tail -2 "$work/paced.txt")"
 diff <(rows "$work/segment.txt") <(rows "$work/paced.txt") >/dev/null || fail "paced stream != segment"
 
+# ingest: a folder tree with one corrupt file; the rest succeed, the corrupt
+# one is reported, and a rerun after fixing it segments just that one.
+mkdir -p "$work/takes/a/b" "$work/takes/c"
+cp "$cmu" "$work/takes/a/first.bvh"
+cp "$cmu" "$work/takes/a/b/second.BVH"
+cp /usr/share/assimp/models/BVH/01_03.bvh "$work/takes/c/third.bvh"
+head -c 5000 "$cmu" >"$work/takes/c/broken.bvh"
+echo "not a take" >"$work/takes/c/notes.txt"
+if "$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" --jobs 3 --server "127.0.0.1:$port" >"$work/ingest.txt"; then
+  fail "ingest with a corrupt file succeeded"
+fi
+grep -q "4 BVH files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
+grep -q "1 file(s) failed" "$work/ingest.txt" && grep -q "broken.bvh:" "$work/ingest.txt" || fail "failure not listed: $(cat "$work/ingest.txt")"
+[[ $(wc -l <"$work/ingest.jsonl") == 3 ]] || fail "expected 3 records: $(cat "$work/ingest.jsonl" | head -c 300)"
+/usr/bin/python3 -c "
+import json, sys
+records = [json.loads(l) for l in open(sys.argv[1])]
+by_name = {r['file'].split('/')[-1]: r for r in records}
+assert set(by_name) == {'first.bvh', 'second.BVH', 'third.bvh'}, by_name.keys()
+assert by_name['first.bvh']['segments'] == by_name['second.BVH']['segments']
+assert by_name['third.bvh']['num_frames'] == '4511' and by_name['third.bvh']['segments'][-1]['end_frame'] == '4511'
+" "$work/ingest.jsonl" || fail "ingest records"
+cp "$cmu" "$work/takes/c/broken.bvh"
+"$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" --server "127.0.0.1:$port" >"$work/ingest2.txt" \
+  || fail "rerun: $(cat "$work/ingest2.txt")"
+grep -q "3 done by an earlier run, 1 to segment" "$work/ingest2.txt" || fail "not resumed: $(head -2 "$work/ingest2.txt")"
+[[ $(wc -l <"$work/ingest.jsonl") == 4 ]] || fail "expected 4 records after the rerun"
+
 # CSV: a header, then segments that tile the take.
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format csv >"$work/segment.csv"
 /usr/bin/python3 -c "

@@ -1,0 +1,28 @@
+// `dtfcn ingest DIR --out segments.jsonl`: the motion-database ingest job.
+#ifndef DTFCN_CLIENT_CLI_INGEST_COMMAND_H_
+#define DTFCN_CLIENT_CLI_INGEST_COMMAND_H_
+
+#include <ostream>
+#include <string>
+
+#include "absl/status/status.h"
+#include "client/lib/client.h"
+
+namespace dtfcn::cli {
+
+struct IngestCommandOptions {
+  client::ConnectOptions server;
+  std::string model;
+  std::string out_path;  // JSON lines: {"file", "model", "version", "num_frames", "segments"}
+  int jobs = 4;          // files in flight
+  bool progress_bar = false;  // a redrawn line (terminal) instead of log lines
+};
+
+// Segments every .bvh under `dir` (recursively, in path order), skipping files
+// already in `out_path` from an earlier run. Failures are listed at the end
+// and make the command fail; results of the others are kept.
+absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out);
+
+}  // namespace dtfcn::cli
+
+#endif  // DTFCN_CLIENT_CLI_INGEST_COMMAND_H_
