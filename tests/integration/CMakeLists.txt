@@ -45,3 +45,9 @@ add_test(NAME deploy_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/deploy_test.py ${PROJECT_SOURCE_DIR}
                  $<TARGET_FILE:dtfcn-server> $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(deploy_test PROPERTIES LABELS integration TIMEOUT 120)
+
+# The wire contract from Python (python3-grpcio, grpc_python_plugin).
+add_test(NAME python_client_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
+                 ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 300)
