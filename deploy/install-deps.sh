@@ -16,7 +16,7 @@ export DEBIAN_FRONTEND=noninteractive
 
 runtime_packages=(
   libtorch1.13 libgrpc++1.51 libprotobuf32 libabsl20220623
-  libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libsqlite3-0 libpng16-16
+  libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libsqlite3-0 libpng16-16 libcairo2 fonts-dejavu-core
   # LibTorch sends matrix products to libblas.so.3; the reference BLAS is ~20x slower.
   libopenblas0-pthread
   ca-certificates
@@ -29,7 +29,7 @@ build_packages=(
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   prometheus-cpp-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libsqlite3-dev libpng-dev zlib1g-dev
+  libsqlite3-dev libpng-dev zlib1g-dev libcairo2-dev
   # Real CMU recordings used by the tests and the quickstart.
   assimp-testmodels
   # Tools used by tests: HTTP scrapes, certificates, the Python ecosystem check, promtool.

@@ -21,6 +21,7 @@
 #include "absl/strings/strip.h"
 #include "client/cli/data_commands.h"
 #include "client/cli/ingest_command.h"
+#include "client/cli/render_command.h"
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
 #include "client/cli/stream_command.h"
@@ -66,6 +67,8 @@ ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address"
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
 ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
 ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
+ABSL_FLAG(std::string, labels, "", "render: .segments or .frames file of the take's true labels");
+ABSL_FLAG(std::string, o, "", "render: output PNG (same as --out)");
 ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
@@ -100,6 +103,8 @@ Commands:
         replay a recording as a live capture session; segments as they close, label delay
   ingest DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]
         segment every BVH under DIR into JSON lines; resumable, failures listed at the end
+  render FILE.bvh -o take.png [--labels FILE.segments] [--model NAME --server HOST:PORT]
+        the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)
   models [NAME] [--server HOST:PORT]   models and versions, or one model card
   health [--server HOST:PORT] [--trainer HOST:PORT]   health of both services
   eval --model REPO/NAME/VERSION --data DIR
@@ -254,6 +259,20 @@ int main(int argc, char** argv) {
     } else {
       options.server = *server;
       status = dtfcn::cli::RunIngest(operands[0], options, std::cout);
+    }
+  } else if (command == "render") {
+    dtfcn::cli::RenderCommandOptions options;
+    options.out_path = absl::GetFlag(FLAGS_o).empty() ? absl::GetFlag(FLAGS_out) : absl::GetFlag(FLAGS_o);
+    options.labels_path = absl::GetFlag(FLAGS_labels);
+    options.model = absl::GetFlag(FLAGS_model);
+    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+    if (!server.ok()) {
+      status = server.status();
+    } else if (operands.size() != 1) {
+      status = absl::InvalidArgumentError("usage: dtfcn render FILE.bvh -o take.png [--labels L] [--model M]");
+    } else {
+      options.server = *server;
+      status = dtfcn::cli::RunRender(operands[0], options, std::cout);
     }
   } else if (command == "stream") {
     dtfcn::cli::StreamCommandOptions options;

@@ -88,6 +88,34 @@ cp "$cmu" "$work/takes/c/broken.bvh"
 grep -q "3 done by an earlier run, 1 to segment" "$work/ingest2.txt" || fail "not resumed: $(head -2 "$work/ingest2.txt")"
 [[ $(wc -l <"$work/ingest.jsonl") == 4 ]] || fail "expected 4 records after the rerun"
 
+# render: Fig. 4 of a synthetic take, with its true labels and the model's; the PNG decodes.
+"$dtfcn" render "$work/data/seq_000.bvh" -o "$work/take.png" --labels "$work/data/seq_000.segments" \
+  --model walker --server "127.0.0.1:$port" >"$work/render.txt" || fail "render: $(cat "$work/render.txt")"
+grep -q "true labels, predicted labels" "$work/render.txt" || fail "render: $(cat "$work/render.txt")"
+/usr/bin/python3 -c "
+import struct, sys, zlib
+data = open(sys.argv[1], 'rb').read()
+assert data[:8] == b'\x89PNG\r\n\x1a\n', 'not a PNG'
+pos, idat, ihdr = 8, b'', None
+while pos < len(data):
+    n, kind = struct.unpack('>I4s', data[pos:pos + 8])
+    body = data[pos + 8:pos + 8 + n]
+    if kind == b'IHDR': ihdr = struct.unpack('>IIBBBBB', body)
+    if kind == b'IDAT': idat += body
+    pos += 12 + n
+w, h, depth, colour = ihdr[:4]
+channels = {2: 3, 6: 4}[colour]
+raw = zlib.decompress(idat)
+assert depth == 8 and len(raw) == h * (1 + w * channels), (w, h, len(raw))
+assert w > 200 and h > 31 * 6, (w, h)
+print(w, h)
+" "$work/take.png" >"$work/png.txt" || fail "the PNG does not decode"
+grep -q "$(cat "$work/png.txt" | tr ' ' 'x' | sed 's/x/ x /')" "$work/render.txt" || fail "size: $(cat "$work/png.txt") vs $(cat "$work/render.txt")"
+if "$dtfcn" render "$cmu" -o "$work/bad.png" --labels "$work/data/seq_000.segments" 2>"$work/err.txt"; then
+  fail "labels of another take accepted"
+fi
+grep -q "seq_000.segments" "$work/err.txt" || fail "render error: $(cat "$work/err.txt")"
+
 # CSV: a header, then segments that tile the take.
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format csv >"$work/segment.csv"
 /usr/bin/python3 -c "

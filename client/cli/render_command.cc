@@ -1,0 +1,185 @@
+#include "client/cli/render_command.h"
+
+#include <cairo/cairo.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <memory>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "model/io/kinematics.h"
+#include "model/io/labels.h"
+#include "model/util/file_util.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn::cli {
+namespace {
+
+constexpr int kJointRows = 6, kBarHeight = 22, kMargin = 90, kGap = 6, kLegendRow = 22;
+
+// Ten distinguishable colours (label i uses entry i mod 10).
+constexpr std::array<std::array<double, 3>, 10> kPalette = {{{0.12, 0.47, 0.71}, {1.00, 0.50, 0.05},
+                                                             {0.17, 0.63, 0.17}, {0.84, 0.15, 0.16},
+                                                             {0.58, 0.40, 0.74}, {0.55, 0.34, 0.29},
+                                                             {0.89, 0.47, 0.76}, {0.50, 0.50, 0.50},
+                                                             {0.74, 0.74, 0.13}, {0.09, 0.75, 0.81}}};
+
+struct SurfaceDeleter {
+  void operator()(cairo_surface_t* s) const { cairo_surface_destroy(s); }
+};
+struct ContextDeleter {
+  void operator()(cairo_t* c) const { cairo_destroy(c); }
+};
+
+void SetColor(cairo_t* cr, int label) {
+  const auto& c = kPalette[static_cast<size_t>(label) % kPalette.size()];
+  cairo_set_source_rgb(cr, c[0], c[1], c[2]);
+}
+
+// One bar of per-frame labels, `columns` wide, frames binned like the image.
+void DrawBar(cairo_t* cr, const std::vector<int>& labels, int columns, int64_t frames, double y, const char* title) {
+  cairo_set_source_rgb(cr, 0, 0, 0);
+  cairo_move_to(cr, 6, y + kBarHeight - 7);
+  cairo_show_text(cr, title);
+  for (int x = 0; x < columns; ++x) {
+    const int64_t f = std::min<int64_t>(frames - 1, static_cast<int64_t>(x) * frames / columns);
+    SetColor(cr, labels[static_cast<size_t>(f)]);
+    cairo_rectangle(cr, kMargin + x, y, 1, kBarHeight);
+    cairo_fill(cr);
+  }
+}
+
+}  // namespace
+
+absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
+  if (options.out_path.empty()) return absl::InvalidArgumentError("render needs -o FILE.png (or --out)");
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFromBvhFile(file));
+  if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
+  const int J = motion.num_joints();
+  const int64_t T = motion.num_frames;
+
+  // Label names: the model's when it predicts, else the paper's ten.
+  std::vector<std::string> names = PaperLabelNames();
+  std::vector<int> predicted;
+  if (!options.model.empty()) {
+    ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
+    ASSIGN_OR_RETURN(v1::ModelCard card, segmenter.GetModel(options.model, 0));
+    names.assign(card.label_names().begin(), card.label_names().end());
+    v1::SegmentRequest request;
+    request.set_model(options.model);
+    ASSIGN_OR_RETURN(*request.mutable_motion()->mutable_bvh(), ReadFile(file));
+    request.mutable_motion()->set_name(file);
+    ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
+    for (const std::string& l : response.frame_labels()) {
+      predicted.push_back(static_cast<int>(std::find(names.begin(), names.end(), l) - names.begin()));
+    }
+  }
+  ASSIGN_OR_RETURN(const LabelSet label_set, LabelSet::Create(names));
+  std::vector<int> truth;
+  if (!options.labels_path.empty()) {
+    ASSIGN_OR_RETURN(const std::string text, ReadFile(options.labels_path));
+    if (absl::EndsWith(options.labels_path, ".frames")) {
+      ASSIGN_OR_RETURN(truth, ParseFramesText(text, options.labels_path, label_set));
+    } else {
+      ASSIGN_OR_RETURN(auto segments, ParseSegmentsText(text, options.labels_path, label_set));
+      auto frames = SegmentsToFrames(segments, T, label_set.size());
+      if (!frames.ok()) {
+        return absl::Status(frames.status().code(), absl::StrCat(options.labels_path, ": ", frames.status().message(),
+                                                                 " (are these the labels of ", file, "?)"));
+      }
+      truth = *std::move(frames);
+    }
+    if (static_cast<int64_t>(truth.size()) != T) {
+      return absl::InvalidArgumentError(absl::StrCat(options.labels_path, " has ", truth.size(), " frames, ", file,
+                                                     " has ", T));
+    }
+  }
+
+  // Joint positions relative to the root (joint 0), each axis scaled to [0, 1] over the take.
+  std::array<float, 3> lo{}, hi{};
+  lo.fill(std::numeric_limits<float>::max());
+  hi.fill(std::numeric_limits<float>::lowest());
+  auto rel = [&](int64_t t, int j, int a) {
+    return motion.positions[(t * J + j) * 3 + a] - motion.positions[(t * J) * 3 + a];
+  };
+  for (int64_t t = 0; t < T; ++t) {
+    for (int j = 0; j < J; ++j) {
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], rel(t, j, a));
+        hi[a] = std::max(hi[a], rel(t, j, a));
+      }
+    }
+  }
+  const int columns = static_cast<int>(std::min<int64_t>(T, options.max_width));
+  const int bars = (truth.empty() ? 0 : 1) + (predicted.empty() ? 0 : 1);
+  const int legend_y = kGap + J * kJointRows + bars * (kBarHeight + kGap) + kGap;
+  const int width = kMargin + columns + kGap, height = legend_y + 2 * kLegendRow;
+  std::unique_ptr<cairo_surface_t, SurfaceDeleter> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height));
+  std::unique_ptr<cairo_t, ContextDeleter> cr(cairo_create(surface.get()));
+  cairo_set_source_rgb(cr.get(), 1, 1, 1);
+  cairo_paint(cr.get());
+  cairo_select_font_face(cr.get(), "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr.get(), 12);
+
+  // The motion image.
+  cairo_surface_flush(surface.get());
+  unsigned char* pixels = cairo_image_surface_get_data(surface.get());
+  const int stride = cairo_image_surface_get_stride(surface.get());
+  for (int x = 0; x < columns; ++x) {
+    const int64_t t = std::min<int64_t>(T - 1, static_cast<int64_t>(x) * T / columns);
+    for (int j = 0; j < J; ++j) {
+      uint8_t rgb[3];
+      for (int a = 0; a < 3; ++a) {
+        const float span = hi[a] - lo[a];
+        rgb[a] = static_cast<uint8_t>(std::lround(255.0f * (span > 0 ? (rel(t, j, a) - lo[a]) / span : 0.5f)));
+      }
+      for (int r = 0; r < kJointRows; ++r) {
+        uint32_t* p = reinterpret_cast<uint32_t*>(pixels + (kGap + j * kJointRows + r) * stride) + kMargin + x;
+        *p = (uint32_t{rgb[0]} << 16) | (uint32_t{rgb[1]} << 8) | rgb[2];
+      }
+    }
+  }
+  cairo_surface_mark_dirty(surface.get());
+  cairo_set_source_rgb(cr.get(), 0, 0, 0);
+  cairo_move_to(cr.get(), 6, kGap + J * kJointRows / 2.0);
+  cairo_show_text(cr.get(), absl::StrCat(J, " joints").c_str());
+
+  double y = kGap + J * kJointRows + kGap;
+  if (!truth.empty()) {
+    DrawBar(cr.get(), truth, columns, T, y, "true labels");
+    y += kBarHeight + kGap;
+  }
+  if (!predicted.empty()) DrawBar(cr.get(), predicted, columns, T, y, "predicted");
+
+  // Legend: a swatch and the name of every label.
+  double x = kMargin;
+  double ly = legend_y;
+  for (int k = 0; k < label_set.size(); ++k) {
+    cairo_text_extents_t extents;
+    cairo_text_extents(cr.get(), label_set.name(k).c_str(), &extents);
+    if (x + 18 + extents.x_advance > width && x > kMargin) {
+      x = kMargin;
+      ly += kLegendRow;
+    }
+    SetColor(cr.get(), k);
+    cairo_rectangle(cr.get(), x, ly + 4, 12, 12);
+    cairo_fill(cr.get());
+    cairo_set_source_rgb(cr.get(), 0, 0, 0);
+    cairo_move_to(cr.get(), x + 16, ly + 15);
+    cairo_show_text(cr.get(), label_set.name(k).c_str());
+    x += 16 + extents.x_advance + 14;
+  }
+  cairo_surface_flush(surface.get());
+  if (cairo_surface_write_to_png(surface.get(), options.out_path.c_str()) != CAIRO_STATUS_SUCCESS) {
+    return absl::UnavailableError(absl::StrCat("cannot write ", options.out_path));
+  }
+  out << "wrote " << options.out_path << " (" << width << " x " << height << " pixels: " << T << " frames in "
+      << columns << " columns, " << J << " joints" << (truth.empty() ? "" : ", true labels")
+      << (predicted.empty() ? "" : ", predicted labels") << ")\n";
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::cli

@@ -1,0 +1,28 @@
+// `dtfcn render FILE -o take.png`: the paper's Fig. 4 for one take.
+#ifndef DTFCN_CLIENT_CLI_RENDER_COMMAND_H_
+#define DTFCN_CLIENT_CLI_RENDER_COMMAND_H_
+
+#include <ostream>
+#include <string>
+
+#include "absl/status/status.h"
+#include "client/lib/client.h"
+
+namespace dtfcn::cli {
+
+struct RenderCommandOptions {
+  std::string out_path;     // PNG
+  std::string labels_path;  // optional .segments / .frames: the true-label bar
+  std::string model;        // optional: the predicted-label bar, from dtfcn-server
+  client::ConnectOptions server;
+  int max_width = 1600;     // frames are binned to at most this many columns
+};
+
+// The motion as an RGB image (columns = frames, rows = joints, colour = the
+// joint's x/y/z relative to the root, each axis scaled over the take), with
+// colour bars of the true and predicted labels and a legend.
+absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out);
+
+}  // namespace dtfcn::cli
+
+#endif  // DTFCN_CLIENT_CLI_RENDER_COMMAND_H_
