@@ -5,6 +5,11 @@
 //   dtfcn dataset DIR
 //   dtfcn train --data DIR [--arch dtfcn] [--folds 7] [--epochs 100] [--out REPO/NAME]
 //   dtfcn eval --model PKG --data DIR
+//   dtfcn segment|stream|ingest|render|models|health ... [--server HOST:PORT]
+//   dtfcn train submit|watch|list|cancel ... [--trainer HOST:PORT]
+//
+// Flags live here only; the commands are functions in the other files of
+// this folder, over model/ (offline) or client/lib (against the services).
 #include <unistd.h>
 
 #include <iostream>
