@@ -20,7 +20,7 @@ dtfcn_bench(stream_bench dtfcn_stream ${TORCH_LIBRARIES})
 # serving overhead of Segment, and concurrent live sessions.
 function(dtfcn_server_bench name)
   add_executable(${name} ${name}.cc)
-  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc
+  target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_server_common
                                         dtfcn_server_process absl::flags absl::flags_parse ${TORCH_LIBRARIES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"

@@ -22,12 +22,14 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/synchronization/notification.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "model/io/kinematics.h"
 #include "model/nets/networks.h"
 #include "model/package/package.h"
 #include "model/package/servable.h"
+#include "server/common/work_pool.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/test_models.h"
 
@@ -84,6 +86,23 @@ int Main() {
     if (!(*servable)->Segment(take, false).ok()) std::abort();
   });
 
+  // (a') The same, but each call handed to a WorkPool thread and waited for,
+  // as the server does: separates the cost of the hand-off from gRPC's.
+  Figures handed_off;
+  {
+    server::WorkPool pool(threads, 64);
+    handed_off = Measure(threads, requests, [&] {
+      absl::Notification done;
+      if (!pool.TrySchedule([&] {
+            if (!(*servable)->Segment(take, false).ok()) std::abort();
+            done.Notify();
+          })) {
+        std::abort();
+      }
+      done.WaitForNotification();
+    });
+  }
+
   // (b) Through dtfcn-server.
   const std::filesystem::path repo = std::filesystem::temp_directory_path() / "segment_bench_repo";
   std::filesystem::remove_all(repo);
@@ -128,6 +147,8 @@ int Main() {
   std::printf("Segment, 1500 frames x 31 joints, DTFCN w=3 C=128, %d caller(s) x %d requests\n", threads, requests);
   std::printf("%-22s %9s %9s %10s\n", "path", "p50 ms", "p99 ms", "takes/s");
   std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process", direct.p50_ms, direct.p99_ms, direct.per_second);
+  std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process, work pool", handed_off.p50_ms, handed_off.p99_ms,
+              handed_off.per_second);
   std::printf("%-22s %9.2f %9.2f %10.1f\n", "dtfcn-server (gRPC)", served.p50_ms, served.p99_ms, served.per_second);
   std::printf("inside the server (its latency histogram, warm-up included): mean %.2f ms\n", server_mean_ms);
   std::printf("overhead: p50 %+.1f %%, p99 %+.1f %%, throughput %+.1f %%\n", 100 * (served.p50_ms / direct.p50_ms - 1),
