@@ -6,3 +6,7 @@ endif()
 add_executable(bvh_fuzzer bvh_fuzzer.cc)
 target_link_libraries(bvh_fuzzer PRIVATE dtfcn_io)
 target_link_options(bvh_fuzzer PRIVATE -fsanitize=fuzzer)
+
+add_executable(labels_fuzzer labels_fuzzer.cc)
+target_link_libraries(labels_fuzzer PRIVATE dtfcn_io)
+target_link_options(labels_fuzzer PRIVATE -fsanitize=fuzzer)

@@ -4,17 +4,17 @@
 #   tests/fuzz/run.sh [build-dir]
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
-build=${1:-$src/build-fuzz}
+build=$(realpath -m "${1:-$src/build-fuzz}")
 seconds=${FUZZ_SECONDS:-60}
 
 cmake -S "$src" -B "$build" -G Ninja -DDTFCN_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=clang++ >/dev/null
-cmake --build "$build" --target bvh_fuzzer
+cmake --build "$build" --target bvh_fuzzer labels_fuzzer
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failed=0
-for fuzzer in bvh; do
+for fuzzer in bvh labels; do
   mkdir -p "$work/$fuzzer"
   echo "fuzz: ${fuzzer}_fuzzer for ${seconds}s"
   rc=0
