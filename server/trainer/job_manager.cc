@@ -190,9 +190,15 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
 }
 
 absl::StatusOr<int> JobManager::Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event) {
-  ASSIGN_OR_RETURN(v1::Job job, Get(id));
   absl::MutexLock lock(&mu_);
-  if (auto it = live_.find(id); it != live_.end()) job = it->second;  // it may have moved on meanwhile
+  // Under the lock, so no change falls between this snapshot and the registration:
+  // a job leaves live_ only after its final state is in the store.
+  v1::Job job;
+  if (auto it = live_.find(id); it != live_.end()) {
+    job = it->second;
+  } else {
+    ASSIGN_OR_RETURN(job, store_->Get(id));
+  }
   v1::JobEvent first;
   *first.mutable_job() = job;
   first.set_message(absl::StrCat("job ", id, " is ", StateName(job.state())));
