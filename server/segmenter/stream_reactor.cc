@@ -16,7 +16,8 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
       scheduler_(scheduler),
       metrics_(metrics),
       sessions_(sessions),
-      limits_(limits) {
+      limits_(limits),
+      last_activity_(absl::Now()) {
   if (sessions_->fetch_add(1) >= limits_.max_sessions) {
     sessions_->fetch_sub(1);
     absl::MutexLock lock(&mu_);
@@ -24,13 +25,18 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
                             absl::StrCat("the server already has ", limits_.max_sessions, " live sessions")));
     return;
   }
-  // Registered from the start, so that a client that never sends a config still times out.
+  {
+    absl::MutexLock lock(&mu_);
+    counted_ = true;
+    metrics_->active_streams().Increment();
+  }
+  // Registered from the start, so that a client that never sends a config
+  // still times out; the scheduler may call CheckIdle() or Stop() from here
+  // on, so everything they read is set above.
   scheduler_->Add(this);
   registered_ = true;
   absl::MutexLock lock(&mu_);
-  counted_ = true;
-  metrics_->active_streams().Increment();
-  last_activity_ = absl::Now();
+  if (finished_) return;  // stopped meanwhile
   read_in_flight_ = true;
   StartRead(&request_);
 }

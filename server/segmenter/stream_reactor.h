@@ -80,7 +80,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
-  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);
+  absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written
   bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
   // The open run of one label, for segment events.

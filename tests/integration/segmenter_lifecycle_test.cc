@@ -135,7 +135,10 @@ TEST_F(SegmenterLifecycleTest, SessionsOverTheLimitAreResourceExhausted) {
   auto server = Start({"--max_streams", "2"});
   ASSERT_TRUE(server->started());
   auto stub = InsecureStub(*server);
-  grpc::ClientContext a_ctx, b_ctx, c_ctx;
+  grpc::ClientContext a_ctx, b_ctx, c_ctx, d_ctx;
+  for (grpc::ClientContext* ctx : {&a_ctx, &b_ctx, &c_ctx, &d_ctx}) {
+    ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));  // a hang fails, not times out
+  }
   auto a = stub->StreamSegment(&a_ctx);
   auto b = stub->StreamSegment(&b_ctx);
   v1::StreamSegmentResponse r;
@@ -155,7 +158,6 @@ TEST_F(SegmenterLifecycleTest, SessionsOverTheLimitAreResourceExhausted) {
   while (a->Read(&r)) {
   }
   EXPECT_TRUE(a->Finish().ok());
-  grpc::ClientContext d_ctx;
   auto d = stub->StreamSegment(&d_ctx);
   ASSERT_TRUE(d->Write(Config()));
   EXPECT_TRUE(d->Read(&r) && r.has_ready());
