@@ -156,6 +156,23 @@ absl::StatusOr<dtfcn::client::ConnectOptions> ConnectOptionsFor(const std::strin
   return o;
 }
 
+// Fills options->server from --server and the TLS/token flags.
+template <typename Options>
+absl::Status SetServer(Options* options) {
+  auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
+  if (!server.ok()) return server.status();
+  options->server = *std::move(server);
+  return absl::OkStatus();
+}
+
+// A command of one operand against dtfcn-server: run(operand, options, std::cout).
+template <typename Options, typename Run>
+absl::Status RunOnOne(const std::vector<std::string>& operands, const char* usage, Options options, Run run) {
+  if (operands.size() != 1) return absl::InvalidArgumentError(usage);
+  if (absl::Status s = SetServer(&options); !s.ok()) return s;
+  return run(operands[0], options, std::cout);
+}
+
 absl::Status RunServiceCommand(const std::string& command, const std::vector<std::string>& operands) {
   auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
   if (!server.ok()) return server.status();
@@ -247,53 +264,31 @@ int main(int argc, char** argv) {
     options.version = absl::GetFlag(FLAGS_version);
     options.format = absl::GetFlag(FLAGS_format);
     options.probabilities = absl::GetFlag(FLAGS_probabilities);
-    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
-    status = server.ok() ? (options.server = *server, dtfcn::cli::RunSegment(operands, options, std::cout))
-                         : server.status();
+    status = SetServer(&options);
+    if (status.ok()) status = dtfcn::cli::RunSegment(operands, options, std::cout);
   } else if (command == "ingest") {
     dtfcn::cli::IngestCommandOptions options;
     options.model = absl::GetFlag(FLAGS_model);
     options.out_path = absl::GetFlag(FLAGS_out);
     options.jobs = absl::GetFlag(FLAGS_jobs);
     options.progress_bar = ::isatty(STDOUT_FILENO);
-    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
-    if (!server.ok()) {
-      status = server.status();
-    } else if (operands.size() != 1) {
-      status = absl::InvalidArgumentError("usage: dtfcn ingest DIR --out FILE.jsonl [--jobs N] [--server HOST:PORT]");
-    } else {
-      options.server = *server;
-      status = dtfcn::cli::RunIngest(operands[0], options, std::cout);
-    }
+    status = RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl [--jobs N] [--server HOST:PORT]",
+                      options, dtfcn::cli::RunIngest);
   } else if (command == "render") {
     dtfcn::cli::RenderCommandOptions options;
     options.out_path = absl::GetFlag(FLAGS_o).empty() ? absl::GetFlag(FLAGS_out) : absl::GetFlag(FLAGS_o);
     options.labels_path = absl::GetFlag(FLAGS_labels);
     options.model = absl::GetFlag(FLAGS_model);
-    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
-    if (!server.ok()) {
-      status = server.status();
-    } else if (operands.size() != 1) {
-      status = absl::InvalidArgumentError("usage: dtfcn render FILE.bvh -o take.png [--labels L] [--model M]");
-    } else {
-      options.server = *server;
-      status = dtfcn::cli::RunRender(operands[0], options, std::cout);
-    }
+    status = RunOnOne(operands, "usage: dtfcn render FILE.bvh -o take.png [--labels L] [--model M]",
+                      options, dtfcn::cli::RunRender);
   } else if (command == "stream") {
     dtfcn::cli::StreamCommandOptions options;
     options.model = absl::GetFlag(FLAGS_model);
     options.version = absl::GetFlag(FLAGS_version);
     options.rate = absl::GetFlag(FLAGS_rate);
     options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
-    auto server = ConnectOptionsFor(absl::GetFlag(FLAGS_server));
-    if (!server.ok()) {
-      status = server.status();
-    } else if (operands.size() != 1) {
-      status = absl::InvalidArgumentError("usage: dtfcn stream FILE.bvh [--rate HZ] [--server HOST:PORT]");
-    } else {
-      options.server = *server;
-      status = dtfcn::cli::RunStream(operands[0], options, std::cout);
-    }
+    status = RunOnOne(operands, "usage: dtfcn stream FILE.bvh [--rate HZ] [--server HOST:PORT]",
+                      options, dtfcn::cli::RunStream);
   } else if (command == "inspect") {
     status = dtfcn::cli::RunInspect(operands, std::cout);
   } else if (command == "dataset") {

@@ -187,15 +187,7 @@ void StreamReactor::SendFinal(StreamSession& session) {
   const int64_t first = session.TakeFinal(&labels, &confidence);
   if (labels.empty()) return;
   const v1::ModelCard& card = served_->servable->card();
-  v1::StreamSegmentResponse update;
-  v1::LabelUpdate* u = update.mutable_labels();
-  u->set_first_frame(first);
-  u->set_final(true);
-  for (size_t i = 0; i < labels.size(); ++i) {
-    u->add_labels(card.label_names(labels[i]));
-    u->add_confidences(confidence[i]);
-  }
-  Enqueue(std::move(update));
+  EnqueueLabels(first, labels, confidence, /*final=*/true);
   for (size_t i = 0; i < labels.size(); ++i) {
     const int64_t frame = first + static_cast<int64_t>(i);
     if (labels[i] != run_label_) {
@@ -226,11 +218,16 @@ void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
   std::vector<int> labels;
   std::vector<float> confidence;
   const int64_t first = session.Provisional(&labels, &confidence);
+  EnqueueLabels(first, labels, confidence, /*final=*/false);
+}
+
+void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
+                                  bool final) {
   const v1::ModelCard& card = served_->servable->card();
   v1::StreamSegmentResponse update;
   v1::LabelUpdate* u = update.mutable_labels();
   u->set_first_frame(first);
-  u->set_final(false);
+  u->set_final(final);
   for (size_t i = 0; i < labels.size(); ++i) {
     u->add_labels(card.label_names(labels[i]));
     u->add_confidences(confidence[i]);

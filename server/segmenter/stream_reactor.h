@@ -55,6 +55,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void CloseRun(int64_t end) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void SendFinal(StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeSendProvisional(const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // One LabelUpdate of consecutive frames from `first`.
+  void EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence, bool final)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   grpc::CallbackServerContext* context_;
   ModelRepository* repository_;

@@ -148,13 +148,7 @@ absl::StatusOr<v1::Dataset> DatasetUpload::Commit() {
   if (ec) return absl::UnavailableError(absl::StrCat("cannot move the upload into place: ", ec.message()));
   committed_ = true;
   RETURN_IF_ERROR(SyncDirectory(data_root_));
-  v1::Dataset d;
-  d.set_name(header_.name());
-  d.set_num_sequences(static_cast<int32_t>(dataset.sequences.size()));
-  d.set_num_frames(dataset.num_frames());
-  d.set_fingerprint(dataset.fingerprint);
-  for (const std::string& label : dataset.labels.names()) d.add_label_names(label);
-  return d;
+  return DatasetSummary(header_.name(), dataset);
 }
 
 }  // namespace dtfcn::server

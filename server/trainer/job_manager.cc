@@ -179,12 +179,7 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
       std::cerr << "dtfcn-trainer: skipping dataset " << dir.filename() << ": " << dataset.status().message() << "\n";
       continue;
     }
-    v1::Dataset& d = out.emplace_back();
-    d.set_name(dir.filename().string());
-    d.set_num_sequences(static_cast<int32_t>(dataset->sequences.size()));
-    d.set_num_frames(dataset->num_frames());
-    d.set_fingerprint(dataset->fingerprint);
-    for (const std::string& label : dataset->labels.names()) d.add_label_names(label);
+    out.push_back(DatasetSummary(dir.filename().string(), *dataset));
   }
   return out;
 }

@@ -78,6 +78,16 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   return absl::OkStatus();
 }
 
+v1::Dataset DatasetSummary(const std::string& name, const Dataset& dataset) {
+  v1::Dataset d;
+  d.set_name(name);
+  d.set_num_sequences(static_cast<int32_t>(dataset.sequences.size()));
+  d.set_num_frames(dataset.num_frames());
+  d.set_fingerprint(dataset.fingerprint);
+  for (const std::string& label : dataset.labels.names()) d.add_label_names(label);
+  return d;
+}
+
 PublishDecision DecidePublish(const v1::PublishPolicy& policy, const v1::CrossValidation& cv,
                               const std::optional<v1::ModelCard>& latest) {
   const double accuracy = cv.mean_test().frame_accuracy();
@@ -161,7 +171,6 @@ absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Jo
 
 absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks) {
   ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, job->spec()));
-  job->set_dataset_fingerprint(dataset.fingerprint);
   v1::CrossValidation* cv = job->mutable_cross_validation();
   for (int fold = cv->folds_size(); fold < job->spec().training().folds(); ++fold) {
     ASSIGN_OR_RETURN(v1::FoldResult result, RunJobFold(env, dataset, job->spec(), fold, hooks.on_epoch));

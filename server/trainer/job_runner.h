@@ -27,6 +27,9 @@ absl::Status CheckFolderName(absl::string_view field, absl::string_view name);
 // hyper-parameters in range (INVALID_ARGUMENT naming the field).
 absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec);
 
+// What ListDatasets and UploadDataset report of a loaded dataset.
+v1::Dataset DatasetSummary(const std::string& name, const Dataset& dataset);
+
 struct PublishDecision {
   bool publish = false;
   std::string reason;
