@@ -1,3 +1,5 @@
 add_subdirectory(unit)
+add_subdirectory(load)
 add_subdirectory(bench)
 add_subdirectory(integration)
+add_subdirectory(faults)

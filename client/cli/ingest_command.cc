@@ -56,7 +56,9 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   }
   out << absl::StreamFormat("ingest: %d BVH files under %s, %d done by an earlier run, %d to segment with %d jobs\n",
                             files.size(), dir, files.size() - todo.size(), todo.size(), options.jobs);
-  ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
+  client::ConnectOptions connect = options.server;
+  connect.retry_for = absl::Seconds(options.reconnect_seconds);
+  ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(connect));
   std::ofstream sink(options.out_path, std::ios::app);
   if (!sink) return absl::UnavailableError(absl::StrCat("cannot append to ", options.out_path));
 
@@ -89,7 +91,7 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
         request.set_model(options.model);
         request.mutable_motion()->set_bvh(*std::move(bytes));
         request.mutable_motion()->set_name(file);
-        response = segmenter.Segment(request);  // retried while UNAVAILABLE
+        response = segmenter.Segment(request);  // retried while UNAVAILABLE, up to reconnect_seconds
       }
       std::string line;
       if (response.ok()) {

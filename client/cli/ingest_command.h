@@ -16,6 +16,9 @@ struct IngestCommandOptions {
   std::string out_path;  // JSON lines: {"file", "model", "version", "num_frames", "segments"}
   int jobs = 4;          // files in flight
   bool progress_bar = false;  // a redrawn line (terminal) instead of log lines
+  // A file whose Segment call finds the server gone (restart, drain) is
+  // retried for up to this long before it counts as failed.
+  double reconnect_seconds = 30;
 };
 
 // Segments every .bvh under `dir` (recursively, in path order), skipping files

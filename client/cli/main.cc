@@ -76,6 +76,8 @@ ABSL_FLAG(std::string, labels, "", "render: .segments or .frames file of the tak
 ABSL_FLAG(std::string, o, "", "render: output PNG (same as --out)");
 ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
+ABSL_FLAG(double, reconnect_seconds, 30,
+          "stream, ingest: how long to keep reconnecting to a server that went away (restart, drain)");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
 ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
@@ -272,6 +274,7 @@ int main(int argc, char** argv) {
     options.out_path = absl::GetFlag(FLAGS_out);
     options.jobs = absl::GetFlag(FLAGS_jobs);
     options.progress_bar = ::isatty(STDOUT_FILENO);
+    options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
     status = RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl [--jobs N] [--server HOST:PORT]",
                       options, dtfcn::cli::RunIngest);
   } else if (command == "render") {
@@ -287,6 +290,7 @@ int main(int argc, char** argv) {
     options.version = absl::GetFlag(FLAGS_version);
     options.rate = absl::GetFlag(FLAGS_rate);
     options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
+    options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
     status = RunOnOne(operands, "usage: dtfcn stream FILE.bvh [--rate HZ] [--server HOST:PORT]",
                       options, dtfcn::cli::RunStream);
   } else if (command == "inspect") {

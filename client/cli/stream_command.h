@@ -16,10 +16,16 @@ struct StreamCommandOptions {
   int64_t version = 0;
   double rate = -1;      // frames sent per second; -1 = the file's rate, 0 = as fast as possible
   int chunk_frames = 1;  // frames per message
+  // A stream that ends with UNAVAILABLE (server restarted or draining) is
+  // resumed on a new one, for up to this long without progress.
+  double reconnect_seconds = 30;
 };
 
 // Prints each segment as it closes, then the delay from a frame's sending
-// to its final label (p50 / p99, and beyond the model's lookahead).
+// to its final label (p50 / p99, and beyond the model's lookahead). A lost
+// connection is resumed on a new stream from a little before the first frame
+// without a final label (StreamReady.history_frames), so the segments are
+// those of an uninterrupted stream.
 absl::Status RunStream(const std::string& file, const StreamCommandOptions& options, std::ostream& out);
 
 }  // namespace dtfcn::cli

@@ -15,17 +15,18 @@ std::chrono::system_clock::time_point DeadlineFrom(absl::Duration d) {
 }
 
 // Runs `call` (which makes a fresh ClientContext each time) until it is not
-// UNAVAILABLE or the attempts are spent, doubling the pause each time.
+// UNAVAILABLE, or the attempts are spent and retry_for has passed, doubling
+// the pause each time up to max_backoff.
 grpc::Status WithRetry(const ConnectOptions& options, const std::function<grpc::Status()>& call) {
+  const absl::Time give_up = absl::Now() + options.retry_for;
   absl::Duration pause = options.first_backoff;
-  grpc::Status status;
-  for (int attempt = 1; attempt <= std::max(options.attempts, 1); ++attempt) {
-    status = call();
+  for (int attempt = 1;; ++attempt) {
+    const grpc::Status status = call();
     if (status.error_code() != grpc::StatusCode::UNAVAILABLE) return status;
-    if (attempt < options.attempts) std::this_thread::sleep_for(absl::ToChronoMilliseconds(pause));
-    pause *= 2;
+    if (attempt >= options.attempts && absl::Now() + pause > give_up) return status;
+    std::this_thread::sleep_for(absl::ToChronoMilliseconds(pause));
+    pause = std::min(pause * 2, std::max(options.max_backoff, options.first_backoff));
   }
-  return status;
 }
 
 }  // namespace

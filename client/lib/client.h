@@ -27,7 +27,11 @@ struct ConnectOptions {
   std::string token;
   absl::Duration deadline = absl::Seconds(60);
   int attempts = 4;  // for idempotent calls, on UNAVAILABLE
+  // ... and beyond those attempts, keep retrying for this long (a server
+  // restarting under a batch job); the pause doubles up to max_backoff.
+  absl::Duration retry_for = absl::ZeroDuration();
   absl::Duration first_backoff = absl::Milliseconds(200);
+  absl::Duration max_backoff = absl::Seconds(2);
 };
 
 absl::StatusOr<std::shared_ptr<grpc::Channel>> Connect(const ConnectOptions& options);

@@ -17,6 +17,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -97,6 +98,7 @@ absl::Status SavePackage(const std::string& dir, const ModelBundle& bundle) {
     return absl::InternalError(absl::StrCat("cannot serialise weights: ", e.what_without_backtrace()));
   }
   RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / kWeightsFile).string(), weights.str()));
+  CrashPoint("package.weights_saved");
   return WriteFileAtomically((fs::path(dir) / kModelCardFile).string(), CardToJson(bundle.card));
 }
 
@@ -176,7 +178,9 @@ absl::StatusOr<int64_t> PublishPackage(const std::string& model_dir, ModelBundle
     }
     RETURN_IF_ERROR(SyncDirectory(tmp));
     const std::string target = (fs::path(model_dir) / std::to_string(version)).string();
+    CrashPoint("publish.before_rename");
     if (::rename(tmp.c_str(), target.c_str()) == 0) {
+      CrashPoint("publish.after_rename");
       RETURN_IF_ERROR(SyncDirectory(model_dir));
       return version;
     }

@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/crash_point.h"
 
 namespace dtfcn {
 namespace {
@@ -20,6 +21,21 @@ absl::Status ErrnoStatus(absl::string_view what, const std::string& path) {
   if (err == ENOSPC || err == EDQUOT) return absl::ResourceExhaustedError(message);
   if (err == EACCES || err == EPERM) return absl::PermissionDeniedError(message);
   return absl::InternalError(message);
+}
+
+absl::Status WriteAll(int fd, const std::string& path, absl::string_view data) {
+  const char* p = data.data();
+  size_t left = data.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return ErrnoStatus("cannot write", path);
+    }
+    p += n;
+    left -= static_cast<size_t>(n);
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -52,19 +68,17 @@ absl::Status WriteFileAtomically(const std::string& path, absl::string_view cont
   std::string tmp = absl::StrCat(path, ".tmp.", ::getpid());
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return ErrnoStatus("cannot create", tmp);
-  const char* p = contents.data();
-  size_t left = contents.size();
-  while (left > 0) {
-    ssize_t n = ::write(fd, p, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      absl::Status s = ErrnoStatus("cannot write", tmp);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return s;
-    }
-    p += n;
-    left -= static_cast<size_t>(n);
+  // In two halves, so that the crash tests can die between them.
+  const size_t half = contents.size() / 2;
+  absl::Status written = WriteAll(fd, tmp, contents.substr(0, half));
+  if (written.ok()) {
+    CrashPoint("write_file.partial");
+    written = WriteAll(fd, tmp, contents.substr(half));
+  }
+  if (!written.ok()) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return written;
   }
   if (::fsync(fd) != 0) {
     absl::Status s = ErrnoStatus("cannot fsync", tmp);
@@ -73,6 +87,7 @@ absl::Status WriteFileAtomically(const std::string& path, absl::string_view cont
     return s;
   }
   ::close(fd);
+  CrashPoint("write_file.before_rename");
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     absl::Status s = ErrnoStatus("cannot rename to", path);
     ::unlink(tmp.c_str());

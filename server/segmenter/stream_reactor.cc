@@ -73,9 +73,14 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   r->set_model(served_->name);
   r->set_version(served_->version);
   for (const std::string& label : card.label_names()) r->add_label_names(label);
-  // The model's lookahead at the stream's rate, plus one frame of resampling.
-  r->set_lookahead_frames(static_cast<int64_t>(
-      std::ceil(static_cast<double>(card.architecture().lookahead_frames()) * config.frame_rate() / card.frame_rate())) + 1);
+  // The model's context at the stream's rate, plus a frame of resampling
+  // (and, before, the previous frame the encoding takes velocities from).
+  const double to_stream_rate = config.frame_rate() / card.frame_rate();
+  const int64_t after = card.architecture().lookahead_frames();
+  const int64_t before = card.architecture().receptive_field_frames() - after;
+  r->set_lookahead_frames(static_cast<int64_t>(std::ceil(static_cast<double>(after) * to_stream_rate)) + 1);
+  r->set_history_frames(static_cast<int64_t>(std::ceil(static_cast<double>(before) * to_stream_rate)) + 1);
+  r->set_model_frame_rate(card.frame_rate());
   Enqueue(std::move(ready));
   return absl::OkStatus();
 }

@@ -32,6 +32,7 @@ endfunction()
 
 dtfcn_server_bench(segment_bench --requests 3)
 dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1)
+target_link_libraries(stream_load_bench PRIVATE dtfcn_load)
 
 # Service overhead of dtfcn-trainer against an in-process cross-validation.
 add_executable(trainer_bench trainer_bench.cc)

@@ -17,14 +17,11 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cstring>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -38,6 +35,7 @@
 #include "model/io/kinematics.h"
 #include "model/package/package.h"
 #include "tests/integration/server_process.h"
+#include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
 ABSL_FLAG(std::string, sessions, "250,500,1000,1500,2000", "session counts to try, in order");
@@ -48,182 +46,34 @@ ABSL_FLAG(int, channels, 8, "gRPC connections the sessions are spread over");
 namespace dtfcn {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using load::Clock;
 constexpr double kRate = 120;
 
-struct Shared {
-  const Motion* take;
-  int chunk_frames;
-  Clock::time_point measure_from, measure_until;
-};
-
-class Session final : public grpc::ClientBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
- public:
-  Session(v1::Segmenter::Stub* stub, const Shared* shared, Clock::time_point start)
-      : shared_(shared), start_(start) {
-    v1::StreamSegmentRequest config;
-    v1::StreamConfig* c = config.mutable_config();
-    c->set_model("bench");
-    for (const std::string& j : shared->take->joint_names) c->add_joint_names(j);
-    c->set_frame_rate(kRate);
-    stub->async()->StreamSegment(&context_, this);
-    std::lock_guard lock(mu_);
-    queue_.push_back(std::move(config));
-    writing_ = true;
-    StartWrite(&queue_.front());
-    StartRead(&response_);
-    StartCall();
-  }
-
-  // Sends every frame whose capture time has come, in whole chunks.
-  void Tick(Clock::time_point now, bool last) {
-    std::lock_guard lock(mu_);
-    if (closed_) return;
-    const auto due = static_cast<int64_t>(std::chrono::duration<double>(now - start_).count() * kRate);
-    const int64_t per_frame = int64_t{shared_->take->num_joints()} * 3;
-    while (due - sent_ >= shared_->chunk_frames) {
-      v1::StreamSegmentRequest chunk;
-      chunk.mutable_frames()->set_first_frame(sent_);
-      auto* positions = chunk.mutable_frames()->mutable_positions();
-      for (int i = 0; i < shared_->chunk_frames; ++i) {
-        const int64_t f = (sent_ + i) % shared_->take->num_frames;
-        positions->Add(shared_->take->positions.begin() + f * per_frame,
-                       shared_->take->positions.begin() + (f + 1) * per_frame);
-      }
-      sent_ += shared_->chunk_frames;
-      queue_.push_back(std::move(chunk));
-      chunk_sent_at_.push_back(now);
-    }
-    if (last) closed_ = true;
-    MaybeWrite();
-  }
-
-  void OnWriteDone(bool ok) override {
-    std::lock_guard lock(mu_);
-    writing_ = false;
-    if (!ok) return;
-    queue_.pop_front();
-    MaybeWrite();
-  }
-
-  void OnReadDone(bool ok) override {
-    if (!ok) return;
-    const Clock::time_point now = Clock::now();
-    if (response_.has_ready()) lookahead_ = response_.ready().lookahead_frames();
-    if (response_.has_labels() && response_.labels().final() && now >= shared_->measure_from &&
-        now < shared_->measure_until) {
-      const int64_t first = response_.labels().first_frame();
-      std::lock_guard lock(mu_);
-      for (int i = 0; i < response_.labels().labels_size(); ++i) {
-        const int64_t needed = first + i + lookahead_;  // the frame that makes this label final
-        const double due = static_cast<double>(needed) / kRate;
-        const double delay = std::chrono::duration<double>(now - start_).count() - due;
-        delays_ms_.push_back(std::max(0.0, delay * 1000));
-        const size_t chunk = static_cast<size_t>(needed / shared_->chunk_frames);
-        if (chunk < chunk_sent_at_.size()) {
-          send_delays_ms_.push_back(
-              std::max(0.0, std::chrono::duration<double, std::milli>(now - chunk_sent_at_[chunk]).count()));
-        }
-      }
-    }
-    StartRead(&response_);
-  }
-
-  void OnDone(const grpc::Status& status) override {
-    std::lock_guard lock(mu_);
-    status_ = status;
-    done_ = true;
-  }
-
-  void Cancel() { context_.TryCancel(); }
-  bool done() {
-    std::lock_guard lock(mu_);
-    return done_;
-  }
-  grpc::Status status() {
-    std::lock_guard lock(mu_);
-    return status_;
-  }
-  const std::vector<double>& delays_ms() const { return delays_ms_; }
-  const std::vector<double>& send_delays_ms() const { return send_delays_ms_; }
-
- private:
-  void MaybeWrite() {
-    if (writing_) return;
-    if (!queue_.empty()) {
-      writing_ = true;
-      StartWrite(&queue_.front());
-    } else if (closed_ && !writes_done_) {
-      writes_done_ = true;
-      StartWritesDone();
-    }
-  }
-
-  const Shared* shared_;
-  const Clock::time_point start_;
-  grpc::ClientContext context_;
-  v1::StreamSegmentResponse response_;
-  int64_t lookahead_ = 0;
-  std::vector<double> delays_ms_, send_delays_ms_;  // from capture time, from send time
-  std::vector<Clock::time_point> chunk_sent_at_;
-  std::mutex mu_;
-  std::deque<v1::StreamSegmentRequest> queue_;  // front() is being written
-  bool writing_ = false, closed_ = false, writes_done_ = false, done_ = false;
-  int64_t sent_ = 0;
-  grpc::Status status_;
-};
-
-struct Percentiles {
-  double p50 = 0, p99 = 0, max = 0;
-};
-
-Percentiles Summarize(std::vector<double> v) {
-  if (v.empty()) return {};
-  std::sort(v.begin(), v.end());
-  return {v[v.size() / 2], v[v.size() * 99 / 100], v.back()};
-}
-
 struct Result {
-  Percentiles from_capture, from_send;
+  load::Percentiles from_capture, from_send;
   size_t labels;
   int failed;
   double server_cores;
 };
 
-// CPU seconds (user + system) a process has used so far, from /proc.
-double CpuSeconds(pid_t pid) {
-  std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
-  if (f == nullptr) return 0;
-  char buffer[4096];
-  const size_t n = std::fread(buffer, 1, sizeof buffer - 1, f);
-  std::fclose(f);
-  buffer[n] = 0;
-  // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
-  const char* p = std::strrchr(buffer, ')');
-  if (p == nullptr) return 0;
-  unsigned long utime = 0, stime = 0;
-  std::sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %lu %lu", &utime, &stime);
-  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
-
 Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take, int sessions,
            pid_t server_pid) {
-  Shared shared{&take, absl::GetFlag(FLAGS_chunk_frames), {}, {}};
+  load::LiveLoad shared{.take = &take, .model = "bench", .rate = kRate, .chunk_frames = absl::GetFlag(FLAGS_chunk_frames)};
   const double chunk_seconds = shared.chunk_frames / kRate;
   // The first final labels come after the lookahead (about 2 s); measure after that.
   const Clock::time_point begin = Clock::now();
   shared.measure_from = begin + std::chrono::milliseconds(4000);
   shared.measure_until = shared.measure_from + std::chrono::milliseconds(static_cast<int64_t>(absl::GetFlag(FLAGS_seconds) * 1000));
-  std::vector<std::unique_ptr<Session>> all;
+  std::vector<std::unique_ptr<load::LiveSession>> all;
   for (int i = 0; i < sessions; ++i) {
     const auto phase = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(chunk_seconds * i / sessions));
-    all.push_back(std::make_unique<Session>(stubs[i % stubs.size()].get(), &shared, begin + phase));
+    all.push_back(std::make_unique<load::LiveSession>(stubs[i % stubs.size()].get(), &shared, begin + phase));
   }
   double cpu_from = -1, cpu_until = -1;
   while (Clock::now() < shared.measure_until + std::chrono::milliseconds(500)) {
     const Clock::time_point now = Clock::now();
-    if (cpu_from < 0 && now >= shared.measure_from) cpu_from = CpuSeconds(server_pid);
-    if (cpu_until < 0 && now >= shared.measure_until) cpu_until = CpuSeconds(server_pid);
+    if (cpu_from < 0 && now >= shared.measure_from) cpu_from = load::CpuSeconds(server_pid);
+    if (cpu_until < 0 && now >= shared.measure_until) cpu_until = load::CpuSeconds(server_pid);
     for (auto& s : all) s->Tick(now, false);
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
@@ -245,7 +95,7 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
       if (failed++ == 0) std::fprintf(stderr, "a session failed: %s\n", s->status().error_message().c_str());
     }
   }
-  return {Summarize(delays), Summarize(send_delays), delays.size(), failed,
+  return {load::Summarize(delays), load::Summarize(send_delays), delays.size(), failed,
           (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds)};
 }
 

@@ -33,6 +33,7 @@ ServerProcess::ServerProcess(std::vector<std::string> argv) {
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
+      exit_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
       return;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -59,12 +60,18 @@ int64_t ServerProcess::ResidentBytes() const {
 int ServerProcess::Stop(int signal, double timeout_seconds) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, signal);
+  return WaitForExit(timeout_seconds);
+}
+
+int ServerProcess::WaitForExit(double timeout_seconds) {
+  if (pid_ <= 0) return exit_status_;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_seconds);
   while (std::chrono::steady_clock::now() < deadline) {
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
-      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      exit_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      return exit_status_;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }

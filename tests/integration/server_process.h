@@ -27,11 +27,15 @@ class ServerProcess {
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   // Sends `signal` and waits for the exit status (-1 if it did not exit in time).
   int Stop(int signal, double timeout_seconds = 30);
+  // Waits for the process to end by itself: its exit status (as Stop), or -1
+  // on timeout. Also for a process that ended before it started listening.
+  int WaitForExit(double timeout_seconds);
   // What the process printed so far (stdout and stderr).
   std::string output() const;
 
  private:
   pid_t pid_ = -1;
+  int exit_status_ = -1;  // once reaped
   int port_ = 0, metrics_port_ = 0;
   std::string log_path_;
 };

@@ -1,0 +1,240 @@
+// dtfcn-server under faults, on the real binaries: broken versions appearing
+// in the repository, and the server killed (-9) and restarted under the
+// CLI's live `stream` and batch `ingest`.
+#include <signal.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <set>
+#include <thread>
+
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "google/protobuf/util/json_util.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "model/package/package.h"
+#include "model/util/file_util.h"
+#include "tests/integration/server_process.h"
+#include "tests/unit/status_testing.h"
+#include "tests/unit/test_models.h"
+
+namespace dtfcn {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+class SegmenterFaultsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("segmenter_faults_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "repo" / "walker");
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::unique_ptr<testing::ServerProcess> Start(int port = 0) {
+    auto server = std::make_unique<testing::ServerProcess>(std::vector<std::string>{
+        DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(), "--port", std::to_string(port),
+        "--metrics_port", "0", "--repository_poll_seconds", "0.1"});
+    EXPECT_TRUE(server->started()) << server->output();
+    return server;
+  }
+  // A complete package made outside the repository, changed by `damage`,
+  // then renamed in as `version`: the server sees it whole, as a publisher's.
+  void PlaceVersion(int64_t version, const std::function<void(const fs::path&)>& damage,
+                    const testing::TinyModelOptions& model = {.channels = 8}) {
+    ModelBundle bundle = testing::TinyCmuModel(model);
+    bundle.card.set_version(version);
+    const fs::path staging = dir_ / ("staging_" + std::to_string(version));
+    ASSERT_OK(SavePackage(staging.string(), bundle));
+    damage(staging);
+    fs::rename(staging, dir_ / "repo" / "walker" / std::to_string(version));
+  }
+  static int64_t SegmentVersion(const testing::ServerProcess& server) {
+    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+    v1::SegmentRequest request;
+    request.set_model("walker");
+    auto bvh = ReadFile(DTFCN_CMU_BVH("01_03.bvh"));
+    EXPECT_OK(bvh);
+    request.mutable_motion()->set_bvh(*bvh);
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::SegmentResponse response;
+    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return s.ok() ? response.version() : -1;
+  }
+  // The value of a counter line on the server's /metrics page (0 if absent).
+  static double Metric(const testing::ServerProcess& server, const std::string& series) {
+    const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
+    const size_t at = page.find(series + " ");
+    return at == std::string::npos ? 0 : std::stod(page.substr(at + series.size() + 1));
+  }
+  // Runs the CLI with stdout+stderr into `log`; returns its pid.
+  pid_t Cli(std::vector<std::string> args, const fs::path& log) {
+    args.insert(args.begin(), DTFCN_CLI_BINARY);
+    return testing::SpawnProcess(args, log.string());
+  }
+
+  fs::path dir_;
+};
+
+constexpr char kFailures[] = "dtfcn_model_loads_total{model=\"walker\",result=\"failure\"}";
+
+TEST_F(SegmenterFaultsTest, BrokenVersionsAreRefusedCountedAndThePreviousKeepsServing) {
+  PlaceVersion(1, [](const fs::path&) {});
+  auto server = Start();
+  ASSERT_EQ(SegmentVersion(*server), 1);
+  EXPECT_EQ(Metric(*server, kFailures), 0);
+
+  // One at a time: the policy (latest) only tries the newest version.
+  auto wait_for_failures = [&](int n) {
+    const Clock::time_point deadline = Clock::now() + std::chrono::seconds(60);
+    while (Metric(*server, kFailures) < n && Clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    EXPECT_EQ(Metric(*server, kFailures), n);
+  };
+  // Version 2: weights that are not a weights file at all.
+  PlaceVersion(2, [](const fs::path& p) { ASSERT_OK(WriteFileAtomically((p / kWeightsFile).string(), "garbage")); });
+  wait_for_failures(1);
+  EXPECT_EQ(SegmentVersion(*server), 1) << "the working version keeps serving";
+  // Listed with why it was refused.
+  auto reasons = [&] {
+    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext ctx;
+    v1::ListModelsResponse models;
+    EXPECT_TRUE(stub->ListModels(&ctx, v1::ListModelsRequest(), &models).ok());
+    std::map<int64_t, std::string> r;
+    for (const auto& m : models.models()) {
+      for (const auto& v : m.versions()) r[v.version()] = v1::ModelVersionStatus::State_Name(v.state()) + ": " + v.reason();
+    }
+    return r;
+  };
+  const std::map<int64_t, std::string> after_2 = reasons();
+  ASSERT_TRUE(after_2.contains(2));
+  EXPECT_NE(after_2.at(2).find("ERROR"), std::string::npos) << after_2.at(2);
+  EXPECT_NE(after_2.at(2).find("weights.pt"), std::string::npos) << "names the file: " << after_2.at(2);
+  // Version 3: sound weights, but a card that says the network is wider than they are.
+  PlaceVersion(3, [](const fs::path& p) {
+    auto card = ReadFile((p / kModelCardFile).string());
+    ASSERT_OK(card);
+    const std::string narrow = "\"channels\": 8", wide = "\"channels\": 16";
+    const size_t at = card->find(narrow);
+    ASSERT_NE(at, std::string::npos) << *card;
+    card->replace(at, narrow.size(), wide);
+    ASSERT_OK(WriteFileAtomically((p / kModelCardFile).string(), *card));
+  });
+  wait_for_failures(2);
+  EXPECT_EQ(SegmentVersion(*server), 1) << "the working version keeps serving";
+
+  const std::map<int64_t, std::string> after_3 = reasons();
+  EXPECT_NE(after_3.at(1).find("READY"), std::string::npos) << after_3.at(1);
+  EXPECT_NE(after_3.at(3).find("ERROR"), std::string::npos) << after_3.at(3);
+  EXPECT_NE(after_3.at(3).find("the model card implies"), std::string::npos) << "names the mismatch: " << after_3.at(3);
+
+  // A good version after them is picked up as usual.
+  PlaceVersion(4, [](const fs::path&) {});
+  int64_t served = 1;
+  for (int i = 0; i < 600 && served != 4; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    served = SegmentVersion(*server);
+  }
+  EXPECT_EQ(served, 4);
+  EXPECT_EQ(Metric(*server, kFailures), 2) << "each broken version counted once, not once per scan";
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+// Segment lines ("  start end start_s end_s label confidence") of `dtfcn stream` output.
+std::vector<std::string> SegmentLines(const std::string& output) {
+  static const std::regex line(R"(^ +[0-9]+ +[0-9]+ +[0-9.]+ +[0-9.]+ +\S+ +[0-9.]+$)");
+  std::vector<std::string> lines;
+  std::istringstream in(output);
+  for (std::string l; std::getline(in, l);) {
+    if (std::regex_match(l, line)) lines.push_back(l);
+  }
+  return lines;
+}
+
+TEST_F(SegmenterFaultsTest, StreamResumesAcrossAServerRestartWithTheSameSegments) {
+  // Untrained, but this one splits 01_01 into 9 segments (most give one).
+  PlaceVersion(1, [](const fs::path&) {}, {.channels = 32, .num_labels = 3, .seed = 7});
+  const int port = testing::FreePort();
+  auto server = Start(port);
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const std::string take = DTFCN_CMU_BVH("01_01.bvh");  // 2752 frames at 120 Hz
+
+  // Reference: the same take streamed without a fault.
+  const fs::path reference_log = dir_ / "reference.log";
+  ASSERT_EQ(testing::WaitProcess(Cli({"stream", take, "--rate", "0", "--chunk_frames", "8", "--server", address},
+                                     reference_log)), 0) << *ReadFile(reference_log.string());
+  const std::vector<std::string> reference = SegmentLines(*ReadFile(reference_log.string()));
+  ASSERT_GT(reference.size(), 3u) << *ReadFile(reference_log.string());
+
+  // 2752 frames at 800 frames/s: 3.4 s; the server dies after 1.2 s and is back 1 s later.
+  const fs::path log = dir_ / "stream.log";
+  const pid_t cli = Cli({"stream", take, "--rate", "800", "--chunk_frames", "8", "--server", address}, log);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  ASSERT_EQ(server->Stop(SIGKILL), 128 + SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  server = Start(port);
+  ASSERT_EQ(testing::WaitProcess(cli), 0) << *ReadFile(log.string());
+  const std::string output = *ReadFile(log.string());
+  EXPECT_NE(output.find("stream: connection lost"), std::string::npos) << output;
+  EXPECT_NE(output.find("stream: resuming at frame"), std::string::npos) << output;
+  EXPECT_NE(output.find("2752 frames sent at 800.0 frames/s, 2752 final labels"), std::string::npos) << output;
+  EXPECT_EQ(SegmentLines(output), reference) << output;
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+TEST_F(SegmenterFaultsTest, IngestCarriesOnAcrossAServerRestartAndLosesNoFile) {
+  PlaceVersion(1, [](const fs::path&) {});
+  const int port = testing::FreePort();
+  auto server = Start(port);
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  // 300 takes (links to the two CMU recordings).
+  const fs::path takes = dir_ / "takes";
+  fs::create_directories(takes);
+  constexpr int kTakes = 300;
+  for (int i = 0; i < kTakes; ++i) {
+    fs::create_symlink(DTFCN_CMU_BVH(i % 2 ? "01_01.bvh" : "01_03.bvh"), takes / ("take_" + std::to_string(i) + ".bvh"));
+  }
+  const fs::path out = dir_ / "segments.jsonl", log = dir_ / "ingest.log";
+  auto lines = [&] {
+    std::ifstream in(out);
+    return static_cast<int>(std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n'));
+  };
+  const pid_t cli = Cli({"ingest", takes.string(), "--out", out.string(), "--jobs", "2", "--server", address}, log);
+  while (lines() < 30) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ASSERT_EQ(server->Stop(SIGKILL), 128 + SIGKILL);
+  const int before_restart = lines();
+  ASSERT_LT(before_restart, kTakes) << "the ingest finished before the server was killed";
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  server = Start(port);
+  ASSERT_EQ(testing::WaitProcess(cli), 0) << *ReadFile(log.string());
+
+  // Every file exactly once, each a whole record.
+  std::ifstream in(out);
+  std::multiset<std::string> files;
+  for (std::string line; std::getline(in, line);) {
+    v1::IngestRecord record;
+    ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(line, &record).ok()) << line;
+    EXPECT_GT(record.segments_size(), 0) << line;
+    files.insert(fs::path(record.file()).filename().string());
+  }
+  EXPECT_EQ(files.size(), static_cast<size_t>(kTakes));
+  EXPECT_EQ(std::set<std::string>(files.begin(), files.end()).size(), static_cast<size_t>(kTakes)) << "no duplicates";
+  const std::string output = *ReadFile(log.string());
+  EXPECT_NE(output.find("300/300 files"), std::string::npos) << output;
+  EXPECT_NE(output.find(", 0 failed"), std::string::npos) << output;
+  EXPECT_EQ(server->Stop(SIGTERM), 0);
+}
+
+}  // namespace
+}  // namespace dtfcn

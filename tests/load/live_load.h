@@ -1,0 +1,82 @@
+// Pieces shared by the load programs (tests/bench/stream_load_bench,
+// tests/load/soak): a live 120 Hz StreamSegment session on the gRPC callback
+// API (no thread per session), percentiles, and /proc readings of the server.
+#ifndef DTFCN_TESTS_LOAD_LIVE_LOAD_H_
+#define DTFCN_TESTS_LOAD_LIVE_LOAD_H_
+
+#include <sys/types.h>
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "model/io/motion.h"
+
+namespace dtfcn::load {
+
+using Clock = std::chrono::steady_clock;
+
+struct LiveLoad {
+  const Motion* take = nullptr;  // streamed in a loop
+  std::string model;
+  double rate = 120;             // frames per second
+  int chunk_frames = 4;          // frames per message
+  // Final labels arriving in [measure_from, measure_until) are timed.
+  Clock::time_point measure_from, measure_until = Clock::time_point::max();
+};
+
+// One session: frames go out on the ideal `rate` schedule from `start`, in
+// whole chunks, whenever Tick() finds them due; after `frames` frames (or a
+// Tick with last = true) the session half-closes and waits for its labels.
+class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
+ public:
+  LiveSession(v1::Segmenter::Stub* stub, const LiveLoad* load, Clock::time_point start, int64_t frames = -1);
+
+  void Tick(Clock::time_point now, bool last);
+  void Cancel() { context_.TryCancel(); }
+  bool done();
+  grpc::Status status();
+  int64_t final_labels();
+  // Beyond the lookahead: label arrival - capture time of the frame that made it final.
+  const std::vector<double>& delays_ms() const { return delays_ms_; }
+  // Label arrival - sending of the chunk with the frame that made it final.
+  const std::vector<double>& send_delays_ms() const { return send_delays_ms_; }
+
+  void OnWriteDone(bool ok) override;
+  void OnReadDone(bool ok) override;
+  void OnDone(const grpc::Status& status) override;
+
+ private:
+  void MaybeWrite();  // under mu_
+
+  const LiveLoad* load_;
+  const Clock::time_point start_;
+  const int64_t frames_;
+  grpc::ClientContext context_;
+  v1::StreamSegmentResponse response_;
+  int64_t lookahead_ = 0;
+  std::vector<double> delays_ms_, send_delays_ms_;
+  std::vector<Clock::time_point> chunk_sent_at_;
+  std::mutex mu_;
+  std::deque<v1::StreamSegmentRequest> queue_;  // front() is being written
+  bool writing_ = false, closed_ = false, writes_done_ = false, done_ = false;
+  int64_t sent_ = 0, final_labels_ = 0;
+  grpc::Status status_;
+};
+
+struct Percentiles {
+  double p50 = 0, p99 = 0, max = 0;
+};
+Percentiles Summarize(std::vector<double> v);
+
+// CPU seconds (user + system) the process has used so far; 0 if unknown.
+double CpuSeconds(pid_t pid);
+
+}  // namespace dtfcn::load
+
+#endif  // DTFCN_TESTS_LOAD_LIVE_LOAD_H_
