@@ -69,6 +69,7 @@ SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, 
       metrics_(metrics),
       limits_(limits),
       stream_limits_(stream_limits),
+      slots_(stream_limits.max_sessions, stream_limits.max_sessions_per_host),
       scheduler_(stream_threads, metrics) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
@@ -138,7 +139,7 @@ grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* Se
     };
     return new Refuse;
   }
-  return new StreamReactor(context, repository_, &scheduler_, metrics_, &sessions_, stream_limits_);
+  return new StreamReactor(context, repository_, &scheduler_, metrics_, &slots_, stream_limits_);
 }
 
 grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,

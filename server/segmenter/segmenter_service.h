@@ -44,7 +44,7 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   // New calls get UNAVAILABLE once draining.
   void StartDraining() { draining_ = true; }
   // Live StreamSegment sessions.
-  int live_streams() const { return sessions_.load(); }
+  int live_streams() const { return slots_.live(); }
   // Ends every open stream with UNAVAILABLE (at the end of the grace period).
   void StopStreams() { scheduler_.StopAll(); }
 
@@ -59,7 +59,7 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   SegmenterLimits limits_;
   StreamLimits stream_limits_;
   StreamScheduler scheduler_;
-  std::atomic<int> sessions_{0};
+  SessionSlots slots_;
   std::atomic<bool> draining_{false};
 };
 

@@ -45,6 +45,7 @@ ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EX
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
 ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, max_streams_per_peer, 0, "live sessions one client host may hold (0 = only --max_streams applies)");
 ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
@@ -60,6 +61,7 @@ struct Options {
   int stream_threads = 2;
   int max_message_mb = 256;
   int max_streams = 2000;
+  int max_streams_per_peer = 0;
   double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
   int64_t max_frames = 0;
 };
@@ -101,6 +103,7 @@ absl::Status Run(const Options& o) {
   WorkPool pool(o.inference_threads, o.max_queued);
   SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
                            StreamLimits{.max_sessions = o.max_streams,
+                                        .max_sessions_per_host = o.max_streams_per_peer,
                                         .idle_timeout = absl::Seconds(o.stream_idle_seconds)},
                            o.stream_threads);
 
@@ -191,6 +194,7 @@ int main(int argc, char** argv) {
   o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
   o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);
+  o.max_streams_per_peer = absl::GetFlag(FLAGS_max_streams_per_peer);
   o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
   o.tls_key = absl::GetFlag(FLAGS_tls_key);
   o.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);

@@ -9,20 +9,19 @@
 namespace dtfcn::server {
 
 StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository,
-                             StreamScheduler* scheduler, ServerMetrics* metrics, std::atomic<int>* sessions,
+                             StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
                              StreamLimits limits)
     : context_(context),
       repository_(repository),
       scheduler_(scheduler),
       metrics_(metrics),
-      sessions_(sessions),
+      slots_(slots),
+      host_(PeerHost(context->peer())),
       limits_(limits),
       last_activity_(absl::Now()) {
-  if (sessions_->fetch_add(1) >= limits_.max_sessions) {
-    sessions_->fetch_sub(1);
+  if (absl::Status slot = slots_->Acquire(host_); !slot.ok()) {
     absl::MutexLock lock(&mu_);
-    FinishOnce(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                            absl::StrCat("the server already has ", limits_.max_sessions, " live sessions")));
+    FinishOnce(ToGrpcStatus(slot));
     return;
   }
   {
@@ -309,7 +308,7 @@ void StreamReactor::FinishOnce(const grpc::Status& status) {
   // end can open the next one at once (OnDone may come later).
   if (counted_) {
     counted_ = false;
-    sessions_->fetch_sub(1);
+    slots_->Release(host_);
     metrics_->active_streams().Decrement();
   }
   Finish(status);

@@ -14,12 +14,14 @@
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
+#include "server/segmenter/session_slots.h"
 #include "server/segmenter/stream_scheduler.h"
 
 namespace dtfcn::server {
 
 struct StreamLimits {
   int max_sessions = 2000;
+  int max_sessions_per_host = 0;  // 0: no limit per client host
   int max_pending_writes = 64;
   int64_t max_chunk_frames = 1 << 16;
   // Frames received but not yet taken by the engine before reads pause.
@@ -34,7 +36,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
                             public StreamClient {
  public:
   StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
-                ServerMetrics* metrics, std::atomic<int>* sessions, StreamLimits limits);
+                ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -63,9 +65,10 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   ModelRepository* repository_;
   StreamScheduler* scheduler_;
   ServerMetrics* metrics_;
-  std::atomic<int>* sessions_;
+  SessionSlots* slots_;
+  const std::string host_;  // the client's, for its slot
   const StreamLimits limits_;
-  bool counted_ ABSL_GUARDED_BY(mu_) = false;  // holds a slot of *sessions_ until FinishOnce
+  bool counted_ ABSL_GUARDED_BY(mu_) = false;  // holds a slot of *slots_ until FinishOnce
   bool registered_ = false;
 
   v1::StreamSegmentRequest request_;  // the read in flight

@@ -174,7 +174,7 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
   }
   std::sort(dirs.begin(), dirs.end());
   for (const fs::path& dir : dirs) {
-    auto dataset = LoadDataset(dir.string());
+    auto dataset = LoadDatasetUnderRoot(options_.data_root, dir.filename().string());
     if (!dataset.ok()) {
       std::cerr << "dtfcn-trainer: skipping dataset " << dir.filename() << ": " << dataset.status().message() << "\n";
       continue;

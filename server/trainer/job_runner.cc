@@ -34,6 +34,22 @@ std::optional<v1::ModelCard> LatestCard(const std::string& model_dir) {
   return *card;
 }
 
+// Where `path` really is (symlinks resolved) must be inside `root`: a dataset
+// named by a caller may not reach files elsewhere through a link.
+absl::Status CheckResolvesInside(const fs::path& root, const fs::path& path, absl::string_view what) {
+  std::error_code ec;
+  const fs::path real_root = fs::canonical(root, ec);
+  if (ec) return absl::FailedPreconditionError(absl::StrCat("the trainer's data root ", root.string(), ": ", ec.message()));
+  const fs::path real = fs::weakly_canonical(path, ec);
+  if (ec) return absl::NotFoundError(absl::StrCat(what, ": ", ec.message()));
+  const fs::path inside = real.lexically_relative(real_root);
+  if (inside.empty() || *inside.begin() == "..") {
+    return absl::PermissionDeniedError(
+        absl::StrCat(what, " resolves to ", real.string(), ", outside the trainer's data root (through a symlink)"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status CheckFolderName(absl::string_view field, absl::string_view name) {
@@ -116,8 +132,21 @@ PublishDecision DecidePublish(const v1::PublishPolicy& policy, const v1::CrossVa
   }
 }
 
+absl::StatusOr<Dataset> LoadDatasetUnderRoot(const std::string& data_root, const std::string& name) {
+  const fs::path dir = fs::path(data_root) / name;
+  const std::string what = absl::StrCat("dataset '", name, "'");
+  RETURN_IF_ERROR(CheckResolvesInside(data_root, dir, what));
+  ASSIGN_OR_RETURN(const v1::DatasetManifest manifest, ReadManifest(dir.string()));
+  for (const auto& seq : manifest.sequences()) {
+    for (const std::string& file : {seq.motion(), seq.labels()}) {
+      RETURN_IF_ERROR(CheckResolvesInside(data_root, dir / file, absl::StrCat(what, " file ", file)));
+    }
+  }
+  return LoadDataset(dir.string());
+}
+
 absl::StatusOr<Dataset> LoadJobDataset(const JobEnvironment& env, const v1::JobSpec& spec) {
-  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset((fs::path(env.data_root) / spec.dataset()).string()));
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDatasetUnderRoot(env.data_root, spec.dataset()));
   if (dataset.sequences.size() < static_cast<size_t>(spec.training().folds())) {
     return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.sequences.size(),
                                                    " sequences, fewer than spec.training.folds = ",

@@ -52,7 +52,12 @@ struct JobHooks {
   std::function<void(const v1::Job&)> on_progress;
 };
 
-// The job's dataset, checked against its spec (enough sequences for the folds).
+// Loads <data_root>/<name>; PERMISSION_DENIED if the folder or a file it lists
+// resolves (through a symlink) outside the data root.
+absl::StatusOr<Dataset> LoadDatasetUnderRoot(const std::string& data_root, const std::string& name);
+
+// The job's dataset (LoadDatasetUnderRoot), checked against its spec (enough
+// sequences for the folds).
 absl::StatusOr<Dataset> LoadJobDataset(const JobEnvironment& env, const v1::JobSpec& spec);
 
 // One fold of a job: an independent unit that resumes from its checkpoint

@@ -169,6 +169,45 @@ TEST_F(SegmenterLifecycleTest, SessionsOverTheLimitAreResourceExhausted) {
   }
 }
 
+TEST_F(SegmenterLifecycleTest, SessionsPerClientHostAreLimited) {
+  Publish();
+  // (Other hosts keeping their own slots is tested on SessionSlots: every
+  // loopback connection here comes from 127.0.0.1.)
+  auto server = Start({"--max_streams", "10", "--max_streams_per_peer", "2"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  using Stream = grpc::ClientReaderWriter<v1::StreamSegmentRequest, v1::StreamSegmentResponse>;
+  // Opens a stream; true once its StreamReady came.
+  auto open = [&](std::unique_ptr<Stream>* s) {
+    contexts.push_back(std::make_unique<grpc::ClientContext>());
+    contexts.back()->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    *s = stub->StreamSegment(contexts.back().get());
+    v1::StreamSegmentResponse r;
+    (*s)->Write(Config());
+    return (*s)->Read(&r) && r.has_ready();
+  };
+  auto finish = [](Stream* s) {
+    s->WritesDone();
+    v1::StreamSegmentResponse r;
+    while (s->Read(&r)) {
+    }
+    return s->Finish();
+  };
+  std::unique_ptr<Stream> a, b, c, d;
+  ASSERT_TRUE(open(&a));
+  ASSERT_TRUE(open(&b));
+  ASSERT_FALSE(open(&c));
+  const grpc::Status refused = c->Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("127.0.0.1 already has 2 live sessions"), std::string::npos)
+      << refused.error_message();
+  EXPECT_TRUE(finish(a.get()).ok());
+  EXPECT_TRUE(open(&d)) << "an ended session frees its host's slot";
+  EXPECT_TRUE(finish(b.get()).ok());
+  EXPECT_TRUE(finish(d.get()).ok());
+}
+
 TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {
   Publish();
   auto server = Start({"--stream_idle_seconds", "1"});

@@ -382,6 +382,36 @@ TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("seq_001.segments"), std::string::npos) << s.error_message();
 
+  // Dataset names stay under the data root: absolute, and through symlinks.
+  v1::JobSpec absolute = SmallSpec(1);
+  absolute.set_dataset((*root_ / "data" / "small").string());
+  s = Submit(absolute, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  EXPECT_NE(s.error_message().find("may only hold letters"), std::string::npos) << s.error_message();
+  const fs::path outside = dir_ / "outside";  // a valid dataset, not under the data root
+  fs::copy(*root_ / "data" / "small", outside, fs::copy_options::recursive);
+  fs::create_directory_symlink(outside, *root_ / "data" / "linked_folder");
+  fs::copy(*root_ / "data" / "small", *root_ / "data" / "linked_file", fs::copy_options::recursive);
+  fs::remove(*root_ / "data" / "linked_file" / "seq_002.bvh");
+  fs::create_symlink(outside / "seq_002.bvh", *root_ / "data" / "linked_file" / "seq_002.bvh");
+  for (const std::string name : {"linked_folder", "linked_file"}) {
+    v1::JobSpec linked = SmallSpec(1);
+    linked.set_dataset(name);
+    s = Submit(linked, &job, "s3cret");
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << name << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find("outside the trainer's data root"), std::string::npos) << s.error_message();
+  }
+  EXPECT_NE(s.error_message().find("file seq_002.bvh resolves to " + (outside / "seq_002.bvh").string()),
+            std::string::npos) << s.error_message();
+  {
+    grpc::ClientContext datasets_ctx;
+    v1::ListDatasetsResponse datasets;
+    ASSERT_TRUE(stub_->ListDatasets(&datasets_ctx, v1::ListDatasetsRequest(), &datasets).ok());
+    EXPECT_EQ(datasets.datasets_size(), 1) << "linked datasets are not listed either";
+  }
+  fs::remove(*root_ / "data" / "linked_folder");
+  fs::remove_all(*root_ / "data" / "linked_file");
+
   grpc::ClientContext ctx;
   v1::GetJobRequest unknown;
   unknown.set_id("job-none");

@@ -14,6 +14,7 @@ endfunction()
 
 dtfcn_unit_test(sha256_test dtfcn_util)
 dtfcn_unit_test(file_util_test dtfcn_util)
+dtfcn_unit_test(session_slots_test dtfcn_session_slots)
 dtfcn_unit_test(bvh_reader_test dtfcn_io)
 dtfcn_unit_test(bvh_malformed_test dtfcn_io)
 dtfcn_unit_test(bvh_writer_test dtfcn_io)
