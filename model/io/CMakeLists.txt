@@ -5,6 +5,7 @@ add_library(dtfcn_io
   kinematics.cc
   labels.cc
   motion.cc
+  motion_proto.cc
   synth.cc
 )
 target_link_libraries(dtfcn_io

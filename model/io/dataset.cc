@@ -47,6 +47,10 @@ absl::StatusOr<dtfcn::v1::DatasetManifest> ReadManifest(const std::string& dir) 
   if (!fs::is_directory(dir)) return absl::NotFoundError(absl::StrCat("no dataset folder ", dir));
   const std::string path = (fs::path(dir) / kManifestFileName).string();
   ASSIGN_OR_RETURN(std::string json, ReadFile(path, int64_t{64} << 20));
+  return ParseManifest(json, path);
+}
+
+absl::StatusOr<dtfcn::v1::DatasetManifest> ParseManifest(const std::string& json, const std::string& path) {
   dtfcn::v1::DatasetManifest manifest;
   if (auto s = google::protobuf::util::JsonStringToMessage(json, &manifest); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.ToString()));

@@ -44,6 +44,8 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir);
 
 // Reads and validates manifest.json only (no recordings).
 absl::StatusOr<dtfcn::v1::DatasetManifest> ReadManifest(const std::string& dir);
+// The same checks on manifest text; `path` names it in errors.
+absl::StatusOr<dtfcn::v1::DatasetManifest> ParseManifest(const std::string& json, const std::string& path);
 
 // sha256 over manifest.json and the listed files in manifest order, each
 // hashed as "<relative path>\0<size>\0<contents>" so renames change it too.

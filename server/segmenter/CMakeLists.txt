@@ -1,10 +1,17 @@
 # dtfcn-server: the Segmenter service over the model repository.
+# Pieces without gRPC or LibTorch (unit tests and the fuzz build use them alone).
 add_library(dtfcn_session_slots session_slots.cc)
 target_include_directories(dtfcn_session_slots PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_session_slots PUBLIC absl::status absl::strings absl::synchronization absl::flat_hash_map)
+add_library(dtfcn_stream_input stream_input.cc)
+target_include_directories(dtfcn_stream_input PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dtfcn_stream_input PUBLIC dtfcn_proto absl::status absl::statusor absl::strings)
+if(DTFCN_FUZZ)
+  return()
+endif()
 
 add_library(dtfcn_segmenter segmenter_service.cc stream_reactor.cc stream_scheduler.cc)
-target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_session_slots dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc
+target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_session_slots dtfcn_stream_input dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc
                                        absl::flat_hash_map)
 
 add_executable(dtfcn-server server_main.cc)

@@ -9,6 +9,7 @@
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "model/io/motion.h"
+#include "model/io/motion_proto.h"
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
 #include "server/common/work_pool.h"
@@ -17,15 +18,7 @@
 
 namespace dtfcn::server {
 
-struct SegmenterLimits {
-  // 10 minutes at 240 Hz.
-  int64_t max_frames = 10 * 60 * 240;
-  int max_joints = 1024;
-};
-
-// Converts a request's Motion (packed positions or BVH bytes) to a Motion,
-// enforcing the limits. INVALID_ARGUMENT / RESOURCE_EXHAUSTED naming the field.
-absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const SegmenterLimits& limits);
+using SegmenterLimits = MotionLimits;
 
 class SegmenterService final : public v1::Segmenter::CallbackService {
  public:

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "model/util/status_macros.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
@@ -48,25 +49,11 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
                                                       " (", (*served)->servable->card().architecture().name(),
                                                       ") cannot stream; only dtfcn models do"));
   }
-  if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
-    return absl::InvalidArgumentError("config.frame_rate must be a positive number");
-  }
   const v1::ModelCard& card = (*served)->servable->card();
-  std::vector<int> map(card.joint_names_size());
-  std::vector<std::string> missing;
-  for (int j = 0; j < card.joint_names_size(); ++j) {
-    auto it = std::find(config.joint_names().begin(), config.joint_names().end(), card.joint_names(j));
-    if (it == config.joint_names().end()) missing.push_back(card.joint_names(j));
-    map[j] = static_cast<int>(it - config.joint_names().begin());
-  }
-  if (!missing.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("config.joint_names lacks ", missing.size(),
-                                                   " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
-  }
+  ASSIGN_OR_RETURN(input_, StreamInput::Create(config, {card.joint_names().begin(), card.joint_names().end()},
+                                               limits_.max_chunk_frames));
   served_ = *served;
   want_provisional_ = config.provisional_labels();
-  joint_map_ = std::move(map);
-  input_joints_ = config.joint_names_size();
   v1::StreamSegmentResponse ready;
   v1::StreamReady* r = ready.mutable_ready();
   r->set_model(served_->name);
@@ -85,36 +72,9 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
 }
 
 absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
-  if (chunk.first_frame() != frames_in_) {
-    return absl::InvalidArgumentError(absl::StrCat("chunk starts at frame ", chunk.first_frame(), ", expected frame ",
-                                                   frames_in_, " (frames must arrive in order, once)"));
-  }
-  const int64_t per_frame = int64_t{input_joints_} * 3;
-  if (chunk.positions_size() % per_frame != 0) {
-    return absl::InvalidArgumentError(absl::StrCat("chunk has ", chunk.positions_size(), " values, not a multiple of ",
-                                                   input_joints_, " joints x 3"));
-  }
-  const int64_t n = chunk.positions_size() / per_frame;
-  if (n > limits_.max_chunk_frames) {
-    return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ",
-                                                     limits_.max_chunk_frames));
-  }
-  for (int i = 0; i < chunk.positions_size(); ++i) {
-    if (!std::isfinite(chunk.positions(i))) {
-      return absl::InvalidArgumentError(absl::StrCat("non-finite position in frame ", frames_in_ + i / per_frame,
-                                                     ", joint ", (i % per_frame) / 3));
-    }
-  }
-  const size_t model_joints = joint_map_.size();
-  if (pending_.empty()) pending_since_ = absl::Now();
-  for (int64_t f = 0; f < n; ++f) {
-    const float* in = chunk.positions().data() + f * per_frame;
-    for (size_t j = 0; j < model_joints; ++j) {
-      const float* p = in + joint_map_[j] * 3;
-      pending_.insert(pending_.end(), p, p + 3);
-    }
-  }
-  frames_in_ += n;
+  const bool was_empty = pending_.empty();
+  RETURN_IF_ERROR(input_.Accept(chunk, &pending_));
+  if (was_empty && !pending_.empty()) pending_since_ = absl::Now();
   return absl::OkStatus();
 }
 
@@ -295,7 +255,8 @@ void StreamReactor::MaybeReadMore() {
   // Back-pressure both ways: a client that does not read, or a server behind
   // on computing, stops our reads, and HTTP/2 flow control then stops the client.
   if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;
-  const int64_t pending_frames = joint_map_.empty() ? 0 : static_cast<int64_t>(pending_.size() / (joint_map_.size() * 3));
+  const int64_t pending_frames =
+      input_.model_joints() == 0 ? 0 : static_cast<int64_t>(pending_.size() / (input_.model_joints() * 3));
   if (pending_frames >= limits_.max_pending_frames) return;
   read_in_flight_ = true;
   StartRead(&request_);

@@ -15,6 +15,7 @@
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
 #include "server/segmenter/session_slots.h"
+#include "server/segmenter/stream_input.h"
 #include "server/segmenter/stream_scheduler.h"
 
 namespace dtfcn::server {
@@ -74,9 +75,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   v1::StreamSegmentRequest request_;  // the read in flight
   absl::Mutex mu_;  // guards everything below
   std::shared_ptr<const ServedVersion> served_ ABSL_GUARDED_BY(mu_);
-  std::vector<int> joint_map_ ABSL_GUARDED_BY(mu_);  // model joint -> input joint
-  int input_joints_ ABSL_GUARDED_BY(mu_) = 0;
-  int64_t frames_in_ ABSL_GUARDED_BY(mu_) = 0;
+  StreamInput input_ ABSL_GUARDED_BY(mu_);
   std::vector<float> pending_ ABSL_GUARDED_BY(mu_);  // model-order positions not yet pushed
   absl::Time pending_since_ ABSL_GUARDED_BY(mu_);  // arrival of the oldest frame in pending_
   absl::Time fed_since_ ABSL_GUARDED_BY(mu_) = absl::InfiniteFuture();  // ... of the last input pushed

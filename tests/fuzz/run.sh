@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (ASan + UBSan) and runs each for
-# FUZZ_SECONDS (default 60) from the seed corpus. Exits non-zero on a crash.
+# FUZZ_SECONDS (default 60) from the seed corpus (tests/fuzz/corpus/<name>,
+# made by make_seeds.py where not hand-written). Exits non-zero on a crash.
 #   tests/fuzz/run.sh [build-dir]
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
@@ -9,17 +10,20 @@ seconds=${FUZZ_SECONDS:-60}
 
 cmake -S "$src" -B "$build" -G Ninja -DDTFCN_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=clang++ >/dev/null
-cmake --build "$build" --target bvh_fuzzer labels_fuzzer
+fuzzers=(bvh labels manifest request stream)
+cmake --build "$build" --target "${fuzzers[@]/%/_fuzzer}"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failed=0
-for fuzzer in bvh labels; do
+for fuzzer in "${fuzzers[@]}"; do
   mkdir -p "$work/$fuzzer"
   echo "fuzz: ${fuzzer}_fuzzer for ${seconds}s"
+  dict=()
+  [[ -f "$src/tests/fuzz/$fuzzer.dict" ]] && dict=(-dict="$src/tests/fuzz/$fuzzer.dict")
   rc=0
   (cd "$work" && "$build/tests/fuzz/${fuzzer}_fuzzer" -max_total_time="$seconds" -timeout=10 \
-     -rss_limit_mb=2048 -max_len=16384 -dict="$src/tests/fuzz/$fuzzer.dict" -print_final_stats=1 \
+     -rss_limit_mb=2048 -max_len=16384 "${dict[@]}" -print_final_stats=1 \
      -artifact_prefix="$work/${fuzzer}-" "$work/$fuzzer" "$src/tests/fuzz/corpus/$fuzzer") \
      >"$work/$fuzzer.log" 2>&1 || rc=$?
   grep -E '^(#[0-9]+[[:space:]]+DONE|stat::(number_of_executed_units|average_exec_per_sec|new_units_added)|INFO: seed)' \

@@ -1,0 +1,26 @@
+// The wire Motion message (packed positions or BVH bytes) as a Motion.
+#ifndef DTFCN_MODEL_IO_MOTION_PROTO_H_
+#define DTFCN_MODEL_IO_MOTION_PROTO_H_
+
+#include <cstdint>
+
+#include "absl/status/statusor.h"
+#include "dtfcn/v1/motion.pb.h"
+#include "model/io/motion.h"
+
+namespace dtfcn {
+
+struct MotionLimits {
+  // 10 minutes at 240 Hz.
+  int64_t max_frames = 10 * 60 * 240;
+  int max_joints = 1024;
+};
+
+// Converts a request's Motion to a Motion, enforcing the limits:
+// INVALID_ARGUMENT / RESOURCE_EXHAUSTED naming the field (and, for BVH
+// bytes, the line and column).
+absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimits& limits);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_IO_MOTION_PROTO_H_

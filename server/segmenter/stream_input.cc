@@ -1,0 +1,63 @@
+#include "server/segmenter/stream_input.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+
+namespace dtfcn::server {
+
+absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
+                                                const std::vector<std::string>& model_joints,
+                                                int64_t max_chunk_frames) {
+  if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
+    return absl::InvalidArgumentError("config.frame_rate must be a positive number");
+  }
+  StreamInput input;
+  input.joint_map_.resize(model_joints.size());
+  std::vector<std::string> missing;
+  for (size_t j = 0; j < model_joints.size(); ++j) {
+    auto it = std::find(config.joint_names().begin(), config.joint_names().end(), model_joints[j]);
+    if (it == config.joint_names().end()) missing.push_back(model_joints[j]);
+    input.joint_map_[j] = static_cast<int>(it - config.joint_names().begin());
+  }
+  if (!missing.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("config.joint_names lacks ", missing.size(),
+                                                   " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
+  }
+  input.input_joints_ = config.joint_names_size();
+  input.max_chunk_frames_ = max_chunk_frames;
+  return input;
+}
+
+absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>* pending) {
+  if (chunk.first_frame() != frames_in_) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk starts at frame ", chunk.first_frame(), ", expected frame ",
+                                                   frames_in_, " (frames must arrive in order, once)"));
+  }
+  const int64_t per_frame = int64_t{input_joints_} * 3;
+  if (per_frame == 0 || chunk.positions_size() % per_frame != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk has ", chunk.positions_size(), " values, not a multiple of ",
+                                                   input_joints_, " joints x 3"));
+  }
+  const int64_t n = chunk.positions_size() / per_frame;
+  if (n > max_chunk_frames_) {
+    return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ", max_chunk_frames_));
+  }
+  for (int i = 0; i < chunk.positions_size(); ++i) {
+    if (!std::isfinite(chunk.positions(i))) {
+      return absl::InvalidArgumentError(absl::StrCat("non-finite position in frame ", frames_in_ + i / per_frame,
+                                                     ", joint ", (i % per_frame) / 3));
+    }
+  }
+  pending->reserve(pending->size() + static_cast<size_t>(n) * joint_map_.size() * 3);
+  for (int64_t f = 0; f < n; ++f) {
+    const float* in = chunk.positions().data() + f * per_frame;
+    for (int j : joint_map_) pending->insert(pending->end(), in + j * 3, in + j * 3 + 3);
+  }
+  frames_in_ += n;
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::server

@@ -1,0 +1,43 @@
+// The client's half of a StreamSegment call, checked: the config's joints
+// mapped onto the model's, then frame chunks that must arrive in order, whole
+// and finite. Kept apart from the reactor (no gRPC, no LibTorch) so that the
+// stream fuzzer drives exactly this code.
+#ifndef DTFCN_SERVER_SEGMENTER_STREAM_INPUT_H_
+#define DTFCN_SERVER_SEGMENTER_STREAM_INPUT_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "dtfcn/v1/segmenter.pb.h"
+
+namespace dtfcn::server {
+
+class StreamInput {
+ public:
+  StreamInput() = default;
+  // INVALID_ARGUMENT for a frame rate that is not a positive number, or
+  // listing the model joints the config lacks.
+  static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
+                                            const std::vector<std::string>& model_joints, int64_t max_chunk_frames);
+
+  // Checks the chunk and appends its frames, in the model's joint order
+  // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a
+  // repeat, a ragged or non-finite chunk; RESOURCE_EXHAUSTED over the limit.
+  // Nothing is appended unless the whole chunk is good.
+  absl::Status Accept(const v1::FrameChunk& chunk, std::vector<float>* pending);
+
+  int64_t frames_in() const { return frames_in_; }
+  int model_joints() const { return static_cast<int>(joint_map_.size()); }
+
+ private:
+  std::vector<int> joint_map_;  // model joint -> input joint
+  int input_joints_ = 0;
+  int64_t max_chunk_frames_ = 0;
+  int64_t frames_in_ = 0;
+};
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_SEGMENTER_STREAM_INPUT_H_
