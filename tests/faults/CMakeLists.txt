@@ -3,3 +3,4 @@
 find_package(Torch REQUIRED CONFIG)
 dtfcn_server_test(trainer_faults_test)
 dtfcn_server_test(segmenter_faults_test)
+dtfcn_server_test(bad_input_test)
