@@ -99,9 +99,11 @@ class TrainerServerTest : public ::testing::Test {
     *status = reader->Finish();
     return events;
   }
+  // Polls the job until `done` (or 10 minutes: jobs here take seconds, more under the sanitizers).
   v1::Job WaitUntil(const std::string& id, const std::function<bool(const v1::Job&)>& done) {
     v1::Job job;
-    for (int i = 0; i < 3000; ++i) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(10);
+    while (std::chrono::steady_clock::now() < deadline) {
       job = Get(id);
       if (done(job)) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
