@@ -3,22 +3,15 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "DTFCN_FUZZ needs clang (CMAKE_CXX_COMPILER=clang++)")
 endif()
 
-add_executable(bvh_fuzzer bvh_fuzzer.cc)
-target_link_libraries(bvh_fuzzer PRIVATE dtfcn_io)
-target_link_options(bvh_fuzzer PRIVATE -fsanitize=fuzzer)
+# dtfcn_fuzzer(NAME LIBS...): NAME_fuzzer from NAME_fuzzer.cc.
+function(dtfcn_fuzzer name)
+  add_executable(${name}_fuzzer ${name}_fuzzer.cc)
+  target_link_libraries(${name}_fuzzer PRIVATE ${ARGN})
+  target_link_options(${name}_fuzzer PRIVATE -fsanitize=fuzzer)
+endfunction()
 
-add_executable(labels_fuzzer labels_fuzzer.cc)
-target_link_libraries(labels_fuzzer PRIVATE dtfcn_io)
-target_link_options(labels_fuzzer PRIVATE -fsanitize=fuzzer)
-
-add_executable(manifest_fuzzer manifest_fuzzer.cc)
-target_link_libraries(manifest_fuzzer PRIVATE dtfcn_io)
-target_link_options(manifest_fuzzer PRIVATE -fsanitize=fuzzer)
-
-add_executable(request_fuzzer request_fuzzer.cc)
-target_link_libraries(request_fuzzer PRIVATE dtfcn_io)
-target_link_options(request_fuzzer PRIVATE -fsanitize=fuzzer)
-
-add_executable(stream_fuzzer stream_fuzzer.cc)
-target_link_libraries(stream_fuzzer PRIVATE dtfcn_stream_input)
-target_link_options(stream_fuzzer PRIVATE -fsanitize=fuzzer)
+dtfcn_fuzzer(bvh dtfcn_io)
+dtfcn_fuzzer(labels dtfcn_io)
+dtfcn_fuzzer(manifest dtfcn_io)
+dtfcn_fuzzer(request dtfcn_io)
+dtfcn_fuzzer(stream dtfcn_stream_input)
