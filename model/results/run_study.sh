@@ -7,7 +7,8 @@
 #   bash model/results/run_study.sh [table1|ablations|fig3|fig5|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
-# slowest (its recurrence is sequential over ~1000 frames), comes last.
+# slowest (its recurrence is sequential over ~1000 frames), comes last; it
+# can also run on its own, beside the others ("lstm").
 #
 # Environment: DTFCN (binary, default build/client/cli/dtfcn), DATA (default
 # build/study/synth70, generated if missing), CKPT (default build/study/ckpt).
@@ -70,5 +71,8 @@ if [[ $what == fig5 || $what == all ]]; then
 fi
 
 if [[ $what == lstm || $what == all ]]; then
-  run table1_lstm --arch lstm --folds 7 --epochs 100
+  # The LSTM row: its recurrence is sequential over every frame, ~10x the
+  # time per epoch of the convolutional models, so 7 folds x 30 epochs at
+  # 30 Hz (the others: 100 epochs at 60 Hz).
+  run table1_lstm --arch lstm --folds 7 --epochs 30 --train_fps 30
 fi

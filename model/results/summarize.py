@@ -3,6 +3,7 @@
 run_study.sh) into the tables and plots of model/README.md:
 
   table1.md          Table 1 (markdown), mean +- std over 7 folds
+  ablations.md       DTFCN with one choice changed each, against its Table 1 row
   folds.csv          every fold of every run
   fig3.csv/fig3.png  kernel width w vs parameters and train/test accuracy
   fig5.csv/fig5.png  label noise vs test accuracy per receptive field
@@ -65,6 +66,28 @@ def table1():
         sec = epoch_seconds("table1_" + arch)
         rows.append(f"| {title} | {PAPER[arch]:.2f} | " + " | ".join(cells) + f" | {sec:.2f} |")
     with open(os.path.join(HERE, "table1.md"), "w") as f:
+        f.write("\n".join(rows) + "\n")
+
+
+ABLATIONS = [("table1_dtfcn", "DTFCN as in Table 1 (BODY_FRAME, clipping at 1.0, no smoothing loss)"),
+             ("ablation_smoothing", "+ MS-TCN smoothing loss (weight 0.15, tau 4)"),
+             ("ablation_root_relative", "ROOT_RELATIVE normalisation instead of BODY_FRAME"),
+             ("ablation_no_clipping", "no gradient clipping")]
+
+
+def ablations():
+    rows = ["| run | train acc | test acc | edit | F1@10 | F1@50 | s/epoch |", "|---|---|---|---|---|---|---|"]
+    for name, title in ABLATIONS:
+        cv = load(name)
+        if cv is None:
+            continue
+        mt, st, mr = cv["mean_test"], cv["std_test"], cv["mean_train"]
+        sec = epoch_seconds(name)
+        rows.append(f"| {title} | {get(mr, 'frame_accuracy'):.2f} | "
+                    f"{get(mt, 'frame_accuracy'):.2f} ± {get(st, 'frame_accuracy'):.2f} | "
+                    f"{get(mt, 'edit_score'):.2f} ± {get(st, 'edit_score'):.2f} | {get(mt, 'f1_at_10'):.2f} | "
+                    f"{get(mt, 'f1_at_50'):.2f} | " + (f"{sec:.2f}" if sec else "") + " |")
+    with open(os.path.join(HERE, "ablations.md"), "w") as f:
         f.write("\n".join(rows) + "\n")
 
 
@@ -154,6 +177,7 @@ def plot(script):
 
 if __name__ == "__main__":
     table1()
+    ablations()
     folds_csv()
     fig3()
     fig5()
