@@ -18,6 +18,7 @@
 #include "model/io/kinematics.h"
 #include "model/package/package.h"
 #include "model/util/file_util.h"
+#include "server/common/status_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
 #include "tests/unit/test_models.h"
@@ -26,14 +27,6 @@ namespace dtfcn {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string CodeName(grpc::StatusCode code) {
-  static const char* const kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL",
-                                       "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
-  return kNames[static_cast<int>(code)];
-}
 
 // Asserts the outcome of one case and prints its table row.
 void Expect(const std::string& input, const grpc::Status& s, grpc::StatusCode code, const std::string& part) {
@@ -44,7 +37,7 @@ void Expect(const std::string& input, const grpc::Status& s, grpc::StatusCode co
     if (c == '|' || c == '\n') c = ' ';
   }
   if (message.size() > 160) message = message.substr(0, 157) + "...";
-  std::printf("| %s | %s | `%s` |\n", input.c_str(), CodeName(s.error_code()).c_str(), message.c_str());
+  std::printf("| %s | %s | `%s` |\n", input.c_str(), server::CodeName(s.error_code()).c_str(), message.c_str());
 }
 
 class BadInputTest : public ::testing::Test {

@@ -29,6 +29,7 @@
 #include "grpcpp/grpcpp.h"
 #include "model/io/kinematics.h"
 #include "model/package/package.h"
+#include "server/common/status_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
@@ -54,7 +55,7 @@ class Outcomes {
  public:
   void Add(const std::string& kind, const grpc::Status& s) {
     std::lock_guard lock(mu_);
-    ++counts_[kind + " " + CodeName(s.error_code())];
+    ++counts_[kind + " " + server::CodeName(s.error_code())];
     if (!s.ok() && first_error_.empty()) first_error_ = kind + ": " + s.error_message();
   }
   int64_t Failed() {
@@ -70,14 +71,6 @@ class Outcomes {
   }
 
  private:
-  static std::string CodeName(grpc::StatusCode code) {
-    static const char* const kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                         "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                         "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
-                                         "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
-    const int c = static_cast<int>(code);
-    return c >= 0 && c <= 16 ? kNames[c] : std::to_string(c);
-  }
   std::mutex mu_;
   std::map<std::string, int64_t> counts_;
   std::string first_error_;
