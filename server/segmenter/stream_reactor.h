@@ -5,7 +5,6 @@
 #ifndef DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
 #define DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
 
-#include <atomic>
 #include <deque>
 #include <memory>
 
