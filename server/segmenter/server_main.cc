@@ -7,7 +7,6 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -25,10 +24,10 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "model/nets/networks.h"
 #include "model/repository/repository.h"
-#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
+#include "server/common/tls_credentials.h"
 #include "server/common/work_pool.h"
 #include "server/segmenter/segmenter_service.h"
 
@@ -66,27 +65,12 @@ struct Options {
   int64_t max_frames = 0;
 };
 
-absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const Options& o) {
-  if (o.tls_cert.empty() && o.tls_key.empty()) return grpc::InsecureServerCredentials();
-  if (o.tls_cert.empty() || o.tls_key.empty()) return absl::InvalidArgumentError("--tls_cert and --tls_key go together");
-  grpc::SslServerCredentialsOptions ssl(o.tls_client_ca.empty()
-                                            ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
-                                            : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
-  ASSIGN_OR_RETURN(std::string cert, ReadFile(o.tls_cert));
-  ASSIGN_OR_RETURN(std::string key, ReadFile(o.tls_key));
-  ssl.pem_key_cert_pairs.push_back({key, cert});
-  if (!o.tls_client_ca.empty()) {
-    ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadFile(o.tls_client_ca));
-  }
-  return grpc::SslServerCredentials(ssl);
-}
-
 absl::Status Run(const Options& o) {
   if (o.model_repository.empty()) return absl::InvalidArgumentError("--model_repository DIR is required");
   SetIntraOpThreads(o.intra_op_threads);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(o.host, ":", o.metrics_port), "dtfcn-server"));
-  ASSIGN_OR_RETURN(auto credentials, Credentials(o));
+  ASSIGN_OR_RETURN(auto credentials, ServerCredentialsFromFiles({o.tls_cert, o.tls_key, o.tls_client_ca}));
 
   RepositoryOptions repo_options;
   repo_options.base_path = o.model_repository;

@@ -2,7 +2,7 @@
 // versions into the repository dtfcn-server watches.
 //
 //   dtfcn-trainer --data_root DIR --model_repository DIR [--state_dir DIR]
-//                 [--port 8501] [--metrics_port 9091]
+//                 [--port 8501] [--metrics_port 9091] [--tls_cert F --tls_key F [--tls_client_ca F]]
 //   dtfcn-trainer run-fold --job_dir DIR --data_root DIR [--fold I]
 //   dtfcn-trainer aggregate --job_dir DIR --data_root DIR --model_repository DIR
 //
@@ -35,6 +35,7 @@
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
+#include "server/common/tls_credentials.h"
 #include "server/trainer/job_folder.h"
 #include "server/trainer/job_manager.h"
 #include "server/trainer/trainer_service.h"
@@ -52,6 +53,9 @@ ABSL_FLAG(std::string, job_dir, "", "run-fold/aggregate: the job's folder on sha
 ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold; -1 = $JOB_COMPLETION_INDEX");
 ABSL_FLAG(std::string, auth_token_file, "",
           "file holding a bearer token; when set, SubmitJob, CancelJob and UploadDataset need it");
+ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
+ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
+ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
 
 namespace dtfcn::server {
 namespace {
@@ -72,6 +76,9 @@ absl::Status Run() {
     token = std::string(absl::StripAsciiWhitespace(token));
     if (token.empty()) return absl::InvalidArgumentError(absl::StrCat("--auth_token_file ", file, " is empty"));
   }
+  ASSIGN_OR_RETURN(auto credentials,
+                   ServerCredentialsFromFiles({absl::GetFlag(FLAGS_tls_cert), absl::GetFlag(FLAGS_tls_key),
+                                               absl::GetFlag(FLAGS_tls_client_ca)}));
   const std::string host = absl::GetFlag(FLAGS_host);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
@@ -83,7 +90,7 @@ absl::Status Run() {
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort(absl::StrCat(host, ":", absl::GetFlag(FLAGS_port)), grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(absl::StrCat(host, ":", absl::GetFlag(FLAGS_port)), credentials, &port);
   builder.RegisterService(&service);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) {

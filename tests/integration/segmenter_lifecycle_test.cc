@@ -279,22 +279,6 @@ TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavaila
   EXPECT_NE(server->output().find("ending 1 open stream(s) with UNAVAILABLE"), std::string::npos) << server->output();
 }
 
-// Certificates from the openssl command line: a CA, a server certificate
-// for 127.0.0.1, a client certificate.
-void MakeCertificates(const fs::path& dir) {
-  const std::string d = dir.string();
-  const std::string key = " -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
-  const std::string script =
-      "set -e; cd '" + d + "'; " +
-      "openssl req -x509" + key + " -keyout ca.key -out ca.pem -days 2 -subj /CN=dtfcn-test-ca; " +
-      "openssl req" + key + " -keyout server.key -out server.csr -subj /CN=localhost; " +
-      "printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.ext; " +
-      "openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2 -extfile san.ext; " +
-      "openssl req" + key + " -keyout client.key -out client.csr -subj /CN=dtfcn-test-client; " +
-      "openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out client.pem -days 2";
-  ASSERT_EQ(std::system(("bash -c \"" + script + "\" >/dev/null 2>&1").c_str()), 0) << "openssl failed";
-}
-
 grpc::Status ListModels(const std::shared_ptr<grpc::Channel>& channel) {
   auto stub = v1::Segmenter::NewStub(channel);
   grpc::ClientContext ctx;
@@ -305,7 +289,7 @@ grpc::Status ListModels(const std::shared_ptr<grpc::Channel>& channel) {
 
 TEST_F(SegmenterLifecycleTest, TlsAndMutualTls) {
   Publish();
-  MakeCertificates(dir_);
+  ASSERT_TRUE(testing::MakeTestCertificates(dir_.string())) << "openssl failed";
   auto file = [&](const char* name) { return *ReadFile((dir_ / name).string()); };
   grpc::SslCredentialsOptions trusting;
   trusting.pem_root_certs = file("ca.pem");

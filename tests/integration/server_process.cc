@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -137,6 +138,19 @@ int FreePort() {
   }
   ::close(fd);
   return port;
+}
+
+bool MakeTestCertificates(const std::string& dir) {
+  const std::string key = " -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
+  const std::string script =
+      "set -e; cd '" + dir + "'; " +
+      "openssl req -x509" + key + " -keyout ca.key -out ca.pem -days 2 -subj /CN=dtfcn-test-ca; " +
+      "openssl req" + key + " -keyout server.key -out server.csr -subj /CN=localhost; " +
+      "printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.ext; " +
+      "openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2 -extfile san.ext; " +
+      "openssl req" + key + " -keyout client.key -out client.csr -subj /CN=dtfcn-test-client; " +
+      "openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out client.pem -days 2";
+  return std::system(("bash -c \"" + script + "\" >/dev/null 2>&1").c_str()) == 0;
 }
 
 }  // namespace dtfcn::testing

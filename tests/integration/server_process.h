@@ -50,6 +50,11 @@ int WaitProcess(pid_t pid);
 // A TCP port on 127.0.0.1 that was free a moment ago (for programs that cannot take port 0).
 int FreePort();
 
+// Writes test certificates into `dir` with the openssl command line: ca.pem
+// (ca.key), server.pem/server.key for localhost and 127.0.0.1, and
+// client.pem/client.key, both signed by the CA. False if openssl failed.
+bool MakeTestCertificates(const std::string& dir);
+
 }  // namespace dtfcn::testing
 
 #endif  // DTFCN_TESTS_INTEGRATION_SERVER_PROCESS_H_

@@ -432,6 +432,80 @@ TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }
 
+// TLS, then mutual TLS with the bearer token on top, to the real trainer;
+// the CLI over the same mTLS channel.
+TEST_F(TrainerServerTest, TlsAndMutualTlsWithTheToken) {
+  ASSERT_TRUE(testing::MakeTestCertificates(dir_.string())) << "openssl failed";
+  auto path = [&](const char* name) { return (dir_ / name).string(); };
+  auto file = [&](const char* name) { return *ReadFile(path(name)); };
+  grpc::SslCredentialsOptions trusting;
+  trusting.pem_root_certs = file("ca.pem");
+  grpc::SslCredentialsOptions with_cert = trusting;
+  with_cert.pem_private_key = file("client.key");
+  with_cert.pem_cert_chain = file("client.pem");
+  auto list_datasets = [](const std::shared_ptr<grpc::ChannelCredentials>& credentials, int port) {
+    auto stub = v1::Trainer::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), credentials));
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    v1::ListDatasetsResponse response;
+    return stub->ListDatasets(&ctx, v1::ListDatasetsRequest(), &response);
+  };
+  const std::vector<std::string> tls = {"--tls_cert", path("server.pem"), "--tls_key", path("server.key")};
+  {
+    auto trainer = StartTrainer(tls);
+    ASSERT_TRUE(trainer->started());
+    const grpc::Status ok = list_datasets(grpc::SslCredentials(trusting), trainer->port());
+    EXPECT_TRUE(ok.ok()) << ok.error_message();
+    const grpc::Status plain = list_datasets(grpc::InsecureChannelCredentials(), trainer->port());
+    EXPECT_EQ(plain.error_code(), grpc::StatusCode::UNAVAILABLE) << "plaintext is refused: " << plain.error_message();
+    stub_.reset();
+    EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+  }
+
+  ASSERT_OK(WriteFileAtomically(path("token"), "s3cret\n"));
+  std::vector<std::string> mtls = tls;
+  mtls.insert(mtls.end(), {"--tls_client_ca", path("ca.pem"), "--auth_token_file", path("token")});
+  auto trainer = StartTrainer(mtls);
+  ASSERT_TRUE(trainer->started());
+  EXPECT_FALSE(list_datasets(grpc::SslCredentials(trusting), trainer->port()).ok())
+      << "a client without a certificate is refused";
+  const grpc::Status ok = list_datasets(grpc::SslCredentials(with_cert), trainer->port());
+  EXPECT_TRUE(ok.ok()) << ok.error_message();
+  stub_ = v1::Trainer::NewStub(grpc::CreateChannel(trainer->address(), grpc::SslCredentials(with_cert)));
+  v1::Job job;
+  EXPECT_EQ(Submit(SmallSpec(1), &job).error_code(), grpc::StatusCode::UNAUTHENTICATED)
+      << "a certificate does not replace the token";
+  const grpc::Status submitted = Submit(SmallSpec(1, v1::PublishPolicy::NEVER), &job, "s3cret");
+  ASSERT_TRUE(submitted.ok()) << submitted.error_message();
+
+  // The CLI with the same CA and client certificate lists the job; without its certificate it fails.
+  const std::string cli = std::string(DTFCN_CLI_BINARY) + " train list --trainer " + trainer->address() +
+                          " --tls_ca " + path("ca.pem");
+  const std::string listed = path("cli_list.txt");
+  EXPECT_EQ(std::system((cli + " --tls_cert " + path("client.pem") + " --tls_key " + path("client.key") + " >" +
+                         listed + " 2>&1").c_str()),
+            0)
+      << file("cli_list.txt");
+  EXPECT_NE(file("cli_list.txt").find(job.id()), std::string::npos) << file("cli_list.txt");
+  EXPECT_NE(std::system((cli + " >" + listed + " 2>&1").c_str()), 0) << file("cli_list.txt");
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+
+  // Half a TLS configuration is a start-up error naming the flags.
+  for (const auto& [flags, message] : std::vector<std::pair<std::vector<std::string>, std::string>>{
+           {{"--tls_cert", path("server.pem")}, "--tls_cert and --tls_key go together"},
+           {{"--tls_client_ca", path("ca.pem")}, "--tls_client_ca needs --tls_cert and --tls_key"},
+           {{"--tls_cert", path("missing.pem"), "--tls_key", path("server.key")}, "--tls_cert: "}}) {
+    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
+                                     "--model_repository", (dir_ / "repo").string(), "--state_dir",
+                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0"};
+    argv.insert(argv.end(), flags.begin(), flags.end());
+    testing::ServerProcess bad(argv);
+    EXPECT_FALSE(bad.started());
+    EXPECT_NE(bad.output().find(message), std::string::npos) << bad.output();
+  }
+}
+
 // Streams the files of `dir` as one upload; `corrupt` changes one byte of the
 // file at that index after its checksum was taken.
 grpc::Status Upload(v1::Trainer::Stub* stub, const fs::path& dir, const std::string& name, v1::Dataset* out,
