@@ -13,6 +13,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(DTFCN_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
 option(DTFCN_SANITIZE "Build everything with ASan+UBSan" OFF)
+option(DTFCN_TSAN "Build everything with ThreadSanitizer (tests/sanitizers/README.md)" OFF)
 option(DTFCN_BUILD_TESTS "Build the unit tests and benchmarks" ON)
 
 find_program(CCACHE_PROGRAM ccache)
@@ -29,6 +30,26 @@ endif()
 
 find_package(absl REQUIRED)
 find_package(Protobuf REQUIRED)
+
+# ThreadSanitizer: every target links the absl::Mutex annotations of
+# tests/sanitizers/tsan_absl_mutex.cc in place of the entry points below,
+# since Debian's abseil is not TSan-instrumented.
+if(DTFCN_TSAN)
+  if(DTFCN_SANITIZE)
+    message(FATAL_ERROR "DTFCN_TSAN and DTFCN_SANITIZE exclude each other")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+  foreach(symbol _ZN4absl7debian35Mutex4LockEv _ZN4absl7debian35Mutex6UnlockEv
+                 _ZN4absl7debian35Mutex5AwaitERKNS0_9ConditionE
+                 _ZN4absl7debian35Mutex16AwaitWithTimeoutERKNS0_9ConditionENS0_8DurationE
+                 _ZN4absl7debian35Mutex17AwaitWithDeadlineERKNS0_9ConditionENS0_4TimeE)
+    add_link_options(-Wl,--wrap=${symbol})
+  endforeach()
+  add_library(dtfcn_tsan_absl_mutex STATIC tests/sanitizers/tsan_absl_mutex.cc)
+  target_link_libraries(dtfcn_tsan_absl_mutex PUBLIC absl::synchronization absl::time)
+  link_libraries(dtfcn_tsan_absl_mutex)
+endif()
 find_package(Threads REQUIRED)
 
 include(CTest)

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/io/labels.h"
 #include "model/util/status_macros.h"
+#include "model/util/tsan_handoff.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
@@ -96,8 +97,14 @@ grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* Se
   if (draining_) {
     class Refuse : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
      public:
-      Refuse() { Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down")); }
-      void OnDone() override { delete this; }
+      Refuse() {
+        BeforeGrpcOperation(this);
+        Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
+      }
+      void OnDone() override {
+        InGrpcCallback(this);
+        delete this;
+      }
     };
     return new Refuse;
   }

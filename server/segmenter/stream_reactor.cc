@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/util/status_macros.h"
+#include "model/util/tsan_handoff.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
@@ -37,6 +38,7 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
   absl::MutexLock lock(&mu_);
   if (finished_) return;  // stopped meanwhile
   read_in_flight_ = true;
+  BeforeGrpcOperation(this);
   StartRead(&request_);
 }
 
@@ -78,6 +80,7 @@ absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
 }
 
 void StreamReactor::OnReadDone(bool ok) {
+  GrpcCallbackScope callback(this);
   std::unique_ptr<StreamSession> new_session;
   bool wake = false;
   {
@@ -227,11 +230,13 @@ void StreamReactor::Enqueue(v1::StreamSegmentResponse response) {
   writes_.push_back(std::move(response));
   if (!write_in_flight_) {
     write_in_flight_ = true;
+    BeforeGrpcOperation(this);
     StartWrite(&writes_.front());
   }
 }
 
 void StreamReactor::OnWriteDone(bool ok) {
+  GrpcCallbackScope callback(this);
   absl::MutexLock lock(&mu_);
   write_in_flight_ = false;
   last_activity_ = absl::Now();
@@ -242,6 +247,7 @@ void StreamReactor::OnWriteDone(bool ok) {
   writes_.pop_front();
   if (!writes_.empty()) {
     write_in_flight_ = true;
+    BeforeGrpcOperation(this);
     StartWrite(&writes_.front());
   } else if (all_final_) {
     FinishOnce(grpc::Status::OK);
@@ -258,6 +264,7 @@ void StreamReactor::MaybeReadMore() {
       input_.model_joints() == 0 ? 0 : static_cast<int64_t>(pending_.size() / (input_.model_joints() * 3));
   if (pending_frames >= limits_.max_pending_frames) return;
   read_in_flight_ = true;
+  BeforeGrpcOperation(this);
   StartRead(&request_);
 }
 
@@ -271,15 +278,18 @@ void StreamReactor::FinishOnce(const grpc::Status& status) {
     slots_->Release(host_);
     metrics_->active_streams().Decrement();
   }
+  BeforeGrpcOperation(this);
   Finish(status);
 }
 
 void StreamReactor::OnCancel() {
+  GrpcCallbackScope callback(this);
   absl::MutexLock lock(&mu_);
   FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
 }
 
 void StreamReactor::OnDone() {
+  InGrpcCallback(this);
   if (registered_) scheduler_->Remove(this);
   delete this;
 }

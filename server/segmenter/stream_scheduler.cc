@@ -28,6 +28,10 @@ StreamScheduler::~StreamScheduler() {
     exit_ = true;
   }
   thread_.join();
+  // gRPC has run every reactor's OnDone() (and so Remove()) by now; clearing
+  // under the lock lets ThreadSanitizer see that order too.
+  absl::MutexLock lock(&mu_);
+  entries_.clear();
 }
 
 void StreamScheduler::Add(StreamClient* client) {

@@ -3,6 +3,7 @@
 #include <deque>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/tsan_handoff.h"
 #include "server/common/status_util.h"
 #include "server/trainer/dataset_upload.h"
 
@@ -28,6 +29,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   }
 
   void OnWriteDone(bool ok) override {
+    GrpcCallbackScope callback(this);
     absl::MutexLock lock(&mu_);
     writing_ = false;
     if (!ok) return FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away"));
@@ -35,10 +37,12 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
     WriteNext();
   }
   void OnCancel() override {
+    GrpcCallbackScope callback(this);
     absl::MutexLock lock(&mu_);
     FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
   }
   void OnDone() override {
+    InGrpcCallback(this);
     if (token_ > 0) jobs_->Unsubscribe(token_);
     delete this;
   }
@@ -61,11 +65,13 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
       return;
     }
     writing_ = true;
+    BeforeGrpcOperation(this);
     StartWrite(&queue_.front());
   }
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (finished_) return;
     finished_ = true;
+    BeforeGrpcOperation(this);
     Finish(status);
   }
 
@@ -80,8 +86,14 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
 
 class RefuseUpload final : public grpc::ServerReadReactor<v1::UploadDatasetRequest> {
  public:
-  explicit RefuseUpload(grpc::Status status) { Finish(status); }
-  void OnDone() override { delete this; }
+  explicit RefuseUpload(grpc::Status status) {
+    BeforeGrpcOperation(this);
+    Finish(status);
+  }
+  void OnDone() override {
+    InGrpcCallback(this);
+    delete this;
+  }
 };
 
 // One UploadDataset call: header, then chunks, then (on half-close) commit.
@@ -90,9 +102,11 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
  public:
   UploadReactor(std::string data_root, int64_t max_bytes, v1::Dataset* response, ServerMetrics* metrics)
       : data_root_(std::move(data_root)), max_bytes_(max_bytes), response_(response), metrics_(metrics) {
+    BeforeGrpcOperation(this);
     StartRead(&request_);
   }
   void OnReadDone(bool ok) override {
+    GrpcCallbackScope callback(this);
     absl::Status s;
     if (!ok) {
       if (upload_ == nullptr) return End(absl::InvalidArgumentError("the upload ended before its header"));
@@ -110,9 +124,13 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
     } else {
       return End(absl::InvalidArgumentError("a second header in one upload"));
     }
+    BeforeGrpcOperation(this);
     StartRead(&request_);
   }
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    InGrpcCallback(this);
+    delete this;
+  }
 
  private:
   void End(const absl::Status& status) {
@@ -120,6 +138,7 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
     const grpc::Status g = ToGrpcStatus(status);
     metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()),
                             std::chrono::duration<double>(Clock::now() - start_).count());
+    BeforeGrpcOperation(this);
     Finish(g);
   }
 

@@ -202,10 +202,11 @@ TEST_F(SegmenterLifecycleTest, SessionsPerClientHostAreLimited) {
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   EXPECT_NE(refused.error_message().find("127.0.0.1 already has 2 live sessions"), std::string::npos)
       << refused.error_message();
-  EXPECT_TRUE(finish(a.get()).ok());
+  auto expect_ok = [](const grpc::Status& s) { EXPECT_TRUE(s.ok()) << s.error_message(); };
+  expect_ok(finish(a.get()));
   EXPECT_TRUE(open(&d)) << "an ended session frees its host's slot";
-  EXPECT_TRUE(finish(b.get()).ok());
-  EXPECT_TRUE(finish(d.get()).ok());
+  expect_ok(finish(b.get()));
+  expect_ok(finish(d.get()));
 }
 
 TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {

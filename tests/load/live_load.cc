@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "model/util/tsan_handoff.h"
+
 namespace dtfcn::load {
 
 LiveSession::LiveSession(v1::Segmenter::Stub* stub, const LiveLoad* load, Clock::time_point start, int64_t frames)
@@ -19,6 +21,7 @@ LiveSession::LiveSession(v1::Segmenter::Stub* stub, const LiveLoad* load, Clock:
   std::lock_guard lock(mu_);
   queue_.push_back(std::move(config));
   writing_ = true;
+  BeforeGrpcOperation(this);
   StartWrite(&queue_.front());
   StartRead(&response_);
   StartCall();
@@ -49,6 +52,7 @@ void LiveSession::Tick(Clock::time_point now, bool last) {
 }
 
 void LiveSession::OnWriteDone(bool ok) {
+  GrpcCallbackScope callback(this);
   std::lock_guard lock(mu_);
   writing_ = false;
   if (!ok) return;
@@ -57,6 +61,7 @@ void LiveSession::OnWriteDone(bool ok) {
 }
 
 void LiveSession::OnReadDone(bool ok) {
+  GrpcCallbackScope callback(this);
   if (!ok) return;
   const Clock::time_point now = Clock::now();
   if (response_.has_ready()) lookahead_ = response_.ready().lookahead_frames();
@@ -80,10 +85,12 @@ void LiveSession::OnReadDone(bool ok) {
       }
     }
   }
+  BeforeGrpcOperation(this);
   StartRead(&response_);
 }
 
 void LiveSession::OnDone(const grpc::Status& status) {
+  InGrpcCallback(this);
   std::lock_guard lock(mu_);
   status_ = status;
   done_ = true;
@@ -108,9 +115,11 @@ void LiveSession::MaybeWrite() {
   if (writing_) return;
   if (!queue_.empty()) {
     writing_ = true;
+    BeforeGrpcOperation(this);
     StartWrite(&queue_.front());
   } else if (closed_ && !writes_done_) {
     writes_done_ = true;
+    BeforeGrpcOperation(this);
     StartWritesDone();
   }
 }
