@@ -51,8 +51,8 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   ServerMetrics* metrics_;
   SegmenterLimits limits_;
   StreamLimits stream_limits_;
+  SessionSlots slots_;  // before scheduler_, as the constructor initialises them
   StreamScheduler scheduler_;
-  SessionSlots slots_;
   std::atomic<bool> draining_{false};
 };
 

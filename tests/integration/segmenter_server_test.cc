@@ -296,7 +296,9 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
   for (uint64_t seed : {1, 2}) {
     // The second run also asks for provisional labels, which must change nothing final.
     StreamResult streamed = StreamTake(stub_.get(), *motion, seed, {.provisional = seed == 2});
-    if (seed == 2) EXPECT_GT(streamed.provisional_updates, 0);
+    if (seed == 2) {
+      EXPECT_GT(streamed.provisional_updates, 0);
+    }
     ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
     // 121 model frames at 60 Hz are 242.001 frames at the file's 120.0005 Hz, plus one to interpolate.
     EXPECT_EQ(streamed.lookahead, 244);
