@@ -17,6 +17,8 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimi
     options.max_frames = limits.max_frames;
     options.max_joints = limits.max_joints;
     ASSIGN_OR_RETURN(BvhClip clip, ParseBvh(proto.bvh(), name, options));
+    // A skeleton-only file parses; there is nothing to segment in it.
+    if (clip.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(name, ": the BVH has no frame rows"));
     return ForwardKinematics(clip);
   }
   Motion motion;
