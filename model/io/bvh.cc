@@ -308,9 +308,9 @@ class Parser {
     clip_.frame_time = frame_time;
     // Frame rows start on the next line: values run on after the frame time
     // would otherwise be skipped with the rest of its line.
-    const absl::string_view text_after = lex_.text().substr(lex_.pos());
-    const absl::string_view rest = absl::StripAsciiWhitespace(text_after.substr(0, text_after.find('\n')));
-    if (!rest.empty()) return lex_.Error(absl::StrCat("unexpected text after the frame time", Lexer::Got(rest)));
+    if (const absl::string_view rest = lex_.RestOfLine(); !rest.empty()) {
+      return lex_.Error(absl::StrCat("unexpected text after the frame time", Lexer::Got(rest)));
+    }
     lex_.SkipLine();
 
     if (channels == 0) {

@@ -183,7 +183,7 @@ TEST_F(BadInputTest, Segment) {
          StatusCode::INVALID_ARGUMENT, "take.bvh: the BVH has no frame rows");
   Expect("Segment: BVH with its frame rows on the Frame Time line",
          Segment(Bvh(one_joint + "Frames: 1\nFrame Time: 0.01 0 1 0\n")), StatusCode::INVALID_ARGUMENT,
-         "take.bvh:13:13: unexpected text after the frame time");
+         "take.bvh:13:18: unexpected text after the frame time");
   Expect("Segment: BVH declaring 99999999999 frames", Segment(Bvh(one_joint + "Frames: 99999999999\nFrame Time: 0.01\n")),
          StatusCode::RESOURCE_EXHAUSTED, "take.bvh:12");
   Expect("Segment: BVH of another skeleton (Boxing_Toes.bvh)",

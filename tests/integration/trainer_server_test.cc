@@ -46,12 +46,17 @@ class TrainerServerTest : public ::testing::Test {
     fs::create_directories(dir_ / "repo");
   }
 
-  std::unique_ptr<testing::ServerProcess> StartTrainer(std::vector<std::string> extra = {}) {
+  // The trainer's command line for this test's folders, plus `extra`.
+  std::vector<std::string> TrainerArgv(const std::vector<std::string>& extra) const {
     std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
                                      "--model_repository", (dir_ / "repo").string(), "--state_dir",
                                      (dir_ / "state").string(), "--port", "0", "--metrics_port", "0"};
     argv.insert(argv.end(), extra.begin(), extra.end());
-    auto p = std::make_unique<testing::ServerProcess>(argv);
+    return argv;
+  }
+
+  std::unique_ptr<testing::ServerProcess> StartTrainer(std::vector<std::string> extra = {}) {
+    auto p = std::make_unique<testing::ServerProcess>(TrainerArgv(extra));
     EXPECT_TRUE(p->started()) << p->output();
     stub_ = v1::Trainer::NewStub(grpc::CreateChannel(p->address(), grpc::InsecureChannelCredentials()));
     return p;
@@ -496,11 +501,7 @@ TEST_F(TrainerServerTest, TlsAndMutualTlsWithTheToken) {
            {{"--tls_cert", path("server.pem")}, "--tls_cert and --tls_key go together"},
            {{"--tls_client_ca", path("ca.pem")}, "--tls_client_ca needs --tls_cert and --tls_key"},
            {{"--tls_cert", path("missing.pem"), "--tls_key", path("server.key")}, "--tls_cert: "}}) {
-    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
-                                     "--model_repository", (dir_ / "repo").string(), "--state_dir",
-                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0"};
-    argv.insert(argv.end(), flags.begin(), flags.end());
-    testing::ServerProcess bad(argv);
+    testing::ServerProcess bad(TrainerArgv(flags));
     EXPECT_FALSE(bad.started());
     EXPECT_NE(bad.output().find(message), std::string::npos) << bad.output();
   }

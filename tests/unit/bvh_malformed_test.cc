@@ -106,7 +106,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"MissingFrameTime", Replace("Frame Time: 0.0333333", "Frame Rate: 30"), "expected 'Time:'", "18:7"},
         // Found by request_fuzzer: rows run on after the frame time were skipped with its line.
         BadCase{"RowsOnTheFrameTimeLine", Replace("Frame Time: 0.0333333\n", "Frame Time: 0.0333333 "),
-                "unexpected text after the frame time, got '1 2 3", "18:13"},
+                "unexpected text after the frame time, got '1 2 3", "18:23"},
         BadCase{"NegativeFrames", Replace("Frames: 2", "Frames: -3"), "non-negative frame count", "17:9"},
         BadCase{"DuplicateJoint", Replace("JOINT Chest", "JOINT Hips"), "duplicate joint name 'Hips'", "6:9"},
         BadCase{"AbsurdFrameCount", Replace("Frames: 2", "Frames: 99999999999"),
