@@ -57,8 +57,8 @@ enable_testing()
 
 find_package(gRPC CONFIG REQUIRED)
 
-# The fuzz build is clang-only and needs nothing heavier than the parsers and
-# the request checks (no gRPC, no LibTorch);
+# The fuzz build is clang-only and needs nothing heavier than the parsers,
+# the request checks and the encoding before the forward pass (no gRPC, no LibTorch);
 # everything in it is instrumented for coverage and ASan + UBSan.
 if(DTFCN_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
@@ -66,6 +66,7 @@ if(DTFCN_FUZZ)
   add_subdirectory(proto)
   add_subdirectory(model/util)
   add_subdirectory(model/io)
+  add_subdirectory(model/encode)
   add_subdirectory(server/segmenter)
   add_subdirectory(tests/fuzz)
   return()

@@ -66,6 +66,29 @@ absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::st
 
 bool SameFrameRate(double a, double b) { return std::abs(a - b) <= 1e-4 * std::max(a, b); }
 
+absl::Status CheckResampling(double from_rate, double to_rate) {
+  if (!(from_rate > 0) || !std::isfinite(from_rate)) {
+    return absl::InvalidArgumentError(absl::StrCat("frame rate must be a positive number, got ", from_rate));
+  }
+  if (from_rate * kMaxUpsampling < to_rate) {
+    return absl::InvalidArgumentError(absl::StrCat("frame rate ", from_rate, " Hz is too low for a model at ", to_rate,
+                                                   " Hz: at least ", to_rate / kMaxUpsampling,
+                                                   " Hz (a take is upsampled at most ", kMaxUpsampling, " times)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckResampledLength(const Motion& motion, double to_rate, int64_t max_frames) {
+  if (absl::Status s = CheckResampling(motion.frame_rate, to_rate); !s.ok()) return s;
+  const int64_t frames = ResampledLength(motion.num_frames, motion.frame_rate, to_rate);
+  if (frames > max_frames) {
+    return absl::ResourceExhaustedError(absl::StrCat("motion is ", frames, " frames at the model's ", to_rate, " Hz (",
+                                                     motion.num_frames, " at ", motion.frame_rate,
+                                                     " Hz), over the limit of ", max_frames));
+  }
+  return absl::OkStatus();
+}
+
 int64_t ResampledLength(int64_t frames, double from_rate, double to_rate) {
   if (frames <= 0) return 0;
   if (SameFrameRate(from_rate, to_rate)) return frames;

@@ -39,6 +39,19 @@ absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::st
 // time is written as 0.0083333 is taken as 120 Hz and not resampled.
 bool SameFrameRate(double a, double b);
 
+// A take is upsampled to the model's rate at most this many times: every
+// source frame becomes up to that many model frames, so a rate near zero
+// would ask for an unbounded number of them.
+inline constexpr double kMaxUpsampling = 20;
+// INVALID_ARGUMENT unless `from_rate` is a positive number and at least
+// `to_rate` / kMaxUpsampling. Every caller of the resampling below checks it
+// first for a rate that came from outside (a request, a stream, a dataset).
+absl::Status CheckResampling(double from_rate, double to_rate);
+// CheckResampling, then RESOURCE_EXHAUSTED if the take is more than
+// `max_frames` frames at `to_rate`: the forward pass runs at the model's
+// rate, so a frame limit must hold there too.
+absl::Status CheckResampledLength(const Motion& motion, double to_rate, int64_t max_frames);
+
 // Number of frames a take of `frames` frames has at another rate: the frames
 // that fit in the same duration, at least 1.
 int64_t ResampledLength(int64_t frames, double from_rate, double to_rate);

@@ -19,6 +19,7 @@ Servable::~Servable() = default;
 absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion) const {
   RETURN_IF_ERROR(ValidateMotion(motion));
   if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
+  RETURN_IF_ERROR(CheckResampling(motion.frame_rate, bundle_.card.frame_rate()));
   const std::vector<std::string> joints(bundle_.card.joint_names().begin(), bundle_.card.joint_names().end());
   ASSIGN_OR_RETURN(Motion mapped, MapJoints(motion, joints));
   return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);

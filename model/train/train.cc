@@ -321,6 +321,9 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   options.architecture = arch;
 
   const double rate = TrainingRate(dataset, options);
+  if (absl::Status s = CheckResampling(dataset.frame_rate, rate); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
+  }
   const std::vector<Motion> train_motions = Resampled(dataset, train, rate);
   ASSIGN_OR_RETURN(NormalizationStats stats,
                    FitStats(train_motions, dataset.sequences.front().motion.joint_names, options));
@@ -504,6 +507,9 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
     mapped.sequences.push_back(std::move(seq));
   }
   const double rate = bundle.card.frame_rate();
+  if (absl::Status s = CheckResampling(dataset.frame_rate, rate); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
+  }
   const std::vector<Example> examples = Encode(mapped, positions, Resampled(mapped, positions, rate), bundle.stats, rate);
   try {
     return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);

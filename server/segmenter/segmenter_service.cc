@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "model/encode/encode.h"
 #include "model/io/labels.h"
 #include "model/util/status_macros.h"
 #include "model/util/tsan_handoff.h"
@@ -41,6 +42,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   *model = served->name;
   *version = served->version;
   ASSIGN_OR_RETURN(Motion motion, MotionFromProto(request.motion(), limits_));
+  RETURN_IF_ERROR(CheckResampledLength(motion, served->servable->card().frame_rate(), limits_.max_frames));
   if (context->IsCancelled()) return absl::CancelledError("the client cancelled the call");
   if (context->deadline() < std::chrono::system_clock::now()) {
     return absl::DeadlineExceededError("deadline passed before the forward pass");

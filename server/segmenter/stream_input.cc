@@ -5,14 +5,18 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "model/encode/encode.h"
 
 namespace dtfcn::server {
 
 absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
-                                                const std::vector<std::string>& model_joints,
+                                                const std::vector<std::string>& model_joints, double model_rate,
                                                 int64_t max_chunk_frames) {
   if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
     return absl::InvalidArgumentError("config.frame_rate must be a positive number");
+  }
+  if (absl::Status s = CheckResampling(config.frame_rate(), model_rate); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("config.frame_rate: ", s.message()));
   }
   StreamInput input;
   input.joint_map_.resize(model_joints.size());

@@ -17,10 +17,12 @@ namespace dtfcn::server {
 class StreamInput {
  public:
   StreamInput() = default;
-  // INVALID_ARGUMENT for a frame rate that is not a positive number, or
+  // INVALID_ARGUMENT for a frame rate that is not a positive number or too
+  // low to resample to the model's `model_rate` (CheckResampling), or
   // listing the model joints the config lacks.
   static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
-                                            const std::vector<std::string>& model_joints, int64_t max_chunk_frames);
+                                            const std::vector<std::string>& model_joints, double model_rate,
+                                            int64_t max_chunk_frames);
 
   // Checks the chunk and appends its frames, in the model's joint order
   // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a

@@ -52,7 +52,7 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   }
   const v1::ModelCard& card = (*served)->servable->card();
   ASSIGN_OR_RETURN(input_, StreamInput::Create(config, {card.joint_names().begin(), card.joint_names().end()},
-                                               limits_.max_chunk_frames));
+                                               card.frame_rate(), limits_.max_chunk_frames));
   served_ = *served;
   want_provisional_ = config.provisional_labels();
   v1::StreamSegmentResponse ready;

@@ -186,6 +186,9 @@ TEST_F(BadInputTest, Segment) {
          "take.bvh:13:18: unexpected text after the frame time");
   Expect("Segment: BVH declaring 99999999999 frames", Segment(Bvh(one_joint + "Frames: 99999999999\nFrame Time: 0.01\n")),
          StatusCode::RESOURCE_EXHAUSTED, "take.bvh:12");
+  // Resampled to the model's 60 Hz, this take would be 10^14 frames (it crashed the server with bad_alloc).
+  Expect("Segment: BVH with `Frame Time: 1e12`", Segment(Bvh(one_joint + "Frames: 2\nFrame Time: 1e12\n0 0 0\n0 1 0\n")),
+         StatusCode::INVALID_ARGUMENT, "frame rate 1e-12 Hz is too low for a model at 60 Hz");
   Expect("Segment: BVH of another skeleton (Boxing_Toes.bvh)",
          [&] {
            v1::SegmentRequest b = Bvh(*ReadFile(DTFCN_CMU_BVH("Boxing_Toes.bvh")));
@@ -206,6 +209,10 @@ TEST_F(BadInputTest, Segment) {
   Expect("Segment: frame_rate 0", Segment(r), StatusCode::INVALID_ARGUMENT, "frame_rate must be a positive");
   Expect("Segment: 5000 frames (server --max_frames 4000)", Segment(Packed(5000)), StatusCode::RESOURCE_EXHAUSTED,
          "4000");
+  r = Packed(3000);
+  r.mutable_motion()->set_frame_rate(8);
+  Expect("Segment: 3000 frames at 8 Hz, 22493 at the model's 60 Hz (server --max_frames 4000)", Segment(r),
+         StatusCode::RESOURCE_EXHAUSTED, "motion is 22493 frames at the model's 60 Hz (3000 at 8 Hz)");
   r = Packed(10);
   r.mutable_motion()->set_bvh("HIERARCHY");
   Expect("Segment: both BVH bytes and positions", Segment(r), StatusCode::INVALID_ARGUMENT, "not both");
@@ -224,6 +231,9 @@ TEST_F(BadInputTest, StreamSegment) {
   c = Config();
   c.mutable_config()->set_frame_rate(-120);
   Expect("StreamSegment: negative frame_rate", Stream({c}), StatusCode::INVALID_ARGUMENT, "frame_rate");
+  c.mutable_config()->set_frame_rate(1);
+  Expect("StreamSegment: frame_rate 1 Hz for a 60 Hz model", Stream({c}), StatusCode::INVALID_ARGUMENT,
+         "config.frame_rate: frame rate 1 Hz is too low for a model at 60 Hz: at least 3 Hz");
   Expect("StreamSegment: a second config", Stream({Config(), Chunk(0, 4), Config()}), StatusCode::INVALID_ARGUMENT,
          "config");
   Expect("StreamSegment: chunk out of order (gap)", Stream({Config(), Chunk(0, 4), Chunk(8, 4)}),

@@ -1,7 +1,8 @@
 // libFuzzer target for the client's half of a StreamSegment call: the bytes
 // as a sequence of dtfcn.v1.StreamSegmentRequest messages, each behind a
 // 2-byte big-endian length, handed to StreamInput as the reactor does (the
-// first must configure the session against a 4-joint model; later configs
+// first must configure the session against a 4-joint model at 60 Hz, which
+// also checks its frame rate against the model's; later configs
 // are refused by the reactor before they reach it). Every chunk is taken
 // whole or refused with INVALID_ARGUMENT / RESOURCE_EXHAUSTED leaving the
 // pending frames as they were.
@@ -31,7 +32,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!parsed) continue;
     if (!input.has_value()) {
       if (!message.has_config()) return 0;  // the reactor ends such a stream
-      auto created = dtfcn::server::StreamInput::Create(message.config(), kModelJoints, /*max_chunk_frames=*/64);
+      auto created = dtfcn::server::StreamInput::Create(message.config(), kModelJoints, /*model_rate=*/60,
+                                                        /*max_chunk_frames=*/64);
       if (!created.ok()) {
         if (created.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
         return 0;

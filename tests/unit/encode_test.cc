@@ -1,6 +1,7 @@
 #include "model/encode/encode.h"
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "dtfcn/v1/model.pb.h"
@@ -50,6 +51,26 @@ TEST(ResampleTest, LengthsAndLinearValues) {
   Motion up = ResampleMotion(Ramp(4, 30), 60);
   EXPECT_EQ(up.num_frames, 7);
   EXPECT_FLOAT_EQ(up.at(3, 0, 0), 1.5f);  // halfway between frames 1 and 2
+}
+
+TEST(ResampleTest, UpsamplingIsBoundedAndTheLengthLimitHoldsAtTheModelsRate) {
+  EXPECT_OK(CheckResampling(3, 60));  // exactly kMaxUpsampling
+  EXPECT_OK(CheckResampling(1000, 60));
+  const absl::Status low = CheckResampling(2.9, 60);
+  EXPECT_EQ(low.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(low.message(), "frame rate 2.9 Hz is too low for a model at 60 Hz: at least 3 Hz (a take is upsampled at most 20 times)");
+  // A rate near zero would be an unbounded number of model frames.
+  EXPECT_EQ(CheckResampling(1e-12, 60).code(), absl::StatusCode::kInvalidArgument);
+  for (double bad : {0.0, -60.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    EXPECT_EQ(CheckResampling(bad, 60).code(), absl::StatusCode::kInvalidArgument) << bad;
+  }
+  // 100 frames at 10 Hz are 595 frames at 60 Hz.
+  const Motion m = Ramp(100, 10);
+  EXPECT_OK(CheckResampledLength(m, 60, 595));
+  const absl::Status longer = CheckResampledLength(m, 60, 594);
+  EXPECT_EQ(longer.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(longer.message(), "motion is 595 frames at the model's 60 Hz (100 at 10 Hz), over the limit of 594");
+  EXPECT_EQ(CheckResampledLength(Ramp(100, 1), 60, 1 << 20).code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(ResampleTest, LabelsGoBackToTheCallersRate) {

@@ -151,6 +151,16 @@ TEST(LabelNoiseTest, FlipsExactlyTheFraction) {
   EXPECT_NE(jittered, labels);
 }
 
+TEST(TrainTest, ATrainingRateOverTwentyTimesTheDatasetsIsRefused) {
+  TrainOptions options = Tiny(1);
+  options.frame_rate = 30 * kMaxUpsampling + 1;  // the dataset is at 30 Hz
+  auto result = RunFold(TinyDataset(), options, 0, nullptr);
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(result.status().message().find("the dataset's frame rate 30 Hz is too low for a model at 601 Hz"),
+            std::string::npos)
+      << result.status();
+}
+
 TEST(TrainOptionsTest, NonsenseIsRefusedByField) {
   TrainOptions o;
   o.training.set_learning_rate(-1);
