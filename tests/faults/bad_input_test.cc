@@ -186,9 +186,10 @@ TEST_F(BadInputTest, Segment) {
          "take.bvh:13:18: unexpected text after the frame time");
   Expect("Segment: BVH declaring 99999999999 frames", Segment(Bvh(one_joint + "Frames: 99999999999\nFrame Time: 0.01\n")),
          StatusCode::RESOURCE_EXHAUSTED, "take.bvh:12");
-  // Resampled to the model's 60 Hz, this take would be 10^14 frames (it crashed the server with bad_alloc).
-  Expect("Segment: BVH with `Frame Time: 1e12`", Segment(Bvh(one_joint + "Frames: 2\nFrame Time: 1e12\n0 0 0\n0 1 0\n")),
-         StatusCode::INVALID_ARGUMENT, "frame rate 1e-12 Hz is too low for a model at 60 Hz");
+  // Resampled to the model's 60 Hz, this take would be 6e13 frames (it crashed the server with bad_alloc).
+  Expect("Segment: BVH with `Frame Time: 1e12`",
+         Segment(Bvh(one_joint + "Frames: 2\nFrame Time: 1e12\n0 0 0\n0 1 0\n")), StatusCode::INVALID_ARGUMENT,
+         "frame rate 1e-12 Hz is too low for a model at 60 Hz");
   Expect("Segment: BVH of another skeleton (Boxing_Toes.bvh)",
          [&] {
            v1::SegmentRequest b = Bvh(*ReadFile(DTFCN_CMU_BVH("Boxing_Toes.bvh")));

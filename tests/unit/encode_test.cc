@@ -58,7 +58,8 @@ TEST(ResampleTest, UpsamplingIsBoundedAndTheLengthLimitHoldsAtTheModelsRate) {
   EXPECT_OK(CheckResampling(1000, 60));
   const absl::Status low = CheckResampling(2.9, 60);
   EXPECT_EQ(low.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(low.message(), "frame rate 2.9 Hz is too low for a model at 60 Hz: at least 3 Hz (a take is upsampled at most 20 times)");
+  EXPECT_EQ(low.message(),
+            "frame rate 2.9 Hz is too low for a model at 60 Hz: at least 3 Hz (a take is upsampled at most 20 times)");
   // A rate near zero would be an unbounded number of model frames.
   EXPECT_EQ(CheckResampling(1e-12, 60).code(), absl::StatusCode::kInvalidArgument);
   for (double bad : {0.0, -60.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
