@@ -75,11 +75,6 @@ absl::Status CheckResampling(double from_rate, double to_rate) {
                                                    " Hz: at least ", to_rate / kMaxUpsampling,
                                                    " Hz (a take is upsampled at most ", kMaxUpsampling, " times)"));
   }
-  if (from_rate > to_rate * kMaxDownsampling) {
-    return absl::InvalidArgumentError(absl::StrCat("frame rate ", from_rate, " Hz is too high for a model at ", to_rate,
-                                                   " Hz: at most ", to_rate * kMaxDownsampling,
-                                                   " Hz (a take is downsampled at most ", kMaxDownsampling, " times)"));
-  }
   return absl::OkStatus();
 }
 

@@ -43,14 +43,9 @@ bool SameFrameRate(double a, double b);
 // source frame becomes up to that many model frames, so a rate near zero
 // would ask for an unbounded number of them.
 inline constexpr double kMaxUpsampling = 20;
-// ... and downsampled at most this many times: a stream keeps the source
-// frames between two model frames, so an absurd rate would let one session
-// buffer without bound. 100x is 6 kHz for a 60 Hz model.
-inline constexpr double kMaxDownsampling = 100;
-// INVALID_ARGUMENT unless `from_rate` is a positive number within
-// [`to_rate` / kMaxUpsampling, `to_rate` * kMaxDownsampling]. Every caller of
-// the resampling below checks it first for a rate that came from outside (a
-// request, a stream, a dataset).
+// INVALID_ARGUMENT unless `from_rate` is a positive number and at least
+// `to_rate` / kMaxUpsampling. Every caller of the resampling below checks it
+// first for a rate that came from outside (a request, a stream, a dataset).
 absl::Status CheckResampling(double from_rate, double to_rate);
 // CheckResampling, then RESOURCE_EXHAUSTED if the take is more than
 // `max_frames` frames at `to_rate`: the forward pass runs at the model's

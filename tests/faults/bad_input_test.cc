@@ -235,9 +235,6 @@ TEST_F(BadInputTest, StreamSegment) {
   c.mutable_config()->set_frame_rate(1);
   Expect("StreamSegment: frame_rate 1 Hz for a 60 Hz model", Stream({c}), StatusCode::INVALID_ARGUMENT,
          "config.frame_rate: frame rate 1 Hz is too low for a model at 60 Hz: at least 3 Hz");
-  c.mutable_config()->set_frame_rate(1e9);
-  Expect("StreamSegment: frame_rate 1e9 Hz for a 60 Hz model", Stream({c}), StatusCode::INVALID_ARGUMENT,
-         "config.frame_rate: frame rate 1e+09 Hz is too high for a model at 60 Hz: at most 6000 Hz");
   Expect("StreamSegment: a second config", Stream({Config(), Chunk(0, 4), Config()}), StatusCode::INVALID_ARGUMENT,
          "config");
   Expect("StreamSegment: chunk out of order (gap)", Stream({Config(), Chunk(0, 4), Chunk(8, 4)}),

@@ -53,20 +53,15 @@ TEST(ResampleTest, LengthsAndLinearValues) {
   EXPECT_FLOAT_EQ(up.at(3, 0, 0), 1.5f);  // halfway between frames 1 and 2
 }
 
-TEST(ResampleTest, TheRateRatioIsBoundedAndTheLengthLimitHoldsAtTheModelsRate) {
+TEST(ResampleTest, UpsamplingIsBoundedAndTheLengthLimitHoldsAtTheModelsRate) {
   EXPECT_OK(CheckResampling(3, 60));  // exactly kMaxUpsampling
+  EXPECT_OK(CheckResampling(1000, 60));
   const absl::Status low = CheckResampling(2.9, 60);
   EXPECT_EQ(low.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(low.message(),
             "frame rate 2.9 Hz is too low for a model at 60 Hz: at least 3 Hz (a take is upsampled at most 20 times)");
   // A rate near zero would be an unbounded number of model frames.
   EXPECT_EQ(CheckResampling(1e-12, 60).code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_OK(CheckResampling(6000, 60));  // exactly kMaxDownsampling
-  const absl::Status high = CheckResampling(6001, 60);
-  EXPECT_EQ(high.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(high.message(),
-            "frame rate 6001 Hz is too high for a model at 60 Hz: at most 6000 Hz (a take is downsampled at most 100 "
-            "times)");
   for (double bad : {0.0, -60.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
     EXPECT_EQ(CheckResampling(bad, 60).code(), absl::StatusCode::kInvalidArgument) << bad;
   }
