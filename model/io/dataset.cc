@@ -101,6 +101,9 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
     seq.labels_path = (fs::path(dir) / entry.labels()).string();
     seq.name = fs::path(entry.motion()).stem().string();
     ASSIGN_OR_RETURN(seq.motion, ReadMotionFromBvhFile(seq.motion_path));
+    if (absl::Status s = ValidateMotion(seq.motion); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
+    }
     if (std::abs(seq.motion.frame_rate - dataset.frame_rate) > 1e-3 * dataset.frame_rate) {
       return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": frame rate ",
                                                      seq.motion.frame_rate,

@@ -1,6 +1,7 @@
 #include "model/io/motion.h"
 
 #include <cmath>
+#include <string>
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
@@ -44,14 +45,16 @@ absl::Status ValidateMotion(const Motion& motion) {
         " frames x ", motion.num_joints(), " joints x 3 needs ", expected));
   }
   for (size_t i = 0; i < motion.positions.size(); ++i) {
-    if (!std::isfinite(motion.positions[i])) {
-      const int64_t per_frame = int64_t{motion.num_joints()} * 3;
-      const int64_t t = static_cast<int64_t>(i) / per_frame;
-      const int j = static_cast<int>((static_cast<int64_t>(i) % per_frame) / 3);
-      return absl::InvalidArgumentError(
-          absl::StrCat("non-finite position (", motion.positions[i], ") at frame ", t,
-                       ", joint '", motion.joint_names[j], "', axis ", absl::string_view(&"XYZ"[i % 3], 1)));
-    }
+    const float v = motion.positions[i];
+    if (std::isfinite(v) && std::abs(v) <= kMaxCoordinate) continue;
+    const int64_t per_frame = int64_t{motion.num_joints()} * 3;
+    const int64_t t = static_cast<int64_t>(i) / per_frame;
+    const int j = static_cast<int>((static_cast<int64_t>(i) % per_frame) / 3);
+    const std::string where = absl::StrCat(" at frame ", t, ", joint '", motion.joint_names[j], "', axis ",
+                                           absl::string_view(&"XYZ"[i % 3], 1));
+    if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("non-finite position (", v, ")", where));
+    return absl::InvalidArgumentError(
+        absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate, " (no capture volume is that large)"));
   }
   return absl::OkStatus();
 }

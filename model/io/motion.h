@@ -28,8 +28,14 @@ struct Motion {
   int FindJoint(const std::string& name) const;
 };
 
-// Checks sizes, frame rate, finite values and unique non-empty joint names.
-// The message names the first offending joint, frame or field.
+// Largest coordinate accepted, in the take's own units: 10 km even in
+// millimetres. Beyond it no capture volume is meant, and the features (which
+// subtract and rotate positions in float) would overflow to infinity.
+inline constexpr float kMaxCoordinate = 1e7f;
+
+// Checks sizes, frame rate, finite values within ±kMaxCoordinate and unique
+// non-empty joint names. The message names the first offending joint, frame
+// or field.
 absl::Status ValidateMotion(const Motion& motion);
 
 }  // namespace dtfcn

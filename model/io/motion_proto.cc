@@ -19,7 +19,11 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimi
     ASSIGN_OR_RETURN(BvhClip clip, ParseBvh(proto.bvh(), name, options));
     // A skeleton-only file parses; there is nothing to segment in it.
     if (clip.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(name, ": the BVH has no frame rows"));
-    return ForwardKinematics(clip);
+    ASSIGN_OR_RETURN(Motion motion, ForwardKinematics(clip));
+    if (absl::Status s = ValidateMotion(motion); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": ", s.message()));
+    }
+    return motion;
   }
   Motion motion;
   motion.joint_names.assign(proto.joint_names().begin(), proto.joint_names().end());

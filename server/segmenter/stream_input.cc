@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "model/encode/encode.h"
+#include "model/io/motion.h"
 
 namespace dtfcn::server {
 
@@ -50,10 +51,11 @@ absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>
     return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ", max_chunk_frames_));
   }
   for (int i = 0; i < chunk.positions_size(); ++i) {
-    if (!std::isfinite(chunk.positions(i))) {
-      return absl::InvalidArgumentError(absl::StrCat("non-finite position in frame ", frames_in_ + i / per_frame,
-                                                     ", joint ", (i % per_frame) / 3));
-    }
+    const float v = chunk.positions(i);
+    if (std::isfinite(v) && std::abs(v) <= kMaxCoordinate) continue;
+    const std::string where = absl::StrCat(" in frame ", frames_in_ + i / per_frame, ", joint ", (i % per_frame) / 3);
+    if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("non-finite position", where));
+    return absl::InvalidArgumentError(absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate));
   }
   pending->reserve(pending->size() + static_cast<size_t>(n) * joint_map_.size() * 3);
   for (int64_t f = 0; f < n; ++f) {

@@ -26,7 +26,8 @@ class StreamInput {
 
   // Checks the chunk and appends its frames, in the model's joint order
   // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a
-  // repeat, a ragged or non-finite chunk; RESOURCE_EXHAUSTED over the limit.
+  // repeat, a ragged chunk or a position that is not finite or beyond
+  // ±kMaxCoordinate; RESOURCE_EXHAUSTED over the limit.
   // Nothing is appended unless the whole chunk is good.
   absl::Status Accept(const v1::FrameChunk& chunk, std::vector<float>* pending);
 

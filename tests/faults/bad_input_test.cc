@@ -203,6 +203,14 @@ TEST_F(BadInputTest, Segment) {
   r.mutable_motion()->set_positions(17, std::numeric_limits<float>::quiet_NaN());
   Expect("Segment: NaN in positions", Segment(r), StatusCode::INVALID_ARGUMENT, "non-finite");
   r = Packed(10);
+  r.mutable_motion()->set_positions(4, 7.3e31f);  // its features would overflow float
+  Expect("Segment: a position of 7.3e31", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "position 7.3e+31 at frame 0, joint 'LHipJoint', axis Y is beyond ±1e+07");
+  Expect("Segment: BVH with a root offset of 1e30",
+         Segment(Bvh("HIERARCHY\nROOT Hips\n{\n OFFSET 1e30 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
+                     " End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n0 0 0\n")),
+         StatusCode::INVALID_ARGUMENT, "take.bvh: position 1e+30 at frame 0, joint 'Hips', axis X is beyond");
+  r = Packed(10);
   r.mutable_motion()->set_joint_names(3, "LeftKnee");
   Expect("Segment: a joint renamed (model joint missing)", Segment(r), StatusCode::INVALID_ARGUMENT, "LeftLeg");
   r = Packed(10);
@@ -248,6 +256,10 @@ TEST_F(BadInputTest, StreamSegment) {
   nan.mutable_frames()->set_positions(100, std::numeric_limits<float>::infinity());
   Expect("StreamSegment: infinite position", Stream({Config(), nan}), StatusCode::INVALID_ARGUMENT,
          "non-finite position in frame 1, joint 2");
+  v1::StreamSegmentRequest far = Chunk(0, 4);
+  far.mutable_frames()->set_positions(100, -2e9f);
+  Expect("StreamSegment: a position of -2e9", Stream({Config(), far}), StatusCode::INVALID_ARGUMENT,
+         "position -2e+09 in frame 1, joint 2 is beyond ±1e+07");
 }
 
 TEST_F(BadInputTest, Trainer) {

@@ -6,8 +6,9 @@
 // mapping, resampling, body-frame features) and the model's frames mapped
 // back to the caller's (ResampleLabels). Refused inputs get INVALID_ARGUMENT
 // or RESOURCE_EXHAUSTED; accepted ones are a well-formed motion (finite
-// positions, [frames, joints, 3], within limits) and a finite motion image
-// of the length the limit allows, every caller frame mapped to a model frame.
+// positions within ±kMaxCoordinate, [frames, joints, 3], within limits) and
+// a finite motion image of the length the limit allows, every caller frame
+// mapped to a model frame.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -42,7 +43,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (joints < 1 || joints > limits.max_joints) std::abort();
   if (static_cast<int64_t>(motion->positions.size()) != motion->num_frames * joints * 3) std::abort();
   for (float v : motion->positions) {
-    if (!std::isfinite(v)) std::abort();
+    if (!std::isfinite(v) || std::abs(v) > dtfcn::kMaxCoordinate) std::abort();
   }
   if (!(motion->frame_rate > 0) || !std::isfinite(motion->frame_rate)) std::abort();
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "dtfcn/v1/segmenter.pb.h"
+#include "model/io/motion.h"
 #include "server/segmenter/stream_input.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -55,7 +56,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (added < 0 || added > 64) std::abort();
     if (pending.size() != before + static_cast<size_t>(added) * kModelJoints.size() * 3) std::abort();
     for (size_t i = before; i < pending.size(); ++i) {
-      if (!std::isfinite(pending[i])) std::abort();
+      if (!std::isfinite(pending[i]) || std::abs(pending[i]) > dtfcn::kMaxCoordinate) std::abort();
     }
   }
   return 0;

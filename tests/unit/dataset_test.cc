@@ -78,6 +78,18 @@ TEST_F(DatasetTest, CorruptRecordingNamesTheFile) {
   EXPECT_NE(dataset.status().message().find("seq_001.bvh:4:1"), std::string::npos) << dataset.status();
 }
 
+TEST_F(DatasetTest, APositionBeyondAnyCaptureVolumeNamesTheFileFrameAndJoint) {
+  std::string bvh = *ReadFile(Path("seq_001.bvh"));
+  const size_t first_row = bvh.find('\n', bvh.find("Frame Time:")) + 1;
+  bvh.replace(first_row, bvh.find(' ', first_row) - first_row, "1e30");  // the root's X position in frame 0
+  Write("seq_001.bvh", bvh);
+  auto dataset = LoadDataset(dir_.string());
+  EXPECT_EQ(dataset.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(dataset.status().message().find("seq_001.bvh: position 1e+30 at frame 0, joint 'Hips', axis X is beyond"),
+            std::string::npos)
+      << dataset.status();
+}
+
 TEST_F(DatasetTest, ManifestProblems) {
   Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"sequences\": "
                          "[{\"motion\": \"../etc/passwd\", \"labels\": \"x.frames\"}]}");
