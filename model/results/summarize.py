@@ -117,12 +117,13 @@ def fig3():
         if cv is None:
             continue
         rows.append((w, params(w), w ** 5, get(cv["mean_train"], "frame_accuracy"),
-                     get(cv["mean_test"], "frame_accuracy"), get(cv["std_test"], "frame_accuracy")))
+                     get(cv["mean_test"], "frame_accuracy"), get(cv["std_test"], "frame_accuracy"),
+                     get(cv["mean_test"], "edit_score"), get(cv["mean_test"], "f1_at_50")))
     if not rows:
         return
     csv = os.path.join(HERE, "fig3.csv")
     with open(csv, "w") as f:
-        f.write("w,parameters,receptive_field,train_acc,test_acc,test_std\n")
+        f.write("w,parameters,receptive_field,train_acc,test_acc,test_std,test_edit,test_f1_50\n")
         for r in rows:
             f.write(",".join(str(x) for x in r) + "\n")
     labels = ", ".join(f'"{r[1] / 1000:.0f}k (RF {r[2]})" {r[1]}' for r in rows)
@@ -145,12 +146,13 @@ def fig5():
             cv = load(f"fig5_w{w}_noise{noise}")
             if cv is not None:
                 rows.append((w, w ** 5, noise, get(cv["mean_test"], "frame_accuracy"),
-                             get(cv["std_test"], "frame_accuracy")))
+                             get(cv["std_test"], "frame_accuracy"), get(cv["mean_train"], "frame_accuracy"),
+                             get(cv["mean_test"], "edit_score")))
     if not rows:
         return
     csv = os.path.join(HERE, "fig5.csv")
     with open(csv, "w") as f:
-        f.write("w,receptive_field,noise_percent,test_acc,test_std\n")
+        f.write("w,receptive_field,noise_percent,test_acc,test_std,train_acc,test_edit\n")
         for r in rows:
             f.write(",".join(str(x) for x in r) + "\n")
     curves = []
