@@ -129,10 +129,11 @@ def fig3():
     labels = ", ".join(f'"{r[1] / 1000:.0f}k (RF {r[2]})" {r[1]}' for r in rows)
     plot(f"""
 set output '{os.path.join(HERE, 'fig3.png')}'
-set title 'DTFCN: kernel width w = 2..5 (receptive field w^5)'
+set title 'DTFCN: kernel width w = 2..5 (receptive field w^5), 7-fold CV, 50 epochs'
 set xlabel 'parameters'; set ylabel 'frame accuracy (%)'
-set key bottom right; set grid
-set xtics ({labels}) rotate by -20
+set key bottom left; set grid
+set xtics ({labels})
+set xrange [{rows[0][1] - 40000}:{rows[-1][1] + 40000}]
 set datafile separator ','
 plot '{csv}' skip 1 using 2:4 with linespoints lw 2 title 'train', \\
      '' skip 1 using 2:5:6 with yerrorlines lw 2 title 'test (mean ± std over folds)'
