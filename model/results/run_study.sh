@@ -60,12 +60,14 @@ if [[ $what == fig3 || $what == all ]]; then
 fi
 
 if [[ $what == fig5 || $what == all ]]; then
-  # Fig. 5: label noise 0-80 % for receptive fields 32, 243, 1024 (w = 2, 3, 4);
-  # 3 folds x 30 epochs at 30 Hz with 64 channels to fit the compute budget.
+  # Fig. 5: label noise (frame flips) 0-80 % for receptive fields 32, 243,
+  # 1024 (w = 2, 3, 4); Table 1's 60 Hz and 128 channels, 3 folds x 50 epochs
+  # to fit the compute budget. (A first, smaller attempt at 30 Hz, 64
+  # channels, 30 epochs was under-trained; its results are in fig5_reduced/.)
   for w in 2 3 4; do
     for noise in 0 20 40 60 80; do
-      run fig5_w${w}_noise$noise --arch dtfcn --kernel_width $w --channels 64 --train_fps 30 \
-        --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 3 --epochs 30
+      run fig5_w${w}_noise$noise --arch dtfcn --kernel_width $w \
+        --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 3 --epochs 50
     done
   done
 fi

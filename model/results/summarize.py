@@ -7,6 +7,7 @@ run_study.sh) into the tables and plots of model/README.md:
   folds.csv          every fold of every run
   fig3.csv/fig3.png  kernel width w vs parameters and train/test accuracy
   fig5.csv/fig5.png  label noise vs test accuracy per receptive field
+                     (and the same for the first, reduced attempt in fig5_reduced/)
 
     /usr/bin/python3 model/results/summarize.py    (needs gnuplot for the PNGs)
 Runs that have not finished are left out; nothing is retrained.
@@ -140,18 +141,19 @@ plot '{csv}' skip 1 using 2:4 with linespoints lw 2 title 'train', \\
 """)
 
 
-def fig5():
+def fig5(folder=HERE, run="3-fold CV, 50 epochs"):
+    """Fig. 5 from the fig5_* runs in folder, drawn into that folder."""
     rows = []
     for w in (2, 3, 4):
         for noise in (0, 20, 40, 60, 80):
-            cv = load(f"fig5_w{w}_noise{noise}")
+            cv = load(os.path.join(folder, f"fig5_w{w}_noise{noise}"))
             if cv is not None:
                 rows.append((w, w ** 5, noise, get(cv["mean_test"], "frame_accuracy"),
                              get(cv["std_test"], "frame_accuracy"), get(cv["mean_train"], "frame_accuracy"),
                              get(cv["mean_test"], "edit_score")))
     if not rows:
         return
-    csv = os.path.join(HERE, "fig5.csv")
+    csv = os.path.join(folder, "fig5.csv")
     with open(csv, "w") as f:
         f.write("w,receptive_field,noise_percent,test_acc,test_std,train_acc,test_edit\n")
         for r in rows:
@@ -161,8 +163,8 @@ def fig5():
         curves.append(f"'{csv}' skip 1 using ($1=={w} ? $3 : 1/0):4:5 with yerrorlines lw 2 "
                       f"title 'receptive field {w ** 5} (w={w})'")
     plot(f"""
-set output '{os.path.join(HERE, 'fig5.png')}'
-set title 'DTFCN test accuracy under noisy training labels'
+set output '{os.path.join(folder, 'fig5.png')}'
+set title 'DTFCN under noisy training labels (frame flips), {run}'
 set xlabel 'training labels corrupted (%)'; set ylabel 'test frame accuracy (%)'
 set key bottom left; set grid; set xrange [-5:85]
 set datafile separator ','
@@ -184,4 +186,5 @@ if __name__ == "__main__":
     folds_csv()
     fig3()
     fig5()
+    fig5(os.path.join(HERE, "fig5_reduced"), "first attempt: 30 Hz, 64 channels, 3 folds x 30 epochs")
     print(open(os.path.join(HERE, "table1.md")).read())
