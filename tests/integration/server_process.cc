@@ -23,7 +23,7 @@ ServerProcess::ServerProcess(std::vector<std::string> argv) {
   log_path_ = tmpl;
   pid_ = SpawnProcess(std::move(argv), log_path_);
   const std::regex listening("listening on [0-9.]+:([0-9]+)"), metrics("metrics on [0-9.]+:([0-9]+)");
-  for (int i = 0; i < 600; ++i) {
+  for (int i = 0; i < 1200; ++i) {
     const std::string out = output();
     std::smatch a, b;
     if (std::regex_search(out, a, listening) && std::regex_search(out, b, metrics)) {

@@ -13,8 +13,9 @@ namespace dtfcn::testing {
 
 class ServerProcess {
  public:
-  // argv[0] is the binary. Waits (up to 60 s) for "listening on HOST:PORT"
-  // and "metrics on HOST:PORT" in its standard output.
+  // argv[0] is the binary. Waits up to 120 s for "listening on HOST:PORT" and
+  // "metrics on HOST:PORT" in its output (60 s was once not enough for a
+  // sanitized trainer beside other tests on a loaded two-core CI machine).
   explicit ServerProcess(std::vector<std::string> argv);
   ~ServerProcess();  // SIGKILL if still running
 
