@@ -322,8 +322,12 @@ TEST_F(SegmenterLifecycleTest, TlsAndMutualTls) {
 }
 
 TEST_F(SegmenterLifecycleTest, MemoryDoesNotGrowAcrossReloads) {
-  // Wide enough that a leaked version (about 2 MB of weights) would show.
-  constexpr int kChannels = 192;
+  // Wide enough (1.9 M parameters, 7.5 MB of weights) that leaked versions
+  // stand far above the resident size's swing between reloads, which is
+  // about +-15 MB under the sanitizers' allocator (quarantine) and 3 MB
+  // over 120 reloads without them.
+  constexpr int kChannels = 384;
+  constexpr int kMeasuredReloads = 30;
   Publish(kChannels, 1);
   auto server = Start({"--repository_poll_seconds", "0.05"});
   ASSERT_TRUE(server->started());
@@ -338,11 +342,16 @@ TEST_F(SegmenterLifecycleTest, MemoryDoesNotGrowAcrossReloads) {
   };
   for (uint64_t i = 0; i < 10; ++i) ASSERT_TRUE(reload(100 + i)) << server->output();
   const int64_t warm = server->ResidentBytes();
-  for (uint64_t i = 0; i < 30; ++i) ASSERT_TRUE(reload(200 + i)) << server->output();
+  for (uint64_t i = 0; i < kMeasuredReloads; ++i) ASSERT_TRUE(reload(200 + i)) << server->output();
   const int64_t after = server->ResidentBytes();
   ASSERT_GT(warm, 0);
-  std::cout << "resident after 10 reloads: " << warm / 1e6 << " MB, after 40: " << after / 1e6 << " MB\n";
-  EXPECT_LT(after - warm, 16'000'000) << "30 leaked versions would be about 60 MB";
+  const int64_t version_bytes =
+      testing::TinyCmuModel({.channels = kChannels}).card.architecture().parameter_count() * int64_t{sizeof(float)};
+  std::cout << "resident after 10 reloads: " << warm / 1e6 << " MB, after " << 10 + kMeasuredReloads << ": "
+            << after / 1e6 << " MB; one version's weights: " << version_bytes / 1e6 << " MB\n";
+  // Fails if even a third of the measured reloads kept their weights alive.
+  EXPECT_LT(after - warm, kMeasuredReloads / 3 * version_bytes)
+      << kMeasuredReloads << " leaked versions would be " << kMeasuredReloads * version_bytes / 1e6 << " MB";
   const std::string metrics = testing::HttpGet(server->metrics_port(), "/metrics");
   EXPECT_NE(metrics.find("dtfcn_loaded_versions{model=\"walker\"} 1"), std::string::npos) << metrics;
   stub.reset();  // closes the connection: shutdown need not wait for an idle client
