@@ -39,6 +39,7 @@ TEST(PrometheusScrapeTest, ServiceSeriesArriveInPrometheus) {
       {PROMETHEUS_BINARY, "--config.file=" + (dir / "prometheus" / "prometheus.yml").string(),
        "--storage.tsdb.path=" + (dir / "tsdb").string(), "--web.listen-address=127.0.0.1:" + std::to_string(port)},
       (dir / "prometheus.log").string());
+  ASSERT_GT(prometheus, 0) << "cannot start " << PROMETHEUS_BINARY;
 
   auto query = [&](const std::string& promql) { return testing::HttpGet(port, "/api/v1/query?query=" + promql); };
   std::string build_info, loaded, rules;

@@ -22,6 +22,11 @@ ServerProcess::ServerProcess(std::vector<std::string> argv) {
   ::close(::mkstemp(tmpl));
   log_path_ = tmpl;
   pid_ = SpawnProcess(std::move(argv), log_path_);
+  if (pid_ <= 0) {
+    pid_ = -1;
+    exit_status_ = 127;
+    return;
+  }
   const std::regex listening("listening on [0-9.]+:([0-9]+)"), metrics("metrics on [0-9.]+:([0-9]+)");
   for (int i = 0; i < 1200; ++i) {
     const std::string out = output();
@@ -105,21 +110,27 @@ std::string HttpGet(int port, const std::string& path) {
 }
 
 pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path) {
+  // Everything that allocates happens before fork(): the tests have other
+  // threads, and a child forked while one of them held the allocator's lock
+  // would hang in malloc before it reached execv.
+  std::vector<char*> args;
+  for (std::string& a : argv) args.push_back(a.data());
+  args.push_back(nullptr);
+  const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return -1;
   const pid_t pid = ::fork();
   if (pid == 0) {
-    const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(fd, 1);
+    ::dup2(fd, 1);  // dup2 clears O_CLOEXEC on the copies
     ::dup2(fd, 2);
-    std::vector<char*> args;
-    for (std::string& a : argv) args.push_back(a.data());
-    args.push_back(nullptr);
     ::execv(args[0], args.data());
     _exit(127);
   }
+  ::close(fd);
   return pid;
 }
 
 int WaitProcess(pid_t pid) {
+  if (pid <= 0) return 127;  // never started: waitpid(-1) would reap some other child
   int status = 0;
   ::waitpid(pid, &status, 0);
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);

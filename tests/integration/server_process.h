@@ -44,9 +44,11 @@ class ServerProcess {
 // GET http://127.0.0.1:port/path; empty on failure.
 std::string HttpGet(int port, const std::string& path);
 
-// Starts argv (argv[0] the binary) with stdout and stderr into `log_path`; returns the pid.
+// Starts argv (argv[0] the binary) with stdout and stderr into `log_path`;
+// returns the pid, or -1 if the log cannot be opened or fork fails.
 pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path);
-// Waits for the process: its exit code, or 128 + the signal that ended it.
+// Waits for the process: its exit code, or 128 + the signal that ended it
+// (127 for a pid SpawnProcess did not start).
 int WaitProcess(pid_t pid);
 // A TCP port on 127.0.0.1 that was free a moment ago (for programs that cannot take port 0).
 int FreePort();

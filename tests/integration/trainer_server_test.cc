@@ -300,6 +300,7 @@ TEST_F(TrainerServerTest, FoldsAsSeparateProcessesEqualTheService) {
   // Fold 1 is killed part-way (once its checkpoint shows a few epochs) and run again.
   const fs::path log1 = dir_ / "fold1.log";
   const pid_t victim = Spawn(unit("run-fold", 1), log1);
+  ASSERT_GT(victim, 0);
   for (int i = 0; i < 3000; ++i) {
     const std::string out = ReadFile(log1.string()).value_or("");
     if (out.find("epoch 3/40") != std::string::npos) break;
