@@ -32,7 +32,7 @@ start() {
   shift 2
   "$@" --port 0 --metrics_port 0 >"$log" 2>&1 &
   pids+=($!)
-  for _ in $(seq 1 100); do
+  for _ in $(seq 1 600); do
     grep -q "listening on" "$log" && break
     kill -0 "${pids[-1]}" 2>/dev/null || { cat "$log"; exit 1; }
     sleep 0.1

@@ -19,7 +19,7 @@ start() {
   shift 2
   "$@" --port 0 --metrics_port 0 >"$log" 2>&1 &
   pids+=($!)
-  for _ in $(seq 1 100); do grep -q "listening on" "$log" && break; sleep 0.1; done
+  for _ in $(seq 1 600); do grep -q "listening on" "$log" && break; sleep 0.1; done
   printf -v "${name}_port" '%s' "$(grep -o 'listening on [0-9.]*:[0-9]*' "$log" | grep -o '[0-9]*$')"
 }
 

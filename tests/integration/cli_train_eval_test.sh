@@ -39,7 +39,7 @@ grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err
 "$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
 pid=$!
 trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
-for _ in $(seq 1 100); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
+for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
 port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
 [[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
 cmu=/usr/share/assimp/models/BVH/01_01.bvh

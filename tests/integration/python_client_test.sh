@@ -25,7 +25,7 @@ protoc --proto_path="$work/health_proto" --python_out="$work/py" --grpc_out="$wo
 "$dtfcn" train --data "$work/data" --folds 2 --epochs 1 --channels 8 --out "$work/repo/walker" --quiet >/dev/null
 "$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
 pid=$!
-for _ in $(seq 1 100); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
+for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
 port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
 [[ -n $port ]] || fail "server did not start: $(cat "$work/server.log")"
 

@@ -238,7 +238,7 @@ TEST_F(SegmenterLifecycleTest, IdleStreamsEndWithDeadlineExceeded) {
 
 TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavailable) {
   Publish();
-  auto server = Start({"--drain_seconds", "2"});
+  auto server = Start({"--drain_seconds", "4"});
   ASSERT_TRUE(server->started());
   auto stub = InsecureStub(*server);
   // Two live sessions: one finishes its take during the grace period, one stays open.
@@ -254,7 +254,10 @@ TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavaila
   ASSERT_TRUE(open->Read(&r) && r.has_ready());
 
   ASSERT_EQ(::kill(server->pid(), SIGTERM), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // The server sees the signal within its 200 ms health loop (later on a
+  // loaded machine), says so, and refuses new calls right after.
+  ASSERT_TRUE(server->WaitForOutput("draining for up to")) << server->output();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
   // A new call is refused while draining.
   EXPECT_EQ(SegmentVersion(stub.get(), motion_, 100), -1);
 

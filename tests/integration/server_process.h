@@ -14,8 +14,8 @@ namespace dtfcn::testing {
 class ServerProcess {
  public:
   // argv[0] is the binary. Waits up to 120 s for "listening on HOST:PORT" and
-  // "metrics on HOST:PORT" in its output (60 s was once not enough for a
-  // sanitized trainer beside other tests on a loaded two-core CI machine).
+  // "metrics on HOST:PORT" in its output (generous: sanitized binaries beside
+  // other tests on a loaded two-core CI machine).
   explicit ServerProcess(std::vector<std::string> argv);
   ~ServerProcess();  // SIGKILL if still running
 
@@ -33,6 +33,8 @@ class ServerProcess {
   int WaitForExit(double timeout_seconds);
   // What the process printed so far (stdout and stderr).
   std::string output() const;
+  // Waits until the output contains `text`; false on timeout.
+  bool WaitForOutput(const std::string& text, double timeout_seconds = 30) const;
 
  private:
   pid_t pid_ = -1;
