@@ -177,17 +177,32 @@ TEST_F(SegmenterFaultsTest, StreamResumesAcrossAServerRestartWithTheSameSegments
   const std::vector<std::string> reference = SegmentLines(*ReadFile(reference_log.string()));
   ASSERT_GT(reference.size(), 3u) << *ReadFile(reference_log.string());
 
-  // 2752 frames at 800 frames/s: 3.4 s; the server dies after 1.2 s and is back 1 s later.
+  // 2752 frames at 800 frames/s: 3.4 s. The server dies once 1000 frames of
+  // this stream have final labels (mid-take, however slowly the CLI started)
+  // and is back 1 s later.
+  const std::string final_labels = "dtfcn_frames_segmented_total{model=\"walker\"}";
+  const double before = Metric(*server, final_labels);
   const fs::path log = dir_ / "stream.log";
   const pid_t cli = Cli({"stream", take, "--rate", "800", "--chunk_frames", "8", "--server", address}, log);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  for (int i = 0; i < 3000 && Metric(*server, final_labels) < before + 1000; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const double labelled = Metric(*server, final_labels) - before;
+  ASSERT_GE(labelled, 1000) << "the stream never got going";
+  ASSERT_LT(labelled, 2752) << "the stream ended before the kill";
   ASSERT_EQ(server->Stop(SIGKILL), 128 + SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(1));
   server = Start(port);
   ASSERT_EQ(testing::WaitProcess(cli), 0) << *ReadFile(log.string());
   const std::string output = *ReadFile(log.string());
   EXPECT_NE(output.find("stream: connection lost"), std::string::npos) << output;
-  EXPECT_NE(output.find("stream: resuming at frame"), std::string::npos) << output;
+  // At the file's 120.0048 Hz no frame after the first lies on the 60 Hz
+  // model's resampling grid, so the new stream starts again at frame 0 and
+  // the CLI drops the labels it already has.
+  std::smatch resumed;
+  ASSERT_TRUE(std::regex_search(output, resumed, std::regex(R"(resuming at frame 0 \(([0-9]+) frames have final)")))
+      << output;
+  EXPECT_GE(std::stoi(resumed[1]), 1000) << "the resumed CLI knew the labels it had: " << output;
   EXPECT_NE(output.find("2752 frames sent at 800.0 frames/s, 2752 final labels"), std::string::npos) << output;
   EXPECT_EQ(SegmentLines(output), reference) << output;
   EXPECT_EQ(server->Stop(SIGTERM), 0);
