@@ -18,10 +18,15 @@ std::string Progress(const v1::Job& job) {
 }
 
 absl::Status Watch(const client::TrainerClient& trainer, const std::string& id, std::ostream& out) {
-  ASSIGN_OR_RETURN(v1::Job job, trainer.Watch(id, [&](const v1::JobEvent& e) {
+  absl::StatusOr<v1::Job> watched = trainer.Watch(id, [&](const v1::JobEvent& e) {
     if (!e.message().empty()) out << e.message() << "\n";
     out.flush();
-  }));
+  });
+  if (absl::IsUnavailable(watched.status())) {  // the trainer stopped or went away: the job is not lost
+    return absl::UnavailableError(absl::StrCat("job ", id, ": ", watched.status().message(),
+                                               "; follow it again with: dtfcn train watch ", id));
+  }
+  ASSIGN_OR_RETURN(v1::Job job, std::move(watched));
   if (job.cross_validation().folds_size() > 0) out << "\n" << FormatCrossValidation(job.cross_validation());
   switch (job.state()) {
     case v1::Job::SUCCEEDED:

@@ -2,6 +2,7 @@
 
 #include <thread>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "model/util/file_util.h"
@@ -57,7 +58,8 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> Connect(const ConnectOptions& o) 
 absl::Status FromGrpc(const grpc::Status& status, const ConnectOptions& options, absl::string_view service) {
   if (status.ok()) return absl::OkStatus();
   std::string hint;
-  if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
+  if (status.error_code() == grpc::StatusCode::UNAVAILABLE &&
+      !absl::StrContains(status.error_message(), "shutting down")) {  // not a service that said it is stopping
     hint = absl::StrCat(" (is ", service, " running at ", options.target, "? see --help for the address flag)");
   } else if (status.error_code() == grpc::StatusCode::UNAUTHENTICATED) {
     hint = " (pass the trainer's token with --token_file)";

@@ -35,8 +35,9 @@ spec:
           ports:
             - {name: grpc, containerPort: 8500}
             - {name: metrics, containerPort: 9090}
-          # Ready only when a model is loaded (the Segmenter service's health);
-          # alive as long as the gRPC server answers at all.
+          # Ready only when a model is loaded and the server is not draining
+          # (health of dtfcn.v1.Segmenter); alive ("") while the process runs,
+          # model or not, so an empty repository never restarts the pod.
           startupProbe:
             grpc: {port: 8500}
             periodSeconds: 2

@@ -44,7 +44,7 @@ int64_t Dataset::num_frames() const {
 }
 
 absl::StatusOr<dtfcn::v1::DatasetManifest> ReadManifest(const std::string& dir) {
-  if (!fs::is_directory(dir)) return absl::NotFoundError(absl::StrCat("no dataset folder ", dir));
+  if (std::error_code ec; !fs::is_directory(dir, ec)) return absl::NotFoundError(absl::StrCat("no dataset folder ", dir));
   const std::string path = (fs::path(dir) / kManifestFileName).string();
   ASSIGN_OR_RETURN(std::string json, ReadFile(path, int64_t{64} << 20));
   return ParseManifest(json, path);

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <mutex>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -34,6 +35,20 @@ Tensor PadTime(const Tensor& x, Context c) {
 }
 
 Tensor ApplyMask(const Tensor& x, const Tensor& mask) { return mask.defined() ? x * mask : x; }
+
+// The generator dropout draws from on this thread (ScopedDropoutGenerator),
+// or null for LibTorch's global one.
+thread_local at::Generator* dropout_generator = nullptr;
+
+// Inverted dropout as torch::dropout, drawn from this thread's generator, so
+// that concurrent training jobs each see their own reproducible masks.
+Tensor Dropout(const Tensor& x, double p, bool training) {
+  if (!training || p <= 0) return x;
+  at::Generator generator =
+      dropout_generator != nullptr ? *dropout_generator : at::detail::getDefaultCPUGenerator();
+  Tensor keep = torch::empty_like(x).bernoulli_(1 - p, generator);
+  return x * keep / (1 - p);
+}
 
 // relu(x) / (max over channels of relu(x) + 1e-5), per frame (Lea et al. 2017).
 Tensor NormalizedRelu(const Tensor& x) {
@@ -84,7 +99,7 @@ class DtfcnImpl : public torch::nn::Module {
     Tensor h = spatial_(first_symmetric_ ? x : PadTime(x, SameContext(w_, 1)));
     h = ApplyMask(torch::relu(h.squeeze(2)), mask);
     for (size_t l = 0; l < temporal_.size(); ++l) {
-      if (dropout_ > 0) h = torch::dropout(h, dropout_, is_training());
+      h = Dropout(h, dropout_, is_training());
       h = temporal_[l](h);
       h = l + 1 == temporal_.size() ? NormalizedRelu(h) : torch::relu(h);
       h = ApplyMask(h, mask);
@@ -131,7 +146,7 @@ class EdTcnImpl : public torch::nn::Module {
     }
     Tensor mask2 = F::max_pool1d(mask, F::MaxPool1dFuncOptions(2));
     Tensor mask4 = F::max_pool1d(mask2, F::MaxPool1dFuncOptions(2));
-    auto drop = [&](const Tensor& v) { return dropout_ > 0 ? torch::dropout(v, dropout_, is_training()) : v; };
+    auto drop = [&](const Tensor& v) { return Dropout(v, dropout_, is_training()); };
     h = drop(NormalizedRelu(enc1_(h)) * mask);
     h = F::max_pool1d(h, F::MaxPool1dFuncOptions(2));
     h = drop(NormalizedRelu(enc2_(h)) * mask2);
@@ -220,7 +235,7 @@ class TdnnImpl : public torch::nn::Module {
     Tensor h = x.reshape({n, -1, t});
     for (auto& layer : layers_) {
       h = ApplyMask(torch::relu(layer(h)), mask);
-      if (dropout_ > 0) h = torch::dropout(h, dropout_, is_training());
+      h = Dropout(h, dropout_, is_training());
     }
     return out_(h);
   }
@@ -233,6 +248,29 @@ class TdnnImpl : public torch::nn::Module {
 TORCH_MODULE(Tdnn);
 
 // ------------------------------------------------------------------ LSTM
+
+// Lends `generator`'s state to LibTorch's global generator for the lifetime
+// of the section, under the global generator's lock, and takes it back.
+class GlobalGeneratorSection {
+ public:
+  explicit GlobalGeneratorSection(at::Generator* generator) : lock_(GlobalGeneratorMutex()), generator_(generator) {
+    at::Generator global = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> state_lock(global.mutex());
+    saved_ = global.get_state();
+    global.set_state(generator_->get_state());
+  }
+  ~GlobalGeneratorSection() {
+    at::Generator global = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> state_lock(global.mutex());
+    generator_->set_state(global.get_state());
+    global.set_state(saved_);
+  }
+
+ private:
+  std::lock_guard<std::mutex> lock_;
+  at::Generator* generator_;
+  Tensor saved_;
+};
 
 class LstmNetImpl : public torch::nn::Module {
  public:
@@ -254,7 +292,12 @@ class LstmNetImpl : public torch::nn::Module {
     // Packing keeps the padding out of the recurrence (both directions).
     auto packed = torch::nn::utils::rnn::pack_padded_sequence(seq, lengths, /*batch_first=*/true,
                                                               /*enforce_sorted=*/false);
+    // LibTorch's LSTM draws its between-layer dropout from the global
+    // generator: while it does, that generator holds this thread's state.
+    std::optional<GlobalGeneratorSection> section;
+    if (is_training() && lstm_->options.dropout() > 0 && dropout_generator != nullptr) section.emplace(dropout_generator);
     auto [output, state] = lstm_->forward_with_packed_input(packed);
+    section.reset();
     Tensor h = std::get<0>(torch::nn::utils::rnn::pad_packed_sequence(output, /*batch_first=*/true,
                                                                       /*padding_value=*/0.0, t));
     return out_(h).transpose(1, 2);  // [N, K, T]
@@ -413,9 +456,21 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
     if (name == "lstm") return std::make_unique<TorchNetwork<LstmNet>>(config);
   } catch (const c10::Error& e) {
     return absl::InvalidArgumentError(absl::StrCat("cannot build ", config.name(), ": ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {  // bad_alloc for absurd sizes
+    return absl::ResourceExhaustedError(absl::StrCat("cannot build ", config.name(), ": ", e.what()));
   }
   return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", config.name(), "'"));
 }
+
+std::mutex& GlobalGeneratorMutex() {
+  static std::mutex* mu = new std::mutex;
+  return *mu;
+}
+
+ScopedDropoutGenerator::ScopedDropoutGenerator(at::Generator* generator) : previous_(dropout_generator) {
+  dropout_generator = generator;
+}
+ScopedDropoutGenerator::~ScopedDropoutGenerator() { dropout_generator = previous_; }
 
 void SetIntraOpThreads(int threads) {
   threads = std::max(threads, 1);

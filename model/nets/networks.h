@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,7 @@
 
 namespace at {
 class Tensor;
+struct Generator;
 }
 namespace torch::nn {
 class Module;
@@ -65,6 +67,24 @@ class Network {
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config);
 
 int64_t CountParameters(Network& network);
+
+// Guards LibTorch's global random generator where code seeds it and draws
+// from it in one piece (weight initialisation under a seed).
+std::mutex& GlobalGeneratorMutex();
+
+// While one lives, dropout in this thread's Forward() calls draws from
+// `generator` instead of LibTorch's global generator, so that each training
+// job owns its random stream and concurrent jobs stay reproducible.
+class ScopedDropoutGenerator {
+ public:
+  explicit ScopedDropoutGenerator(at::Generator* generator);
+  ~ScopedDropoutGenerator();
+  ScopedDropoutGenerator(const ScopedDropoutGenerator&) = delete;
+  ScopedDropoutGenerator& operator=(const ScopedDropoutGenerator&) = delete;
+
+ private:
+  at::Generator* previous_;
+};
 
 // Threads per forward pass for this process: LibTorch's intra-op pool and,
 // if it is OpenBLAS, the BLAS (which LibTorch leaves at all cores).

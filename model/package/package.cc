@@ -96,6 +96,8 @@ absl::Status SavePackage(const std::string& dir, const ModelBundle& bundle) {
     archive.save_to(weights);
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("cannot serialise weights: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("cannot serialise weights: ", e.what()));
   }
   RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / kWeightsFile).string(), weights.str()));
   CrashPoint("package.weights_saved");
@@ -125,6 +127,8 @@ absl::StatusOr<ModelBundle> LoadPackage(const std::string& dir) {
     return absl::InvalidArgumentError(absl::StrCat(weights_path, " does not match the model card's ",
                                                    bundle.card.architecture().name(),
                                                    " architecture: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat(weights_path, " cannot be read: ", e.what()));
   }
   // Module::load replaces tensors without checking shapes: compare them.
   for (const auto& [name, shape] : ParameterShapes(module)) {
@@ -145,12 +149,10 @@ absl::StatusOr<ModelBundle> LoadPackage(const std::string& dir) {
 
 std::vector<int64_t> ListVersions(const std::string& model_dir) {
   std::vector<int64_t> versions;
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(model_dir, ec)) {
+  for (const std::string& name : SubfolderNames(model_dir)) {
     int64_t v = 0;
-    const std::string name = entry.path().filename().string();
-    if (entry.is_directory() && !name.empty() && name.find_first_not_of("0123456789") == std::string::npos &&
-        absl::SimpleAtoi(name, &v) && v > 0) {
+    if (!name.empty() && name.find_first_not_of("0123456789") == std::string::npos && absl::SimpleAtoi(name, &v) &&
+        v > 0) {
       versions.push_back(v);
     }
   }

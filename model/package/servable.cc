@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -31,6 +32,7 @@ absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& im
                                                    bundle_.card.joint_names_size()));
   }
   try {
+    ThrowPoint("servable.forward");
     torch::InferenceMode guard;
     // from_blob does not copy; the image outlives the forward pass.
     torch::Tensor x = torch::from_blob(const_cast<float*>(image.data.data()),
@@ -41,6 +43,8 @@ absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& im
     return std::vector<float>(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("forward pass failed: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {  // bad_alloc and the like: this call fails, the server goes on
+    return absl::InternalError(absl::StrCat("forward pass failed: ", e.what()));
   }
 }
 

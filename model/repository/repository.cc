@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/time/time.h"
+#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -118,7 +119,7 @@ ModelRepository::ModelRepository(RepositoryOptions options) : options_(std::move
 
 absl::StatusOr<std::unique_ptr<ModelRepository>> ModelRepository::Create(RepositoryOptions options) {
   if (options.base_path.empty()) return absl::InvalidArgumentError("model repository path is empty");
-  if (!fs::is_directory(options.base_path)) {
+  if (std::error_code ec; !fs::is_directory(options.base_path, ec)) {
     return absl::NotFoundError(absl::StrCat("model repository ", options.base_path, " does not exist"));
   }
   if (!options.loader) options.loader = LoadServedVersion;
@@ -156,10 +157,9 @@ absl::Status ModelRepository::PollOnce() {
     return absl::NotFoundError(absl::StrCat("model repository ", options_.base_path, " does not exist"));
   }
   std::map<std::string, std::vector<int64_t>> on_disk;
-  for (const auto& entry : fs::directory_iterator(base, ec)) {
-    const std::string name = entry.path().filename().string();
-    if (!entry.is_directory() || name.empty() || name[0] == '.') continue;
-    on_disk[name] = ListVersions(entry.path().string());
+  for (const std::string& name : SubfolderNames(base.string())) {
+    if (name.empty() || name[0] == '.') continue;
+    on_disk[name] = ListVersions((base / name).string());
   }
 
   for (const auto& [name, versions] : on_disk) {

@@ -106,7 +106,7 @@ class ModelRepository {
   };
 
   RepositoryOptions options_;
-  absl::Mutex poll_mu_;  // serialises PollOnce (poller thread vs. tests)
+  absl::Mutex poll_mu_ ABSL_ACQUIRED_BEFORE(mu_);  // serialises PollOnce (poller thread vs. tests)
   mutable absl::Mutex mu_;  // guards models_ and stop_
   std::map<std::string, std::map<int64_t, VersionEntry>> models_ ABSL_GUARDED_BY(mu_);
   bool stop_ ABSL_GUARDED_BY(mu_) = false;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -165,14 +166,14 @@ int64_t StreamSession::TakeFinal(std::vector<int>* labels, std::vector<float>* c
   return first;
 }
 
-int64_t StreamSession::Provisional(std::vector<int>* labels, std::vector<float>* confidence) const {
+absl::StatusOr<int64_t> StreamSession::Provisional(std::vector<int>* labels, std::vector<float>* confidence) const {
   labels->clear();
   confidence->clear();
   if (finished_ || caller_final_ == input_frames_) return caller_final_;
   StreamSession ended(*this);
   ended.Finish();
   StreamSession* one[] = {&ended};
-  AdvanceSessions(one);
+  RETURN_IF_ERROR(AdvanceSessions(one));
   std::vector<int> all_labels;
   std::vector<float> all_confidence;
   const int64_t first = ended.TakeFinal(&all_labels, &all_confidence);
@@ -191,83 +192,90 @@ int64_t StreamSession::buffered_floats() const {
   return n;
 }
 
-void AdvanceSessions(std::span<StreamSession* const> sessions) {
-  if (sessions.empty()) return;
-  const StreamingModel& model = sessions.front()->model();
-  const auto& layers = model.layers();
-  torch::InferenceMode guard;
-  struct Job {
-    StreamSession* session;
-    int64_t column;
-  };
-  std::vector<Job> jobs;
-  std::vector<float> gathered;
-  for (size_t l = 0; l < layers.size(); ++l) {
-    const StreamingModel::Layer& layer = layers[l];
-    const ConvGeometry& g = layer.geometry;
-    const int64_t in_dim = layer.in_dim;
-    jobs.clear();
-    gathered.clear();
-    for (StreamSession* s : sessions) {
-      StreamSession::LayerState& st = s->layers_[l];
-      while (true) {
-        const int64_t c = st.next;
-        const bool ready = st.complete ? c < st.received : c + g.after < st.received;
-        if (!ready) break;
-        for (int64_t i = 0; i < g.width; ++i) {
-          const int64_t src = c - g.before + i * g.dilation;
-          if (src < 0 || src >= st.received) {
-            gathered.insert(gathered.end(), in_dim, 0.0f);  // the zero padding
+absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
+  if (sessions.empty()) return absl::OkStatus();
+  // c10::Error, bad_alloc, ...: the step's sessions are lost, not the process.
+  try {
+    ThrowPoint("stream.step");
+    const StreamingModel& model = sessions.front()->model();
+    const auto& layers = model.layers();
+    torch::InferenceMode guard;
+    struct Job {
+      StreamSession* session;
+      int64_t column;
+    };
+    std::vector<Job> jobs;
+    std::vector<float> gathered;
+    for (size_t l = 0; l < layers.size(); ++l) {
+      const StreamingModel::Layer& layer = layers[l];
+      const ConvGeometry& g = layer.geometry;
+      const int64_t in_dim = layer.in_dim;
+      jobs.clear();
+      gathered.clear();
+      for (StreamSession* s : sessions) {
+        StreamSession::LayerState& st = s->layers_[l];
+        while (true) {
+          const int64_t c = st.next;
+          const bool ready = st.complete ? c < st.received : c + g.after < st.received;
+          if (!ready) break;
+          for (int64_t i = 0; i < g.width; ++i) {
+            const int64_t src = c - g.before + i * g.dilation;
+            if (src < 0 || src >= st.received) {
+              gathered.insert(gathered.end(), in_dim, 0.0f);  // the zero padding
+            } else {
+              const float* col = st.inputs.data() + (src - st.base) * in_dim;
+              gathered.insert(gathered.end(), col, col + in_dim);
+            }
+          }
+          jobs.push_back({s, c});
+          ++st.next;
+        }
+      }
+      if (!jobs.empty()) {
+        const int64_t rows = static_cast<int64_t>(jobs.size());
+        torch::Tensor x = torch::from_blob(gathered.data(), {rows, g.width * in_dim}, torch::kFloat32);
+        torch::Tensor y = torch::addmm(layer.bias, x, layer.weight);  // [rows, out_dim]
+        switch (layer.activation) {
+          case Activation::kRelu: y = torch::relu(y); break;
+          case Activation::kNormalizedRelu: {
+            torch::Tensor r = torch::relu(y);
+            y = r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
+            break;
+          }
+          case Activation::kSoftmax: y = torch::softmax(y, 1); break;
+        }
+        y = y.contiguous();
+        const float* out = y.data_ptr<float>();
+        for (int64_t r = 0; r < rows; ++r) {
+          StreamSession* s = jobs[r].session;
+          const float* row = out + r * layer.out_dim;
+          if (l + 1 < layers.size()) {
+            StreamSession::LayerState& next = s->layers_[l + 1];
+            next.inputs.insert(next.inputs.end(), row, row + layer.out_dim);
+            ++next.received;
           } else {
-            const float* col = st.inputs.data() + (src - st.base) * in_dim;
-            gathered.insert(gathered.end(), col, col + in_dim);
+            s->probs_.insert(s->probs_.end(), row, row + layer.out_dim);
+            ++s->model_final_;
           }
         }
-        jobs.push_back({s, c});
-        ++st.next;
       }
-    }
-    if (!jobs.empty()) {
-      const int64_t rows = static_cast<int64_t>(jobs.size());
-      torch::Tensor x = torch::from_blob(gathered.data(), {rows, g.width * in_dim}, torch::kFloat32);
-      torch::Tensor y = torch::addmm(layer.bias, x, layer.weight);  // [rows, out_dim]
-      switch (layer.activation) {
-        case Activation::kRelu: y = torch::relu(y); break;
-        case Activation::kNormalizedRelu: {
-          torch::Tensor r = torch::relu(y);
-          y = r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
-          break;
-        }
-        case Activation::kSoftmax: y = torch::softmax(y, 1); break;
-      }
-      y = y.contiguous();
-      const float* out = y.data_ptr<float>();
-      for (int64_t r = 0; r < rows; ++r) {
-        StreamSession* s = jobs[r].session;
-        const float* row = out + r * layer.out_dim;
-        if (l + 1 < layers.size()) {
-          StreamSession::LayerState& next = s->layers_[l + 1];
-          next.inputs.insert(next.inputs.end(), row, row + layer.out_dim);
-          ++next.received;
-        } else {
-          s->probs_.insert(s->probs_.end(), row, row + layer.out_dim);
-          ++s->model_final_;
+      // Completion flows down the layers; old columns are dropped.
+      for (StreamSession* s : sessions) {
+        StreamSession::LayerState& st = s->layers_[l];
+        if (l + 1 < layers.size() && st.complete && st.next == st.received) s->layers_[l + 1].complete = true;
+        const int64_t needed_from = st.next - g.before;
+        const int64_t drop = std::min(needed_from, st.received) - st.base;
+        if (drop > 0 && drop * 2 >= st.received - st.base) {
+          st.inputs.erase(st.inputs.begin(), st.inputs.begin() + drop * in_dim);
+          st.base += drop;
         }
       }
     }
-    // Completion flows down the layers; old columns are dropped.
-    for (StreamSession* s : sessions) {
-      StreamSession::LayerState& st = s->layers_[l];
-      if (l + 1 < layers.size() && st.complete && st.next == st.received) s->layers_[l + 1].complete = true;
-      const int64_t needed_from = st.next - g.before;
-      const int64_t drop = std::min(needed_from, st.received) - st.base;
-      if (drop > 0 && drop * 2 >= st.received - st.base) {
-        st.inputs.erase(st.inputs.begin(), st.inputs.begin() + drop * in_dim);
-        st.base += drop;
-      }
-    }
+    for (StreamSession* s : sessions) s->EmitCallerFrames();
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("streaming step failed: ", e.what()));
   }
-  for (StreamSession* s : sessions) s->EmitCallerFrames();
+  return absl::OkStatus();
 }
 
 }  // namespace dtfcn

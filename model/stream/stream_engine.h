@@ -74,8 +74,9 @@ class StreamSession {
   // after TakeFinal): what offline segmentation of the take so far gives
   // them, i.e. as if the stream ended now. Computes the lookahead cone on a
   // copy of the session (about a receptive-field window of work), so callers
-  // should ask at a bounded rate. Returns the index of the first frame.
-  int64_t Provisional(std::vector<int>* labels, std::vector<float>* confidence) const;
+  // should ask at a bounded rate. Returns the index of the first frame, or
+  // INTERNAL as AdvanceSessions.
+  absl::StatusOr<int64_t> Provisional(std::vector<int>* labels, std::vector<float>* confidence) const;
 
   int64_t frames_received() const { return input_frames_; }
   int64_t frames_final() const { return caller_final_; }
@@ -88,7 +89,7 @@ class StreamSession {
   const StreamingModel& model() const { return *model_; }
 
  private:
-  friend void AdvanceSessions(std::span<StreamSession* const> sessions);
+  friend absl::Status AdvanceSessions(std::span<StreamSession* const> sessions);
   struct LayerState;
   StreamSession(const StreamSession&) = default;  // for Provisional()
   void ResampleAvailable();
@@ -117,7 +118,9 @@ class StreamSession {
 // Computes every column that has become computable in any of the sessions,
 // layer by layer, with one matrix product per layer for all of them. All
 // sessions must share one StreamingModel. Not thread-safe for one session.
-void AdvanceSessions(std::span<StreamSession* const> sessions);
+// INTERNAL if LibTorch (or anything below) throws: the sessions of the step
+// are then in an unknown state and must end; nothing else is affected.
+absl::Status AdvanceSessions(std::span<StreamSession* const> sessions);
 
 }  // namespace dtfcn
 

@@ -1,5 +1,6 @@
 #include "model/train/train.h"
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include <chrono>
@@ -12,6 +13,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/random.h"
 #include "model/util/sha256.h"
@@ -151,7 +153,7 @@ struct History {
 };
 
 absl::Status SaveCheckpoint(const std::string& path, const std::string& signature, torch::nn::Module& module,
-                            torch::optim::Optimizer& optimizer, int epoch, const History& history) {
+                            torch::optim::Optimizer& optimizer, at::Generator& rng, int epoch, const History& history) {
   std::ostringstream bytes;
   try {
     torch::serialize::OutputArchive archive, model, optim;
@@ -161,10 +163,9 @@ absl::Status SaveCheckpoint(const std::string& path, const std::string& signatur
     archive.write("optimizer", optim);
     archive.write("epoch", torch::tensor(static_cast<int64_t>(epoch)));
     archive.write("signature", torch::tensor(static_cast<int64_t>(std::stoll(signature, nullptr, 16))));
-    auto gen = at::detail::getDefaultCPUGenerator();
     {
-      std::lock_guard<std::mutex> lock(gen.mutex());
-      archive.write("rng", gen.get_state());
+      std::lock_guard<std::mutex> lock(rng.mutex());
+      archive.write("rng", rng.get_state());
     }
     archive.write("loss", torch::tensor(history.loss, torch::kDouble));
     archive.write("accuracy", torch::tensor(history.accuracy, torch::kDouble));
@@ -183,8 +184,8 @@ std::vector<double> ToVector(const Tensor& t) {
 
 // Returns the last finished epoch (0 when there is no checkpoint).
 absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& signature, torch::nn::Module& module,
-                                   torch::optim::Optimizer& optimizer, History* history) {
-  if (!fs::exists(path)) return 0;
+                                   torch::optim::Optimizer& optimizer, at::Generator& rng, History* history) {
+  if (std::error_code ec; !fs::exists(path, ec)) return 0;
   try {
     torch::serialize::InputArchive archive, model, optim;
     archive.load_from(path);
@@ -198,16 +199,15 @@ absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& s
     archive.read("optimizer", optim);
     module.load(model);
     optimizer.load(optim);
-    Tensor epoch, rng, loss, accuracy, seconds;
+    Tensor epoch, rng_state, loss, accuracy, seconds;
     archive.read("epoch", epoch);
-    archive.read("rng", rng);
+    archive.read("rng", rng_state);
     archive.read("loss", loss);
     archive.read("accuracy", accuracy);
     archive.read("seconds", seconds);
-    auto gen = at::detail::getDefaultCPUGenerator();
     {
-      std::lock_guard<std::mutex> lock(gen.mutex());
-      gen.set_state(rng);
+      std::lock_guard<std::mutex> lock(rng.mutex());
+      rng.set_state(rng_state);
     }
     history->loss = ToVector(loss);
     history->accuracy = ToVector(accuracy);
@@ -240,12 +240,6 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
   return metrics;
 }
 
-// Weight initialisation draws from LibTorch's global generator: seed and
-// build under one lock so that concurrent folds stay reproducible.
-std::mutex& InitMutex() {
-  static std::mutex* mu = new std::mutex;
-  return *mu;
-}
 
 std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
 
@@ -297,8 +291,11 @@ v1::Metrics ToProto(const SplitMetrics& m, double loss) {
   return p;
 }
 
-absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOptions& raw_options, int fold,
-                                       const ProgressCallback& progress, ModelBundle* bundle) {
+namespace {
+
+// RunFold without its outermost exception boundary.
+absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const TrainOptions& raw_options, int fold,
+                                              const ProgressCallback& progress, ModelBundle* bundle) {
   TrainOptions options = raw_options;
   RETURN_IF_ERROR(CompleteTrainOptions(&options));
   const v1::TrainingParams& tp = options.training;
@@ -339,11 +336,17 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
 
   SetIntraOpThreads(tp.threads());
   std::unique_ptr<Network> net;
+  const uint64_t fold_seed = tp.seed() * 1000 + static_cast<uint64_t>(fold + 1);
   {
-    std::lock_guard<std::mutex> lock(InitMutex());
-    torch::manual_seed(tp.seed() * 1000 + static_cast<uint64_t>(fold + 1));
+    // Weight initialisation draws from LibTorch's global generator: seed and
+    // build under its lock so that concurrent folds stay reproducible.
+    std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
+    torch::manual_seed(fold_seed);
     ASSIGN_OR_RETURN(net, CreateNetwork(arch));
   }
+  // Dropout draws from the fold's own generator, saved in its checkpoints.
+  at::Generator rng = at::make_generator<at::CPUGeneratorImpl>(fold_seed);
+  const ScopedDropoutGenerator use_rng(&rng);
   torch::nn::Module& module = *net->module();
   torch::optim::Adam optimizer(module.parameters(),
                                torch::optim::AdamOptions(tp.learning_rate()).weight_decay(tp.weight_decay()));
@@ -355,7 +358,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   if (!options.checkpoint_dir.empty()) {
     std::error_code ec;
     fs::create_directories(options.checkpoint_dir, ec);
-    ASSIGN_OR_RETURN(done, LoadCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, &history));
+    ASSIGN_OR_RETURN(done, LoadCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, rng, &history));
     if (done > 0 && progress) {
       progress({report_fold, tp.folds(), done, tp.epochs(), history.loss.back(), history.accuracy.back(),
                 history.seconds.back(), /*resumed=*/true});
@@ -392,7 +395,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
       history.accuracy.push_back(100.0 * static_cast<double>(correct) / static_cast<double>(frames));
       history.seconds.push_back(seconds);
       if (!options.checkpoint_dir.empty()) {
-        RETURN_IF_ERROR(SaveCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, epoch, history));
+        RETURN_IF_ERROR(SaveCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, rng, epoch, history));
       }
       if (progress && !progress({report_fold, tp.folds(), epoch, tp.epochs(), history.loss.back(), history.accuracy.back(),
                                  seconds, false})) {
@@ -401,16 +404,25 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
     }
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("training failed: ", e.what()));
   }
 
   v1::FoldResult result;
   result.set_fold(fold);
-  double train_loss = 0, test_loss = 0;
-  const MetricsAccumulator train_metrics = Evaluate(*net, train_set, num_classes, &train_loss);
-  *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
-  if (!test_set.empty()) {
-    const MetricsAccumulator test_metrics = Evaluate(*net, test_set, num_classes, &test_loss);
-    *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
+  try {
+    ThrowPoint("fold.evaluate");
+    double train_loss = 0, test_loss = 0;
+    const MetricsAccumulator train_metrics = Evaluate(*net, train_set, num_classes, &train_loss);
+    *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
+    if (!test_set.empty()) {
+      const MetricsAccumulator test_metrics = Evaluate(*net, test_set, num_classes, &test_loss);
+      *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
+    }
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("evaluation failed: ", e.what()));
   }
   for (int i : test) result.add_test_sequences(i);
   double total_seconds = 0;
@@ -436,6 +448,22 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
     bundle->network = std::move(net);
   }
   return result;
+}
+
+}  // namespace
+
+absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOptions& options, int fold,
+                                       const ProgressCallback& progress, ModelBundle* bundle) {
+  // The epoch loop and the evaluation catch LibTorch's errors with their own
+  // messages; this catches the rest (data preparation, the card), so no
+  // exception of model code reaches a service's thread.
+  try {
+    return RunFoldOrThrow(dataset, options, fold, progress, bundle);
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("training failed: ", e.what()));
+  }
 }
 
 void AggregateFolds(v1::CrossValidation* cv) {
@@ -515,6 +543,8 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
     return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("evaluation failed: ", e.what()));
   }
 }
 

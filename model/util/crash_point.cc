@@ -5,46 +5,56 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <stdexcept>
 #include <string>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 
 namespace dtfcn {
 namespace {
 
 struct Selection {
-  std::string name;  // empty: no crash point selected
+  std::string name;  // empty: no point selected
   int pass = 1;
   std::atomic<int> seen{0};
+
+  // True at the selected pass of `point`.
+  bool Hit(absl::string_view point) {
+    if (name.empty() || point != name) return false;
+    return seen.fetch_add(1, std::memory_order_relaxed) + 1 == pass;
+  }
 };
 
-Selection& Selected() {
-  static Selection* const selection = [] {
-    auto* s = new Selection;
-    const char* env = std::getenv("DTFCN_CRASH_AT");
-    if (env == nullptr) return s;
-    const std::string value = env;
-    const size_t colon = value.rfind(':');
-    int pass = 1;
-    if (colon != std::string::npos && absl::SimpleAtoi(value.substr(colon + 1), &pass) && pass >= 1) {
-      s->name = value.substr(0, colon);
-      s->pass = pass;
-    } else {
-      s->name = value;
-    }
-    return s;
-  }();
-  return *selection;
+// "NAME" or "NAME:N" from the environment variable `variable`.
+Selection* ParseSelection(const char* variable) {
+  auto* s = new Selection;
+  const char* env = std::getenv(variable);
+  if (env == nullptr) return s;
+  const std::string value = env;
+  const size_t colon = value.rfind(':');
+  int pass = 1;
+  if (colon != std::string::npos && absl::SimpleAtoi(value.substr(colon + 1), &pass) && pass >= 1) {
+    s->name = value.substr(0, colon);
+    s->pass = pass;
+  } else {
+    s->name = value;
+  }
+  return s;
 }
 
 }  // namespace
 
 void CrashPoint(absl::string_view name) {
-  Selection& s = Selected();
-  if (s.name.empty() || name != s.name) return;
-  if (s.seen.fetch_add(1, std::memory_order_relaxed) + 1 != s.pass) return;
+  static Selection* const selection = ParseSelection("DTFCN_CRASH_AT");
+  if (!selection->Hit(name)) return;
   ::kill(::getpid(), SIGKILL);
   ::_exit(137);  // not reached
+}
+
+void ThrowPoint(absl::string_view name) {
+  static Selection* const selection = ParseSelection("DTFCN_THROW_AT");
+  if (selection->Hit(name)) throw std::runtime_error(absl::StrCat("injected fault at ", name, " (DTFCN_THROW_AT)"));
 }
 
 }  // namespace dtfcn

@@ -1,11 +1,12 @@
-// Named points where the crash tests (tests/faults) make the process die as
-// if by kill -9, at a moment a timer-driven kill would rarely hit: halfway
-// through writing a file, between writing a package and renaming it into
-// place, and so on.
+// Named points where the fault tests (tests/faults) make the process fail at
+// a moment a timer-driven kill would rarely hit: halfway through writing a
+// file, between writing a package and renaming it into place, inside a
+// forward pass, and so on.
 //
-// The environment variable DTFCN_CRASH_AT selects one point, "NAME" (its first
-// pass) or "NAME:N" (its N-th pass in this process). Unset, a point costs a
-// test of an empty string.
+// DTFCN_CRASH_AT selects one point where the process dies as if by kill -9;
+// DTFCN_THROW_AT selects one where model code throws std::runtime_error, as
+// a LibTorch error would. Each takes "NAME" (its first pass) or "NAME:N" (its
+// N-th pass in this process). Unset, a point costs a test of an empty string.
 #ifndef DTFCN_MODEL_UTIL_CRASH_POINT_H_
 #define DTFCN_MODEL_UTIL_CRASH_POINT_H_
 
@@ -13,8 +14,13 @@
 
 namespace dtfcn {
 
-// Raises SIGKILL at the selected pass of `name`; otherwise does nothing.
+// Raises SIGKILL at the pass of `name` DTFCN_CRASH_AT selects; otherwise does nothing.
 void CrashPoint(absl::string_view name);
+
+// Throws std::runtime_error at the pass of `name` DTFCN_THROW_AT selects;
+// otherwise does nothing. Only inside model code that must turn any
+// exception into a Status (the tests check that the process keeps serving).
+void ThrowPoint(absl::string_view name);
 
 }  // namespace dtfcn
 

@@ -3,6 +3,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -38,6 +40,18 @@ absl::Status WriteAll(int fd, const std::string& path, absl::string_view data) {
   return absl::OkStatus();
 }
 
+// close() can report the error of a delayed write (NFS, a full disk).
+absl::Status CloseChecked(int fd, const std::string& path) {
+  if (::close(fd) != 0 && errno != EINTR) return ErrnoStatus("cannot close", path);
+  return absl::OkStatus();
+}
+
+// Unique per call, so two threads of one process never share a temporary file.
+std::string TemporarySibling(const std::string& path) {
+  static std::atomic<uint64_t> counter{0};
+  return absl::StrCat(path, ".tmp.", ::getpid(), ".", counter.fetch_add(1, std::memory_order_relaxed));
+}
+
 }  // namespace
 
 absl::StatusOr<std::string> ReadFile(const std::string& path, int64_t max_bytes) {
@@ -65,7 +79,7 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, int64_t max_bytes)
 }
 
 absl::Status WriteFileAtomically(const std::string& path, absl::string_view contents) {
-  std::string tmp = absl::StrCat(path, ".tmp.", ::getpid());
+  const std::string tmp = TemporarySibling(path);
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return ErrnoStatus("cannot create", tmp);
   // In two halves, so that the crash tests can die between them.
@@ -86,7 +100,10 @@ absl::Status WriteFileAtomically(const std::string& path, absl::string_view cont
     ::unlink(tmp.c_str());
     return s;
   }
-  ::close(fd);
+  if (absl::Status s = CloseChecked(fd, tmp); !s.ok()) {
+    ::unlink(tmp.c_str());
+    return s;
+  }
   CrashPoint("write_file.before_rename");
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     absl::Status s = ErrnoStatus("cannot rename to", path);
@@ -97,13 +114,37 @@ absl::Status WriteFileAtomically(const std::string& path, absl::string_view cont
   return SyncDirectory(dir.empty() ? "." : dir);
 }
 
+std::vector<std::string> SubfolderNames(const std::string& dir) {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code type_error;
+    if (it->is_directory(type_error)) names.push_back(it->path().filename().string());
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
 absl::Status SyncDirectory(const std::string& path) {
   int fd = ::open(path.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd < 0) return ErrnoStatus("cannot open directory", path);
-  int rc = ::fsync(fd);
-  ::close(fd);
-  if (rc != 0) return ErrnoStatus("cannot fsync directory", path);
-  return absl::OkStatus();
+  if (::fsync(fd) != 0) {
+    absl::Status s = ErrnoStatus("cannot fsync directory", path);
+    ::close(fd);
+    return s;
+  }
+  return CloseChecked(fd, path);
+}
+
+absl::Status SyncFile(const std::string& path) {
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open", path);
+  if (::fsync(fd) != 0) {
+    absl::Status s = ErrnoStatus("cannot fsync", path);
+    ::close(fd);
+    return s;
+  }
+  return CloseChecked(fd, path);
 }
 
 }  // namespace dtfcn

@@ -126,7 +126,8 @@ void ServerMetrics::ServeHttp() {
 
 void ServerMetrics::RecordRequest(const std::string& method, const std::string& model, int64_t version,
                                   const std::string& code, double seconds) {
-  requests_->Add({{"method", method}, {"model", model}, {"version", absl::StrCat(version)}, {"code", code}}).Increment();
+  const std::string version_label = version > 0 ? absl::StrCat(version) : "";
+  requests_->Add({{"method", method}, {"model", model}, {"version", version_label}, {"code", code}}).Increment();
   static const prometheus::Histogram::BucketBoundaries kBuckets = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05,
                                                                    0.1,   0.25,   0.5,   1,    2.5,   10};
   latency_->Add({{"method", method}}, kBuckets).Observe(seconds);

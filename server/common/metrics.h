@@ -27,6 +27,9 @@ class ServerMetrics {
                                                                const std::string& service);
   int port() const { return port_; }
 
+  // `model` and `version` must name a loaded version, never what a client
+  // sent: a call that names no loaded version is counted with model="" and
+  // version="" (version 0), so a client cannot add series.
   void RecordRequest(const std::string& method, const std::string& model, int64_t version,
                      const std::string& code, double seconds);
   void AddFramesSegmented(const std::string& model, int64_t frames);

@@ -75,20 +75,20 @@ grpc::ServerUnaryReactor* SegmenterService::Segment(grpc::CallbackServerContext*
                                                     const v1::SegmentRequest* request, v1::SegmentResponse* response) {
   const auto start = std::chrono::steady_clock::now();
   if (draining_) {
-    metrics_->RecordRequest("Segment", request->model(), request->version(), "UNAVAILABLE", 0);
+    metrics_->RecordRequest("Segment", "", 0, "UNAVAILABLE", 0);
     return FinishNow(context, grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const bool scheduled = pool_->TrySchedule([this, context, request, response, reactor, start] {
-    std::string model = request->model();
-    int64_t version = request->version();
+    std::string model;  // metric labels only name a version that exists
+    int64_t version = 0;
     const absl::Status status = DoSegment(context, *request, response, &model, &version);
     const grpc::Status grpc_status = ToGrpcStatus(status);
     metrics_->RecordRequest("Segment", model, version, CodeName(grpc_status.error_code()), SecondsSince(start));
     reactor->Finish(grpc_status);
   });
   if (!scheduled) {
-    metrics_->RecordRequest("Segment", request->model(), request->version(), "RESOURCE_EXHAUSTED", 0);
+    metrics_->RecordRequest("Segment", "", 0, "RESOURCE_EXHAUSTED", 0);
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, "inference queue is full; retry later"));
   }
   return reactor;
@@ -141,7 +141,8 @@ grpc::ServerUnaryReactor* SegmenterService::GetModel(grpc::CallbackServerContext
   auto served = repository_->Get(request->model(), request->version());
   grpc::Status status = ToGrpcStatus(served.status());
   if (served.ok()) *response->mutable_card() = (*served)->servable->card();
-  metrics_->RecordRequest("GetModel", request->model(), request->version(), CodeName(status.error_code()), 0);
+  metrics_->RecordRequest("GetModel", served.ok() ? (*served)->name : "", served.ok() ? (*served)->version : 0,
+                          CodeName(status.error_code()), 0);
   return FinishNow(context, status);
 }
 

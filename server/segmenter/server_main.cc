@@ -2,7 +2,7 @@
 //
 //   dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]
 //
-// SIGTERM/SIGINT: health goes NOT_SERVING, new calls get UNAVAILABLE,
+// SIGTERM/SIGINT: readiness (dtfcn.v1.Segmenter health) goes NOT_SERVING, new calls get UNAVAILABLE,
 // running calls get --drain_seconds to finish, then the process exits 0.
 #include <chrono>
 #include <cstdio>
@@ -47,12 +47,16 @@ ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_E
 ABSL_FLAG(int, max_streams_per_peer, 0, "live sessions one client host may hold (0 = only --max_streams applies)");
 ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
+ABSL_FLAG(bool, deadlock_detection, false,
+          "check every lock acquisition against the lock order seen so far and abort on a cycle (tests; costs time)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
 ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
 
 namespace dtfcn::server {
 namespace {
+
+constexpr char kReadyService[] = "dtfcn.v1.Segmenter";
 
 struct Options {
   std::string model_repository, host, version_policy, tls_cert, tls_key, tls_client_ca;
@@ -103,27 +107,29 @@ absl::Status Run(const Options& o) {
   if (server == nullptr || port == 0) {
     return absl::UnavailableError(absl::StrCat("cannot listen on ", o.host, ":", o.port));
   }
+  // "" says the process is alive (Kubernetes' liveness and startup probes):
+  // SERVING from here to the end. dtfcn.v1.Segmenter says it is ready for
+  // calls (the readiness probe): a model is ready and the server is not
+  // draining (proto/README.md).
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
-  auto set_health = [&](bool serving) {
-    health->SetServingStatus(serving);
-    health->SetServingStatus("dtfcn.v1.Segmenter", serving);
-  };
-  set_health(repository->AnyReady());
+  health->SetServingStatus(true);
+  auto set_ready = [&](bool ready) { health->SetServingStatus(kReadyService, ready); };
+  set_ready(repository->AnyReady());
   std::cout << "dtfcn-server listening on " << o.host << ":" << port << ", metrics on " << o.host << ":"
             << metrics->port() << "/metrics, models from " << o.model_repository << std::endl;
 
-  // Health follows the repository; SIGTERM or SIGINT ends the loop.
+  // Readiness follows the repository; SIGTERM or SIGINT ends the loop.
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
-    set_health(repository->AnyReady());
+    set_ready(repository->AnyReady());
     for (const ModelStatus& m : repository->List()) {
       int64_t ready = 0;
       for (const VersionStatus& v : m.versions) ready += v.state == VersionState::kReady;
       metrics->SetLoadedVersions(m.name, ready);
     }
   }
-  std::cout << "dtfcn-server: draining for up to " << o.drain_seconds << " s" << std::endl;
-  set_health(false);
+  set_ready(false);
   service.StartDraining();
+  std::cout << "dtfcn-server: draining for up to " << o.drain_seconds << " s" << std::endl;
   // Shutdown() refuses new calls and waits for running ones; streams still
   // open when the grace period ends get UNAVAILABLE (not a bare cancellation),
   // and a second later whatever remains is cancelled.
@@ -158,9 +164,12 @@ int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
   dtfcn::server::InstallStopSignalHandlers();
   // Debian's Abseil checks every Mutex acquisition for lock-order cycles, a
-  // measurable cost at thousands of stream messages a second. The order is
-  // fixed by design: a reactor never holds its lock while calling the scheduler.
-  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
+  // measurable cost at thousands of stream messages a second, so it is off
+  // unless asked for; the concurrency tests run with it on. The order is
+  // fixed by design (ABSL_ACQUIRED_BEFORE in the headers): a reactor never
+  // holds its lock while calling the scheduler.
+  absl::SetMutexDeadlockDetectionMode(absl::GetFlag(FLAGS_deadlock_detection) ? absl::OnDeadlockCycle::kAbort
+                                                                              : absl::OnDeadlockCycle::kIgnore);
 
   dtfcn::server::Options o;
   o.model_repository = absl::GetFlag(FLAGS_model_repository);

@@ -147,6 +147,11 @@ void StreamReactor::AfterStep(StreamSession& session) {
   MaybeSendProvisional(session);
 }
 
+void StreamReactor::Fail(const absl::Status& status) {
+  absl::MutexLock lock(&mu_);
+  FinishOnce(ToGrpcStatus(status));
+}
+
 void StreamReactor::SendFinal(StreamSession& session) {
   std::vector<int> labels;
   std::vector<float> confidence;
@@ -183,8 +188,9 @@ void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
   last_provisional_ = now;
   std::vector<int> labels;
   std::vector<float> confidence;
-  const int64_t first = session.Provisional(&labels, &confidence);
-  EnqueueLabels(first, labels, confidence, /*final=*/false);
+  const absl::StatusOr<int64_t> first = session.Provisional(&labels, &confidence);
+  if (!first.ok()) return FinishOnce(ToGrpcStatus(first.status()));
+  EnqueueLabels(*first, labels, confidence, /*final=*/false);
 }
 
 void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,

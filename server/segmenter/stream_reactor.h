@@ -45,6 +45,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
 
   void FeedInput(StreamSession& session) override;
   void AfterStep(StreamSession& session) override;
+  void Fail(const absl::Status& status) override;
   void CheckIdle(absl::Time now) override;
   void Stop() override;
 
@@ -72,7 +73,10 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool registered_ = false;
 
   v1::StreamSegmentRequest request_;  // the read in flight
-  absl::Mutex mu_;  // guards everything below
+  // Guards everything below. Lock order: StreamScheduler's lock (held while
+  // it calls FeedInput/AfterStep/CheckIdle/Stop/Fail) before this one,
+  // this one before SessionSlots'; never call the scheduler while holding it.
+  absl::Mutex mu_;
   std::shared_ptr<const ServedVersion> served_ ABSL_GUARDED_BY(mu_);
   StreamInput input_ ABSL_GUARDED_BY(mu_);
   std::vector<float> pending_ ABSL_GUARDED_BY(mu_);  // model-order positions not yet pushed

@@ -13,9 +13,17 @@ constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
 
+// A step that fails (LibTorch threw) ends its sessions with INTERNAL; the
+// scheduler and every other session go on.
 void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
-  AdvanceSessions(sessions);
-  for (size_t i = 0; i < clients.size(); ++i) clients[i]->AfterStep(*sessions[i]);
+  const absl::Status status = AdvanceSessions(sessions);
+  for (size_t i = 0; i < clients.size(); ++i) {
+    if (status.ok()) {
+      clients[i]->AfterStep(*sessions[i]);
+    } else {
+      clients[i]->Fail(status);
+    }
+  }
 }
 }  // namespace
 

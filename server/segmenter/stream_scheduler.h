@@ -30,6 +30,8 @@ class StreamClient {
   virtual void FeedInput(StreamSession& session) = 0;
   // After the step.
   virtual void AfterStep(StreamSession& session) = 0;
+  // The step failed (INTERNAL, with the reason): the session is lost; end the call.
+  virtual void Fail(const absl::Status& status) = 0;
   // A few times a second, whether or not the client has a session yet.
   virtual void CheckIdle(absl::Time now) = 0;
   // The server stops: end the call now.
@@ -71,7 +73,10 @@ class StreamScheduler {
   bool stop_all_ ABSL_GUARDED_BY(wake_mu_) = false;
   bool exit_ ABSL_GUARDED_BY(wake_mu_) = false;
 
-  absl::Mutex mu_;  // held across a step, so that Remove() waits for it
+  // Held across a step, so that Remove() waits for it. Lock order: this
+  // before a client's own lock (StreamReactor::mu_, taken in the client
+  // calls above), which comes before SessionSlots'. Never nested with wake_mu_.
+  absl::Mutex mu_;
   absl::flat_hash_map<StreamClient*, Entry> entries_ ABSL_GUARDED_BY(mu_);
   std::thread thread_;
 };

@@ -1,8 +1,14 @@
 # dtfcn-trainer: cross-validation jobs over gRPC, publishing into the model repository.
 find_package(SQLite3 REQUIRED)
-add_library(dtfcn_trainer dataset_upload.cc job_store.cc job_runner.cc job_manager.cc job_folder.cc trainer_service.cc)
-target_link_libraries(dtfcn_trainer PUBLIC dtfcn_server_common dtfcn_train dtfcn_package dtfcn_io dtfcn_proto_grpc
-                                           SQLite::SQLite3 absl::synchronization absl::time)
+# The job store alone (SQLite + messages), so that its test links no LibTorch.
+add_library(dtfcn_job_store job_store.cc)
+target_include_directories(dtfcn_job_store PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dtfcn_job_store PUBLIC dtfcn_proto SQLite::SQLite3 absl::status absl::statusor
+                                             absl::synchronization absl::time)
+
+add_library(dtfcn_trainer dataset_upload.cc job_runner.cc job_manager.cc job_folder.cc trainer_service.cc)
+target_link_libraries(dtfcn_trainer PUBLIC dtfcn_job_store dtfcn_server_common dtfcn_train dtfcn_package dtfcn_io
+                                           dtfcn_proto_grpc absl::synchronization absl::time)
 
 add_executable(dtfcn-trainer trainer_main.cc)
 target_link_libraries(dtfcn-trainer PRIVATE dtfcn_trainer gRPC::grpc++_reflection absl::flags absl::flags_parse

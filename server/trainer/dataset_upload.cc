@@ -1,6 +1,7 @@
 #include "server/trainer/dataset_upload.h"
 
 #include <algorithm>
+#include <map>
 #include <filesystem>
 #include <random>
 #include <set>
@@ -8,6 +9,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "model/io/dataset.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -18,19 +20,56 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Relative, normalised, inside the dataset folder.
+constexpr char kStagingPrefix[] = ".upload-";
+
+// Relative, inside the dataset folder, and spelled one way only: parts
+// joined by single '/', none empty, '.' or '..', so that two spellings of
+// one file cannot both be listed.
 absl::Status CheckRelativePath(int index, const std::string& path) {
-  const fs::path p(path);
-  bool bad = path.empty() || p.is_absolute();
-  for (const auto& part : p) bad = bad || part == ".." || part == ".";
+  bool bad = path.empty() || path.front() == '/' || path.back() == '/';
+  for (absl::string_view part : absl::StrSplit(path, '/')) bad = bad || part.empty() || part == "." || part == "..";
   if (bad) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("header.files[", index, "].path '", path, "' must be a relative path inside the dataset"));
+    return absl::InvalidArgumentError(absl::StrCat("header.files[", index, "].path '", path,
+                                                   "' must be a relative path inside the dataset, its parts joined "
+                                                   "by single '/' (no '.', '..' or empty parts)"));
   }
   return absl::OkStatus();
 }
 
+// No listed path may also be a folder of another ("a" and "a/b").
+absl::Status CheckFileFolderCollisions(const v1::UploadDatasetRequest::Header& header) {
+  std::map<std::string, int> files;
+  for (int i = 0; i < header.files_size(); ++i) files.emplace(header.files(i).path(), i);
+  for (int i = 0; i < header.files_size(); ++i) {
+    const std::string& path = header.files(i).path();
+    for (size_t slash = path.find('/'); slash != std::string::npos; slash = path.find('/', slash + 1)) {
+      if (auto it = files.find(path.substr(0, slash)); it != files.end()) {
+        return absl::InvalidArgumentError(absl::StrCat("header.files[", it->second, "].path '", it->first,
+                                                       "' is a file, but header.files[", i, "].path '", path,
+                                                       "' needs it to be a folder"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CreateParentFolders(const fs::path& path) {
+  std::error_code ec;
+  fs::create_directories(path.parent_path(), ec);
+  if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", path.parent_path().string(), ": ", ec.message()));
+  return absl::OkStatus();
+}
+
 }  // namespace
+
+int RemoveStaleUploads(const std::string& data_root) {
+  int removed = 0;
+  for (const std::string& name : SubfolderNames(data_root)) {
+    std::error_code ec;
+    if (name.starts_with(kStagingPrefix) && fs::remove_all(fs::path(data_root) / name, ec) > 0 && !ec) ++removed;
+  }
+  return removed;
+}
 
 absl::StatusOr<std::unique_ptr<DatasetUpload>> DatasetUpload::Start(const std::string& data_root,
                                                                     const v1::UploadDatasetRequest::Header& header,
@@ -54,11 +93,13 @@ absl::StatusOr<std::unique_ptr<DatasetUpload>> DatasetUpload::Start(const std::s
     has_manifest = has_manifest || f.path() == kManifestFileName;
   }
   if (!has_manifest) return absl::InvalidArgumentError(absl::StrCat("header.files has no ", kManifestFileName));
+  RETURN_IF_ERROR(CheckFileFolderCollisions(header));
   if (total > max_bytes) {
     return absl::ResourceExhaustedError(
         absl::StrCat("the upload has ", total, " bytes, over the trainer's limit of ", max_bytes));
   }
-  if (fs::exists(fs::path(data_root) / header.name())) {
+  std::error_code ec;
+  if (fs::exists(fs::path(data_root) / header.name(), ec)) {
     return absl::AlreadyExistsError(absl::StrCat("a dataset named '", header.name(), "' exists already"));
   }
   std::unique_ptr<DatasetUpload> upload(new DatasetUpload);
@@ -66,9 +107,8 @@ absl::StatusOr<std::unique_ptr<DatasetUpload>> DatasetUpload::Start(const std::s
   upload->header_ = header;
   upload->received_.assign(header.files_size(), 0);
   upload->digests_.assign(header.files_size(), "");
-  static std::mt19937_64 rng(std::random_device{}());
-  upload->staging_ = (fs::path(data_root) / absl::StrFormat(".upload-%s-%016x", header.name(), rng())).string();
-  std::error_code ec;
+  thread_local std::mt19937_64 rng(std::random_device{}());  // uploads start on several threads
+  upload->staging_ = (fs::path(data_root) / absl::StrFormat("%s%s-%016x", kStagingPrefix, header.name(), rng())).string();
   fs::create_directories(upload->staging_, ec);
   if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", upload->staging_, ": ", ec.message()));
   return upload;
@@ -85,7 +125,10 @@ DatasetUpload::~DatasetUpload() {
 absl::Status DatasetUpload::CloseCurrent() {
   if (current_ < 0) return absl::OkStatus();
   out_.close();
-  if (!out_) return absl::UnavailableError(absl::StrCat("cannot write ", header_.files(current_).path()));
+  const std::string& path = header_.files(current_).path();
+  if (!out_) return absl::UnavailableError(absl::StrCat("cannot write ", path, " (is the disk full?)"));
+  // Durable before the dataset can become visible under its name.
+  RETURN_IF_ERROR(SyncFile((fs::path(staging_) / path).string()));
   digests_[current_] = hash_->HexDigest();
   current_ = -1;
   return absl::OkStatus();
@@ -103,7 +146,7 @@ absl::Status DatasetUpload::Append(const v1::UploadDatasetRequest::Chunk& chunk)
     }
     RETURN_IF_ERROR(CloseCurrent());
     const fs::path path = fs::path(staging_) / header_.files(i).path();
-    fs::create_directories(path.parent_path());
+    RETURN_IF_ERROR(CreateParentFolders(path));
     out_.open(path, std::ios::binary | std::ios::trunc);
     if (!out_) return absl::UnavailableError(absl::StrCat("cannot create ", header_.files(i).path()));
     hash_ = std::make_unique<Sha256>();
@@ -116,6 +159,7 @@ absl::Status DatasetUpload::Append(const v1::UploadDatasetRequest::Chunk& chunk)
   }
   hash_->Update(chunk.data());
   out_.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
+  if (!out_) return absl::UnavailableError(absl::StrCat("cannot write ", header_.files(i).path(), " (is the disk full?)"));
   return absl::OkStatus();
 }
 
@@ -134,16 +178,19 @@ absl::StatusOr<v1::Dataset> DatasetUpload::Commit() {
     }
     if (received_[i] == 0) {
       const fs::path path = fs::path(staging_) / f.path();
-      fs::create_directories(path.parent_path());
-      std::ofstream(path, std::ios::binary).close();
+      RETURN_IF_ERROR(CreateParentFolders(path));
+      std::ofstream empty(path, std::ios::binary);
+      if (!empty) return absl::UnavailableError(absl::StrCat("cannot create ", f.path()));
     }
   }
   // As training will load it: every listed file present and parsing.
   ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(staging_));
-  RETURN_IF_ERROR(SyncDirectory(staging_));
+  std::set<std::string> folders = {staging_};  // every folder's entries durable too
+  for (const v1::DatasetFile& f : header_.files()) folders.insert((fs::path(staging_) / f.path()).parent_path().string());
+  for (const std::string& folder : folders) RETURN_IF_ERROR(SyncDirectory(folder));
   const fs::path target = fs::path(data_root_) / header_.name();
   std::error_code ec;
-  if (fs::exists(target)) return absl::AlreadyExistsError(absl::StrCat("a dataset named '", header_.name(), "' exists already"));
+  if (fs::exists(target, ec)) return absl::AlreadyExistsError(absl::StrCat("a dataset named '", header_.name(), "' exists already"));
   fs::rename(staging_, target, ec);
   if (ec) return absl::UnavailableError(absl::StrCat("cannot move the upload into place: ", ec.message()));
   committed_ = true;

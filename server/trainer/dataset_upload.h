@@ -1,6 +1,6 @@
 // A dataset arriving through UploadDataset: the header's files are written
 // into a hidden staging folder under the data root, each hashed as it
-// arrives; Commit() checks sizes and sha256, validates the dataset as
+// arrives and fsynced when complete; Commit() checks sizes and sha256, validates the dataset as
 // training would load it, and only then renames it to its name. Until then,
 // and whenever anything fails, nothing is visible under the name.
 #ifndef DTFCN_SERVER_TRAINER_DATASET_UPLOAD_H_
@@ -16,9 +16,14 @@
 
 namespace dtfcn::server {
 
+// Removes the staging folders of uploads a previous run left behind (it
+// died mid-upload); returns how many. For the trainer's start.
+int RemoveStaleUploads(const std::string& data_root);
+
 class DatasetUpload {
  public:
-  // INVALID_ARGUMENT for a bad name, path, size or checksum field;
+  // INVALID_ARGUMENT for a bad name, path, size or checksum field, a path
+  // listed twice (in any spelling) or a path that is also another's folder;
   // ALREADY_EXISTS if the name is taken; RESOURCE_EXHAUSTED over max_bytes.
   static absl::StatusOr<std::unique_ptr<DatasetUpload>> Start(const std::string& data_root,
                                                               const v1::UploadDatasetRequest::Header& header,

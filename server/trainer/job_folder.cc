@@ -51,7 +51,7 @@ JobEnvironment EnvironmentOf(const JobFolder& folder) {
 }  // namespace
 
 absl::StatusOr<v1::FoldResult> RunFoldUnit(const JobFolder& folder, int fold, const ProgressCallback& on_epoch) {
-  if (fs::exists(FoldPath(folder, fold))) return ReadJson<v1::FoldResult>(FoldPath(folder, fold));
+  if (std::error_code ec; fs::exists(FoldPath(folder, fold), ec)) return ReadJson<v1::FoldResult>(FoldPath(folder, fold));
   ASSIGN_OR_RETURN(const v1::JobSpec spec, ReadSpec(folder));
   const JobEnvironment env = EnvironmentOf(folder);
   ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, spec));
@@ -62,13 +62,13 @@ absl::StatusOr<v1::FoldResult> RunFoldUnit(const JobFolder& folder, int fold, co
 
 absl::StatusOr<v1::Job> AggregateJob(const JobFolder& folder, const ProgressCallback& on_epoch) {
   const fs::path result_path = fs::path(folder.job_dir) / "result.json";
-  if (fs::exists(result_path)) return ReadJson<v1::Job>(result_path);
+  if (std::error_code ec; fs::exists(result_path, ec)) return ReadJson<v1::Job>(result_path);
   v1::Job job;
   job.set_id(fs::path(folder.job_dir).filename().string());
   ASSIGN_OR_RETURN(*job.mutable_spec(), ReadSpec(folder));
   std::vector<std::string> missing;
   for (int fold = 0; fold < job.spec().training().folds(); ++fold) {
-    if (!fs::exists(FoldPath(folder, fold))) {
+    if (std::error_code ec; !fs::exists(FoldPath(folder, fold), ec)) {
       missing.push_back(absl::StrCat(fold));
       continue;
     }

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -9,6 +10,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/io/dataset.h"
+#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 #include "server/trainer/job_runner.h"
 
@@ -19,12 +21,15 @@ namespace fs = std::filesystem;
 
 std::string Now() { return absl::FormatTime(absl::RFC3339_sec, absl::Now(), absl::UTCTimeZone()); }
 
-// Sortable and unique enough for one trainer: time of submission plus 24 random bits.
+// Sortable and unique enough for one trainer: time of submission plus 24 random bits
+// (a generator per thread: submissions arrive on several).
 std::string NewJobId() {
-  static std::mt19937 rng(std::random_device{}());
+  thread_local std::mt19937 rng(std::random_device{}());
   return absl::StrFormat("job-%s-%06x", absl::FormatTime("%Y%m%d-%H%M%S", absl::Now(), absl::UTCTimeZone()),
                          rng() & 0xffffff);
 }
+
+absl::Status Stopping() { return absl::UnavailableError("the trainer is shutting down"); }
 
 std::string StateName(v1::Job::State s) { return v1::Job::State_Name(s); }
 
@@ -87,6 +92,7 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerO
     }
     m->CountStates();
   }
+  m->Publish();
   const int workers = std::max(options.max_concurrent_jobs, 1);
   for (int i = 0; i < workers; ++i) m->workers_.emplace_back([p = m.get()] { p->Work(); });
   return m;
@@ -95,13 +101,28 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerO
 JobManager::JobManager(JobManagerOptions options, std::unique_ptr<JobStore> store)
     : options_(std::move(options)), store_(std::move(store)) {}
 
-JobManager::~JobManager() {
-  {
-    absl::MutexLock lock(&mu_);
-    stopping_ = true;
-  }
-  for (std::thread& w : workers_) w.join();
+JobManager::~JobManager() { Stop(); }
+
+void JobManager::Stop() {
+  std::call_once(stopped_, [this] {
+    {
+      absl::MutexLock lock(&mu_);
+      stopping_ = true;
+    }
+    for (std::thread& w : workers_) w.join();  // a running job records its interruption first
+    Publish();
+    std::vector<std::shared_ptr<Watcher>> watchers;
+    {
+      absl::MutexLock lock(&mu_);
+      for (const auto& [token, watcher] : watchers_) watchers.push_back(watcher);
+    }
+    for (const std::shared_ptr<Watcher>& w : watchers) {
+      absl::MutexLock lock(&w->mu);
+      if (w->active && w->on_stop) w->on_stop();
+    }
+  });
 }
+
 
 absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
   RETURN_IF_ERROR(CompleteJobSpec(options_.data_root, &spec));
@@ -115,25 +136,50 @@ absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
   job.set_dataset_fingerprint(dataset.fingerprint);
   job.mutable_progress()->set_folds(job.spec().training().folds());
   job.mutable_progress()->set_epochs(job.spec().training().epochs());
+  {
+    absl::MutexLock lock(&mu_);
+    if (stopping_) return Stopping();
+  }
   RETURN_IF_ERROR(store_->Insert(job));
-  absl::MutexLock lock(&mu_);
-  live_[job.id()] = job;
-  queue_.push_back(job.id());
-  Record(job, absl::StrCat("queued: ", job.spec().architecture().name(), " on ", job.spec().dataset(), ", ",
-                           job.spec().training().folds(), " folds x ", job.spec().training().epochs(), " epochs"));
-  CountStates();
+  {
+    absl::MutexLock lock(&mu_);
+    live_[job.id()] = job;
+    queue_.push_back(job.id());
+    Record(job, absl::StrCat("queued: ", job.spec().architecture().name(), " on ", job.spec().dataset(), ", ",
+                             job.spec().training().folds(), " folds x ", job.spec().training().epochs(), " epochs"));
+    CountStates();
+  }
+  Publish();
   return job;
+}
+
+const v1::Job* JobManager::FindInMemory(const std::string& id) const {
+  if (auto it = live_.find(id); it != live_.end()) return &it->second;
+  for (auto it = changes_.rbegin(); it != changes_.rend(); ++it) {
+    if (it->persist && it->job.id() == id) return &it->job;
+  }
+  return nullptr;
 }
 
 absl::StatusOr<v1::Job> JobManager::Get(const std::string& id) {
   {
     absl::MutexLock lock(&mu_);
-    if (auto it = live_.find(id); it != live_.end()) return it->second;
+    if (const v1::Job* job = FindInMemory(id); job != nullptr) return *job;
   }
-  return store_->Get(id);
+  return store_->Get(id);  // a job that ended and is persisted never changes again
 }
 
-absl::StatusOr<std::vector<v1::Job>> JobManager::List(v1::Job::State state) { return store_->List(state); }
+absl::StatusOr<std::vector<v1::Job>> JobManager::List(v1::Job::State state) {
+  ASSIGN_OR_RETURN(std::vector<v1::Job> stored, store_->List(v1::Job::STATE_UNSPECIFIED));
+  std::vector<v1::Job> jobs;
+  absl::MutexLock lock(&mu_);
+  for (v1::Job& job : stored) {
+    // A change not persisted yet is newer than the store's row.
+    if (const v1::Job* newer = FindInMemory(job.id()); newer != nullptr) job = *newer;
+    if (state == v1::Job::STATE_UNSPECIFIED || job.state() == state) jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
 
 absl::StatusOr<std::vector<std::string>> JobManager::Log(const std::string& id) {
   RETURN_IF_ERROR(Get(id).status());
@@ -141,38 +187,45 @@ absl::StatusOr<std::vector<std::string>> JobManager::Log(const std::string& id) 
 }
 
 absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
-  absl::MutexLock lock(&mu_);
-  auto it = live_.find(id);
-  if (it == live_.end()) {
-    ASSIGN_OR_RETURN(v1::Job job, store_->Get(id));
-    if (job.state() == v1::Job::CANCELLED) return job;
-    return absl::FailedPreconditionError(absl::StrCat("job ", id, " has ended already (", StateName(job.state()), ")"));
+  v1::Job ended;
+  {
+    absl::MutexLock lock(&mu_);
+    auto it = live_.find(id);
+    if (it != live_.end() && it->second.state() == v1::Job::RUNNING) {
+      cancel_[id] = true;  // the worker ends it at the next epoch
+      return it->second;
+    }
+    if (it != live_.end()) {
+      std::erase(queue_, id);
+      v1::Job& job = it->second;
+      job.set_state(v1::Job::CANCELLED);
+      job.set_finished_at(Now());
+      ended = job;
+      live_.erase(it);
+      Record(ended, "cancelled before it started");
+      CountStates();
+      CountFinished(ended.state());
+    } else if (const v1::Job* job = FindInMemory(id); job != nullptr) {
+      ended = *job;  // ended, not persisted yet
+    }
   }
-  v1::Job& job = it->second;
-  if (job.state() == v1::Job::RUNNING) {
-    cancel_[id] = true;  // the worker ends it at the next epoch
-    return job;
+  if (ended.id().empty()) {
+    ASSIGN_OR_RETURN(ended, store_->Get(id));
+  } else {
+    Publish();
   }
-  std::erase(queue_, id);
-  job.set_state(v1::Job::CANCELLED);
-  job.set_finished_at(Now());
-  const v1::Job ended = job;
-  live_.erase(it);
-  Record(ended, "cancelled before it started");
-  CountStates();
-  CountFinished(ended.state());
-  return ended;
+  if (ended.state() == v1::Job::CANCELLED) return ended;
+  return absl::FailedPreconditionError(absl::StrCat("job ", id, " has ended already (", StateName(ended.state()), ")"));
 }
 
 std::vector<v1::Dataset> JobManager::ListDatasets() {
   std::vector<v1::Dataset> out;
-  std::error_code ec;
   std::vector<fs::path> dirs;
-  for (const auto& entry : fs::directory_iterator(options_.data_root, ec)) {
-    const bool hidden = entry.path().filename().string().starts_with(".");  // uploads in progress, trainer state
-    if (!hidden && entry.is_directory() && fs::exists(entry.path() / kManifestFileName)) dirs.push_back(entry.path());
+  for (const std::string& name : SubfolderNames(options_.data_root)) {
+    const bool hidden = name.starts_with(".");  // uploads in progress, trainer state
+    const fs::path dir = fs::path(options_.data_root) / name;
+    if (std::error_code ec; !hidden && fs::exists(dir / kManifestFileName, ec)) dirs.push_back(dir);
   }
-  std::sort(dirs.begin(), dirs.end());
   for (const fs::path& dir : dirs) {
     auto dataset = LoadDatasetUnderRoot(options_.data_root, dir.filename().string());
     if (!dataset.ok()) {
@@ -184,41 +237,91 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
   return out;
 }
 
-absl::StatusOr<int> JobManager::Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event) {
-  absl::MutexLock lock(&mu_);
-  // Under the lock, so no change falls between this snapshot and the registration:
-  // a job leaves live_ only after its final state is in the store.
-  v1::Job job;
-  if (auto it = live_.find(id); it != live_.end()) {
-    job = it->second;
-  } else {
-    ASSIGN_OR_RETURN(job, store_->Get(id));
+absl::StatusOr<int> JobManager::Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event,
+                                          std::function<void()> on_stop) {
+  auto watcher = std::make_shared<Watcher>();
+  watcher->job_id = id;
+  watcher->on_event = std::move(on_event);
+  watcher->on_stop = std::move(on_stop);
+  std::optional<v1::Job> stored;
+  while (true) {
+    int token = 0;
+    {
+      absl::MutexLock lock(&mu_);
+      if (stopping_) return Stopping();
+      const v1::Job* job = FindInMemory(id);
+      if (job == nullptr && stored.has_value()) job = &*stored;
+      if (job != nullptr) {
+        // The first event goes through the queue too, so that it reaches the
+        // watcher after the changes it already contains, and before later ones.
+        token = next_token_++;
+        watcher->from_seq = next_seq_;
+        watchers_[token] = watcher;
+        Change first{.seq = next_seq_++, .persist = false, .target = token, .job = *job};
+        first.message = absl::StrCat("job ", id, " is ", StateName(job->state()));
+        changes_.push_back(std::move(first));
+      }
+    }
+    if (token > 0) {
+      Publish();
+      return token;
+    }
+    // Not in memory: ended and persisted (it cannot change again), or unknown.
+    ASSIGN_OR_RETURN(stored, store_->Get(id));
   }
-  v1::JobEvent first;
-  *first.mutable_job() = job;
-  first.set_message(absl::StrCat("job ", id, " is ", StateName(job.state())));
-  on_event(first);
-  const int token = next_token_++;
-  watchers_[token] = {id, std::move(on_event)};
-  return token;
 }
 
 void JobManager::Unsubscribe(int token) {
-  absl::MutexLock lock(&mu_);
-  watchers_.erase(token);
+  std::shared_ptr<Watcher> watcher;
+  {
+    absl::MutexLock lock(&mu_);
+    auto it = watchers_.find(token);
+    if (it == watchers_.end()) return;
+    watcher = std::move(it->second);
+    watchers_.erase(it);
+  }
+  absl::MutexLock lock(&watcher->mu);  // waits for a callback in progress (they do not block)
+  watcher->active = false;
 }
 
-void JobManager::Record(const v1::Job& job, const std::string& message) {
-  if (absl::Status s = store_->Update(job); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
-  if (!message.empty()) {
-    if (absl::Status s = store_->AppendLog(job.id(), message); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
-    std::cout << job.id() << ": " << message << std::endl;  // the service log
-  }
-  v1::JobEvent event;
-  *event.mutable_job() = job;
-  event.set_message(message);
-  for (auto& [token, watcher] : watchers_) {
-    if (watcher.job_id == job.id()) watcher.on_event(event);
+void JobManager::Record(const v1::Job& job, std::string message) {
+  changes_.push_back({.seq = next_seq_++, .persist = true, .target = 0, .job = job, .message = std::move(message)});
+}
+
+void JobManager::Publish() {
+  absl::MutexLock publishing(&publish_mu_);
+  while (true) {
+    Change change;
+    std::vector<std::shared_ptr<Watcher>> targets;
+    {
+      absl::MutexLock lock(&mu_);
+      if (changes_.empty()) return;
+      change = changes_.front();  // stays queued (and visible to Get) until persisted
+      for (const auto& [token, watcher] : watchers_) {
+        const bool addressed = change.target == 0 ? watcher->job_id == change.job.id() : change.target == token;
+        if (addressed && watcher->from_seq <= change.seq) targets.push_back(watcher);
+      }
+    }
+    if (change.persist) {
+      if (absl::Status s = store_->Update(change.job); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+      if (!change.message.empty()) {
+        if (absl::Status s = store_->AppendLog(change.job.id(), change.message); !s.ok()) {
+          std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+        }
+        std::cout << change.job.id() << ": " << change.message << std::endl;  // the service log
+      }
+    }
+    {
+      absl::MutexLock lock(&mu_);
+      changes_.pop_front();
+    }
+    v1::JobEvent event;
+    *event.mutable_job() = std::move(change.job);
+    event.set_message(std::move(change.message));
+    for (const std::shared_ptr<Watcher>& w : targets) {
+      absl::MutexLock lock(&w->mu);
+      if (w->active) w->on_event(event);
+    }
   }
 }
 
@@ -254,6 +357,7 @@ void JobManager::Work() {
       Record(job, resumed ? "running again, from its checkpoints" : "running");
       CountStates();
     }
+    Publish();
     RunOne(std::move(job));
   }
 }
@@ -269,7 +373,7 @@ void JobManager::RunOne(v1::Job job) {
   int epochs_done = 0;
   JobHooks hooks;
   hooks.on_epoch = [&](const EpochReport& r) {
-    absl::MutexLock lock(&mu_);
+    absl::ReleasableMutexLock lock(&mu_);
     if (stopping_ || cancel_[id]) return false;
     if (!r.resumed && metrics_.epoch_seconds != nullptr) metrics_.epoch_seconds->Observe(r.seconds);
     ++epochs_done;
@@ -288,10 +392,12 @@ void JobManager::RunOne(v1::Job job) {
     const double per_epoch = absl::ToDoubleSeconds(absl::Now() - started) / std::max(epochs_done, 1);
     p->set_eta_seconds(static_cast<double>(std::max<int64_t>(total - done, 0)) * per_epoch);
     Record(live, EpochLine(r));
+    lock.Release();
+    Publish();
     return true;
   };
   hooks.on_progress = [&](const v1::Job& updated) {
-    absl::MutexLock lock(&mu_);
+    absl::ReleasableMutexLock lock(&mu_);
     v1::Job& live = live_[id];
     *live.mutable_cross_validation() = updated.cross_validation();
     const v1::FoldResult& fold = updated.cross_validation().folds(updated.cross_validation().folds_size() - 1);
@@ -299,15 +405,25 @@ void JobManager::RunOne(v1::Job job) {
     Record(live, absl::StrFormat("fold %d/%d done: test accuracy %.2f%%, edit %.2f, F1@50 %.2f", fold.fold() + 1,
                                  updated.spec().training().folds(), fold.test().frame_accuracy(),
                                  fold.test().edit_score(), fold.test().f1_at_50()));
+    lock.Release();
+    Publish();
   };
   const absl::Status status = RunJob(env, &job, hooks);
+  if (FinishRun(id, job, status)) {
+    // Checkpoints only serve resumption; a finished job keeps its results in the store.
+    std::error_code ec;
+    fs::remove_all(env.checkpoint_dir, ec);
+  }
+  Publish();
+}
 
+bool JobManager::FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status) {
   absl::MutexLock lock(&mu_);
   v1::Job& live = live_[id];
   if (stopping_) {
     live.set_state(v1::Job::QUEUED);
     Record(live, "interrupted by shutdown; resumes at the next start");
-    return;
+    return false;
   }
   std::string message;
   if (cancel_[id]) {
@@ -340,9 +456,7 @@ void JobManager::RunOne(v1::Job job) {
   Record(ended, message);
   CountStates();
   CountFinished(ended.state());
-  // Checkpoints only serve resumption; a finished job keeps its results in the store.
-  std::error_code ec;
-  fs::remove_all(env.checkpoint_dir, ec);
+  return true;
 }
 
 }  // namespace dtfcn::server

@@ -8,6 +8,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <memory>
 #include <string>
 #include <thread>
@@ -34,15 +35,22 @@ struct JobManagerOptions {
   int threads = 2;  // LibTorch threads shared by the running jobs
 };
 
+// Threading: every change is made in memory under mu_ and queued; Publish()
+// then writes it to the store, logs it and tells its watchers outside mu_,
+// one publisher at a time, so changes reach disk and watchers in the order
+// they were made. No lock is held across a disk write or a callback.
 class JobManager {
  public:
   // Opens the store under state_dir, requeues unfinished jobs and starts the
   // workers. `registry` (may be null) receives the trainer's metrics.
   static absl::StatusOr<std::unique_ptr<JobManager>> Create(const JobManagerOptions& options,
                                                             prometheus::Registry* registry);
-  // Stops the workers: running jobs are interrupted at their next epoch and
-  // stay unfinished in the store, to resume at the next start.
-  ~JobManager();
+  ~JobManager();  // Stop()
+
+  // Stops the workers: a running job is interrupted at its next epoch and
+  // stays unfinished in the store, to resume at the next start. Then every
+  // watcher's on_stop runs. Later calls (Submit, Subscribe) get UNAVAILABLE.
+  void Stop();
 
   absl::StatusOr<v1::Job> Submit(v1::JobSpec spec);
   absl::StatusOr<v1::Job> Get(const std::string& id);
@@ -53,10 +61,12 @@ class JobManager {
   // Datasets under the data root (each loaded, so its figures are right).
   std::vector<v1::Dataset> ListDatasets();
 
-  // `on_event` gets the job's current state at once, then every change; it is
-  // called under the manager's lock, so it must not block or call back in.
-  // After Unsubscribe() returns it is never called again.
-  absl::StatusOr<int> Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event);
+  // `on_event` gets the job's current state first, then every change, in
+  // order; `on_stop` runs once if the manager stops first. Both run on the
+  // publishing thread with no lock of the manager held; they must not block.
+  // After Unsubscribe() returns neither is called again.
+  absl::StatusOr<int> Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event,
+                                std::function<void()> on_stop);
   void Unsubscribe(int token);
 
   static bool Finished(v1::Job::State s) {
@@ -66,7 +76,19 @@ class JobManager {
  private:
   struct Watcher {
     std::string job_id;
+    uint64_t from_seq = 0;  // changes queued before it subscribed are in its first event
     std::function<void(const v1::JobEvent&)> on_event;
+    std::function<void()> on_stop;
+    absl::Mutex mu;  // held while a callback runs, so that Unsubscribe() waits for it
+    bool active ABSL_GUARDED_BY(mu) = true;
+  };
+  // A change made in memory, waiting to be persisted and announced.
+  struct Change {
+    uint64_t seq = 0;
+    bool persist = true;  // false: only the first event of one new watcher
+    int target = 0;       // that watcher's token; 0 = every watcher of the job
+    v1::Job job;
+    std::string message;
   };
   struct Metrics {
     prometheus::Family<prometheus::Gauge>* jobs = nullptr;
@@ -80,22 +102,33 @@ class JobManager {
   JobManager(JobManagerOptions options, std::unique_ptr<JobStore> store);
   void Work();
   void RunOne(v1::Job job);
-  // Stores `job`, logs `message` and tells its watchers. Caller holds mu_.
-  void Record(const v1::Job& job, const std::string& message) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Ends a job's run in memory: its final state, or queued again when the
+  // manager stops. True if the job ended.
+  bool FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status);
+  // Queues `job` with `message` for the store, the log and its watchers.
+  void Record(const v1::Job& job, std::string message) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Persists and announces every queued change, in order.
+  void Publish() ABSL_LOCKS_EXCLUDED(mu_, publish_mu_);
+  // The newest state of a job held in memory (live or not yet persisted).
+  const v1::Job* FindInMemory(const std::string& id) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CountStates() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CountFinished(v1::Job::State state) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const JobManagerOptions options_;
   std::unique_ptr<JobStore> store_;
   Metrics metrics_;
-  absl::Mutex mu_;
+  absl::Mutex publish_mu_ ABSL_ACQUIRED_BEFORE(mu_);  // one Publish() at a time, so changes stay in order
+  absl::Mutex mu_;  // guards the job state below
   std::deque<std::string> queue_ ABSL_GUARDED_BY(mu_);
   std::map<std::string, v1::Job> live_ ABSL_GUARDED_BY(mu_);  // queued and running jobs
   std::map<std::string, bool> cancel_ ABSL_GUARDED_BY(mu_);   // running job -> cancel asked
-  std::map<int, Watcher> watchers_ ABSL_GUARDED_BY(mu_);
+  std::deque<Change> changes_ ABSL_GUARDED_BY(mu_);           // front() may be being published
+  uint64_t next_seq_ ABSL_GUARDED_BY(mu_) = 1;
+  std::map<int, std::shared_ptr<Watcher>> watchers_ ABSL_GUARDED_BY(mu_);
   int next_token_ ABSL_GUARDED_BY(mu_) = 1;
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::vector<std::thread> workers_;
+  std::once_flag stopped_;
 };
 
 }  // namespace dtfcn::server

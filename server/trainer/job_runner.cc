@@ -72,7 +72,7 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   RETURN_IF_ERROR(CheckFolderName("spec.dataset", spec->dataset()));
   RETURN_IF_ERROR(CheckFolderName("spec.model_name", spec->model_name()));
   const fs::path dir = fs::path(data_root) / spec->dataset();
-  if (!fs::exists(dir / kManifestFileName)) {
+  if (std::error_code ec; !fs::exists(dir / kManifestFileName, ec)) {
     return absl::NotFoundError(absl::StrCat("no dataset '", spec->dataset(), "' under the trainer's data root"));
   }
   if (spec->architecture().name().empty()) spec->mutable_architecture()->set_name("dtfcn");

@@ -7,8 +7,34 @@
 namespace dtfcn::server {
 namespace {
 
+// By SQLite's primary result code, so that a caller can tell a full disk
+// (RESOURCE_EXHAUSTED) and a database another process holds (UNAVAILABLE,
+// after the busy timeout's retries) from a bug (INTERNAL).
+absl::Status SqliteStatus(int rc, absl::string_view what, absl::string_view detail) {
+  const std::string message = absl::StrCat("job store: ", what, ": ", detail);
+  switch (rc & 0xff) {
+    case SQLITE_FULL:
+      return absl::ResourceExhaustedError(absl::StrCat(message, " (the disk or the database is full)"));
+    case SQLITE_BUSY:
+    case SQLITE_LOCKED:
+      return absl::UnavailableError(
+          absl::StrCat(message, " (another connection held the database through every retry of the busy timeout)"));
+    case SQLITE_IOERR:
+      return absl::UnavailableError(absl::StrCat(message, " (an I/O error of the disk)"));
+    case SQLITE_READONLY:
+    case SQLITE_PERM:
+    case SQLITE_CANTOPEN:
+      return absl::FailedPreconditionError(absl::StrCat(message, " (the database cannot be written)"));
+    case SQLITE_CORRUPT:
+    case SQLITE_NOTADB:
+      return absl::DataLossError(absl::StrCat(message, " (the database file is damaged)"));
+    default:
+      return absl::InternalError(message);
+  }
+}
+
 absl::Status SqliteError(sqlite3* db, absl::string_view what) {
-  return absl::InternalError(absl::StrCat("job store: ", what, ": ", sqlite3_errmsg(db)));
+  return SqliteStatus(sqlite3_extended_errcode(db), what, sqlite3_errmsg(db));
 }
 
 // A prepared statement that finalizes itself.
@@ -35,7 +61,7 @@ class Statement {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<JobStore>> JobStore::Open(const std::string& path) {
+absl::StatusOr<std::unique_ptr<JobStore>> JobStore::Open(const std::string& path, absl::Duration busy_timeout) {
   sqlite3* db = nullptr;
   if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX, nullptr) !=
       SQLITE_OK) {
@@ -46,7 +72,8 @@ absl::StatusOr<std::unique_ptr<JobStore>> JobStore::Open(const std::string& path
   }
   std::unique_ptr<JobStore> store(new JobStore(db));
   absl::MutexLock lock(&store->mu_);
-  sqlite3_busy_timeout(db, 5000);
+  // SQLite retries a locked database until the timeout before it reports SQLITE_BUSY.
+  sqlite3_busy_timeout(db, static_cast<int>(absl::ToInt64Milliseconds(busy_timeout)));
   // WAL: readers never block the writer; synchronous=FULL: a committed job survives power loss.
   for (const char* sql : {"PRAGMA journal_mode=WAL", "PRAGMA synchronous=FULL",
                           "CREATE TABLE IF NOT EXISTS jobs (seq INTEGER PRIMARY KEY AUTOINCREMENT, id TEXT UNIQUE NOT "
@@ -66,8 +93,8 @@ JobStore::~JobStore() {
 
 absl::Status JobStore::Exec(const char* sql) {
   char* error = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
-    absl::Status s = absl::InternalError(absl::StrCat("job store: ", error != nullptr ? error : "error", " in ", sql));
+  if (const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &error); rc != SQLITE_OK) {
+    absl::Status s = SqliteStatus(rc, sql, error != nullptr ? error : sqlite3_errstr(rc));
     sqlite3_free(error);
     return s;
   }

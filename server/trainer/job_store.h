@@ -12,6 +12,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
 #include "dtfcn/v1/trainer.pb.h"
 
 struct sqlite3;
@@ -20,8 +21,11 @@ namespace dtfcn::server {
 
 class JobStore {
  public:
-  // Opens (creating if needed) the database at `path`.
-  static absl::StatusOr<std::unique_ptr<JobStore>> Open(const std::string& path);
+  // Opens (creating if needed) the database at `path`. A database another
+  // connection holds is retried for `busy_timeout`, then UNAVAILABLE; a full
+  // disk is RESOURCE_EXHAUSTED; each message says which.
+  static absl::StatusOr<std::unique_ptr<JobStore>> Open(const std::string& path,
+                                                        absl::Duration busy_timeout = absl::Seconds(5));
   ~JobStore();
 
   // Inserts a new job; ALREADY_EXISTS if its id is taken.

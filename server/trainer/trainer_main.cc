@@ -12,9 +12,10 @@
 //
 // Jobs live in <state_dir>/jobs.db (SQLite) with their checkpoints beside
 // it: after a restart, or kill -9, queued jobs stay queued and a running one
-// resumes from its last epoch. SIGTERM: health NOT_SERVING, new calls get
-// UNAVAILABLE, the running job stops at its next epoch (it resumes at the
-// next start), exit 0.
+// resumes from its last epoch. SIGTERM: dtfcn.v1.Trainer health goes
+// NOT_SERVING, new calls get UNAVAILABLE, the running job stops at its next
+// epoch (it resumes at the next start), watches end with UNAVAILABLE, calls
+// still running get --drain_seconds, exit 0.
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -28,6 +29,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "absl/synchronization/mutex.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
@@ -36,6 +38,8 @@
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
 #include "server/common/tls_credentials.h"
+#include "server/common/work_pool.h"
+#include "server/trainer/dataset_upload.h"
 #include "server/trainer/job_folder.h"
 #include "server/trainer/job_manager.h"
 #include "server/trainer/trainer_service.h"
@@ -49,6 +53,11 @@ ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
 ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
 ABSL_FLAG(int, max_upload_mb, 4096, "largest dataset UploadDataset accepts, MiB");
+ABSL_FLAG(int, io_threads, 4, "threads doing the calls' work (job store, dataset checks, upload writes)");
+ABSL_FLAG(int, max_queued_calls, 256, "calls waiting for an I/O thread before RESOURCE_EXHAUSTED");
+ABSL_FLAG(double, drain_seconds, 10, "on SIGTERM: grace period for running calls; the rest are cancelled");
+ABSL_FLAG(bool, deadlock_detection, false,
+          "check every lock acquisition against the lock order seen so far and abort on a cycle (tests)");
 ABSL_FLAG(std::string, job_dir, "", "run-fold/aggregate: the job's folder on shared storage (spec.json inside)");
 ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold; -1 = $JOB_COMPLETION_INDEX");
 ABSL_FLAG(std::string, auth_token_file, "",
@@ -60,6 +69,8 @@ ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must presen
 namespace dtfcn::server {
 namespace {
 
+constexpr char kReadyService[] = "dtfcn.v1.Trainer";
+
 absl::Status Run() {
   JobManagerOptions options;
   options.data_root = absl::GetFlag(FLAGS_data_root);
@@ -70,6 +81,7 @@ absl::Status Run() {
   if (options.state_dir.empty()) options.state_dir = options.data_root + "/.dtfcn-trainer";
   options.max_concurrent_jobs = absl::GetFlag(FLAGS_max_concurrent_jobs);
   options.threads = absl::GetFlag(FLAGS_threads);
+  if (absl::GetFlag(FLAGS_io_threads) < 1) return absl::InvalidArgumentError("--io_threads must be at least 1");
   std::string token;
   if (const std::string file = absl::GetFlag(FLAGS_auth_token_file); !file.empty()) {
     ASSIGN_OR_RETURN(token, ReadFile(file));
@@ -82,8 +94,13 @@ absl::Status Run() {
   const std::string host = absl::GetFlag(FLAGS_host);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
+  if (const int stale = RemoveStaleUploads(options.data_root); stale > 0) {
+    std::cout << "dtfcn-trainer: removed " << stale << " unfinished upload(s) of an earlier run" << std::endl;
+  }
   ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
-  TrainerService service(jobs.get(), metrics.get(), token, options.data_root,
+  // Job-store reads and writes, dataset checks and upload writes: never on a gRPC thread.
+  auto pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_io_threads), absl::GetFlag(FLAGS_max_queued_calls));
+  TrainerService service(jobs.get(), pool.get(), metrics.get(), token, options.data_root,
                          int64_t{absl::GetFlag(FLAGS_max_upload_mb)} * 1024 * 1024);
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -96,19 +113,29 @@ absl::Status Run() {
   if (server == nullptr || port == 0) {
     return absl::UnavailableError(absl::StrCat("cannot listen on ", host, ":", absl::GetFlag(FLAGS_port)));
   }
-  server->GetHealthCheckService()->SetServingStatus(true);
-  server->GetHealthCheckService()->SetServingStatus("dtfcn.v1.Trainer", true);
+  // "" says the process is alive, dtfcn.v1.Trainer that it takes calls (proto/README.md).
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  health->SetServingStatus(true);
+  health->SetServingStatus(kReadyService, true);
   std::cout << "dtfcn-trainer listening on " << host << ":" << port << ", metrics on " << host << ":"
             << metrics->port() << "/metrics, datasets from " << options.data_root << ", publishing to "
             << options.model_repository << std::endl;
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
   }
-  std::cout << "dtfcn-trainer: stopping" << std::endl;
-  server->GetHealthCheckService()->SetServingStatus(false);
+  // Stop accepting, interrupt the running job (it resumes at the next start)
+  // and end every watch with UNAVAILABLE, then let the calls still running
+  // finish until the deadline, which cancels the rest; only then destroy
+  // what the calls use.
+  const double drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
+  health->SetServingStatus(kReadyService, false);
   service.StartDraining();
-  jobs.reset();  // the running job stops at its next epoch and stays resumable
-  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+  std::cout << "dtfcn-trainer: stopping (calls get up to " << drain_seconds << " s)" << std::endl;
+  jobs->Stop();
+  server->Shutdown(std::chrono::system_clock::now() +
+                   std::chrono::milliseconds(static_cast<int64_t>(drain_seconds * 1000)));
   server->Wait();
+  pool.reset();  // work still queued runs first; no call waits for it any more
+  jobs.reset();
   std::cout << "dtfcn-trainer: stopped" << std::endl;
   return absl::OkStatus();
 }
@@ -165,6 +192,8 @@ int main(int argc, char** argv) {
                  ? dtfcn::server::RunUnit(command)
                  : absl::InvalidArgumentError(absl::StrCat("unknown command '", command, "' (run-fold, aggregate)"));
   } else {
+    absl::SetMutexDeadlockDetectionMode(absl::GetFlag(FLAGS_deadlock_detection) ? absl::OnDeadlockCycle::kAbort
+                                                                                : absl::OnDeadlockCycle::kIgnore);
     dtfcn::server::InstallStopSignalHandlers();
     status = dtfcn::server::Run();
   }

@@ -3,8 +3,8 @@
 #include <deque>
 
 #include "absl/strings/str_cat.h"
-#include "model/util/tsan_handoff.h"
 #include "server/common/status_util.h"
+#include "model/util/tsan_handoff.h"
 #include "server/trainer/dataset_upload.h"
 
 namespace dtfcn::server {
@@ -13,19 +13,22 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 absl::Status Draining() { return absl::UnavailableError("the trainer is shutting down"); }
+absl::Status QueueFull() { return absl::ResourceExhaustedError("the trainer's work queue is full; retry later"); }
 
-// One WatchJob call: the job's events in order, then OK once it has ended.
-// Events of a slow reader are bounded: superseded progress events are dropped.
+double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// One WatchJob call: the job's events in order, then OK once it has ended,
+// or UNAVAILABLE when the trainer stops first. Subscribing reads the job
+// store, so it runs on the work pool; until it returns the reactor only
+// notes a cancellation. Events of a slow reader are bounded: superseded
+// progress events are dropped.
 class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
  public:
-  WatchReactor(JobManager* jobs, const std::string& id) : jobs_(jobs) {
-    auto token = jobs_->Subscribe(id, [this](const v1::JobEvent& e) { OnEvent(e); });
+  WatchReactor(JobManager* jobs, WorkPool* pool, ServerMetrics* metrics, std::string id)
+      : jobs_(jobs), metrics_(metrics) {
     absl::MutexLock lock(&mu_);
-    if (!token.ok()) {
-      FinishOnce(ToGrpcStatus(token.status()));
-      return;
-    }
-    token_ = *token;
+    subscribing_ = pool->TrySchedule([this, id = std::move(id)] { Subscribe(id); });
+    if (!subscribing_) FinishOnce(ToGrpcStatus(QueueFull()));
   }
 
   void OnWriteDone(bool ok) override {
@@ -39,29 +42,56 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   void OnCancel() override {
     GrpcCallbackScope callback(this);
     absl::MutexLock lock(&mu_);
-    FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
+    cancelled_ = true;
+    if (!subscribing_) FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
   }
   void OnDone() override {
     InGrpcCallback(this);
-    if (token_ > 0) jobs_->Unsubscribe(token_);
+    int token;
+    {
+      absl::MutexLock lock(&mu_);
+      token = token_;
+    }
+    if (token > 0) jobs_->Unsubscribe(token);  // after it returns, no event reaches this reactor
     delete this;
   }
 
  private:
   static constexpr size_t kMaxQueued = 256;
 
+  void Subscribe(const std::string& id) {
+    auto token = jobs_->Subscribe(
+        id, [this](const v1::JobEvent& e) { OnEvent(e); }, [this] { OnStop(); });
+    absl::MutexLock lock(&mu_);
+    subscribing_ = false;
+    if (!token.ok()) return FinishOnce(ToGrpcStatus(token.status()));
+    token_ = *token;
+    if (cancelled_) FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
+  }
   void OnEvent(const v1::JobEvent& event) {
     absl::MutexLock lock(&mu_);
-    if (finished_) return;
+    if (finished_ || ending_) return;
     if (queue_.size() >= kMaxQueued) queue_.erase(queue_.begin() + 1);  // keep the one being written
     queue_.push_back(event);
-    if (JobManager::Finished(event.job().state())) ended_ = true;
+    if (JobManager::Finished(event.job().state())) End(grpc::Status::OK);
     WriteNext();
+  }
+  // The trainer stops: what is queued goes out, then UNAVAILABLE.
+  void OnStop() {
+    absl::MutexLock lock(&mu_);
+    End(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                     "the trainer is shutting down; a queued or running job resumes when it starts again"));
+    WriteNext();
+  }
+  void End(grpc::Status status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    if (ending_) return;
+    ending_ = true;
+    end_status_ = std::move(status);
   }
   void WriteNext() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (writing_ || finished_) return;
     if (queue_.empty()) {
-      if (ended_) FinishOnce(grpc::Status::OK);
+      if (ending_) FinishOnce(end_status_);
       return;
     }
     writing_ = true;
@@ -71,16 +101,22 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     if (finished_) return;
     finished_ = true;
+    metrics_->RecordRequest("WatchJob", "", 0, CodeName(status.error_code()), SecondsSince(start_));
     BeforeGrpcOperation(this);
     Finish(status);
   }
 
-  JobManager* jobs_;
-  int token_ = 0;
-  absl::Mutex mu_;
+  JobManager* const jobs_;
+  ServerMetrics* const metrics_;
+  const Clock::time_point start_ = Clock::now();
+  absl::Mutex mu_;  // guards everything below
+  int token_ ABSL_GUARDED_BY(mu_) = 0;
+  bool subscribing_ ABSL_GUARDED_BY(mu_) = false;  // Subscribe() queued or running on the pool
+  bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
   std::deque<v1::JobEvent> queue_ ABSL_GUARDED_BY(mu_);  // front() is being written
   bool writing_ ABSL_GUARDED_BY(mu_) = false;
-  bool ended_ ABSL_GUARDED_BY(mu_) = false;
+  bool ending_ ABSL_GUARDED_BY(mu_) = false;  // end_status_ goes out once the queue is empty
+  grpc::Status end_status_ ABSL_GUARDED_BY(mu_);
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
 };
 
@@ -97,18 +133,37 @@ class RefuseUpload final : public grpc::ServerReadReactor<v1::UploadDatasetReque
 };
 
 // One UploadDataset call: header, then chunks, then (on half-close) commit.
-// Reads are sequential, so no lock is needed.
+// Each message is written (and the commit validated) on the work pool; the
+// next read starts only when that is done, so one message is handled at a
+// time and no lock is needed. A cancelled call, like a failed one, leaves
+// no staging folder behind.
 class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequest> {
  public:
-  UploadReactor(std::string data_root, int64_t max_bytes, v1::Dataset* response, ServerMetrics* metrics)
-      : data_root_(std::move(data_root)), max_bytes_(max_bytes), response_(response), metrics_(metrics) {
+  UploadReactor(grpc::CallbackServerContext* context, std::string data_root, int64_t max_bytes, v1::Dataset* response,
+                WorkPool* pool, ServerMetrics* metrics)
+      : context_(context),
+        data_root_(std::move(data_root)),
+        max_bytes_(max_bytes),
+        response_(response),
+        pool_(pool),
+        metrics_(metrics) {
     BeforeGrpcOperation(this);
     StartRead(&request_);
   }
   void OnReadDone(bool ok) override {
     GrpcCallbackScope callback(this);
-    absl::Status s;
+    if (!pool_->TrySchedule([this, ok] { Handle(ok); })) End(QueueFull());
+  }
+  void OnDone() override {
+    InGrpcCallback(this);
+    delete this;
+  }
+
+ private:
+  // On the pool: the message just read, or (ok == false) the end of the call.
+  void Handle(bool ok) {
     if (!ok) {
+      if (context_->IsCancelled()) return End(absl::CancelledError("the upload was cancelled"));
       if (upload_ == nullptr) return End(absl::InvalidArgumentError("the upload ended before its header"));
       auto dataset = upload_->Commit();
       if (dataset.ok()) *response_ = *std::move(dataset);
@@ -120,32 +175,27 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
       if (!upload.ok()) return End(upload.status());
       upload_ = *std::move(upload);
     } else if (request_.has_chunk()) {
-      if (s = upload_->Append(request_.chunk()); !s.ok()) return End(s);
+      if (absl::Status s = upload_->Append(request_.chunk()); !s.ok()) return End(s);
     } else {
       return End(absl::InvalidArgumentError("a second header in one upload"));
     }
     BeforeGrpcOperation(this);
     StartRead(&request_);
   }
-  void OnDone() override {
-    InGrpcCallback(this);
-    delete this;
-  }
-
- private:
   void End(const absl::Status& status) {
     upload_.reset();  // an unfinished upload leaves nothing behind
     const grpc::Status g = ToGrpcStatus(status);
-    metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()),
-                            std::chrono::duration<double>(Clock::now() - start_).count());
+    metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()), SecondsSince(start_));
     BeforeGrpcOperation(this);
     Finish(g);
   }
 
+  grpc::CallbackServerContext* const context_;
   const std::string data_root_;
   const int64_t max_bytes_;
-  v1::Dataset* response_;
-  ServerMetrics* metrics_;
+  v1::Dataset* const response_;
+  WorkPool* const pool_;
+  ServerMetrics* const metrics_;
   const Clock::time_point start_ = Clock::now();
   v1::UploadDatasetRequest request_;
   std::unique_ptr<DatasetUpload> upload_;
@@ -153,9 +203,10 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
 
 }  // namespace
 
-TrainerService::TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token, std::string data_root,
-                               int64_t max_upload_bytes)
+TrainerService::TrainerService(JobManager* jobs, WorkPool* pool, ServerMetrics* metrics, std::string auth_token,
+                               std::string data_root, int64_t max_upload_bytes)
     : jobs_(jobs),
+      pool_(pool),
       metrics_(metrics),
       auth_token_(std::move(auth_token)),
       data_root_(std::move(data_root)),
@@ -174,77 +225,99 @@ absl::Status TrainerService::Authorize(grpc::CallbackServerContext* context) con
   return absl::OkStatus();
 }
 
-grpc::ServerUnaryReactor* TrainerService::Reply(grpc::CallbackServerContext* context, const char* method,
-                                                const absl::Status& status, Clock::time_point start) {
-  const grpc::Status g = ToGrpcStatus(status);
-  metrics_->RecordRequest(method, "", 0, CodeName(g.error_code()),
-                          std::chrono::duration<double>(Clock::now() - start).count());
+grpc::ServerUnaryReactor* TrainerService::HandOver(grpc::CallbackServerContext* context, const char* method,
+                                                   bool mutating, std::function<absl::Status()> work) {
+  const auto start = Clock::now();
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  reactor->Finish(g);
+  auto finish = [this, reactor, method, start](const absl::Status& status) {
+    const grpc::Status g = ToGrpcStatus(status);
+    metrics_->RecordRequest(method, "", 0, CodeName(g.error_code()), SecondsSince(start));
+    reactor->Finish(g);
+  };
+  absl::Status status = draining_ ? Draining() : mutating ? Authorize(context) : absl::OkStatus();
+  if (status.ok() && pool_->TrySchedule([finish, work = std::move(work)] { finish(work()); })) return reactor;
+  finish(status.ok() ? QueueFull() : status);
   return reactor;
 }
 
 grpc::ServerUnaryReactor* TrainerService::SubmitJob(grpc::CallbackServerContext* context,
                                                     const v1::SubmitJobRequest* request, v1::Job* response) {
-  const auto start = Clock::now();
-  absl::Status status = draining_ ? Draining() : Authorize(context);
-  if (status.ok()) {
-    // Validation loads the dataset (well under a second for the benchmark's 70 takes).
+  // Validation loads and hashes the whole dataset: seconds for a large one.
+  return HandOver(context, "SubmitJob", /*mutating=*/true, [this, request, response] {
     auto job = jobs_->Submit(request->spec());
-    status = job.status();
     if (job.ok()) *response = *std::move(job);
-  }
-  return Reply(context, "SubmitJob", status, start);
+    return job.status();
+  });
 }
 
 grpc::ServerUnaryReactor* TrainerService::GetJob(grpc::CallbackServerContext* context, const v1::GetJobRequest* request,
                                                  v1::Job* response) {
-  const auto start = Clock::now();
-  auto job = jobs_->Get(request->id());
-  if (job.ok()) *response = *std::move(job);
-  return Reply(context, "GetJob", job.status(), start);
+  return HandOver(context, "GetJob", /*mutating=*/false, [this, request, response] {
+    auto job = jobs_->Get(request->id());
+    if (job.ok()) *response = *std::move(job);
+    return job.status();
+  });
 }
 
 grpc::ServerUnaryReactor* TrainerService::ListJobs(grpc::CallbackServerContext* context,
                                                    const v1::ListJobsRequest* request, v1::ListJobsResponse* response) {
-  const auto start = Clock::now();
-  auto jobs = jobs_->List(request->state());
-  if (jobs.ok()) {
-    for (v1::Job& job : *jobs) *response->add_jobs() = std::move(job);
-  }
-  return Reply(context, "ListJobs", jobs.status(), start);
+  return HandOver(context, "ListJobs", /*mutating=*/false, [this, request, response] {
+    auto jobs = jobs_->List(request->state());
+    if (jobs.ok()) {
+      for (v1::Job& job : *jobs) *response->add_jobs() = std::move(job);
+    }
+    return jobs.status();
+  });
 }
 
 grpc::ServerWriteReactor<v1::JobEvent>* TrainerService::WatchJob(grpc::CallbackServerContext* context,
                                                                  const v1::WatchJobRequest* request) {
-  return new WatchReactor(jobs_, request->id());
+  if (draining_) {
+    class Refuse final : public grpc::ServerWriteReactor<v1::JobEvent> {
+     public:
+      Refuse() {
+        BeforeGrpcOperation(this);
+        Finish(ToGrpcStatus(Draining()));
+      }
+      void OnDone() override {
+        InGrpcCallback(this);
+        delete this;
+      }
+    };
+    metrics_->RecordRequest("WatchJob", "", 0, "UNAVAILABLE", 0);
+    return new Refuse;
+  }
+  return new WatchReactor(jobs_, pool_, metrics_, request->id());
 }
 
 grpc::ServerUnaryReactor* TrainerService::CancelJob(grpc::CallbackServerContext* context,
                                                     const v1::CancelJobRequest* request, v1::Job* response) {
-  const auto start = Clock::now();
-  absl::Status status = draining_ ? Draining() : Authorize(context);
-  if (status.ok()) {
+  return HandOver(context, "CancelJob", /*mutating=*/true, [this, request, response] {
     auto job = jobs_->Cancel(request->id());
-    status = job.status();
     if (job.ok()) *response = *std::move(job);
-  }
-  return Reply(context, "CancelJob", status, start);
+    return job.status();
+  });
 }
 
 grpc::ServerReadReactor<v1::UploadDatasetRequest>* TrainerService::UploadDataset(grpc::CallbackServerContext* context,
                                                                                  v1::Dataset* response) {
-  if (draining_) return new RefuseUpload(ToGrpcStatus(Draining()));
-  if (absl::Status s = Authorize(context); !s.ok()) return new RefuseUpload(ToGrpcStatus(s));
-  return new UploadReactor(data_root_, max_upload_bytes_, response, metrics_);
+  absl::Status refused = draining_ ? Draining() : Authorize(context);
+  if (!refused.ok()) {
+    const grpc::Status g = ToGrpcStatus(refused);
+    metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()), 0);
+    return new RefuseUpload(g);
+  }
+  return new UploadReactor(context, data_root_, max_upload_bytes_, response, pool_, metrics_);
 }
 
 grpc::ServerUnaryReactor* TrainerService::ListDatasets(grpc::CallbackServerContext* context,
                                                        const v1::ListDatasetsRequest* request,
                                                        v1::ListDatasetsResponse* response) {
-  const auto start = Clock::now();
-  for (v1::Dataset& d : jobs_->ListDatasets()) *response->add_datasets() = std::move(d);
-  return Reply(context, "ListDatasets", absl::OkStatus(), start);
+  // Loads every dataset under the data root, so its figures are right.
+  return HandOver(context, "ListDatasets", /*mutating=*/false, [this, response] {
+    for (v1::Dataset& d : jobs_->ListDatasets()) *response->add_datasets() = std::move(d);
+    return absl::OkStatus();
+  });
 }
 
 }  // namespace dtfcn::server

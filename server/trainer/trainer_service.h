@@ -1,12 +1,17 @@
-// dtfcn.v1.Trainer over the JobManager (gRPC callback API).
+// dtfcn.v1.Trainer over the JobManager (gRPC callback API). Reactions only
+// check the call and hand it over: job-store reads and writes, dataset
+// validation and upload writes run on the work pool, so no gRPC callback
+// thread waits for a disk.
 #ifndef DTFCN_SERVER_TRAINER_TRAINER_SERVICE_H_
 #define DTFCN_SERVER_TRAINER_TRAINER_SERVICE_H_
 
 #include <atomic>
+#include <functional>
 #include <string>
 
 #include "dtfcn/v1/trainer.grpc.pb.h"
 #include "server/common/metrics.h"
+#include "server/common/work_pool.h"
 #include "server/trainer/job_manager.h"
 
 namespace dtfcn::server {
@@ -14,9 +19,10 @@ namespace dtfcn::server {
 class TrainerService final : public v1::Trainer::CallbackService {
  public:
   // `auth_token` non-empty: mutating calls need "authorization: Bearer <token>".
-  // Uploads go under `data_root`, at most `max_upload_bytes` each.
-  TrainerService(JobManager* jobs, ServerMetrics* metrics, std::string auth_token, std::string data_root,
-                 int64_t max_upload_bytes);
+  // Uploads go under `data_root`, at most `max_upload_bytes` each. `pool`
+  // runs the calls' work; a full queue is RESOURCE_EXHAUSTED.
+  TrainerService(JobManager* jobs, WorkPool* pool, ServerMetrics* metrics, std::string auth_token,
+                 std::string data_root, int64_t max_upload_bytes);
 
   grpc::ServerUnaryReactor* SubmitJob(grpc::CallbackServerContext* context, const v1::SubmitJobRequest* request,
                                       v1::Job* response) override;
@@ -33,16 +39,19 @@ class TrainerService final : public v1::Trainer::CallbackService {
   grpc::ServerUnaryReactor* ListDatasets(grpc::CallbackServerContext* context, const v1::ListDatasetsRequest* request,
                                          v1::ListDatasetsResponse* response) override;
 
+  // Every call that arrives from now on gets UNAVAILABLE.
   void StartDraining() { draining_ = true; }
 
  private:
   // UNAUTHENTICATED unless the call carries the token (when one is set).
   absl::Status Authorize(grpc::CallbackServerContext* context) const;
-  // Finishes a unary call and counts it.
-  grpc::ServerUnaryReactor* Reply(grpc::CallbackServerContext* context, const char* method, const absl::Status& status,
-                                  std::chrono::steady_clock::time_point start);
+  // Refuses the call (draining, or a mutating call without the token) or
+  // runs `work` on the pool; finishes the call with its status and counts it.
+  grpc::ServerUnaryReactor* HandOver(grpc::CallbackServerContext* context, const char* method, bool mutating,
+                                     std::function<absl::Status()> work);
 
   JobManager* jobs_;
+  WorkPool* pool_;
   ServerMetrics* metrics_;
   const std::string auth_token_;
   const std::string data_root_;

@@ -56,7 +56,9 @@ void BM_IncrementalStep(benchmark::State& state) {
       for (size_t v = 0; v < frame.size(); ++v) frame[v] = static_cast<float>((t * 7 + v) % 13);
       s->Push(frame);
     }
-    AdvanceSessions(pointers);
+    if (const absl::Status status = AdvanceSessions(pointers); !status.ok()) {
+      state.SkipWithError(std::string(status.message()).c_str());
+    }
     for (auto& s : sessions) s->TakeFinal(&labels, &conf);
     ++t;
   };

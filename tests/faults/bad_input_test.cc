@@ -49,7 +49,7 @@ class BadInputTest : public ::testing::Test {
     ASSERT_OK(PublishPackage((*dir_ / "repo" / "walker").string(), bundle).status());
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", (*dir_ / "repo").string(),
                                           "--port", "0", "--metrics_port", "0", "--max_frames", "4000",
-                                          "--max_message_mb", "4"});
+                                          "--max_message_mb", "4", "--deadlock_detection"});
     ASSERT_TRUE(server_->started()) << server_->output();
     const std::string synth = std::string(DTFCN_CLI_BINARY) + " synth --out " + (*dir_ / "data" / "small").string() +
                               " --sequences 4 --seed 3 --min_frames 200 --max_frames 260 >/dev/null";
@@ -58,7 +58,7 @@ class BadInputTest : public ::testing::Test {
     trainer_ = new testing::ServerProcess({DTFCN_TRAINER_BINARY, "--data_root", (*dir_ / "data").string(),
                                            "--model_repository", (*dir_ / "repo").string(), "--state_dir",
                                            (*dir_ / "state").string(), "--port", "0", "--metrics_port", "0",
-                                           "--auth_token_file", (*dir_ / "token").string()});
+                                           "--auth_token_file", (*dir_ / "token").string(), "--deadlock_detection"});
     ASSERT_TRUE(trainer_->started()) << trainer_->output();
   }
   static void TearDownTestSuite() {
@@ -139,6 +139,23 @@ class BadInputTest : public ::testing::Test {
     *request.mutable_spec() = spec;
     v1::Job job;
     return trainer_stub_->SubmitJob(&ctx, request, &job);
+  }
+  // An upload of empty files at `paths` (a manifest among them): how it ended.
+  grpc::Status Upload(const std::vector<std::string>& paths) {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer s3cret");
+    v1::Dataset dataset;
+    auto writer = trainer_stub_->UploadDataset(&ctx, &dataset);
+    v1::UploadDatasetRequest header;
+    header.mutable_header()->set_name("uploaded");
+    for (const std::string& path : paths) {
+      v1::DatasetFile* f = header.mutable_header()->add_files();
+      f->set_path(path);
+      f->set_sha256("e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");  // of no bytes
+    }
+    writer->Write(header);
+    writer->WritesDone();
+    return writer->Finish();
   }
   static v1::JobSpec Spec() {
     v1::JobSpec spec;
@@ -306,6 +323,23 @@ TEST_F(BadInputTest, Trainer) {
   unknown.set_id("job-none");
   v1::Job job;
   Expect("GetJob: unknown id", trainer_stub_->GetJob(&ctx, unknown, &job), StatusCode::NOT_FOUND, "job-none");
+}
+
+TEST_F(BadInputTest, UploadDataset) {
+  using grpc::StatusCode;
+  Expect("UploadDataset: `a` and `a/b` (a file and a folder of one name)", Upload({"manifest.json", "a", "a/b"}),
+         StatusCode::INVALID_ARGUMENT, "header.files[1].path 'a' is a file, but header.files[2].path 'a/b'");
+  Expect("UploadDataset: one path twice", Upload({"manifest.json", "a.bvh", "a.bvh"}), StatusCode::INVALID_ARGUMENT,
+         "listed twice");
+  for (const char* path : {"./a.bvh", "takes//a.bvh", "takes/./a.bvh", "takes/"}) {
+    Expect(std::string("UploadDataset: path `") + path + "`", Upload({"manifest.json", path}),
+           StatusCode::INVALID_ARGUMENT, "joined by single '/'");
+  }
+  // Every refused upload left nothing under the data root.
+  for (const std::string& name : SubfolderNames((*dir_ / "data").string())) {
+    EXPECT_FALSE(name.starts_with(".upload-")) << name;
+  }
+  EXPECT_FALSE(fs::exists(*dir_ / "data" / "uploaded"));
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 // dtfcn-server under faults, on the real binaries: broken versions appearing
-// in the repository, and the server killed (-9) and restarted under the
-// CLI's live `stream` and batch `ingest`.
+// in the repository, the server killed (-9) and restarted under the CLI's
+// live `stream` and batch `ingest`, and exceptions thrown inside model code.
 #include <signal.h>
 
 #include <cstdlib>
@@ -38,10 +38,16 @@ class SegmenterFaultsTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  std::unique_ptr<testing::ServerProcess> Start(int port = 0) {
-    auto server = std::make_unique<testing::ServerProcess>(std::vector<std::string>{
-        DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(), "--port", std::to_string(port),
-        "--metrics_port", "0", "--repository_poll_seconds", "0.1"});
+  // `env`: variables for the server alone (a fault point, model/util/crash_point.h).
+  std::unique_ptr<testing::ServerProcess> Start(int port = 0, const std::vector<std::string>& env = {}) {
+    std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(),
+                                     "--port", std::to_string(port), "--metrics_port", "0",
+                                     "--repository_poll_seconds", "0.1", "--deadlock_detection"};
+    if (!env.empty()) {
+      argv.insert(argv.begin(), env.begin(), env.end());
+      argv.insert(argv.begin(), "/usr/bin/env");
+    }
+    auto server = std::make_unique<testing::ServerProcess>(argv);
     EXPECT_TRUE(server->started()) << server->output();
     return server;
   }
@@ -84,6 +90,68 @@ class SegmenterFaultsTest : public ::testing::Test {
 
   fs::path dir_;
 };
+
+// Streams the first `frames` frames of CMU 01_03 and half-closes; how the call
+// ended, and how many final labels came back.
+grpc::Status StreamTake(const testing::ServerProcess& server, int64_t frames, int64_t* final_labels) {
+  auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_03.bvh"));
+  EXPECT_OK(motion);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  auto stream = stub->StreamSegment(&ctx);
+  v1::StreamSegmentRequest config;
+  config.mutable_config()->set_model("walker");
+  for (const std::string& j : motion->joint_names) config.mutable_config()->add_joint_names(j);
+  config.mutable_config()->set_frame_rate(motion->frame_rate);
+  stream->Write(config);
+  v1::StreamSegmentRequest chunk;
+  chunk.mutable_frames()->set_first_frame(0);
+  chunk.mutable_frames()->mutable_positions()->Assign(motion->positions.begin(),
+                                                      motion->positions.begin() + frames * 31 * 3);
+  stream->Write(chunk);
+  stream->WritesDone();
+  *final_labels = 0;
+  v1::StreamSegmentResponse r;
+  while (stream->Read(&r)) {
+    if (r.has_labels() && r.labels().final()) *final_labels += r.labels().labels_size();
+  }
+  return stream->Finish();
+}
+
+TEST_F(SegmenterFaultsTest, AnExceptionInModelCodeEndsThatCallAndTheServerGoesOn) {
+  PlaceVersion(1, [](const fs::path&) {});
+  {
+    // The first batched streaming step throws (as a LibTorch error would).
+    auto server = Start(0, {"DTFCN_THROW_AT=stream.step"});
+    int64_t labels = 0;
+    grpc::Status s = StreamTake(*server, 400, &labels);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
+    EXPECT_NE(s.error_message().find("streaming step failed: injected fault at stream.step"), std::string::npos)
+        << s.error_message();
+    s = StreamTake(*server, 400, &labels);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(labels, 400) << "the next session streams to its end";
+    EXPECT_EQ(SegmentVersion(*server), 1);
+    EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+  }
+  {
+    // The first forward pass after the load's warm-up throws.
+    auto server = Start(0, {"DTFCN_THROW_AT=servable.forward:2"});
+    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
+    v1::SegmentRequest request;
+    request.set_model("walker");
+    request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_03.bvh")));
+    grpc::ClientContext ctx;
+    v1::SegmentResponse response;
+    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
+    EXPECT_NE(s.error_message().find("forward pass failed: injected fault at servable.forward"), std::string::npos)
+        << s.error_message();
+    EXPECT_EQ(SegmentVersion(*server), 1) << "the next call is answered";
+    EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+  }
+}
 
 constexpr char kFailures[] = "dtfcn_model_loads_total{model=\"walker\",result=\"failure\"}";
 

@@ -1,7 +1,9 @@
 // dtfcn-trainer under faults, on the real binaries: kill -9 at 20 moments
 // across one job (random moments during training, and named crash points
 // inside checkpoint writes and the publish, see model/util/crash_point.h),
-// and a model repository that runs out of space while publishing.
+// a model repository that runs out of space while publishing, SIGTERM
+// while jobs are watched and uploads hang, an exception inside model code,
+// and calls that must not wait for a slow dataset check.
 #include <signal.h>
 #include <sys/mount.h>
 
@@ -15,7 +17,10 @@
 #include "dtfcn/v1/trainer.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "model/package/package.h"
+#include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
 
@@ -44,13 +49,19 @@ class TrainerFaultsTest : public ::testing::Test {
     fs::create_directories(dir_);
   }
 
-  // A trainer on `repo` and `state`; `crash_at` sets DTFCN_CRASH_AT for it alone.
+  // A trainer on `repo` and `state`; `crash_at` sets DTFCN_CRASH_AT for it
+  // alone ("DTFCN_THROW_AT=..." sets that variable instead).
   std::unique_ptr<testing::ServerProcess> StartTrainer(const fs::path& repo, const fs::path& state,
-                                                       const std::string& crash_at = "") {
+                                                       const std::string& crash_at = "",
+                                                       const std::vector<std::string>& extra = {}) {
     std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
                                      "--model_repository", repo.string(), "--state_dir", state.string(),
-                                     "--port", "0", "--metrics_port", "0"};
-    if (!crash_at.empty()) argv.insert(argv.begin(), {"/usr/bin/env", "DTFCN_CRASH_AT=" + crash_at});
+                                     "--port", "0", "--metrics_port", "0", "--deadlock_detection"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    if (!crash_at.empty()) {
+      const std::string variable = crash_at.starts_with("DTFCN_") ? crash_at : "DTFCN_CRASH_AT=" + crash_at;
+      argv.insert(argv.begin(), {"/usr/bin/env", variable});
+    }
     auto p = std::make_unique<testing::ServerProcess>(argv);
     if (p->started()) {
       stub_ = v1::Trainer::NewStub(grpc::CreateChannel(p->address(), grpc::InsecureChannelCredentials()));
@@ -262,6 +273,233 @@ TEST_F(TrainerFaultsTest, ARepositoryOutOfSpaceFailsTheJobAndPublishesNothing) {
   EXPECT_EQ(left, std::vector<std::string>{"walker"});
   // The trainer itself is unharmed.
   EXPECT_EQ(Get(job.id()).state(), v1::Job::FAILED);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// Opens WatchJob on `id` and keeps reading on a thread of its own.
+class WatchCall {
+ public:
+  WatchCall(v1::Trainer::Stub* stub, const std::string& id) {
+    v1::WatchJobRequest request;
+    request.set_id(id);
+    ctx_.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
+    reader_ = stub->WatchJob(&ctx_, request);
+    thread_ = std::thread([this] {
+      v1::JobEvent e;
+      while (reader_->Read(&e)) {
+        absl::MutexLock lock(&mu_);
+        events_.push_back(e);
+      }
+      grpc::Status status = reader_->Finish();
+      absl::MutexLock lock(&mu_);
+      status_ = status;
+      done_ = true;
+    });
+  }
+  ~WatchCall() {
+    ctx_.TryCancel();
+    if (thread_.joinable()) thread_.join();
+  }
+  // Waits until an event satisfies `pred` (false after 300 s or if the call ended first).
+  bool WaitForEvent(const std::function<bool(const v1::JobEvent&)>& pred) {
+    absl::MutexLock lock(&mu_);
+    auto seen = [&] {
+      for (const v1::JobEvent& e : events_) {
+        if (pred(e)) return true;
+      }
+      return done_;
+    };
+    mu_.AwaitWithTimeout(absl::Condition(&seen), absl::Seconds(300));
+    for (const v1::JobEvent& e : events_) {
+      if (pred(e)) return true;
+    }
+    return false;
+  }
+  // Waits for the call to end; its status.
+  grpc::Status Wait() {
+    if (thread_.joinable()) thread_.join();
+    absl::MutexLock lock(&mu_);
+    return status_;
+  }
+  std::vector<v1::JobEvent> events() {
+    absl::MutexLock lock(&mu_);
+    return events_;
+  }
+
+ private:
+  grpc::ClientContext ctx_;
+  std::unique_ptr<grpc::ClientReader<v1::JobEvent>> reader_;
+  absl::Mutex mu_;
+  std::vector<v1::JobEvent> events_ ABSL_GUARDED_BY(mu_);
+  grpc::Status status_ ABSL_GUARDED_BY(mu_);
+  bool done_ ABSL_GUARDED_BY(mu_) = false;
+  std::thread thread_;
+};
+
+TEST_F(TrainerFaultsTest, SigtermWhileJobsAreWatchedDrainsAndTheJobResumes) {
+  const fs::path repo = dir_ / "repo", state = dir_ / "state";
+  // Wide enough that an epoch lasts long past the moment SIGTERM arrives.
+  v1::JobSpec spec = Spec(40);
+  spec.mutable_architecture()->set_channels(512);
+  std::string id;
+  {
+    auto trainer = StartTrainer(repo, state);
+    ASSERT_TRUE(trainer->started()) << trainer->output();
+    v1::Job job;
+    ASSERT_TRUE(Submit(spec, &job).ok());
+    id = job.id();
+    WatchCall first(stub_.get(), id), second(stub_.get(), id);
+    for (WatchCall* w : {&first, &second}) {
+      ASSERT_TRUE(w->WaitForEvent([](const v1::JobEvent& e) { return e.job().progress().epoch() >= 1; }));
+    }
+    ::kill(trainer->pid(), SIGTERM);
+    ASSERT_TRUE(trainer->WaitForOutput("dtfcn-trainer: stopping")) << trainer->output();
+    // Calls that arrive during the drain are refused, none is served by a stopping manager.
+    grpc::ClientContext get_ctx, list_ctx;
+    v1::GetJobRequest get;
+    get.set_id(id);
+    v1::Job got;
+    const grpc::Status get_status = stub_->GetJob(&get_ctx, get, &got);
+    v1::ListJobsResponse listed;
+    const grpc::Status list_status = stub_->ListJobs(&list_ctx, v1::ListJobsRequest(), &listed);
+    WatchCall late(stub_.get(), id);
+    const grpc::Status late_status = late.Wait();
+    for (const grpc::Status& s : {get_status, list_status, late_status}) {
+      EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+      EXPECT_NE(s.error_message().find("shutting down"), std::string::npos) << s.error_message();
+    }
+    // Both watchers learn that the job was interrupted and will resume, then UNAVAILABLE.
+    for (WatchCall* w : {&first, &second}) {
+      const grpc::Status s = w->Wait();
+      EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+      EXPECT_NE(s.error_message().find("resumes when it starts again"), std::string::npos) << s.error_message();
+      ASSERT_FALSE(w->events().empty());
+      EXPECT_EQ(w->events().back().job().state(), v1::Job::QUEUED);
+      EXPECT_NE(w->events().back().message().find("resumes at the next start"), std::string::npos);
+    }
+    stub_.reset();
+    EXPECT_EQ(trainer->WaitForExit(60), 0) << trainer->output();
+  }
+  // The next start picks the job up where it stopped.
+  auto trainer = StartTrainer(repo, state);
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  const v1::Job resumed = WaitUntil(id, [](const v1::Job& j) { return j.state() == v1::Job::RUNNING || Ended(j); });
+  EXPECT_EQ(resumed.state(), v1::Job::RUNNING);
+  EXPECT_GE(resumed.progress().epoch(), 1);
+  grpc::ClientContext ctx;
+  v1::CancelJobRequest cancel;
+  cancel.set_id(id);
+  v1::Job cancelled;
+  ASSERT_TRUE(stub_->CancelJob(&ctx, cancel, &cancelled).ok());
+  EXPECT_EQ(WaitUntil(id, Ended).state(), v1::Job::CANCELLED);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerFaultsTest, AHangingUploadNeitherBlocksShutdownNorLeavesItsStagingFolder) {
+  const fs::path repo = dir_ / "repo", state = dir_ / "state", data = *root_ / "data";
+  // What an earlier trainer killed mid-upload left behind.
+  fs::create_directories(data / ".upload-lost-0123456789abcdef" / "takes");
+  auto trainer = StartTrainer(repo, state, "", {"--drain_seconds", "1"});
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  EXPECT_FALSE(fs::exists(data / ".upload-lost-0123456789abcdef")) << "stale staging folders go at start";
+  EXPECT_NE(trainer->output().find("removed 1 unfinished upload"), std::string::npos) << trainer->output();
+
+  // A client sends a header and a little of a file, then nothing, and never closes.
+  grpc::ClientContext ctx;
+  v1::Dataset dataset;
+  auto writer = stub_->UploadDataset(&ctx, &dataset);
+  v1::UploadDatasetRequest header;
+  header.mutable_header()->set_name("hanging");
+  for (const char* path : {"manifest.json", "takes/a.bvh"}) {
+    v1::DatasetFile* f = header.mutable_header()->add_files();
+    f->set_path(path);
+    f->set_size_bytes(100);
+    f->set_sha256(std::string(64, '0'));
+  }
+  ASSERT_TRUE(writer->Write(header));
+  v1::UploadDatasetRequest chunk;
+  chunk.mutable_chunk()->set_file(0);
+  chunk.mutable_chunk()->set_data("{ \"name\": ");
+  ASSERT_TRUE(writer->Write(chunk));
+  auto staging = [&] {
+    std::vector<std::string> found;
+    for (const std::string& name : SubfolderNames(data.string())) {
+      if (name.starts_with(".upload-")) found.push_back(name);
+    }
+    return found;
+  };
+  for (int i = 0; i < 500 && staging().empty(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(staging().size(), 1u) << "the upload is in progress";
+
+  // SIGTERM: the drain deadline cancels the upload, the trainer exits, nothing is left.
+  EXPECT_EQ(trainer->Stop(SIGTERM, 30), 0) << trainer->output();
+  EXPECT_TRUE(staging().empty());
+  EXPECT_FALSE(writer->Finish().ok());
+}
+
+TEST_F(TrainerFaultsTest, AnExceptionInModelCodeFailsTheJobAndTheTrainerGoesOn) {
+  auto trainer = StartTrainer(dir_ / "repo", dir_ / "state", "DTFCN_THROW_AT=fold.evaluate");
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  v1::Job job;
+  ASSERT_TRUE(Submit(Spec(2), &job).ok());
+  const v1::Job failed = WaitUntil(job.id(), Ended);
+  EXPECT_EQ(failed.state(), v1::Job::FAILED);
+  EXPECT_NE(failed.error().find("evaluation failed: injected fault at fold.evaluate"), std::string::npos)
+      << failed.error();
+  EXPECT_FALSE(failed.published());
+  // Only the first pass throws: the same process runs the next job to its end.
+  ASSERT_TRUE(Submit(Spec(2), &job).ok());
+  EXPECT_EQ(WaitUntil(job.id(), Ended).state(), v1::Job::SUCCEEDED);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+TEST_F(TrainerFaultsTest, CallsAreAnsweredWhileALargeDatasetIsChecked) {
+  // 60 sequences of CMU 01_01 (2 MB each): checking them takes seconds.
+  const fs::path big = *root_ / "data" / "big";
+  fs::create_directories(big);
+  fs::copy_file(DTFCN_CMU_BVH("01_01.bvh"), big / "take.bvh", fs::copy_options::overwrite_existing);
+  ASSERT_OK(WriteFileAtomically((big / "take.segments").string(), "0 2752 walk\n"));
+  std::string manifest = R"({"name": "big", "labelNames": ["walk", "stand"], "frameRate": 120.0048, "sequences": [)";
+  for (int i = 0; i < 60; ++i) {
+    absl::StrAppend(&manifest, i > 0 ? ", " : "", R"({"motion": "take.bvh", "labels": "take.segments"})");
+  }
+  ASSERT_OK(WriteFileAtomically((big / "manifest.json").string(), manifest + "]}"));
+
+  auto trainer = StartTrainer(dir_ / "repo", dir_ / "state");
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  v1::Job small;
+  ASSERT_TRUE(Submit(Spec(1), &small).ok());
+  std::atomic<bool> submitted{false};
+  grpc::Status big_status;
+  std::thread submit([&] {
+    v1::JobSpec spec = Spec(1);
+    spec.set_dataset("big");
+    v1::Job job;
+    big_status = Submit(spec, &job);
+    submitted = true;
+  });
+  // Every GetJob sent while the big submission is being checked is answered
+  // before it, each one in far less time than the check takes.
+  int answered_during = 0;
+  double slowest = 0;
+  while (!submitted) {
+    const auto start = std::chrono::steady_clock::now();
+    const v1::Job got = Get(small.id());
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!submitted) {
+      ASSERT_EQ(got.id(), small.id());
+      ++answered_during;
+      slowest = std::max(slowest, seconds);
+    }
+  }
+  submit.join();
+  EXPECT_TRUE(big_status.ok()) << big_status.error_message();
+  EXPECT_GE(answered_during, 3) << "GetJob calls answered while the large dataset was checked";
+  std::printf("GetJob during a %d-take dataset check: %d answered, slowest %.1f ms\n", 60, answered_during,
+              slowest * 1000);
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }

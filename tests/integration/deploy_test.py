@@ -99,6 +99,10 @@ class ManifestTest(unittest.TestCase):
                             self.assertEqual(str(c[probe]["grpc"]["port"]), args["port"], f"{file}: {probe} port")
                     service = c["readinessProbe"]["grpc"].get("service")
                     self.assertEqual(service, {"dtfcn-server": "dtfcn.v1.Segmenter", "dtfcn-trainer": "dtfcn.v1.Trainer"}[binary])
+                    # Liveness and startup ask "": alive even with no model, so a pod is not restarted for that.
+                    for probe in ("startupProbe", "livenessProbe"):
+                        if probe in c:
+                            self.assertEqual(c[probe]["grpc"].get("service", ""), "", f"{file}: {probe} must ask \"\"")
                     annotations = doc["spec"]["template"]["metadata"].get("annotations", {})
                     self.assertEqual(annotations.get("prometheus.io/port"), args["metrics_port"])
                 if "drain_seconds" in args:

@@ -46,7 +46,7 @@ class SegmenterLifecycleTest : public ::testing::Test {
   }
   std::unique_ptr<testing::ServerProcess> Start(std::vector<std::string> extra, bool expect_start = true) {
     std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", (dir_ / "repo").string(), "--port", "0",
-                                     "--metrics_port", "0"};
+                                     "--metrics_port", "0", "--deadlock_detection"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     auto server = std::make_unique<testing::ServerProcess>(argv);
     EXPECT_EQ(server->started(), expect_start) << server->output();
@@ -87,15 +87,28 @@ class SegmenterLifecycleTest : public ::testing::Test {
   Motion motion_;
 };
 
-grpc::health::v1::HealthCheckResponse::ServingStatus Health(const testing::ServerProcess& server) {
+// Readiness by default; "" is liveness (proto/README.md).
+grpc::health::v1::HealthCheckResponse::ServingStatus Health(const testing::ServerProcess& server,
+                                                            const std::string& service = "dtfcn.v1.Segmenter") {
   auto stub = grpc::health::v1::Health::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
   grpc::health::v1::HealthCheckRequest request;
-  request.set_service("dtfcn.v1.Segmenter");
+  request.set_service(service);
   grpc::health::v1::HealthCheckResponse response;
   return stub->Check(&ctx, request, &response).ok() ? response.status()
                                                     : grpc::health::v1::HealthCheckResponse::UNKNOWN;
+}
+
+TEST_F(SegmenterLifecycleTest, AnEmptyRepositoryIsAliveButNotReady) {
+  fs::create_directories(dir_ / "repo");
+  auto server = Start({"--repository_poll_seconds", "0.1"});
+  ASSERT_TRUE(server->started());
+  // Kubernetes' liveness and startup probes ask "": a pod waiting for its
+  // first model is alive, so it is not restarted; readiness keeps calls away.
+  EXPECT_EQ(Health(*server, ""), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(Health(*server), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
 }
 
 TEST_F(SegmenterLifecycleTest, HealthFollowsTheRepository) {
@@ -257,8 +270,10 @@ TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavaila
   // The server sees the signal within its 200 ms health loop (later on a
   // loaded machine), says so, and refuses new calls right after.
   ASSERT_TRUE(server->WaitForOutput("draining for up to")) << server->output();
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  // A new call is refused while draining.
+  // Not ready at once (the readiness probe takes the pod out of rotation),
+  // still alive; a new call is refused while draining.
+  EXPECT_EQ(Health(*server), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(Health(*server, ""), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(SegmentVersion(stub.get(), motion_, 100), -1);
 
   ASSERT_TRUE(finishing->Write(Frames(300, 200)));

@@ -36,7 +36,7 @@ class SegmenterServerTest : public ::testing::Test {
     PublishModel(*repo_ / "walker", 1);
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", repo_->string(), "--port", "0",
                                           "--metrics_port", "0", "--repository_poll_seconds", "0.2",
-                                          "--max_frames", "4000"});
+                                          "--max_frames", "4000", "--deadlock_detection"});
   }
   static void TearDownTestSuite() {
     delete server_;
@@ -213,6 +213,36 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   EXPECT_NE(page.find("dtfcn_frames_segmented_total{model=\"walker\"}"), std::string::npos);
   EXPECT_NE(page.find("dtfcn_model_loads_total{model=\"walker\",result=\"success\"}"), std::string::npos);
   EXPECT_NE(page.find("dtfcn_build_info"), std::string::npos);
+}
+
+// Series on a /metrics page (lines that are not comments).
+int CountSeries(const std::string& page) {
+  int n = 0;
+  for (size_t at = page.find("\ndtfcn_"); at != std::string::npos; at = page.find("\ndtfcn_", at + 1)) ++n;
+  return n;
+}
+
+TEST_F(SegmenterServerTest, NamesClientsMakeUpAddNoMetricSeries) {
+  auto unknown = [&](int i) {
+    grpc::ClientContext ctx;
+    v1::GetModelRequest get;
+    get.set_model("runner-" + std::to_string(i));
+    get.set_version(1000 + i);
+    v1::GetModelResponse card;
+    EXPECT_EQ(stub_->GetModel(&ctx, get, &card).error_code(), grpc::StatusCode::NOT_FOUND);
+    v1::SegmentRequest segment = BvhRequest("01_01.bvh");
+    segment.set_model("runner-" + std::to_string(i));
+    v1::SegmentResponse response;
+    if (i % 10 == 0) EXPECT_EQ(Segment(segment, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+  };
+  for (int i = 0; i < 10; ++i) unknown(i);  // the series for unknown names exist from here on
+  const std::string before = testing::HttpGet(server_->metrics_port(), "/metrics");
+  for (int i = 10; i < 1010; ++i) unknown(i);
+  const std::string after = testing::HttpGet(server_->metrics_port(), "/metrics");
+  EXPECT_EQ(CountSeries(after), CountSeries(before)) << after;
+  EXPECT_EQ(after.find("runner-"), std::string::npos) << "no label names a model that does not exist";
+  EXPECT_NE(after.find("dtfcn_requests_total{code=\"NOT_FOUND\",method=\"GetModel\",model=\"\",version=\"\"} 1010"),
+            std::string::npos) << after;
 }
 
 struct StreamResult {

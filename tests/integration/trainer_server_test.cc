@@ -50,7 +50,8 @@ class TrainerServerTest : public ::testing::Test {
   std::vector<std::string> TrainerArgv(const std::vector<std::string>& extra) const {
     std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
                                      "--model_repository", (dir_ / "repo").string(), "--state_dir",
-                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0"};
+                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0",
+                                     "--deadlock_detection"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     return argv;
   }

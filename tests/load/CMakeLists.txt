@@ -14,5 +14,5 @@ target_compile_definitions(soak PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR
 add_dependencies(soak dtfcn-server)
 add_test(NAME soak_smoke
          COMMAND soak --sessions 40 --seconds 20 --reload_seconds 2 --segment_per_second 5 --channels 32
-                      --max_rss_growth_percent 0)
+                      --max_rss_growth_percent 0 --deadlock_detection)
 set_tests_properties(soak_smoke PROPERTIES LABELS load TIMEOUT 300)

@@ -41,6 +41,7 @@ ABSL_FLAG(double, segment_per_second, 10, "unary Segment calls per second (one c
 ABSL_FLAG(double, warmup_seconds, 60, "RSS growth is measured from this point on");
 ABSL_FLAG(double, max_rss_growth_percent, 5, "fail above this RSS growth after the warm-up; 0 = do not judge");
 ABSL_FLAG(int, channels, 128, "channels of the served DTFCN (w = 3, 10 labels, 60 Hz)");
+ABSL_FLAG(bool, deadlock_detection, false, "start the server with --deadlock_detection (the ctest does)");
 
 namespace dtfcn {
 namespace {
@@ -93,8 +94,10 @@ int Main() {
     return PublishPackage(model_dir, bundle);
   };
   if (!publish().ok()) return std::fprintf(stderr, "cannot publish into %s\n", model_dir.c_str()), 1;
-  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
-                                 "--metrics_port", "0", "--repository_poll_seconds", "1", "--max_streams", "10000"});
+  std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+                                   "--metrics_port", "0", "--repository_poll_seconds", "1", "--max_streams", "10000"};
+  if (absl::GetFlag(FLAGS_deadlock_detection)) argv.push_back("--deadlock_detection");
+  testing::ServerProcess server(argv);
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
   std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs;
   for (int c = 0; c < 4; ++c) {

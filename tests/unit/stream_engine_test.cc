@@ -14,6 +14,12 @@
 namespace dtfcn {
 namespace {
 
+// One batched engine step; a step that fails fails the test.
+void Step(std::span<StreamSession* const> sessions) {
+  const absl::Status status = AdvanceSessions(sessions);
+  ASSERT_TRUE(status.ok()) << status;
+}
+
 ModelBundle Bundle(int kernel_width, double model_rate, int channels = 16) {
   return testing::TinyCmuModel({.kernel_width = kernel_width, .channels = channels, .num_labels = 4,
                                 .frame_rate = model_rate, .seed = static_cast<uint64_t>(kernel_width * 7 + 1)});
@@ -53,12 +59,12 @@ Streamed Stream(const std::shared_ptr<const StreamingModel>& model, const Motion
     session.Push(std::span<const float>(m.positions.data() + sent * per_frame, static_cast<size_t>(n * per_frame)));
     sent += n;
     StreamSession* s = &session;
-    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    Step(std::span<StreamSession* const>(&s, 1));
     drain();
   }
   session.Finish();
   StreamSession* s = &session;
-  AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+  Step(std::span<StreamSession* const>(&s, 1));
   drain();
   EXPECT_TRUE(session.done());
   return out;
@@ -139,7 +145,7 @@ TEST(StreamEngineTest, BatchedSessionsEqualSeparateOnes) {
     if (t < 450) sb.Push(std::span<const float>(b.positions.data() + t * per_frame, 10 * per_frame));
     if (t + 10 == 450) sb.Finish();
     StreamSession* both[] = {&sa, &sb};
-    AdvanceSessions(both);
+    Step(both);
     sa.TakeFinal(&tmp, &conf);
     la.insert(la.end(), tmp.begin(), tmp.end());
     sb.TakeFinal(&tmp, &conf);
@@ -147,7 +153,7 @@ TEST(StreamEngineTest, BatchedSessionsEqualSeparateOnes) {
   }
   sa.Finish();
   StreamSession* both[] = {&sa, &sb};
-  AdvanceSessions(both);
+  Step(both);
   sa.TakeFinal(&tmp, &conf);
   la.insert(la.end(), tmp.begin(), tmp.end());
   EXPECT_EQ(la, Stream(*model, a, 9).labels);
@@ -165,7 +171,7 @@ TEST(StreamEngineTest, LabelsAreFinalAfterTheLookaheadAndMemoryStaysBounded) {
   for (int64_t t = 0; t < m.num_frames; ++t) {
     session.Push(std::span<const float>(m.positions.data() + t * per_frame, per_frame));
     StreamSession* s = &session;
-    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    Step(std::span<StreamSession* const>(&s, 1));
     // Frame t - lookahead is final as soon as frame t has arrived.
     EXPECT_EQ(session.frames_final(), std::max<int64_t>(0, t + 1 - 121)) << "after frame " << t;
     std::vector<int> labels;
@@ -193,12 +199,14 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
     session.Push(std::span<const float>(m.positions.data() + sent * per_frame, n * per_frame));
     sent += n;
     StreamSession* s = &session;
-    AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+    Step(std::span<StreamSession* const>(&s, 1));
     session.TakeFinal(&labels, &conf);
     final_labels.insert(final_labels.end(), labels.begin(), labels.end());
     if (sent == m.num_frames) break;
     std::vector<float> provisional_conf;
-    const int64_t first = session.Provisional(&labels, &provisional_conf);
+    const absl::StatusOr<int64_t> provisional_first = session.Provisional(&labels, &provisional_conf);
+    ASSERT_OK(provisional_first);
+    const int64_t first = *provisional_first;
     ASSERT_EQ(first, session.frames_final());
     ASSERT_EQ(first + static_cast<int64_t>(labels.size()), sent) << "every frame not final yet has a label";
     auto offline = servable->Segment(Take(sent), false);
@@ -212,7 +220,7 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   EXPECT_GT(checked, 20);
   session.Finish();
   StreamSession* s = &session;
-  AdvanceSessions(std::span<StreamSession* const>(&s, 1));
+  Step(std::span<StreamSession* const>(&s, 1));
   session.TakeFinal(&labels, &conf);
   final_labels.insert(final_labels.end(), labels.begin(), labels.end());
   EXPECT_EQ(final_labels, Stream(*model, m, 11).labels) << "asking for provisional labels changes nothing final";

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <map>
+#include <thread>
 
 #include "gtest/gtest.h"
 #include "model/io/synth.h"
@@ -98,6 +99,66 @@ TEST(TrainTest, ResumedRunEqualsUninterruptedRun) {
   TrainOptions other = options;
   other.training.set_learning_rate(1e-4f);
   EXPECT_EQ(RunFold(TinyDataset(), other, 1, nullptr).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+// Each fold draws its dropout masks from a generator of its own (saved in
+// its checkpoints), so two folds training at once, one of them stopped and
+// resumed, end exactly as each does alone: as two trainer jobs with
+// --max_concurrent_jobs 2 must.
+TEST(TrainTest, ConcurrentFoldsWithDropoutResumeToTheirSoloResults) {
+  for (const char* arch : {"dtfcn", "lstm"}) {
+    SCOPED_TRACE(arch);
+    TrainOptions a = Tiny(3), b = Tiny(3);
+    for (TrainOptions* o : {&a, &b}) {
+      o->architecture.set_name(arch);
+      o->architecture.set_dropout(0.3);
+      o->architecture.set_channels(arch == std::string("lstm") ? 8 : 16);
+      if (arch == std::string("lstm")) o->architecture.set_num_layers(2);  // LibTorch's own between-layer dropout
+      o->training.set_threads(1);
+    }
+    b.training.set_seed(12);
+    auto losses_of = [](std::vector<double>* losses) {
+      return [losses](const EpochReport& r) {
+        losses->push_back(r.loss);
+        return true;
+      };
+    };
+    std::vector<double> solo_a, solo_b;
+    auto alone_a = RunFold(TinyDataset(), a, 0, losses_of(&solo_a));
+    auto alone_b = RunFold(TinyDataset(), b, 1, losses_of(&solo_b));
+    ASSERT_OK(alone_a);
+    ASSERT_OK(alone_b);
+
+    const fs::path ckpt = fs::path(::testing::TempDir()) / (std::string("train_test_concurrent_") + arch);
+    fs::remove_all(ckpt);
+    a.checkpoint_dir = ckpt.string();
+    std::vector<double> together_a, together_b;
+    absl::StatusOr<v1::FoldResult> result_a, result_b, stopped;
+    std::thread first([&] {
+      stopped = RunFold(TinyDataset(), a, 0, [&](const EpochReport& r) {
+        together_a.push_back(r.loss);
+        return r.epoch < 1;
+      });
+      result_a = RunFold(TinyDataset(), a, 0, [&](const EpochReport& r) {
+        if (!r.resumed) together_a.push_back(r.loss);
+        return true;
+      });
+    });
+    std::thread second([&] { result_b = RunFold(TinyDataset(), b, 1, losses_of(&together_b)); });
+    first.join();
+    second.join();
+    EXPECT_EQ(stopped.status().code(), absl::StatusCode::kCancelled);
+    ASSERT_OK(result_a);
+    ASSERT_OK(result_b);
+    ASSERT_EQ(together_a.size(), solo_a.size());
+    ASSERT_EQ(together_b.size(), solo_b.size());
+    for (size_t e = 0; e < solo_a.size(); ++e) {
+      EXPECT_DOUBLE_EQ(together_a[e], solo_a[e]) << "stopped and resumed fold, epoch " << e + 1;
+      EXPECT_DOUBLE_EQ(together_b[e], solo_b[e]) << "fold beside it, epoch " << e + 1;
+    }
+    EXPECT_DOUBLE_EQ(result_a->test().loss(), alone_a->test().loss());
+    EXPECT_DOUBLE_EQ(result_b->test().loss(), alone_b->test().loss());
+  }
 }
 
 TEST(TrainTest, CrossValidationPublishesACompleteCard) {
