@@ -40,8 +40,9 @@ Tensor ApplyMask(const Tensor& x, const Tensor& mask) { return mask.defined() ? 
 // or null for LibTorch's global one.
 thread_local at::Generator* dropout_generator = nullptr;
 
-// Inverted dropout as torch::dropout, drawn from this thread's generator, so
-// that concurrent training jobs each see their own reproducible masks.
+// Inverted dropout, the same draws as torch::dropout (a Bernoulli mask over
+// an empty_like tensor), but from this thread's generator, so that
+// concurrent training jobs each see their own reproducible masks.
 Tensor Dropout(const Tensor& x, double p, bool training) {
   if (!training || p <= 0) return x;
   at::Generator generator =

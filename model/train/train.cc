@@ -240,7 +240,6 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
   return metrics;
 }
 
-
 std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
 
 }  // namespace

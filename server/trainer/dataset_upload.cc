@@ -1,8 +1,8 @@
 #include "server/trainer/dataset_upload.h"
 
 #include <algorithm>
-#include <map>
 #include <filesystem>
+#include <map>
 #include <random>
 #include <set>
 

@@ -53,8 +53,9 @@ ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
 ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
 ABSL_FLAG(int, max_upload_mb, 4096, "largest dataset UploadDataset accepts, MiB");
-ABSL_FLAG(int, io_threads, 4, "threads doing the calls' work (job store, dataset checks, upload writes)");
-ABSL_FLAG(int, max_queued_calls, 256, "calls waiting for an I/O thread before RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, job_threads, 2, "threads answering job calls (Get, List, Cancel, Watch: the job store)");
+ABSL_FLAG(int, dataset_threads, 2, "threads checking datasets (Submit, ListDatasets) and writing uploads");
+ABSL_FLAG(int, max_queued_calls, 256, "calls waiting for a thread, per kind, before RESOURCE_EXHAUSTED");
 ABSL_FLAG(double, drain_seconds, 10, "on SIGTERM: grace period for running calls; the rest are cancelled");
 ABSL_FLAG(bool, deadlock_detection, false,
           "check every lock acquisition against the lock order seen so far and abort on a cycle (tests)");
@@ -81,7 +82,9 @@ absl::Status Run() {
   if (options.state_dir.empty()) options.state_dir = options.data_root + "/.dtfcn-trainer";
   options.max_concurrent_jobs = absl::GetFlag(FLAGS_max_concurrent_jobs);
   options.threads = absl::GetFlag(FLAGS_threads);
-  if (absl::GetFlag(FLAGS_io_threads) < 1) return absl::InvalidArgumentError("--io_threads must be at least 1");
+  if (absl::GetFlag(FLAGS_job_threads) < 1 || absl::GetFlag(FLAGS_dataset_threads) < 1) {
+    return absl::InvalidArgumentError("--job_threads and --dataset_threads must be at least 1");
+  }
   std::string token;
   if (const std::string file = absl::GetFlag(FLAGS_auth_token_file); !file.empty()) {
     ASSIGN_OR_RETURN(token, ReadFile(file));
@@ -99,9 +102,11 @@ absl::Status Run() {
   }
   ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
   // Job-store reads and writes, dataset checks and upload writes: never on a gRPC thread.
-  auto pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_io_threads), absl::GetFlag(FLAGS_max_queued_calls));
-  TrainerService service(jobs.get(), pool.get(), metrics.get(), token, options.data_root,
-                         int64_t{absl::GetFlag(FLAGS_max_upload_mb)} * 1024 * 1024);
+  const int max_queued = absl::GetFlag(FLAGS_max_queued_calls);
+  auto job_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_job_threads), max_queued);
+  auto dataset_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_dataset_threads), max_queued);
+  TrainerService service(jobs.get(), {.jobs = job_pool.get(), .datasets = dataset_pool.get()}, metrics.get(), token,
+                         options.data_root, int64_t{absl::GetFlag(FLAGS_max_upload_mb)} * 1024 * 1024);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -134,7 +139,8 @@ absl::Status Run() {
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(drain_seconds * 1000)));
   server->Wait();
-  pool.reset();  // work still queued runs first; no call waits for it any more
+  job_pool.reset();  // every call has ended, so nothing of theirs is queued
+  dataset_pool.reset();
   jobs.reset();
   std::cout << "dtfcn-trainer: stopped" << std::endl;
   return absl::OkStatus();

@@ -203,10 +203,10 @@ class UploadReactor final : public grpc::ServerReadReactor<v1::UploadDatasetRequ
 
 }  // namespace
 
-TrainerService::TrainerService(JobManager* jobs, WorkPool* pool, ServerMetrics* metrics, std::string auth_token,
+TrainerService::TrainerService(JobManager* jobs, WorkPools pools, ServerMetrics* metrics, std::string auth_token,
                                std::string data_root, int64_t max_upload_bytes)
     : jobs_(jobs),
-      pool_(pool),
+      pools_(pools),
       metrics_(metrics),
       auth_token_(std::move(auth_token)),
       data_root_(std::move(data_root)),
@@ -226,7 +226,7 @@ absl::Status TrainerService::Authorize(grpc::CallbackServerContext* context) con
 }
 
 grpc::ServerUnaryReactor* TrainerService::HandOver(grpc::CallbackServerContext* context, const char* method,
-                                                   bool mutating, std::function<absl::Status()> work) {
+                                                   bool mutating, WorkPool* pool, std::function<absl::Status()> work) {
   const auto start = Clock::now();
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   auto finish = [this, reactor, method, start](const absl::Status& status) {
@@ -235,7 +235,7 @@ grpc::ServerUnaryReactor* TrainerService::HandOver(grpc::CallbackServerContext* 
     reactor->Finish(g);
   };
   absl::Status status = draining_ ? Draining() : mutating ? Authorize(context) : absl::OkStatus();
-  if (status.ok() && pool_->TrySchedule([finish, work = std::move(work)] { finish(work()); })) return reactor;
+  if (status.ok() && pool->TrySchedule([finish, work = std::move(work)] { finish(work()); })) return reactor;
   finish(status.ok() ? QueueFull() : status);
   return reactor;
 }
@@ -243,7 +243,7 @@ grpc::ServerUnaryReactor* TrainerService::HandOver(grpc::CallbackServerContext* 
 grpc::ServerUnaryReactor* TrainerService::SubmitJob(grpc::CallbackServerContext* context,
                                                     const v1::SubmitJobRequest* request, v1::Job* response) {
   // Validation loads and hashes the whole dataset: seconds for a large one.
-  return HandOver(context, "SubmitJob", /*mutating=*/true, [this, request, response] {
+  return HandOver(context, "SubmitJob", /*mutating=*/true, pools_.datasets, [this, request, response] {
     auto job = jobs_->Submit(request->spec());
     if (job.ok()) *response = *std::move(job);
     return job.status();
@@ -252,7 +252,7 @@ grpc::ServerUnaryReactor* TrainerService::SubmitJob(grpc::CallbackServerContext*
 
 grpc::ServerUnaryReactor* TrainerService::GetJob(grpc::CallbackServerContext* context, const v1::GetJobRequest* request,
                                                  v1::Job* response) {
-  return HandOver(context, "GetJob", /*mutating=*/false, [this, request, response] {
+  return HandOver(context, "GetJob", /*mutating=*/false, pools_.jobs, [this, request, response] {
     auto job = jobs_->Get(request->id());
     if (job.ok()) *response = *std::move(job);
     return job.status();
@@ -261,7 +261,7 @@ grpc::ServerUnaryReactor* TrainerService::GetJob(grpc::CallbackServerContext* co
 
 grpc::ServerUnaryReactor* TrainerService::ListJobs(grpc::CallbackServerContext* context,
                                                    const v1::ListJobsRequest* request, v1::ListJobsResponse* response) {
-  return HandOver(context, "ListJobs", /*mutating=*/false, [this, request, response] {
+  return HandOver(context, "ListJobs", /*mutating=*/false, pools_.jobs, [this, request, response] {
     auto jobs = jobs_->List(request->state());
     if (jobs.ok()) {
       for (v1::Job& job : *jobs) *response->add_jobs() = std::move(job);
@@ -287,12 +287,12 @@ grpc::ServerWriteReactor<v1::JobEvent>* TrainerService::WatchJob(grpc::CallbackS
     metrics_->RecordRequest("WatchJob", "", 0, "UNAVAILABLE", 0);
     return new Refuse;
   }
-  return new WatchReactor(jobs_, pool_, metrics_, request->id());
+  return new WatchReactor(jobs_, pools_.jobs, metrics_, request->id());
 }
 
 grpc::ServerUnaryReactor* TrainerService::CancelJob(grpc::CallbackServerContext* context,
                                                     const v1::CancelJobRequest* request, v1::Job* response) {
-  return HandOver(context, "CancelJob", /*mutating=*/true, [this, request, response] {
+  return HandOver(context, "CancelJob", /*mutating=*/true, pools_.jobs, [this, request, response] {
     auto job = jobs_->Cancel(request->id());
     if (job.ok()) *response = *std::move(job);
     return job.status();
@@ -307,14 +307,14 @@ grpc::ServerReadReactor<v1::UploadDatasetRequest>* TrainerService::UploadDataset
     metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()), 0);
     return new RefuseUpload(g);
   }
-  return new UploadReactor(context, data_root_, max_upload_bytes_, response, pool_, metrics_);
+  return new UploadReactor(context, data_root_, max_upload_bytes_, response, pools_.datasets, metrics_);
 }
 
 grpc::ServerUnaryReactor* TrainerService::ListDatasets(grpc::CallbackServerContext* context,
                                                        const v1::ListDatasetsRequest* request,
                                                        v1::ListDatasetsResponse* response) {
   // Loads every dataset under the data root, so its figures are right.
-  return HandOver(context, "ListDatasets", /*mutating=*/false, [this, response] {
+  return HandOver(context, "ListDatasets", /*mutating=*/false, pools_.datasets, [this, response] {
     for (v1::Dataset& d : jobs_->ListDatasets()) *response->add_datasets() = std::move(d);
     return absl::OkStatus();
   });

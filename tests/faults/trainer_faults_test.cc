@@ -457,49 +457,71 @@ TEST_F(TrainerFaultsTest, AnExceptionInModelCodeFailsTheJobAndTheTrainerGoesOn) 
 }
 
 TEST_F(TrainerFaultsTest, CallsAreAnsweredWhileALargeDatasetIsChecked) {
-  // 60 sequences of CMU 01_01 (2 MB each): checking them takes seconds.
+  // 8 sequences of CMU 01_01 (2 MB each, hard links of one copy): checking them takes seconds.
+  constexpr int kTakes = 8;
   const fs::path big = *root_ / "data" / "big";
+  fs::remove_all(big);
   fs::create_directories(big);
-  fs::copy_file(DTFCN_CMU_BVH("01_01.bvh"), big / "take.bvh", fs::copy_options::overwrite_existing);
+  fs::copy_file(DTFCN_CMU_BVH("01_01.bvh"), big / "take.bvh");
   ASSERT_OK(WriteFileAtomically((big / "take.segments").string(), "0 2752 walk\n"));
   std::string manifest = R"({"name": "big", "labelNames": ["walk", "stand"], "frameRate": 120.0048, "sequences": [)";
-  for (int i = 0; i < 60; ++i) {
-    absl::StrAppend(&manifest, i > 0 ? ", " : "", R"({"motion": "take.bvh", "labels": "take.segments"})");
+  for (int i = 0; i < kTakes; ++i) {
+    const std::string stem = "take" + std::to_string(i);
+    fs::create_hard_link(big / "take.bvh", big / (stem + ".bvh"));
+    fs::create_hard_link(big / "take.segments", big / (stem + ".segments"));
+    absl::StrAppend(&manifest, i > 0 ? ", " : "", R"({"motion": ")", stem, R"(.bvh", "labels": ")", stem,
+                    R"(.segments"})");
   }
   ASSERT_OK(WriteFileAtomically((big / "manifest.json").string(), manifest + "]}"));
 
   auto trainer = StartTrainer(dir_ / "repo", dir_ / "state");
   ASSERT_TRUE(trainer->started()) << trainer->output();
+  // A long job keeps the worker busy, so the large one only waits in the queue.
   v1::Job small;
-  ASSERT_TRUE(Submit(Spec(1), &small).ok());
-  std::atomic<bool> submitted{false};
-  grpc::Status big_status;
-  std::thread submit([&] {
-    v1::JobSpec spec = Spec(1);
-    spec.set_dataset("big");
-    v1::Job job;
-    big_status = Submit(spec, &job);
-    submitted = true;
-  });
-  // Every GetJob sent while the big submission is being checked is answered
-  // before it, each one in far less time than the check takes.
+  ASSERT_TRUE(Submit(Spec(1000), &small).ok());
+  // Six submissions of the large dataset at once: more than gRPC has
+  // callback threads, and more than the trainer's dataset threads.
+  constexpr int kSubmissions = 6;
+  std::atomic<int> pending{kSubmissions};
+  std::vector<grpc::Status> statuses(kSubmissions);
+  std::vector<v1::Job> queued(kSubmissions);
+  std::vector<std::thread> submits;
+  for (int i = 0; i < kSubmissions; ++i) {
+    submits.emplace_back([&, i] {
+      v1::JobSpec spec = Spec(1);
+      spec.set_dataset("big");
+      statuses[i] = Submit(spec, &queued[i]);
+      --pending;
+    });
+  }
+  // Every GetJob sent while the submissions are being checked is answered
+  // before they are, each in far less time than a check takes.
   int answered_during = 0;
   double slowest = 0;
-  while (!submitted) {
+  while (pending > 0) {
     const auto start = std::chrono::steady_clock::now();
     const v1::Job got = Get(small.id());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (!submitted) {
+    if (pending > 0) {
       ASSERT_EQ(got.id(), small.id());
       ++answered_during;
       slowest = std::max(slowest, seconds);
     }
   }
-  submit.join();
-  EXPECT_TRUE(big_status.ok()) << big_status.error_message();
-  EXPECT_GE(answered_during, 3) << "GetJob calls answered while the large dataset was checked";
-  std::printf("GetJob during a %d-take dataset check: %d answered, slowest %.1f ms\n", 60, answered_during,
-              slowest * 1000);
+  for (std::thread& t : submits) t.join();
+  for (const grpc::Status& s : statuses) EXPECT_TRUE(s.ok()) << s.error_message();
+  EXPECT_GE(answered_during, 3) << "GetJob calls answered while the large datasets were checked";
+  std::printf("GetJob during %d concurrent checks of a %d-take dataset: %d answered, slowest %.1f ms\n",
+              kSubmissions, kTakes, answered_during, slowest * 1000);
+  queued.push_back(small);
+  for (const v1::Job& job : queued) {
+    grpc::ClientContext ctx;
+    v1::CancelJobRequest cancel;
+    cancel.set_id(job.id());
+    v1::Job cancelled;
+    EXPECT_TRUE(stub_->CancelJob(&ctx, cancel, &cancelled).ok()) << job.id();
+  }
+  EXPECT_EQ(WaitUntil(small.id(), Ended).state(), v1::Job::CANCELLED);
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }

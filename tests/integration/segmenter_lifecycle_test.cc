@@ -270,10 +270,10 @@ TEST_F(SegmenterLifecycleTest, DrainLetsStreamsFinishThenEndsTheRestWithUnavaila
   // The server sees the signal within its 200 ms health loop (later on a
   // loaded machine), says so, and refuses new calls right after.
   ASSERT_TRUE(server->WaitForOutput("draining for up to")) << server->output();
-  // Not ready at once (the readiness probe takes the pod out of rotation),
-  // still alive; a new call is refused while draining.
-  EXPECT_EQ(Health(*server), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
-  EXPECT_EQ(Health(*server, ""), grpc::health::v1::HealthCheckResponse::SERVING);
+  // Not ready from the first moment of the drain: a readiness probe gets
+  // NOT_SERVING, or, once Shutdown() refuses new connections, no answer;
+  // either takes the pod out of rotation. A new call is refused.
+  EXPECT_NE(Health(*server), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(SegmentVersion(stub.get(), motion_, 100), -1);
 
   ASSERT_TRUE(finishing->Write(Frames(300, 200)));
