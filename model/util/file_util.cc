@@ -52,6 +52,19 @@ std::string TemporarySibling(const std::string& path) {
   return absl::StrCat(path, ".tmp.", ::getpid(), ".", counter.fetch_add(1, std::memory_order_relaxed));
 }
 
+// fsync of `path` opened with `flags`; `kind` names it in errors ("directory ").
+absl::Status SyncPath(const std::string& path, int flags, const char* kind) {
+  const std::string name = kind + path;  // before any call that may change errno
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | flags);
+  if (fd < 0) return ErrnoStatus("cannot open", name);
+  if (::fsync(fd) != 0) {
+    absl::Status s = ErrnoStatus("cannot fsync", name);
+    ::close(fd);
+    return s;
+  }
+  return CloseChecked(fd, path);
+}
+
 }  // namespace
 
 absl::StatusOr<std::string> ReadFile(const std::string& path, int64_t max_bytes) {
@@ -125,26 +138,8 @@ std::vector<std::string> SubfolderNames(const std::string& dir) {
   return names;
 }
 
-absl::Status SyncDirectory(const std::string& path) {
-  int fd = ::open(path.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return ErrnoStatus("cannot open directory", path);
-  if (::fsync(fd) != 0) {
-    absl::Status s = ErrnoStatus("cannot fsync directory", path);
-    ::close(fd);
-    return s;
-  }
-  return CloseChecked(fd, path);
-}
+absl::Status SyncDirectory(const std::string& path) { return SyncPath(path, O_DIRECTORY, "directory "); }
 
-absl::Status SyncFile(const std::string& path) {
-  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return ErrnoStatus("cannot open", path);
-  if (::fsync(fd) != 0) {
-    absl::Status s = ErrnoStatus("cannot fsync", path);
-    ::close(fd);
-    return s;
-  }
-  return CloseChecked(fd, path);
-}
+absl::Status SyncFile(const std::string& path) { return SyncPath(path, 0, ""); }
 
 }  // namespace dtfcn
