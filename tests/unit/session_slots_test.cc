@@ -22,6 +22,9 @@ void LockInBothOrders() {
 // lock order at run time and aborts on a cycle, so the concurrency tests that
 // start the services with the flag would fail on a lock-order inversion.
 TEST(DeadlockDetectionTest, ALockOrderCycleAborts) {
+#if defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "ThreadSanitizer reports the provoked inversion itself (tests/sanitizers/tsan.sh fails on any report)";
+#endif
   EXPECT_DEATH(LockInBothOrders(), "Potential Mutex deadlock");
 }
 
