@@ -57,6 +57,20 @@ enable_testing()
 
 find_package(gRPC CONFIG REQUIRED)
 
+# One precompiled <torch/torch.h> for every target whose sources include it:
+# GCC parses LibTorch's headers once per build (about 100 s under ASan on two
+# cores) instead of once per target. dtfcn_nets, built first, owns it; the
+# others reuse it, which needs the same compile flags (-Winvalid-pch says when
+# a target cannot). A target whose sources do not include LibTorch takes none.
+add_compile_options(-Winvalid-pch)
+function(dtfcn_torch_pch target)
+  if(target STREQUAL "dtfcn_nets")
+    target_precompile_headers(${target} PRIVATE <torch/torch.h>)
+  else()
+    target_precompile_headers(${target} REUSE_FROM dtfcn_nets)
+  endif()
+endfunction()
+
 # The fuzz build is clang-only and needs nothing heavier than the parsers,
 # the request checks and the encoding before the forward pass (no gRPC, no LibTorch);
 # everything in it is instrumented for coverage and ASan + UBSan.

@@ -1,11 +1,15 @@
-add_library(dtfcn_cli_commands data_commands.cc segment_command.cc ingest_command.cc render_command.cc service_commands.cc stream_command.cc train_commands.cc)
-target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_client dtfcn_io dtfcn_encode dtfcn_train dtfcn_proto_grpc absl::status absl::strings absl::str_format)
+# No LibTorch here: the tool is the wire plus file formats (tests/CMakeLists.txt checks with ldd).
+add_library(dtfcn_cli_commands data_commands.cc segment_command.cc ingest_command.cc moved_commands.cc
+                               render_command.cc service_commands.cc stream_command.cc)
+target_link_libraries(dtfcn_cli_commands PUBLIC dtfcn_client dtfcn_train_flags dtfcn_io dtfcn_synth dtfcn_encode dtfcn_eval
+                                                dtfcn_proto_grpc absl::status absl::strings absl::str_format)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 target_link_libraries(dtfcn_cli_commands PRIVATE PkgConfig::CAIRO)
 
 add_executable(dtfcn main.cc)
-target_link_libraries(dtfcn PRIVATE dtfcn_cli_commands absl::flags absl::flags_parse absl::flags_usage absl::flags_usage_internal)
+target_link_libraries(dtfcn PRIVATE dtfcn_cli_commands absl::flags absl::flags_parse absl::flags_reflection absl::flags_usage
+                                    absl::flags_usage_internal)
 
 install(TARGETS dtfcn RUNTIME DESTINATION bin)

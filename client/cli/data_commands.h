@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 
 namespace dtfcn::cli {
 

@@ -51,53 +51,52 @@ void DrawBar(cairo_t* cr, const std::vector<int>& labels, int columns, int64_t f
   }
 }
 
-}  // namespace
 
-absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
-  if (options.out_path.empty()) return absl::InvalidArgumentError("render needs -o FILE.png (or --out)");
-  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFromBvhFile(file));
-  if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
+// The model's per-frame labels of the take, and its label names (into `names`).
+absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const RenderCommandOptions& options,
+                                                 std::vector<std::string>* names) {
+  ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
+  ASSIGN_OR_RETURN(v1::ModelCard card, segmenter.GetModel(options.model, 0));
+  names->assign(card.label_names().begin(), card.label_names().end());
+  v1::SegmentRequest request;
+  request.set_model(options.model);
+  ASSIGN_OR_RETURN(*request.mutable_motion()->mutable_bvh(), ReadFile(file));
+  request.mutable_motion()->set_name(file);
+  ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
+  std::vector<int> predicted;
+  for (const std::string& l : response.frame_labels()) {
+    predicted.push_back(static_cast<int>(std::find(names->begin(), names->end(), l) - names->begin()));
+  }
+  return predicted;
+}
+
+// The true per-frame labels from a .segments or .frames file of the take's `frames` frames.
+absl::StatusOr<std::vector<int>> TrueLabels(const std::string& file, const std::string& labels_path, int64_t frames,
+                                            const LabelSet& label_set) {
+  ASSIGN_OR_RETURN(const std::string text, ReadFile(labels_path));
+  std::vector<int> truth;
+  if (absl::EndsWith(labels_path, ".frames")) {
+    ASSIGN_OR_RETURN(truth, ParseFramesText(text, labels_path, label_set));
+  } else {
+    ASSIGN_OR_RETURN(auto segments, ParseSegmentsText(text, labels_path, label_set));
+    auto expanded = SegmentsToFrames(segments, frames, label_set.size());
+    if (!expanded.ok()) {
+      return absl::Status(expanded.status().code(), absl::StrCat(labels_path, ": ", expanded.status().message(),
+                                                                 " (are these the labels of ", file, "?)"));
+    }
+    truth = *std::move(expanded);
+  }
+  if (static_cast<int64_t>(truth.size()) != frames) {
+    return absl::InvalidArgumentError(absl::StrCat(labels_path, " has ", truth.size(), " frames, ", file, " has ", frames));
+  }
+  return truth;
+}
+
+// The motion image (Fig. 4): a row band per joint, a column per (sampled)
+// frame, the root-relative position's axes as RGB, each axis scaled to [0, 1] over the take.
+void DrawMotionImage(cairo_surface_t* surface, const Motion& motion, int columns) {
   const int J = motion.num_joints();
   const int64_t T = motion.num_frames;
-
-  // Label names: the model's when it predicts, else the paper's ten.
-  std::vector<std::string> names = PaperLabelNames();
-  std::vector<int> predicted;
-  if (!options.model.empty()) {
-    ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
-    ASSIGN_OR_RETURN(v1::ModelCard card, segmenter.GetModel(options.model, 0));
-    names.assign(card.label_names().begin(), card.label_names().end());
-    v1::SegmentRequest request;
-    request.set_model(options.model);
-    ASSIGN_OR_RETURN(*request.mutable_motion()->mutable_bvh(), ReadFile(file));
-    request.mutable_motion()->set_name(file);
-    ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
-    for (const std::string& l : response.frame_labels()) {
-      predicted.push_back(static_cast<int>(std::find(names.begin(), names.end(), l) - names.begin()));
-    }
-  }
-  ASSIGN_OR_RETURN(const LabelSet label_set, LabelSet::Create(names));
-  std::vector<int> truth;
-  if (!options.labels_path.empty()) {
-    ASSIGN_OR_RETURN(const std::string text, ReadFile(options.labels_path));
-    if (absl::EndsWith(options.labels_path, ".frames")) {
-      ASSIGN_OR_RETURN(truth, ParseFramesText(text, options.labels_path, label_set));
-    } else {
-      ASSIGN_OR_RETURN(auto segments, ParseSegmentsText(text, options.labels_path, label_set));
-      auto frames = SegmentsToFrames(segments, T, label_set.size());
-      if (!frames.ok()) {
-        return absl::Status(frames.status().code(), absl::StrCat(options.labels_path, ": ", frames.status().message(),
-                                                                 " (are these the labels of ", file, "?)"));
-      }
-      truth = *std::move(frames);
-    }
-    if (static_cast<int64_t>(truth.size()) != T) {
-      return absl::InvalidArgumentError(absl::StrCat(options.labels_path, " has ", truth.size(), " frames, ", file,
-                                                     " has ", T));
-    }
-  }
-
-  // Joint positions relative to the root (joint 0), each axis scaled to [0, 1] over the take.
   std::array<float, 3> lo{}, hi{};
   lo.fill(std::numeric_limits<float>::max());
   hi.fill(std::numeric_limits<float>::lowest());
@@ -112,22 +111,9 @@ absl::Status RunRender(const std::string& file, const RenderCommandOptions& opti
       }
     }
   }
-  const int columns = static_cast<int>(std::min<int64_t>(T, options.max_width));
-  const int bars = (truth.empty() ? 0 : 1) + (predicted.empty() ? 0 : 1);
-  const int legend_y = kGap + J * kJointRows + bars * (kBarHeight + kGap) + kGap;
-  const int width = kMargin + columns + kGap, height = legend_y + 2 * kLegendRow;
-  std::unique_ptr<cairo_surface_t, SurfaceDeleter> surface(
-      cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height));
-  std::unique_ptr<cairo_t, ContextDeleter> cr(cairo_create(surface.get()));
-  cairo_set_source_rgb(cr.get(), 1, 1, 1);
-  cairo_paint(cr.get());
-  cairo_select_font_face(cr.get(), "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
-  cairo_set_font_size(cr.get(), 12);
-
-  // The motion image.
-  cairo_surface_flush(surface.get());
-  unsigned char* pixels = cairo_image_surface_get_data(surface.get());
-  const int stride = cairo_image_surface_get_stride(surface.get());
+  cairo_surface_flush(surface);
+  unsigned char* pixels = cairo_image_surface_get_data(surface);
+  const int stride = cairo_image_surface_get_stride(surface);
   for (int x = 0; x < columns; ++x) {
     const int64_t t = std::min<int64_t>(T - 1, static_cast<int64_t>(x) * T / columns);
     for (int j = 0; j < J; ++j) {
@@ -142,36 +128,73 @@ absl::Status RunRender(const std::string& file, const RenderCommandOptions& opti
       }
     }
   }
-  cairo_surface_mark_dirty(surface.get());
+  cairo_surface_mark_dirty(surface);
+}
+
+// A swatch and the name of every label, wrapped to the picture's width.
+void DrawLegend(cairo_t* cr, const LabelSet& label_set, double top, int width) {
+  double x = kMargin, y = top;
+  for (int k = 0; k < label_set.size(); ++k) {
+    cairo_text_extents_t extents;
+    cairo_text_extents(cr, label_set.name(k).c_str(), &extents);
+    if (x + 18 + extents.x_advance > width && x > kMargin) {
+      x = kMargin;
+      y += kLegendRow;
+    }
+    SetColor(cr, k);
+    cairo_rectangle(cr, x, y + 4, 12, 12);
+    cairo_fill(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_move_to(cr, x + 16, y + 15);
+    cairo_show_text(cr, label_set.name(k).c_str());
+    x += 16 + extents.x_advance + 14;
+  }
+}
+
+}  // namespace
+
+absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
+  if (options.out_path.empty()) return absl::InvalidArgumentError("render needs -o FILE.png (or --out)");
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFromBvhFile(file));
+  if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
+  const int J = motion.num_joints();
+  const int64_t T = motion.num_frames;
+
+  // Label names: the model's when it predicts, else the paper's ten.
+  std::vector<std::string> names = PaperLabelNames();
+  std::vector<int> predicted, truth;
+  if (!options.model.empty()) {
+    ASSIGN_OR_RETURN(predicted, PredictedLabels(file, options, &names));
+  }
+  ASSIGN_OR_RETURN(const LabelSet label_set, LabelSet::Create(names));
+  if (!options.labels_path.empty()) {
+    ASSIGN_OR_RETURN(truth, TrueLabels(file, options.labels_path, T, label_set));
+  }
+
+  const int columns = static_cast<int>(std::min<int64_t>(T, options.max_width));
+  const int bars = (truth.empty() ? 0 : 1) + (predicted.empty() ? 0 : 1);
+  const int legend_y = kGap + J * kJointRows + bars * (kBarHeight + kGap) + kGap;
+  const int width = kMargin + columns + kGap, height = legend_y + 2 * kLegendRow;
+  std::unique_ptr<cairo_surface_t, SurfaceDeleter> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height));
+  std::unique_ptr<cairo_t, ContextDeleter> cr(cairo_create(surface.get()));
+  cairo_set_source_rgb(cr.get(), 1, 1, 1);
+  cairo_paint(cr.get());
+  cairo_select_font_face(cr.get(), "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr.get(), 12);
+
+  DrawMotionImage(surface.get(), motion, columns);
   cairo_set_source_rgb(cr.get(), 0, 0, 0);
   cairo_move_to(cr.get(), 6, kGap + J * kJointRows / 2.0);
   cairo_show_text(cr.get(), absl::StrCat(J, " joints").c_str());
-
   double y = kGap + J * kJointRows + kGap;
   if (!truth.empty()) {
     DrawBar(cr.get(), truth, columns, T, y, "true labels");
     y += kBarHeight + kGap;
   }
   if (!predicted.empty()) DrawBar(cr.get(), predicted, columns, T, y, "predicted");
+  DrawLegend(cr.get(), label_set, legend_y, width);
 
-  // Legend: a swatch and the name of every label.
-  double x = kMargin;
-  double ly = legend_y;
-  for (int k = 0; k < label_set.size(); ++k) {
-    cairo_text_extents_t extents;
-    cairo_text_extents(cr.get(), label_set.name(k).c_str(), &extents);
-    if (x + 18 + extents.x_advance > width && x > kMargin) {
-      x = kMargin;
-      ly += kLegendRow;
-    }
-    SetColor(cr.get(), k);
-    cairo_rectangle(cr.get(), x, ly + 4, 12, 12);
-    cairo_fill(cr.get());
-    cairo_set_source_rgb(cr.get(), 0, 0, 0);
-    cairo_move_to(cr.get(), x + 16, ly + 15);
-    cairo_show_text(cr.get(), label_set.name(k).c_str());
-    x += 16 + extents.x_advance + 14;
-  }
   cairo_surface_flush(surface.get());
   if (cairo_surface_write_to_png(surface.get(), options.out_path.c_str()) != CAIRO_STATUS_SUCCESS) {
     return absl::UnavailableError(absl::StrCat("cannot write ", options.out_path));

@@ -4,7 +4,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
-#include "client/cli/train_commands.h"
+#include "model/eval/metrics.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {

@@ -23,9 +23,8 @@ struct StreamCommandOptions {
 
 // Prints each segment as it closes, then the delay from a frame's sending
 // to its final label (p50 / p99, and beyond the model's lookahead). A lost
-// connection is resumed on a new stream from a little before the first frame
-// without a final label (StreamReady.history_frames), so the segments are
-// those of an uninterrupted stream.
+// connection is resumed on a new stream (client/lib/resumable_session.h), so
+// the segments are those of an uninterrupted stream.
 absl::Status RunStream(const std::string& file, const StreamCommandOptions& options, std::ostream& out);
 
 }  // namespace dtfcn::cli

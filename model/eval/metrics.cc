@@ -141,4 +141,24 @@ std::string FormatConfusion(const MetricsAccumulator& metrics, const std::vector
   return out;
 }
 
+std::string FormatCrossValidation(const v1::CrossValidation& cv) {
+  std::string out = absl::StrFormat("%-6s %9s %9s %7s %7s %7s %7s %8s\n", "fold", "train acc", "test acc", "edit",
+                                    "F1@10", "F1@25", "F1@50", "seconds");
+  auto row = [&](const std::string& name, const v1::Metrics& train, const v1::Metrics& test, double seconds) {
+    absl::StrAppendFormat(&out, "%-6s %8.2f%% %8.2f%% %7.2f %7.2f %7.2f %7.2f %8.1f\n", name, train.frame_accuracy(),
+                          test.frame_accuracy(), test.edit_score(), test.f1_at_10(), test.f1_at_25(), test.f1_at_50(),
+                          seconds);
+  };
+  double total = 0;
+  for (const v1::FoldResult& f : cv.folds()) {
+    row(absl::StrFormat("%d", f.fold() + 1), f.train(), f.test(), f.seconds());
+    total += f.seconds();
+  }
+  row("mean", cv.mean_train(), cv.mean_test(), total);
+  absl::StrAppendFormat(&out, "%-6s %8.2f%% %8.2f%% %7.2f %7.2f %7.2f %7.2f\n", "std", cv.std_train().frame_accuracy(),
+                        cv.std_test().frame_accuracy(), cv.std_test().edit_score(), cv.std_test().f1_at_10(),
+                        cv.std_test().f1_at_25(), cv.std_test().f1_at_50());
+  return out;
+}
+
 }  // namespace dtfcn

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "dtfcn/v1/model.pb.h"
+
 namespace dtfcn {
 
 // Percentage of frames where pred == truth (100 for empty sequences).
@@ -63,6 +65,10 @@ class MetricsAccumulator {
 
 // Confusion matrix and per-class scores as an aligned text table.
 std::string FormatConfusion(const MetricsAccumulator& metrics, const std::vector<std::string>& names);
+
+// The cross-validation table: per fold train/test accuracy and segment
+// metrics, then mean and standard deviation.
+std::string FormatCrossValidation(const v1::CrossValidation& cv);
 
 }  // namespace dtfcn
 

@@ -1,4 +1,4 @@
-# Motion data: BVH read/write, forward kinematics, labels, datasets, synthetic data.
+# Motion data: BVH read/write, forward kinematics, labels, datasets.
 add_library(dtfcn_io
   bvh.cc
   dataset.cc
@@ -6,7 +6,6 @@ add_library(dtfcn_io
   labels.cc
   motion.cc
   motion_proto.cc
-  synth.cc
 )
 target_link_libraries(dtfcn_io
   PUBLIC dtfcn_util dtfcn_proto absl::status absl::statusor absl::flat_hash_map

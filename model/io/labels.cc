@@ -1,5 +1,6 @@
 #include "model/io/labels.h"
 
+#include <algorithm>
 #include <charconv>
 
 #include "absl/strings/ascii.h"
@@ -78,6 +79,44 @@ std::vector<LabeledSegment> FramesToSegments(std::span<const int> frame_labels) 
       segments.back().end = static_cast<int64_t>(t) + 1;
     }
   }
+  return segments;
+}
+
+int MostLikelyLabel(std::span<const float> probabilities) {
+  int best = 0;
+  for (int k = 1; k < static_cast<int>(probabilities.size()); ++k) {
+    if (probabilities[k] > probabilities[best]) best = k;
+  }
+  return best;
+}
+
+std::optional<ScoredSegment> SegmentTracker::Add(int64_t frame, int label, float confidence) {
+  std::optional<ScoredSegment> closed;
+  opened_ = label != label_;
+  if (opened_) {
+    closed = Close(frame);
+    label_ = label;
+    start_ = frame;
+  }
+  confidence_sum_ += confidence;
+  return closed;
+}
+
+std::optional<ScoredSegment> SegmentTracker::Close(int64_t end) {
+  if (label_ < 0) return std::nullopt;
+  ScoredSegment s{{start_, end, label_}, confidence_sum_ / static_cast<double>(std::max<int64_t>(end - start_, 1))};
+  label_ = -1;
+  confidence_sum_ = 0;
+  return s;
+}
+
+std::vector<ScoredSegment> ScoredSegments(std::span<const int> labels, std::span<const float> confidence) {
+  std::vector<ScoredSegment> segments;
+  SegmentTracker tracker;
+  for (size_t t = 0; t < labels.size(); ++t) {
+    if (auto closed = tracker.Add(static_cast<int64_t>(t), labels[t], confidence[t])) segments.push_back(*closed);
+  }
+  if (auto last = tracker.Close(static_cast<int64_t>(labels.size()))) segments.push_back(*last);
   return segments;
 }
 

@@ -9,6 +9,7 @@
 #define DTFCN_MODEL_IO_LABELS_H_
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -50,6 +51,39 @@ struct LabeledSegment {
 
 // Maximal runs of equal labels, in order.
 std::vector<LabeledSegment> FramesToSegments(std::span<const int> frame_labels);
+
+// The index of the largest of `probabilities` (the first of equal ones).
+int MostLikelyLabel(std::span<const float> probabilities);
+
+// A segment with the mean of its frames' confidences.
+struct ScoredSegment {
+  LabeledSegment span;
+  double confidence = 0;
+};
+
+// Segments built frame by frame, as a live stream makes its labels final:
+// the one definition of a segment and its confidence, shared with
+// ScoredSegments for a whole take.
+class SegmentTracker {
+ public:
+  // The next frame (frames come in order). If its label differs from the
+  // open run's, that run ends here and is returned, and a new one opens.
+  std::optional<ScoredSegment> Add(int64_t frame, int label, float confidence);
+  // Whether the last Add opened a run.
+  bool opened() const { return opened_; }
+  // Ends the open run at `end` (one past its last frame); nullopt if none is open.
+  std::optional<ScoredSegment> Close(int64_t end);
+
+ private:
+  int label_ = -1;  // of the open run; -1 when none is
+  int64_t start_ = 0;
+  double confidence_sum_ = 0;
+  bool opened_ = false;
+};
+
+// The segments of a whole take with their confidences (labels and
+// confidence per frame, of equal length).
+std::vector<ScoredSegment> ScoredSegments(std::span<const int> labels, std::span<const float> confidence);
 // Expands segments to per-frame labels; they must tile [0, num_frames).
 absl::StatusOr<std::vector<int>> SegmentsToFrames(std::span<const LabeledSegment> segments,
                                                   int64_t num_frames, int num_labels);

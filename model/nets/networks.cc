@@ -11,6 +11,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "model/util/status_macros.h"
+#include "torch/arg.h"
 
 namespace dtfcn {
 namespace {
@@ -51,12 +53,6 @@ Tensor Dropout(const Tensor& x, double p, bool training) {
   return x * keep / (1 - p);
 }
 
-// relu(x) / (max over channels of relu(x) + 1e-5), per frame (Lea et al. 2017).
-Tensor NormalizedRelu(const Tensor& x) {
-  Tensor r = torch::relu(x);
-  return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
-}
-
 // A 1-D convolution with "same" zero padding in time (asymmetric for even widths).
 class SameConv1dImpl : public torch::nn::Module {
  public:
@@ -68,6 +64,7 @@ class SameConv1dImpl : public torch::nn::Module {
     conv_ = register_module("conv", torch::nn::Conv1d(options));
   }
   Tensor forward(const Tensor& x) { return conv_(symmetric_ ? x : PadTime(x, context_)); }
+  const torch::nn::Conv1d& conv() const { return conv_; }
 
  private:
   Context context_;
@@ -78,29 +75,61 @@ TORCH_MODULE(SameConv1d);
 
 // ----------------------------------------------------------------- DTFCN
 
+// Hyper-parameters of a DTFCN (Cheema et al. 2018): a spatial convolution
+// over all joints, num_layers dilated temporal convolutions (dilations
+// w, w^2, ...), a per-frame classifier.
+struct DtfcnOptions {
+  DtfcnOptions(int64_t num_joints, int64_t num_classes) : num_joints_(num_joints), num_classes_(num_classes) {}
+  TORCH_ARG(int64_t, num_joints);
+  TORCH_ARG(int64_t, num_classes);
+  TORCH_ARG(int64_t, channels) = 128;
+  TORCH_ARG(int64_t, kernel_width) = 3;
+  TORCH_ARG(int64_t, num_layers) = 4;
+  TORCH_ARG(double, dropout) = 0;
+};
+
+DtfcnOptions DtfcnOptionsOf(const v1::ArchitectureConfig& c) {
+  return DtfcnOptions(c.num_joints(), c.num_classes())
+      .channels(c.channels())
+      .kernel_width(c.kernel_width())
+      .num_layers(c.num_layers())
+      .dropout(c.dropout());
+}
+
+// The spatial layer first, then the dilated ones; the sum of `after` is the lookahead.
+std::vector<ConvGeometry> DtfcnGeometry(const DtfcnOptions& o) {
+  std::vector<ConvGeometry> layers;
+  int64_t d = 1;
+  for (int64_t l = 0; l <= o.num_layers(); ++l, d *= o.kernel_width()) {
+    const Context ctx = SameContext(o.kernel_width(), d);
+    layers.push_back({o.kernel_width(), d, ctx.before, ctx.after});
+  }
+  return layers;
+}
+
 class DtfcnImpl : public torch::nn::Module {
  public:
-  explicit DtfcnImpl(const v1::ArchitectureConfig& c) : w_(c.kernel_width()), dropout_(c.dropout()) {
-    const Context first = SameContext(w_, 1);
-    auto spatial = torch::nn::Conv2dOptions(3, c.channels(), {c.num_joints(), w_});
+  explicit DtfcnImpl(const DtfcnOptions& o) : options_(o), geometry_(DtfcnGeometry(o)) {
+    const int64_t w = o.kernel_width();
+    const ConvGeometry& first = geometry_.front();
+    auto spatial = torch::nn::Conv2dOptions(3, o.channels(), {o.num_joints(), w});
     first_symmetric_ = first.before == first.after;
     if (first_symmetric_) spatial.padding({0, first.before});
     spatial_ = register_module("spatial", torch::nn::Conv2d(spatial));
-    int64_t dilation = 1;
-    for (int l = 0; l < c.num_layers(); ++l) {
-      dilation *= w_;
+    for (int64_t l = 0; l < o.num_layers(); ++l) {
       temporal_.push_back(register_module(absl::StrCat("temporal", l),
-                                          SameConv1d(c.channels(), c.channels(), w_, dilation)));
+                                          SameConv1d(o.channels(), o.channels(), w, geometry_[l + 1].dilation)));
     }
     classifier_ = register_module("classifier",
-                                  torch::nn::Conv1d(torch::nn::Conv1dOptions(c.channels(), c.num_classes(), 1)));
+                                  torch::nn::Conv1d(torch::nn::Conv1dOptions(o.channels(), o.num_classes(), 1)));
   }
 
   Tensor forward(const Tensor& x, const Tensor& mask) {
-    Tensor h = spatial_(first_symmetric_ ? x : PadTime(x, SameContext(w_, 1)));
+    const ConvGeometry& first = geometry_.front();
+    Tensor h = spatial_(first_symmetric_ ? x : PadTime(x, {first.before, first.after}));
     h = ApplyMask(torch::relu(h.squeeze(2)), mask);
     for (size_t l = 0; l < temporal_.size(); ++l) {
-      h = Dropout(h, dropout_, is_training());
+      h = Dropout(h, options_.dropout(), is_training());
       h = temporal_[l](h);
       h = l + 1 == temporal_.size() ? NormalizedRelu(h) : torch::relu(h);
       h = ApplyMask(h, mask);
@@ -108,15 +137,45 @@ class DtfcnImpl : public torch::nn::Module {
     return classifier_(h);
   }
 
+  // The same layers as forward(), for the frame-by-frame engine.
+  std::vector<StreamingLayer> streaming_layers() const {
+    using Activation = StreamingLayer::Activation;
+    std::vector<StreamingLayer> layers = {{geometry_[0], Activation::kRelu, &spatial_->weight, &spatial_->bias}};
+    for (size_t l = 0; l < temporal_.size(); ++l) {
+      const torch::nn::Conv1d& conv = temporal_[l]->conv();
+      layers.push_back({geometry_[l + 1], l + 1 == temporal_.size() ? Activation::kNormalizedRelu : Activation::kRelu,
+                        &conv->weight, &conv->bias});
+    }
+    layers.push_back({{1, 1, 0, 0}, Activation::kNone, &classifier_->weight, &classifier_->bias});
+    return layers;
+  }
+
  private:
-  int64_t w_;
-  double dropout_;
+  DtfcnOptions options_;
+  std::vector<ConvGeometry> geometry_;
   bool first_symmetric_ = true;
   torch::nn::Conv2d spatial_{nullptr};
   std::vector<SameConv1d> temporal_;
   torch::nn::Conv1d classifier_{nullptr};
 };
 TORCH_MODULE(Dtfcn);
+
+absl::StatusOr<FrameContext> DtfcnContext(const v1::ArchitectureConfig& c) {
+  const int64_t w = c.kernel_width();
+  if (w < 2 || w > 5) return absl::InvalidArgumentError(absl::StrCat("dtfcn kernel_width must be 2..5, got ", w));
+  if (c.num_layers() < 1 || c.num_layers() > 6) return absl::InvalidArgumentError("dtfcn num_layers must be 1..6");
+  FrameContext context;
+  for (const ConvGeometry& g : DtfcnGeometry(DtfcnOptionsOf(c))) {
+    context.before += g.before;
+    context.after += g.after;
+  }
+  return context;
+}
+
+int64_t DtfcnFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
+  return 2 * t * (ch * 3 * j * w + c.num_layers() * ch * ch * w + k * ch);
+}
 
 // ---------------------------------------------------------------- ED-TCN
 
@@ -166,6 +225,20 @@ class EdTcnImpl : public torch::nn::Module {
 };
 TORCH_MODULE(EdTcn);
 
+absl::StatusOr<FrameContext> EdTcnContext(const v1::ArchitectureConfig& c) {
+  const int64_t w = c.kernel_width();
+  if (w < 2 || w > 101) return absl::InvalidArgumentError("ed_tcn kernel_width must be 2..101");
+  // Convolutions at full, half, half and full resolution, plus the pooling windows.
+  const Context ctx = SameContext(w, 1);
+  return FrameContext{ctx.before * (1 + 2 + 2 + 1) + 3, ctx.after * (1 + 2 + 2 + 1) + 3};
+}
+
+int64_t EdTcnFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
+  const int64_t c2 = ch * 3 / 2;
+  return 2 * t * (3 * j * ch * w + c2 * ch * w / 2 + c2 * c2 * w / 2 + c2 * ch * w + ch * k);
+}
+
 // --------------------------------------------------------------- WaveNet
 
 // Causal dilated TCN with gated activations, residual and skip connections
@@ -212,6 +285,20 @@ class WaveNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(WaveNet);
 
+absl::StatusOr<FrameContext> WaveNetContext(const v1::ArchitectureConfig& c) {
+  const int64_t w = c.kernel_width();
+  if (w < 2 || w > 5) return absl::InvalidArgumentError("wavenet kernel_width must be 2..5");
+  if (c.num_layers() < 1 || c.num_layers() > 14) return absl::InvalidArgumentError("wavenet num_layers must be 1..14");
+  FrameContext context;
+  for (int l = 0, d = 1; l < c.num_layers(); ++l, d *= 2) context.before += d * (w - 1);
+  return context;
+}
+
+int64_t WaveNetFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
+  return 2 * t * (3 * j * ch + c.num_layers() * (2 * ch * ch * w + 2 * ch * ch) + ch * ch + ch * k);
+}
+
 // ------------------------------------------------------------------ TDNN
 
 // Time-delay network (Waibel et al. 1989; Peddinti et al. 2015 layout):
@@ -247,6 +334,21 @@ class TdnnImpl : public torch::nn::Module {
   torch::nn::Conv1d out_{nullptr};
 };
 TORCH_MODULE(Tdnn);
+
+absl::StatusOr<FrameContext> TdnnContext(const v1::ArchitectureConfig&) {
+  FrameContext context;
+  for (int l = 0; l < 4; ++l) {
+    const Context ctx = SameContext(kTdnnKernel[l], kTdnnDilation[l]);
+    context.before += ctx.before;
+    context.after += ctx.after;
+  }
+  return context;
+}
+
+int64_t TdnnFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels();
+  return 2 * t * (3 * j * ch * 5 + 3 * ch * ch * 3 + ch * k);
+}
 
 // ------------------------------------------------------------------ LSTM
 
@@ -310,30 +412,61 @@ class LstmNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(LstmNet);
 
+absl::StatusOr<FrameContext> LstmContext(const v1::ArchitectureConfig& c) {
+  if (c.num_layers() < 1 || c.num_layers() > 4) return absl::InvalidArgumentError("lstm num_layers must be 1..4");
+  return FrameContext{-1, c.bidirectional() ? -1 : 0};  // the recurrence reaches back to the first frame
+}
+
+int64_t LstmFlops(const v1::ArchitectureConfig& c, int64_t t) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels();
+  const int64_t dirs = c.bidirectional() ? 2 : 1;
+  int64_t flops = 0, in = 3 * j;
+  for (int l = 0; l < c.num_layers(); ++l, in = ch * dirs) flops += dirs * 2 * 4 * ch * (in + ch);
+  return t * (flops + 2 * ch * dirs * k);
+}
+
 // Wraps any of the modules above behind Network.
 template <typename Holder>
 class TorchNetwork : public Network {
  public:
-  explicit TorchNetwork(v1::ArchitectureConfig config) : Network(config), net_(config) {}
+  template <typename Options>
+  TorchNetwork(v1::ArchitectureConfig config, const Options& options) : Network(std::move(config)), net_(options) {}
   at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) override { return net_->forward(x, mask); }
   std::shared_ptr<torch::nn::Module> module() override { return net_.ptr(); }
+  std::vector<StreamingLayer> StreamingLayers() override {
+    if constexpr (requires { net_->streaming_layers(); }) {
+      return net_->streaming_layers();
+    } else {
+      return {};
+    }
+  }
 
  private:
   Holder net_;
 };
 
-struct ArchInfo {
-  const char* name;
-  int kernel_width, channels, num_layers;
-};
-constexpr ArchInfo kArchitectures[] = {
-    {"dtfcn", 3, 128, 4}, {"ed_tcn", 25, 64, 2}, {"wavenet", 2, 64, 8}, {"tdnn", 0, 128, 4}, {"lstm", 0, 128, 1}};
+// A module whose constructor takes the ArchitectureConfig itself.
+template <typename Holder>
+std::unique_ptr<Network> Create(const v1::ArchitectureConfig& c) {
+  return std::make_unique<TorchNetwork<Holder>>(c, c);
+}
 
-const ArchInfo* FindArch(const std::string& name) {
-  for (const ArchInfo& a : kArchitectures) {
-    if (name == a.name) return &a;
-  }
-  return nullptr;
+std::unique_ptr<Network> CreateDtfcn(const v1::ArchitectureConfig& c) {
+  return std::make_unique<TorchNetwork<Dtfcn>>(c, DtfcnOptionsOf(c));
+}
+
+// The registry. The reference network first, then the baselines of the paper's Table 1.
+const std::vector<Architecture>& Registry() {
+  static const auto* registry = new std::vector<Architecture>{
+      {"dtfcn", "dilated temporal fully-convolutional network (Cheema et al. 2018)", 3, 128, 4, /*streams=*/true,
+       DtfcnContext, DtfcnFlops, CreateDtfcn},
+      {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnFlops, Create<EdTcn>},
+      {"wavenet", "causal dilated TCN with gated units (van den Oord et al. 2016)", 2, 64, 8, false, WaveNetContext,
+       WaveNetFlops, Create<WaveNet>},
+      {"tdnn", "time-delay network (Peddinti et al. 2015)", 0, 128, 4, false, TdnnContext, TdnnFlops, Create<Tdnn>},
+      {"lstm", "LSTM over frames, optionally bidirectional", 0, 128, 1, false, LstmContext, LstmFlops, Create<LstmNet>},
+  };
+  return *registry;
 }
 
 // LibTorch allocates and frees buffers of a few megabytes in every forward
@@ -353,21 +486,32 @@ void TuneAllocatorOnce() {
 
 }  // namespace
 
+const std::vector<Architecture>& Architectures() { return Registry(); }
+
 const std::vector<std::string>& ArchitectureNames() {
-  static const auto* names = new std::vector<std::string>{"dtfcn", "ed_tcn", "wavenet", "tdnn", "lstm"};
+  static const auto* names = [] {
+    auto* n = new std::vector<std::string>;
+    for (const Architecture& a : Registry()) n->push_back(a.name);
+    return n;
+  }();
   return *names;
 }
 
-absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
-  if (c->name().empty()) c->set_name("dtfcn");
-  const ArchInfo* info = FindArch(c->name());
-  if (info == nullptr) {
-    return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", c->name(), "' (known: ",
-                                                   absl::StrJoin(ArchitectureNames(), ", "), ")"));
+absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name) {
+  const std::string wanted = name.empty() ? std::string(kDefaultArchitecture) : name;
+  for (const Architecture& a : Registry()) {
+    if (wanted == a.name) return &a;
   }
-  if (c->kernel_width() == 0) c->set_kernel_width(info->kernel_width);
-  if (c->channels() == 0) c->set_channels(info->channels);
-  if (c->num_layers() == 0) c->set_num_layers(info->num_layers);
+  return absl::InvalidArgumentError(
+      absl::StrCat("unknown architecture '", wanted, "' (known: ", absl::StrJoin(ArchitectureNames(), ", "), ")"));
+}
+
+absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
+  ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(c->name()));
+  c->set_name(arch->name);
+  if (c->kernel_width() == 0) c->set_kernel_width(arch->kernel_width);
+  if (c->channels() == 0) c->set_channels(arch->channels);
+  if (c->num_layers() == 0) c->set_num_layers(arch->num_layers);
   if (c->num_joints() < 1) return absl::InvalidArgumentError("architecture.num_joints must be >= 1");
   if (c->num_classes() < 2) return absl::InvalidArgumentError("architecture.num_classes must be >= 2");
   if (c->channels() < 1 || c->channels() > 4096) {
@@ -376,91 +520,35 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   if (c->dropout() < 0 || c->dropout() >= 1) {
     return absl::InvalidArgumentError("architecture.dropout must be in [0, 1)");
   }
-  const std::string& name = c->name();
-  const int64_t w = c->kernel_width();
-  int64_t before = 0, after = 0;  // context of one output frame
-  if (name == "dtfcn") {
-    if (w < 2 || w > 5) return absl::InvalidArgumentError(absl::StrCat("dtfcn kernel_width must be 2..5, got ", w));
-    if (c->num_layers() < 1 || c->num_layers() > 6) {
-      return absl::InvalidArgumentError("dtfcn num_layers must be 1..6");
-    }
-    for (const ConvGeometry& g : DtfcnGeometry(*c)) {
-      before += g.before;
-      after += g.after;
-    }
-  } else if (name == "ed_tcn") {
-    if (w < 2 || w > 101) return absl::InvalidArgumentError("ed_tcn kernel_width must be 2..101");
-    // Convolutions at full, half, half and full resolution, plus the pooling windows.
-    const Context ctx = SameContext(w, 1);
-    before = ctx.before * (1 + 2 + 2 + 1) + 3;
-    after = ctx.after * (1 + 2 + 2 + 1) + 3;
-  } else if (name == "wavenet") {
-    if (w < 2 || w > 5) return absl::InvalidArgumentError("wavenet kernel_width must be 2..5");
-    if (c->num_layers() < 1 || c->num_layers() > 14) return absl::InvalidArgumentError("wavenet num_layers must be 1..14");
-    for (int l = 0, d = 1; l < c->num_layers(); ++l, d *= 2) before += d * (w - 1);
-  } else if (name == "tdnn") {
-    for (int l = 0; l < 4; ++l) {
-      const Context ctx = SameContext(kTdnnKernel[l], kTdnnDilation[l]);
-      before += ctx.before;
-      after += ctx.after;
-    }
-  } else if (name == "lstm") {
-    if (c->num_layers() < 1 || c->num_layers() > 4) return absl::InvalidArgumentError("lstm num_layers must be 1..4");
-    before = -1;  // unbounded
-    after = c->bidirectional() ? -1 : 0;
-  }
-  c->set_receptive_field_frames(before < 0 || after < 0 ? -1 : before + after + 1);
-  c->set_lookahead_frames(after);
-  auto net = CreateNetwork(*c);
-  if (!net.ok()) return net.status();
-  c->set_parameter_count(CountParameters(**net));
+  ASSIGN_OR_RETURN(const FrameContext context, arch->context(*c));
+  const bool bounded = context.before >= 0 && context.after >= 0;
+  c->set_receptive_field_frames(bounded ? context.before + context.after + 1 : -1);
+  c->set_lookahead_frames(context.after);
+  ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetwork(*c));
+  c->set_parameter_count(CountParameters(*net));
   return absl::OkStatus();
 }
 
-std::vector<ConvGeometry> DtfcnGeometry(const v1::ArchitectureConfig& c) {
-  std::vector<ConvGeometry> layers;
-  int64_t d = 1;
-  for (int l = 0; l <= c.num_layers(); ++l, d *= c.kernel_width()) {
-    const Context ctx = SameContext(c.kernel_width(), d);
-    layers.push_back({c.kernel_width(), d, ctx.before, ctx.after});
-  }
-  return layers;
-}
-
 int64_t ForwardFlops(const v1::ArchitectureConfig& c, int64_t t) {
-  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
-  const std::string& name = c.name();
-  if (name == "dtfcn") return 2 * t * (ch * 3 * j * w + c.num_layers() * ch * ch * w + k * ch);
-  if (name == "ed_tcn") {
-    const int64_t c2 = ch * 3 / 2;
-    return 2 * t * (3 * j * ch * w + c2 * ch * w / 2 + c2 * c2 * w / 2 + c2 * ch * w + ch * k);
-  }
-  if (name == "wavenet") return 2 * t * (3 * j * ch + c.num_layers() * (2 * ch * ch * w + 2 * ch * ch) + ch * ch + ch * k);
-  if (name == "tdnn") return 2 * t * (3 * j * ch * 5 + 3 * ch * ch * 3 + ch * k);
-  if (name == "lstm") {
-    const int64_t dirs = c.bidirectional() ? 2 : 1;
-    int64_t flops = 0, in = 3 * j;
-    for (int l = 0; l < c.num_layers(); ++l, in = ch * dirs) flops += dirs * 2 * 4 * ch * (in + ch);
-    return t * (flops + 2 * ch * dirs * k);
-  }
-  return 0;
+  const absl::StatusOr<const Architecture*> arch = FindArchitecture(c.name());
+  return arch.ok() ? (*arch)->flops(c, t) : 0;
 }
 
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config) {
   TuneAllocatorOnce();
+  ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(config.name()));
   try {
-    const std::string& name = config.name();
-    if (name == "dtfcn") return std::make_unique<TorchNetwork<Dtfcn>>(config);
-    if (name == "ed_tcn") return std::make_unique<TorchNetwork<EdTcn>>(config);
-    if (name == "wavenet") return std::make_unique<TorchNetwork<WaveNet>>(config);
-    if (name == "tdnn") return std::make_unique<TorchNetwork<Tdnn>>(config);
-    if (name == "lstm") return std::make_unique<TorchNetwork<LstmNet>>(config);
+    return arch->create(config);
   } catch (const c10::Error& e) {
     return absl::InvalidArgumentError(absl::StrCat("cannot build ", config.name(), ": ", e.what_without_backtrace()));
   } catch (const std::exception& e) {  // bad_alloc for absurd sizes
     return absl::ResourceExhaustedError(absl::StrCat("cannot build ", config.name(), ": ", e.what()));
   }
-  return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", config.name(), "'"));
+}
+
+Tensor NormalizedRelu(const Tensor& x) {
+  Tensor r = torch::relu(x);
+  return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
 }
 
 std::mutex& GlobalGeneratorMutex() {

@@ -26,8 +26,48 @@ class Module;
 
 namespace dtfcn {
 
-// Architecture names accepted by CreateNetwork.
+// Geometry of one convolution in time: its width and dilation, and the
+// frames of zero-padded context before and after an output frame.
+struct ConvGeometry {
+  int64_t width, dilation, before, after;
+};
+
+// Frames of input context one output frame depends on (-1: unbounded).
+struct FrameContext {
+  int64_t before = 0, after = 0;
+};
+
+class Network;
+
+// One architecture, with everything the rest of the product asks of it. The
+// registry, Architectures(), is the one place an architecture is named:
+// adding one is a module in networks.cc and an entry in its table.
+struct Architecture {
+  const char* name;
+  const char* summary;  // one line, for help texts and docs
+  int kernel_width, channels, num_layers;  // the defaults of unset (zero) fields
+  // Whether the frame-by-frame engine (model/stream) can run it: its Network
+  // hands out StreamingLayers().
+  bool streams;
+  // Checks the architecture's own hyper-parameter ranges (the common ones
+  // are checked before) and gives the context of one output frame.
+  absl::StatusOr<FrameContext> (*context)(const v1::ArchitectureConfig& config);
+  // Analytic multiply-add count x 2 of one forward pass over `frames` frames.
+  int64_t (*flops)(const v1::ArchitectureConfig& config, int64_t frames);
+  // Builds the module (LibTorch may throw; CreateNetwork catches).
+  std::unique_ptr<Network> (*create)(const v1::ArchitectureConfig& config);
+};
+
+// The name of the architecture an unset ArchitectureConfig.name means.
+inline constexpr char kDefaultArchitecture[] = "dtfcn";
+
+// Every registered architecture, in a fixed order.
+const std::vector<Architecture>& Architectures();
+// The registered names, in the same order.
 const std::vector<std::string>& ArchitectureNames();
+// The architecture called `name` ("" means kDefaultArchitecture), or
+// INVALID_ARGUMENT "unknown architecture 'x' (known: ...)".
+absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name);
 
 // Fills unset (zero) hyper-parameters with the architecture's defaults and
 // the derived fields (receptive field, lookahead, parameter count), and
@@ -37,13 +77,16 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* config);
 // Analytic multiply-add count x 2 of one forward pass over T frames.
 int64_t ForwardFlops(const v1::ArchitectureConfig& config, int64_t frames);
 
-// Geometry of each DTFCN convolution (the spatial layer first, then the
-// dilated ones): frames of zero-padded context before and after an output
-// frame, and the dilation. Their sum of `after` is the lookahead.
-struct ConvGeometry {
-  int64_t width, dilation, before, after;
+// One layer of a network as the streaming engine runs it: a convolution in
+// time (the first one spans every joint and coordinate), then `activation`.
+// The tensors belong to the network and live as long as it does.
+struct StreamingLayer {
+  enum class Activation { kRelu, kNormalizedRelu, kNone };
+  ConvGeometry geometry;
+  Activation activation;
+  const at::Tensor* weight;  // [out, in..., width]
+  const at::Tensor* bias;    // [out]
 };
-std::vector<ConvGeometry> DtfcnGeometry(const v1::ArchitectureConfig& config);
 
 class Network {
  public:
@@ -55,6 +98,8 @@ class Network {
   virtual at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) = 0;
   // The module tree, for optimisers and (de)serialisation.
   virtual std::shared_ptr<torch::nn::Module> module() = 0;
+  // The layers in order, if the architecture streams; empty otherwise.
+  virtual std::vector<StreamingLayer> StreamingLayers() { return {}; }
   const v1::ArchitectureConfig& config() const { return config_; }
 
  protected:
@@ -63,10 +108,15 @@ class Network {
 };
 
 // Builds the network named by config.name (after CompleteArchitecture).
-// INVALID_ARGUMENT for an unknown name or bad hyper-parameters.
+// INVALID_ARGUMENT for an unknown name or bad hyper-parameters,
+// RESOURCE_EXHAUSTED if it does not fit in memory.
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config);
 
 int64_t CountParameters(Network& network);
+
+// relu(x) / (max over dimension 1 of relu(x) + 1e-5): per frame over the
+// channels of [N, C, T], per row over the columns of [rows, C] (Lea et al. 2017).
+at::Tensor NormalizedRelu(const at::Tensor& x);
 
 // Guards LibTorch's global random generator where code seeds it and draws
 // from it in one piece (weight initialisation under a seed).

@@ -2,4 +2,4 @@
 find_package(Torch REQUIRED CONFIG)
 add_library(dtfcn_package package.cc servable.cc)
 target_link_libraries(dtfcn_package PUBLIC dtfcn_nets dtfcn_encode dtfcn_util dtfcn_proto PRIVATE ${TORCH_LIBRARIES})
-target_precompile_headers(dtfcn_package PRIVATE <torch/torch.h>)
+dtfcn_torch_pch(dtfcn_package)

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
+#include "model/io/labels.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 
@@ -54,13 +55,9 @@ void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::ve
   labels->resize(frames);
   confidence->resize(frames);
   for (size_t t = 0; t < frames; ++t) {
-    const float* row = probabilities.data() + t * num_labels;
-    int best = 0;
-    for (int k = 1; k < num_labels; ++k) {
-      if (row[k] > row[best]) best = k;
-    }
-    (*labels)[t] = best;
-    (*confidence)[t] = row[best];
+    const std::span<const float> row(probabilities.data() + t * num_labels, num_labels);
+    (*labels)[t] = MostLikelyLabel(row);
+    (*confidence)[t] = row[(*labels)[t]];
   }
 }
 

@@ -98,7 +98,8 @@ absl::StatusOr<std::shared_ptr<ServedVersion>> LoadServedVersion(const std::stri
   served->name = name;
   served->version = version;
   served->path = path;
-  if (bundle.card.architecture().name() == "dtfcn") {
+  ASSIGN_OR_RETURN(const Architecture* architecture, FindArchitecture(bundle.card.architecture().name()));
+  if (architecture->streams) {
     ASSIGN_OR_RETURN(served->streaming, StreamingModel::Create(bundle));
   }
   ASSIGN_OR_RETURN(served->servable, Servable::Create(std::move(bundle)));
@@ -151,48 +152,57 @@ void ModelRepository::PollLoop() {
 
 absl::Status ModelRepository::PollOnce() {
   absl::MutexLock poll_lock(&poll_mu_);
-  const fs::path base(options_.base_path);
+  ASSIGN_OR_RETURN(const OnDisk on_disk, ScanRepository());
+  for (const auto& [name, versions] : on_disk) {
+    for (int64_t v : Aspired(options_.policy, versions)) LoadVersion(name, v);
+  }
+  UnloadUnwanted(on_disk);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<ModelRepository::OnDisk> ModelRepository::ScanRepository() const {
   std::error_code ec;
-  if (!fs::is_directory(base, ec)) {
+  if (!fs::is_directory(options_.base_path, ec)) {
     return absl::NotFoundError(absl::StrCat("model repository ", options_.base_path, " does not exist"));
   }
-  std::map<std::string, std::vector<int64_t>> on_disk;
-  for (const std::string& name : SubfolderNames(base.string())) {
+  OnDisk on_disk;
+  for (const std::string& name : SubfolderNames(options_.base_path)) {
     if (name.empty() || name[0] == '.') continue;
-    on_disk[name] = ListVersions((base / name).string());
+    on_disk[name] = ListVersions((fs::path(options_.base_path) / name).string());
   }
+  return on_disk;
+}
 
-  for (const auto& [name, versions] : on_disk) {
-    const std::vector<int64_t> aspired = Aspired(options_.policy, versions);
-    for (int64_t v : aspired) {
-      const fs::path dir = base / name / std::to_string(v);
-      const std::string fingerprint = FolderFingerprint(dir);
-      {
-        absl::MutexLock lock(&mu_);
-        auto& entry = models_[name][v];
-        if (entry.status.state == VersionState::kReady) continue;
-        if (entry.status.state == VersionState::kError && entry.fingerprint == fingerprint) continue;
-        entry.status = {v, VersionState::kLoading, ""};
-        entry.fingerprint = fingerprint;
-      }
-      const auto start = std::chrono::steady_clock::now();
-      absl::StatusOr<std::shared_ptr<ServedVersion>> loaded = options_.loader(name, v, dir.string());
-      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (options_.on_load) options_.on_load(name, v, loaded.status(), seconds);
-      absl::MutexLock lock(&mu_);
-      auto& entry = models_[name][v];
-      if (loaded.ok()) {
-        entry.status = {v, VersionState::kReady, ""};
-        entry.served = *std::move(loaded);
-      } else {
-        entry.status = {v, VersionState::kError, std::string(loaded.status().message())};
-        entry.served.reset();
-      }
-    }
+void ModelRepository::LoadVersion(const std::string& name, int64_t v) {
+  const fs::path dir = fs::path(options_.base_path) / name / std::to_string(v);
+  const std::string fingerprint = FolderFingerprint(dir);
+  {
+    absl::MutexLock lock(&mu_);
+    auto& entry = models_[name][v];
+    if (entry.status.state == VersionState::kReady) return;
+    // A version that failed is tried again only when its files change.
+    if (entry.status.state == VersionState::kError && entry.fingerprint == fingerprint) return;
+    entry.status = {v, VersionState::kLoading, ""};
+    entry.fingerprint = fingerprint;
   }
+  const auto start = std::chrono::steady_clock::now();
+  absl::StatusOr<std::shared_ptr<ServedVersion>> loaded = options_.loader(name, v, dir.string());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (options_.on_load) options_.on_load(name, v, loaded.status(), seconds);
+  absl::MutexLock lock(&mu_);
+  auto& entry = models_[name][v];
+  if (loaded.ok()) {
+    entry.status = {v, VersionState::kReady, ""};
+    entry.served = *std::move(loaded);
+  } else {
+    entry.status = {v, VersionState::kError, std::string(loaded.status().message())};
+    entry.served.reset();
+  }
+}
 
-  // Unloads: a version the policy no longer wants goes once a wanted one is
-  // ready, or at once when its folder is gone. Requests holding it keep it alive.
+// A version the policy no longer wants goes once a wanted one is ready, or
+// at once when its folder is gone. Requests holding it keep it alive.
+void ModelRepository::UnloadUnwanted(const OnDisk& on_disk) {
   std::vector<std::pair<std::string, int64_t>> unloaded;
   {
     absl::MutexLock lock(&mu_);
@@ -225,7 +235,6 @@ absl::Status ModelRepository::PollOnce() {
   if (options_.on_unload) {
     for (const auto& [name, v] : unloaded) options_.on_unload(name, v);
   }
-  return absl::OkStatus();
 }
 
 absl::StatusOr<std::shared_ptr<const ServedVersion>> ModelRepository::Get(const std::string& requested,

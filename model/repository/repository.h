@@ -99,6 +99,13 @@ class ModelRepository {
   explicit ModelRepository(RepositoryOptions options);
   void PollLoop();
 
+  // PollOnce's phases: scan the folders, load what the policy aspires to,
+  // unload what it no longer wants.
+  using OnDisk = std::map<std::string, std::vector<int64_t>>;  // model -> its version folders
+  absl::StatusOr<OnDisk> ScanRepository() const;
+  void LoadVersion(const std::string& name, int64_t version) ABSL_EXCLUSIVE_LOCKS_REQUIRED(poll_mu_);
+  void UnloadUnwanted(const OnDisk& on_disk) ABSL_EXCLUSIVE_LOCKS_REQUIRED(poll_mu_);
+
   struct VersionEntry {
     VersionStatus status;
     std::shared_ptr<const ServedVersion> served;  // set when ready

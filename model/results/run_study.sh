@@ -10,16 +10,18 @@
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
 # can also run on its own, beside the others ("lstm").
 #
-# Environment: DTFCN (binary, default build/client/cli/dtfcn), DATA (default
-# build/study/synth70, generated if missing), CKPT (default build/study/ckpt).
+# Environment: DTFCN and DTFCN_TRAINER (binaries, default build/client/cli/dtfcn
+# and build/server/trainer/dtfcn-trainer), DATA (default build/study/synth70,
+# generated if missing), CKPT (default build/study/ckpt).
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
 out=$src/model/results
 dtfcn=${DTFCN:-$src/build/client/cli/dtfcn}
+trainer=${DTFCN_TRAINER:-$src/build/server/trainer/dtfcn-trainer}
 data=${DATA:-$src/build/study/synth70}
 ckpt=${CKPT:-$src/build/study/ckpt}
 what=${1:-all}
-dtfcn=$(realpath -m "$dtfcn"); data=$(realpath -m "$data"); ckpt=$(realpath -m "$ckpt")
+dtfcn=$(realpath -m "$dtfcn"); trainer=$(realpath -m "$trainer"); data=$(realpath -m "$data"); ckpt=$(realpath -m "$ckpt")
 
 [[ -f "$data/manifest.json" ]] || "$dtfcn" synth --out "$data" --sequences 70 --seed 1 >/dev/null
 
@@ -34,7 +36,7 @@ run() {
   echo "study: $name ($*) started $(date -u +%FT%TZ)"
   local start=$SECONDS
   # Relative names, so that the logs name no path of this machine.
-  (cd "$out" && "$dtfcn" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$name.json.tmp" "$@" \
+  (cd "$out" && "$trainer" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$name.json.tmp" "$@" \
     >"$name.log" 2>&1)
   mv "$out/$name.json.tmp" "$out/$name.json"
   echo "study: $name finished in $((SECONDS - start)) s"

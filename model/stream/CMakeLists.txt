@@ -2,4 +2,4 @@
 find_package(Torch REQUIRED CONFIG)
 add_library(dtfcn_stream stream_engine.cc)
 target_link_libraries(dtfcn_stream PUBLIC dtfcn_package dtfcn_encode PRIVATE ${TORCH_LIBRARIES})
-target_precompile_headers(dtfcn_stream PRIVATE <torch/torch.h>)
+dtfcn_torch_pch(dtfcn_stream)

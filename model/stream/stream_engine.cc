@@ -5,17 +5,17 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "model/io/labels.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
 
-enum class Activation { kRelu, kNormalizedRelu, kSoftmax };
-
 struct StreamingModel::Layer {
   int64_t in_dim, out_dim;
   ConvGeometry geometry;
-  Activation activation;
+  StreamingLayer::Activation activation;  // the last layer's outputs also go through a soft-max
   torch::Tensor weight;  // [width * in_dim, out_dim]: tap-major rows
   torch::Tensor bias;    // [out_dim]
 };
@@ -31,31 +31,29 @@ struct StreamSession::LayerState {
 StreamingModel::~StreamingModel() = default;
 
 absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(const ModelBundle& bundle) {
-  const v1::ArchitectureConfig& arch = bundle.card.architecture();
-  if (arch.name() != "dtfcn") {
-    return absl::InvalidArgumentError(absl::StrCat("streaming needs a dtfcn model, this one is ", arch.name()));
+  const std::vector<StreamingLayer> layers = bundle.network->StreamingLayers();
+  if (layers.empty()) {
+    std::vector<std::string> streaming;
+    for (const Architecture& a : Architectures()) {
+      if (a.streams) streaming.push_back(a.name);
+    }
+    return absl::InvalidArgumentError(absl::StrCat("streaming needs an architecture that streams (",
+                                                   absl::StrJoin(streaming, ", "), "), this model is ",
+                                                   bundle.card.architecture().name()));
   }
   std::shared_ptr<StreamingModel> model(new StreamingModel);
   model->card_ = bundle.card;
   model->stats_ = bundle.stats;
   try {
     torch::NoGradGuard no_grad;
-    auto params = bundle.network->module()->named_parameters();
-    const std::vector<ConvGeometry> geometry = DtfcnGeometry(arch);
-    const int64_t joints = arch.num_joints(), channels = arch.channels();
-    auto add = [&](const std::string& prefix, int64_t in_dim, ConvGeometry g, Activation act) {
-      torch::Tensor w = params[prefix + ".weight"];
-      const int64_t out_dim = w.size(0);
+    for (const StreamingLayer& layer : layers) {
+      const torch::Tensor& w = *layer.weight;
+      const int64_t out_dim = w.size(0), width = layer.geometry.width, in_dim = w.numel() / (out_dim * width);
       // Conv weight [out, in..., width] -> [width * in_dim, out], tap-major.
-      torch::Tensor rows = w.reshape({out_dim, in_dim, g.width}).permute({2, 1, 0}).reshape({g.width * in_dim, out_dim});
-      model->layers_.push_back({in_dim, out_dim, g, act, rows.contiguous().clone(), params[prefix + ".bias"].clone()});
-    };
-    add("spatial", 3 * joints, geometry[0], Activation::kRelu);
-    for (int l = 0; l < arch.num_layers(); ++l) {
-      add(absl::StrCat("temporal", l, ".conv"), channels, geometry[l + 1],
-          l + 1 == arch.num_layers() ? Activation::kNormalizedRelu : Activation::kRelu);
+      torch::Tensor rows = w.reshape({out_dim, in_dim, width}).permute({2, 1, 0}).reshape({width * in_dim, out_dim});
+      model->layers_.push_back({in_dim, out_dim, layer.geometry, layer.activation, rows.contiguous().clone(),
+                                layer.bias->clone()});
     }
-    add("classifier", channels, ConvGeometry{1, 1, 0, 0}, Activation::kSoftmax);
   } catch (const c10::Error& e) {
     return absl::InvalidArgumentError(absl::StrCat("model weights do not fit streaming: ", e.what_without_backtrace()));
   }
@@ -135,10 +133,7 @@ void StreamSession::EmitCallerFrames() {
     if (model_total >= 0) m = std::clamp<int64_t>(m, 0, model_total - 1);
     if (m >= model_final_) break;
     const float* row = probs_.data() + (m - probs_base_) * k;
-    int best = 0;
-    for (int c = 1; c < k; ++c) {
-      if (row[c] > row[best]) best = c;
-    }
+    const int best = MostLikelyLabel(std::span<const float>(row, k));
     if (out_labels_.empty()) out_first_ = caller_final_;
     out_labels_.push_back(best);
     out_confidence_.push_back(row[best]);
@@ -236,14 +231,11 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
         torch::Tensor x = torch::from_blob(gathered.data(), {rows, g.width * in_dim}, torch::kFloat32);
         torch::Tensor y = torch::addmm(layer.bias, x, layer.weight);  // [rows, out_dim]
         switch (layer.activation) {
-          case Activation::kRelu: y = torch::relu(y); break;
-          case Activation::kNormalizedRelu: {
-            torch::Tensor r = torch::relu(y);
-            y = r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
-            break;
-          }
-          case Activation::kSoftmax: y = torch::softmax(y, 1); break;
+          case StreamingLayer::Activation::kRelu: y = torch::relu(y); break;
+          case StreamingLayer::Activation::kNormalizedRelu: y = NormalizedRelu(y); break;
+          case StreamingLayer::Activation::kNone: break;
         }
+        if (l + 1 == layers.size()) y = torch::softmax(y, 1);
         y = y.contiguous();
         const float* out = y.data_ptr<float>();
         for (int64_t r = 0; r < rows; ++r) {

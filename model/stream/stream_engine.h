@@ -1,4 +1,5 @@
-// Incremental (streaming) DTFCN inference, exact with respect to offline
+// Incremental (streaming) inference of the architectures that stream (DTFCN),
+// exact with respect to offline
 // segmentation of the whole take.
 //
 // Every DTFCN layer is a convolution with zero "same" padding, so output
@@ -26,11 +27,12 @@
 
 namespace dtfcn {
 
-// The weights of one DTFCN model version, laid out for column-wise products.
+// The weights of one streaming model version, laid out for column-wise products.
 // Immutable and shared by all sessions of that version.
 class StreamingModel {
  public:
-  // INVALID_ARGUMENT unless the bundle is a DTFCN.
+  // INVALID_ARGUMENT unless the bundle's architecture streams (its
+  // Network hands out StreamingLayers(), as the registry says).
   static absl::StatusOr<std::shared_ptr<const StreamingModel>> Create(const ModelBundle& bundle);
   ~StreamingModel();
 

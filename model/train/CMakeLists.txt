@@ -1,5 +1,5 @@
 # Training loop, label noise, k-fold cross-validation, checkpoints.
 find_package(Torch REQUIRED CONFIG)
 add_library(dtfcn_train train.cc)
-target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_eval dtfcn_io dtfcn_encode absl::time PRIVATE ${TORCH_LIBRARIES})
-target_precompile_headers(dtfcn_train PRIVATE <torch/torch.h>)
+target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_eval dtfcn_io dtfcn_encode dtfcn_version absl::time PRIVATE ${TORCH_LIBRARIES})
+dtfcn_torch_pch(dtfcn_train)

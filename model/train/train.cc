@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_join.h"
+#include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/util/crash_point.h"
@@ -18,6 +18,7 @@
 #include "model/util/random.h"
 #include "model/util/sha256.h"
 #include "model/util/status_macros.h"
+#include "model/util/version.h"
 
 namespace dtfcn {
 namespace {
@@ -244,13 +245,15 @@ std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::N
 
 }  // namespace
 
+std::string FormatEpochLine(const EpochReport& r) {
+  const std::string fold = r.fold == r.folds ? std::string("final fit") : absl::StrFormat("fold %d/%d", r.fold + 1, r.folds);
+  return absl::StrFormat("%s epoch %d/%d loss %.4f acc %.2f%% %.2fs%s", fold, r.epoch, r.epochs, r.loss, r.accuracy,
+                         r.seconds, r.resumed ? " (from checkpoint)" : "");
+}
+
 absl::Status CompleteTrainOptions(TrainOptions* o) {
-  if (o->architecture.name().empty()) o->architecture.set_name("dtfcn");
-  const std::vector<std::string>& known = ArchitectureNames();
-  if (std::find(known.begin(), known.end(), o->architecture.name()) == known.end()) {
-    return absl::InvalidArgumentError(absl::StrCat("unknown architecture '", o->architecture.name(), "' (known: ",
-                                                   absl::StrJoin(known, ", "), ")"));
-  }
+  ASSIGN_OR_RETURN(const Architecture* architecture, FindArchitecture(o->architecture.name()));
+  o->architecture.set_name(architecture->name);
   v1::TrainingParams& t = o->training;
   if (t.epochs() == 0) t.set_epochs(100);
   if (t.batch_size() == 0) t.set_batch_size(4);
@@ -293,129 +296,146 @@ v1::Metrics ToProto(const SplitMetrics& m, double loss) {
 namespace {
 
 // RunFold without its outermost exception boundary.
-absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const TrainOptions& raw_options, int fold,
-                                              const ProgressCallback& progress, ModelBundle* bundle) {
-  TrainOptions options = raw_options;
-  RETURN_IF_ERROR(CompleteTrainOptions(&options));
-  const v1::TrainingParams& tp = options.training;
+// One fold's data, ready to train on: completed options, the split, the
+// normalisation fitted on the training takes, encoded examples, noisy labels.
+struct FoldData {
+  TrainOptions options;  // completed, with the architecture sized for the dataset
+  int fold = 0;          // -1: the final fit on everything
+  double rate = 0;       // the training frame rate
+  std::vector<int> train, test;  // sequence indices
+  NormalizationStats stats;
+  std::vector<Example> train_set, test_set;
+  std::vector<std::vector<int>> train_labels;  // with label noise; test labels stay clean
+};
+
+absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions& raw_options, int fold) {
+  FoldData d;
+  d.fold = fold;
+  d.options = raw_options;
+  RETURN_IF_ERROR(CompleteTrainOptions(&d.options));
+  const v1::TrainingParams& tp = d.options.training;
   const int n = static_cast<int>(dataset.sequences.size());
   if (n == 0) return absl::InvalidArgumentError("dataset has no sequences");
   if (fold >= 0 && n < tp.folds()) {
     return absl::InvalidArgumentError(absl::StrCat(n, " sequences cannot make ", tp.folds(), " folds"));
   }
   if (fold >= tp.folds()) return absl::InvalidArgumentError(absl::StrCat("fold ", fold, " >= folds ", tp.folds()));
-  std::vector<int> test = fold >= 0 ? FoldTestSequences(n, tp.folds(), fold) : std::vector<int>{};
-  std::vector<int> train;
+  if (fold >= 0) d.test = FoldTestSequences(n, tp.folds(), fold);
   for (int i = 0; i < n; ++i) {
-    if (std::find(test.begin(), test.end(), i) == test.end()) train.push_back(i);
+    if (std::find(d.test.begin(), d.test.end(), i) == d.test.end()) d.train.push_back(i);
   }
 
-  v1::ArchitectureConfig arch = options.architecture;
+  v1::ArchitectureConfig& arch = d.options.architecture;
   arch.set_num_joints(dataset.sequences.front().motion.num_joints());
   arch.set_num_classes(dataset.labels.size());
   RETURN_IF_ERROR(CompleteArchitecture(&arch));
-  options.architecture = arch;
 
-  const double rate = TrainingRate(dataset, options);
-  if (absl::Status s = CheckResampling(dataset.frame_rate, rate); !s.ok()) {
+  d.rate = TrainingRate(dataset, d.options);
+  if (absl::Status s = CheckResampling(dataset.frame_rate, d.rate); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
   }
-  const std::vector<Motion> train_motions = Resampled(dataset, train, rate);
-  ASSIGN_OR_RETURN(NormalizationStats stats,
-                   FitStats(train_motions, dataset.sequences.front().motion.joint_names, options));
-  const std::vector<Example> train_set = Encode(dataset, train, train_motions, stats, rate);
-  const std::vector<Example> test_set = Encode(dataset, test, Resampled(dataset, test, rate), stats, rate);
-  const int num_classes = dataset.labels.size();
-  // Noisy labels are drawn once per fold and sequence; test labels stay clean.
-  std::vector<std::vector<int>> train_labels;
-  for (size_t i = 0; i < train_set.size(); ++i) {
-    train_labels.push_back(ApplyLabelNoise(train_set[i].labels, tp.label_noise(), options.noise_kind, num_classes,
-                                           Rng::For(tp.seed(), 0x401e, static_cast<uint64_t>(fold + 1), train[i]).Next()));
+  const std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
+  ASSIGN_OR_RETURN(d.stats, FitStats(train_motions, dataset.sequences.front().motion.joint_names, d.options));
+  d.train_set = Encode(dataset, d.train, train_motions, d.stats, d.rate);
+  d.test_set = Encode(dataset, d.test, Resampled(dataset, d.test, d.rate), d.stats, d.rate);
+  // Noisy labels are drawn once per fold and sequence.
+  for (size_t i = 0; i < d.train_set.size(); ++i) {
+    d.train_labels.push_back(ApplyLabelNoise(
+        d.train_set[i].labels, tp.label_noise(), d.options.noise_kind, dataset.labels.size(),
+        Rng::For(tp.seed(), 0x401e, static_cast<uint64_t>(fold + 1), d.train[i]).Next()));
   }
+  return d;
+}
 
-  SetIntraOpThreads(tp.threads());
-  std::unique_ptr<Network> net;
-  const uint64_t fold_seed = tp.seed() * 1000 + static_cast<uint64_t>(fold + 1);
-  {
-    // Weight initialisation draws from LibTorch's global generator: seed and
-    // build under its lock so that concurrent folds stay reproducible.
-    std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
-    torch::manual_seed(fold_seed);
-    ASSIGN_OR_RETURN(net, CreateNetwork(arch));
+struct EpochTotals {
+  double loss = 0, accuracy = 0;  // per real frame; accuracy in percent
+};
+
+// One pass over the training set in this epoch's shuffled order.
+EpochTotals TrainOneEpoch(const FoldData& d, int epoch, Network& net, torch::optim::Optimizer& optimizer) {
+  const v1::TrainingParams& tp = d.options.training;
+  torch::nn::Module& module = *net.module();
+  module.train();
+  std::vector<int> order(d.train_set.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  Rng::For(tp.seed(), 0x5b0f, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch)).Shuffle(order);
+  double loss_sum = 0;
+  int64_t frames = 0, correct = 0;
+  for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
+    std::vector<int> members(order.begin() + b, order.begin() + std::min(order.size(), b + tp.batch_size()));
+    Batch batch = Collate(d.train_set, d.train_labels, members);
+    Tensor logits = net.Forward(batch.x, batch.mask);
+    Tensor loss = torch::nn::functional::cross_entropy(
+        logits, batch.y, torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnore));
+    if (tp.smoothing_weight() > 0) loss = loss + tp.smoothing_weight() * SmoothingLoss(logits, batch.mask);
+    optimizer.zero_grad();
+    loss.backward();
+    if (tp.max_grad_norm() > 0) torch::nn::utils::clip_grad_norm_(module.parameters(), tp.max_grad_norm());
+    optimizer.step();
+    const int64_t real = batch.mask.sum().item<int64_t>();
+    loss_sum += loss.item<double>() * static_cast<double>(real);
+    frames += real;
+    correct += (logits.argmax(1) == batch.y).sum().item<int64_t>();
   }
-  // Dropout draws from the fold's own generator, saved in its checkpoints.
-  at::Generator rng = at::make_generator<at::CPUGeneratorImpl>(fold_seed);
-  const ScopedDropoutGenerator use_rng(&rng);
-  torch::nn::Module& module = *net->module();
+  return {loss_sum / static_cast<double>(frames), 100.0 * static_cast<double>(correct) / static_cast<double>(frames)};
+}
+
+// The epoch loop: resumes from the fold's checkpoint, saves one after every
+// epoch, reports each epoch. CANCELLED when `progress` says stop.
+absl::Status TrainEpochs(const FoldData& d, const Dataset& dataset, Network& net, at::Generator& rng,
+                         const ProgressCallback& progress, History* history) {
+  const v1::TrainingParams& tp = d.options.training;
+  torch::nn::Module& module = *net.module();
   torch::optim::Adam optimizer(module.parameters(),
                                torch::optim::AdamOptions(tp.learning_rate()).weight_decay(tp.weight_decay()));
-
-  const int report_fold = fold < 0 ? tp.folds() : fold;  // EpochReport: the final fit is fold == folds
-  const std::string signature = CheckpointSignature(options, dataset, fold);
-  History history;
+  const int report_fold = d.fold < 0 ? tp.folds() : d.fold;  // EpochReport: the final fit is fold == folds
+  const bool checkpoints = !d.options.checkpoint_dir.empty();
+  const std::string path = CheckpointPath(d.options, d.fold);
+  const std::string signature = CheckpointSignature(d.options, dataset, d.fold);
   int done = 0;
-  if (!options.checkpoint_dir.empty()) {
+  if (checkpoints) {
     std::error_code ec;
-    fs::create_directories(options.checkpoint_dir, ec);
-    ASSIGN_OR_RETURN(done, LoadCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, rng, &history));
+    fs::create_directories(d.options.checkpoint_dir, ec);
+    ASSIGN_OR_RETURN(done, LoadCheckpoint(path, signature, module, optimizer, rng, history));
     if (done > 0 && progress) {
-      progress({report_fold, tp.folds(), done, tp.epochs(), history.loss.back(), history.accuracy.back(),
-                history.seconds.back(), /*resumed=*/true});
+      progress({report_fold, tp.folds(), done, tp.epochs(), history->loss.back(), history->accuracy.back(),
+                history->seconds.back(), /*resumed=*/true});
     }
   }
-
   try {
     for (int epoch = done + 1; epoch <= tp.epochs(); ++epoch) {
       const auto start = std::chrono::steady_clock::now();
-      module.train();
-      std::vector<int> order(train_set.size());
-      for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-      Rng::For(tp.seed(), 0x5b0f, static_cast<uint64_t>(fold + 1), static_cast<uint64_t>(epoch)).Shuffle(order);
-      double loss_sum = 0;
-      int64_t frames = 0, correct = 0;
-      for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
-        std::vector<int> members(order.begin() + b, order.begin() + std::min(order.size(), b + tp.batch_size()));
-        Batch batch = Collate(train_set, train_labels, members);
-        Tensor logits = net->Forward(batch.x, batch.mask);
-        Tensor loss = torch::nn::functional::cross_entropy(
-            logits, batch.y, torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnore));
-        if (tp.smoothing_weight() > 0) loss = loss + tp.smoothing_weight() * SmoothingLoss(logits, batch.mask);
-        optimizer.zero_grad();
-        loss.backward();
-        if (tp.max_grad_norm() > 0) torch::nn::utils::clip_grad_norm_(module.parameters(), tp.max_grad_norm());
-        optimizer.step();
-        const int64_t real = batch.mask.sum().item<int64_t>();
-        loss_sum += loss.item<double>() * static_cast<double>(real);
-        frames += real;
-        correct += (logits.argmax(1) == batch.y).sum().item<int64_t>();
-      }
+      const EpochTotals totals = TrainOneEpoch(d, epoch, net, optimizer);
       const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      history.loss.push_back(loss_sum / static_cast<double>(frames));
-      history.accuracy.push_back(100.0 * static_cast<double>(correct) / static_cast<double>(frames));
-      history.seconds.push_back(seconds);
-      if (!options.checkpoint_dir.empty()) {
-        RETURN_IF_ERROR(SaveCheckpoint(CheckpointPath(options, fold), signature, module, optimizer, rng, epoch, history));
-      }
-      if (progress && !progress({report_fold, tp.folds(), epoch, tp.epochs(), history.loss.back(), history.accuracy.back(),
-                                 seconds, false})) {
+      history->loss.push_back(totals.loss);
+      history->accuracy.push_back(totals.accuracy);
+      history->seconds.push_back(seconds);
+      if (checkpoints) RETURN_IF_ERROR(SaveCheckpoint(path, signature, module, optimizer, rng, epoch, *history));
+      if (progress && !progress({report_fold, tp.folds(), epoch, tp.epochs(), totals.loss, totals.accuracy, seconds,
+                                 false})) {
         return absl::CancelledError(absl::StrCat("stopped after epoch ", epoch));
       }
+      CrashPoint("fold.epoch_done");  // pass N: the N-th epoch this process trained, checkpointed and reported
     }
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("training failed: ", e.what()));
   }
+  return absl::OkStatus();
+}
 
+// Metrics of the trained network on its training and test takes.
+absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, int num_classes, Network& net, const History& history) {
   v1::FoldResult result;
-  result.set_fold(fold);
+  result.set_fold(d.fold);
   try {
     ThrowPoint("fold.evaluate");
     double train_loss = 0, test_loss = 0;
-    const MetricsAccumulator train_metrics = Evaluate(*net, train_set, num_classes, &train_loss);
+    const MetricsAccumulator train_metrics = Evaluate(net, d.train_set, num_classes, &train_loss);
     *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
-    if (!test_set.empty()) {
-      const MetricsAccumulator test_metrics = Evaluate(*net, test_set, num_classes, &test_loss);
+    if (!d.test_set.empty()) {
+      const MetricsAccumulator test_metrics = Evaluate(net, d.test_set, num_classes, &test_loss);
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
     }
   } catch (const c10::Error& e) {
@@ -423,29 +443,53 @@ absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const Trai
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what()));
   }
-  for (int i : test) result.add_test_sequences(i);
+  for (int i : d.test) result.add_test_sequences(i);
   double total_seconds = 0;
   for (double s : history.seconds) total_seconds += s;
   result.set_seconds(total_seconds);
+  return result;
+}
 
-  if (bundle != nullptr) {
-    bundle->card.Clear();
-    v1::ModelCard& card = bundle->card;
-    *card.mutable_architecture() = arch;
-    for (const std::string& name : dataset.labels.names()) card.add_label_names(name);
-    for (const std::string& name : dataset.sequences.front().motion.joint_names) card.add_joint_names(name);
-    card.set_frame_rate(rate);
-    StatsToProto(stats, card.mutable_normalization());
-    *card.mutable_training() = tp;
-    card.set_dataset_fingerprint(dataset.fingerprint);
-    card.set_dataset_name(dataset.name);
-    (*card.mutable_library_versions())["libtorch"] = TORCH_VERSION;
-    (*card.mutable_library_versions())["dtfcn"] = "0.1.0";
-    card.set_created_at(NowRfc3339());
-    bundle->stats = stats;
-    net->module()->eval();
-    bundle->network = std::move(net);
+// The trained network and the card that describes it, as a package holds them.
+void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Network> net, ModelBundle* bundle) {
+  bundle->card.Clear();
+  v1::ModelCard& card = bundle->card;
+  *card.mutable_architecture() = d.options.architecture;
+  for (const std::string& name : dataset.labels.names()) card.add_label_names(name);
+  for (const std::string& name : dataset.sequences.front().motion.joint_names) card.add_joint_names(name);
+  card.set_frame_rate(d.rate);
+  StatsToProto(d.stats, card.mutable_normalization());
+  *card.mutable_training() = d.options.training;
+  card.set_dataset_fingerprint(dataset.fingerprint);
+  card.set_dataset_name(dataset.name);
+  (*card.mutable_library_versions())["libtorch"] = TORCH_VERSION;
+  (*card.mutable_library_versions())["dtfcn"] = ProductVersion();
+  card.set_created_at(NowRfc3339());
+  bundle->stats = d.stats;
+  net->module()->eval();
+  bundle->network = std::move(net);
+}
+
+absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const TrainOptions& options, int fold,
+                                              const ProgressCallback& progress, ModelBundle* bundle) {
+  ASSIGN_OR_RETURN(const FoldData d, PrepareFold(dataset, options, fold));
+  SetIntraOpThreads(d.options.training.threads());
+  std::unique_ptr<Network> net;
+  const uint64_t fold_seed = d.options.training.seed() * 1000 + static_cast<uint64_t>(fold + 1);
+  {
+    // Weight initialisation draws from LibTorch's global generator: seed and
+    // build under its lock so that concurrent folds stay reproducible.
+    std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
+    torch::manual_seed(fold_seed);
+    ASSIGN_OR_RETURN(net, CreateNetwork(d.options.architecture));
   }
+  // Dropout draws from the fold's own generator, saved in its checkpoints.
+  at::Generator rng = at::make_generator<at::CPUGeneratorImpl>(fold_seed);
+  const ScopedDropoutGenerator use_rng(&rng);
+  History history;
+  RETURN_IF_ERROR(TrainEpochs(d, dataset, *net, rng, progress, &history));
+  ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset.labels.size(), *net, history));
+  if (bundle != nullptr) FillBundle(d, dataset, std::move(net), bundle);
   return result;
 }
 

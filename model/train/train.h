@@ -60,6 +60,11 @@ struct EpochReport {
 // Return false to stop the run (it then fails with CANCELLED).
 using ProgressCallback = std::function<bool(const EpochReport&)>;
 
+// "fold 2/7 epoch 3/100 loss 0.4321 acc 87.65% 1.23s" ("final fit" for the
+// final fit; " (from checkpoint)" when resumed): the one epoch line of the
+// service log, run-fold and local training.
+std::string FormatEpochLine(const EpochReport& report);
+
 // Corrupted copy of a training sequence's labels (deterministic for `seed`).
 // kFrameFlips changes exactly round(fraction x T) frames to another label.
 std::vector<int> ApplyLabelNoise(const std::vector<int>& labels, double fraction, LabelNoise kind, int num_classes,

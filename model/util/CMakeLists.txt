@@ -2,3 +2,17 @@
 add_library(dtfcn_util crash_point.cc file_util.cc sha256.cc)
 target_include_directories(dtfcn_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_util PUBLIC absl::status absl::statusor absl::strings)
+
+# The version string alone, so that a new `git describe` recompiles one file.
+set(DTFCN_VERSION ${PROJECT_VERSION})
+find_package(Git QUIET)
+if(GIT_FOUND AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+  execute_process(COMMAND ${GIT_EXECUTABLE} describe --always --dirty WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                  OUTPUT_VARIABLE describe OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE rc ERROR_QUIET)
+  if(rc EQUAL 0 AND describe)
+    set(DTFCN_VERSION "${PROJECT_VERSION}+g${describe}")
+  endif()
+endif()
+add_library(dtfcn_version version.cc)
+target_include_directories(dtfcn_version PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(dtfcn_version PRIVATE DTFCN_VERSION="${DTFCN_VERSION}")

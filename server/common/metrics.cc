@@ -13,6 +13,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "model/util/version.h"
 #include "prometheus/text_serializer.h"
 
 namespace dtfcn::server {
@@ -76,7 +77,7 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
       .Name("dtfcn_build_info")
       .Help("Always 1; the labels say what is running.")
       .Register(r)
-      .Add({{"service", service}, {"version", "0.1.0"}})
+      .Add({{"service", service}, {"version", ProductVersion()}})
       .Set(1);
   m->http_ = std::thread([p = m.get()] { p->ServeHttp(); });
   return m;

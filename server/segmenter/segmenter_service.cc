@@ -7,7 +7,7 @@
 #include "model/encode/encode.h"
 #include "model/io/labels.h"
 #include "model/util/status_macros.h"
-#include "model/util/tsan_handoff.h"
+#include "server/common/tsan_handoff.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
@@ -54,14 +54,12 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   response->set_num_frames(motion.num_frames);
   response->set_model_frames(out.model_frames);
   for (int label : out.labels) response->add_frame_labels(card.label_names(label));
-  for (const LabeledSegment& s : FramesToSegments(out.labels)) {
+  for (const ScoredSegment& s : ScoredSegments(out.labels, out.confidence)) {
     v1::Segment* seg = response->add_segments();
-    seg->set_label(card.label_names(s.label));
-    seg->set_start_frame(s.start);
-    seg->set_end_frame(s.end);
-    double sum = 0;
-    for (int64_t t = s.start; t < s.end; ++t) sum += out.confidence[t];
-    seg->set_confidence(static_cast<float>(sum / static_cast<double>(s.end - s.start)));
+    seg->set_label(card.label_names(s.span.label));
+    seg->set_start_frame(s.span.start);
+    seg->set_end_frame(s.span.end);
+    seg->set_confidence(static_cast<float>(s.confidence));
   }
   if (request.include_probabilities()) {
     response->mutable_probabilities()->set_num_labels(card.label_names_size());

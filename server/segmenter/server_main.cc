@@ -27,7 +27,7 @@
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
-#include "server/common/tls_credentials.h"
+#include "server/common/tls_flags.h"
 #include "server/common/work_pool.h"
 #include "server/segmenter/segmenter_service.h"
 
@@ -49,9 +49,6 @@ ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or wri
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
 ABSL_FLAG(bool, deadlock_detection, false,
           "check every lock acquisition against the lock order seen so far and abort on a cycle (tests; costs time)");
-ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
-ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
-ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
 
 namespace dtfcn::server {
 namespace {
@@ -59,7 +56,8 @@ namespace {
 constexpr char kReadyService[] = "dtfcn.v1.Segmenter";
 
 struct Options {
-  std::string model_repository, host, version_policy, tls_cert, tls_key, tls_client_ca;
+  std::string model_repository, host, version_policy;
+  TlsFiles tls;
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
   int stream_threads = 2;
   int max_message_mb = 256;
@@ -74,7 +72,7 @@ absl::Status Run(const Options& o) {
   SetIntraOpThreads(o.intra_op_threads);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(o.host, ":", o.metrics_port), "dtfcn-server"));
-  ASSIGN_OR_RETURN(auto credentials, ServerCredentialsFromFiles({o.tls_cert, o.tls_key, o.tls_client_ca}));
+  ASSIGN_OR_RETURN(auto credentials, ServerCredentialsFromFiles(o.tls));
 
   RepositoryOptions repo_options;
   repo_options.base_path = o.model_repository;
@@ -158,7 +156,7 @@ absl::Status Run(const Options& o) {
 int main(int argc, char** argv) {
   // --help lists the flags of this file (absl matches the file name to the binary's otherwise).
   absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
-    return absl::EndsWith(file, "server/segmenter/server_main.cc");
+    return absl::EndsWith(file, "server/segmenter/server_main.cc") || absl::EndsWith(file, dtfcn::server::kTlsFlagsFile);
   }});
   absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
   absl::ParseCommandLine(argc, argv);
@@ -188,9 +186,7 @@ int main(int argc, char** argv) {
   o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);
   o.max_streams_per_peer = absl::GetFlag(FLAGS_max_streams_per_peer);
-  o.tls_cert = absl::GetFlag(FLAGS_tls_cert);
-  o.tls_key = absl::GetFlag(FLAGS_tls_key);
-  o.tls_client_ca = absl::GetFlag(FLAGS_tls_client_ca);
+  o.tls = dtfcn::server::TlsFilesFromFlags();
   const absl::Status status = dtfcn::server::Run(o);
   if (!status.ok()) std::cerr << "dtfcn-server: " << status.message() << std::endl;
   // Run() has drained and stopped everything; the static teardown exit()

@@ -4,7 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/util/status_macros.h"
-#include "model/util/tsan_handoff.h"
+#include "server/common/tsan_handoff.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
@@ -140,7 +140,7 @@ void StreamReactor::AfterStep(StreamSession& session) {
   SendFinal(session);
   if (session.done() && !all_final_) {
     all_final_ = true;
-    if (run_label_ >= 0) CloseRun(session.frames_final());
+    if (std::optional<ScoredSegment> last = runs_.Close(session.frames_final())) SendClose(*last);
     if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
     return;
   }
@@ -161,18 +161,14 @@ void StreamReactor::SendFinal(StreamSession& session) {
   EnqueueLabels(first, labels, confidence, /*final=*/true);
   for (size_t i = 0; i < labels.size(); ++i) {
     const int64_t frame = first + static_cast<int64_t>(i);
-    if (labels[i] != run_label_) {
-      if (run_label_ >= 0) CloseRun(frame);
-      run_label_ = labels[i];
-      run_start_ = frame;
-      run_confidence_ = 0;
+    if (std::optional<ScoredSegment> closed = runs_.Add(frame, labels[i], confidence[i])) SendClose(*closed);
+    if (runs_.opened()) {
       v1::StreamSegmentResponse open;
       open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
-      open.mutable_event()->mutable_segment()->set_label(card.label_names(run_label_));
+      open.mutable_event()->mutable_segment()->set_label(card.label_names(labels[i]));
       open.mutable_event()->mutable_segment()->set_start_frame(frame);
       Enqueue(std::move(open));
     }
-    run_confidence_ += confidence[i];
   }
   metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
   if (fed_since_ != absl::InfiniteFuture()) metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - fed_since_));
@@ -221,14 +217,14 @@ void StreamReactor::Stop() {
                           "the server is shutting down and its grace period ended; reconnect elsewhere"));
 }
 
-void StreamReactor::CloseRun(int64_t end) {
+void StreamReactor::SendClose(const ScoredSegment& segment) {
   v1::StreamSegmentResponse close;
   v1::Segment* s = close.mutable_event()->mutable_segment();
   close.mutable_event()->set_kind(v1::SegmentEvent::CLOSE);
-  s->set_label(served_->servable->card().label_names(run_label_));
-  s->set_start_frame(run_start_);
-  s->set_end_frame(end);
-  s->set_confidence(static_cast<float>(run_confidence_ / static_cast<double>(std::max<int64_t>(end - run_start_, 1))));
+  s->set_label(served_->servable->card().label_names(segment.span.label));
+  s->set_start_frame(segment.span.start);
+  s->set_end_frame(segment.span.end);
+  s->set_confidence(static_cast<float>(segment.confidence));
   Enqueue(std::move(close));
 }
 

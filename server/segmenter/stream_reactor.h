@@ -11,6 +11,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
+#include "model/io/labels.h"
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
 #include "server/segmenter/session_slots.h"
@@ -55,7 +56,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void CloseRun(int64_t end) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void SendClose(const ScoredSegment& segment) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void SendFinal(StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeSendProvisional(const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // One LabelUpdate of consecutive frames from `first`.
@@ -92,9 +93,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
   // The open run of one label, for segment events.
-  int run_label_ ABSL_GUARDED_BY(mu_) = -1;
-  int64_t run_start_ ABSL_GUARDED_BY(mu_) = 0;
-  double run_confidence_ ABSL_GUARDED_BY(mu_) = 0;
+  SegmentTracker runs_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace dtfcn::server

@@ -33,12 +33,6 @@ absl::Status Stopping() { return absl::UnavailableError("the trainer is shutting
 
 std::string StateName(v1::Job::State s) { return v1::Job::State_Name(s); }
 
-std::string EpochLine(const EpochReport& r) {
-  const std::string fold = r.fold == r.folds ? std::string("final fit") : absl::StrFormat("fold %d/%d", r.fold + 1, r.folds);
-  return absl::StrFormat("%s epoch %d/%d loss %.4f acc %.2f%% %.2fs%s", fold, r.epoch, r.epochs, r.loss, r.accuracy,
-                         r.seconds, r.resumed ? " (from checkpoint)" : "");
-}
-
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerOptions& options,
@@ -372,49 +366,53 @@ void JobManager::RunOne(v1::Job job) {
   const absl::Time started = absl::Now();
   int epochs_done = 0;
   JobHooks hooks;
-  hooks.on_epoch = [&](const EpochReport& r) {
-    {
-      absl::MutexLock lock(&mu_);
-      if (stopping_ || cancel_[id]) return false;
-      if (!r.resumed && metrics_.epoch_seconds != nullptr) metrics_.epoch_seconds->Observe(r.seconds);
-      ++epochs_done;
-      v1::Job& live = live_[id];
-      v1::JobProgress* p = live.mutable_progress();
-      p->set_fold(r.fold);
-      p->set_folds(r.folds);
-      p->set_epoch(r.epoch);
-      p->set_epochs(r.epochs);
-      p->set_train_loss(r.loss);
-      p->set_train_accuracy(r.accuracy);
-      p->set_epoch_seconds(r.seconds);
-      const bool final_fit = live.spec().training().final_fit() || live.spec().publish().mode() != v1::PublishPolicy::NEVER;
-      const int64_t total = int64_t{r.folds + (final_fit ? 1 : 0)} * r.epochs;
-      const int64_t done = int64_t{r.fold} * r.epochs + r.epoch;
-      const double per_epoch = absl::ToDoubleSeconds(absl::Now() - started) / std::max(epochs_done, 1);
-      p->set_eta_seconds(static_cast<double>(std::max<int64_t>(total - done, 0)) * per_epoch);
-      Record(live, EpochLine(r));
-    }
-    Publish();
-    return true;
-  };
-  hooks.on_progress = [&](const v1::Job& updated) {
-    {
-      absl::MutexLock lock(&mu_);
-      v1::Job& live = live_[id];
-      *live.mutable_cross_validation() = updated.cross_validation();
-      const v1::FoldResult& fold = updated.cross_validation().folds(updated.cross_validation().folds_size() - 1);
-      if (metrics_.folds_completed != nullptr) metrics_.folds_completed->Increment();
-      Record(live, absl::StrFormat("fold %d/%d done: test accuracy %.2f%%, edit %.2f, F1@50 %.2f", fold.fold() + 1,
-                                   updated.spec().training().folds(), fold.test().frame_accuracy(),
-                                   fold.test().edit_score(), fold.test().f1_at_50()));
-    }
-    Publish();
-  };
+  hooks.on_epoch = [&](const EpochReport& r) { return OnEpoch(id, r, started, &epochs_done); };
+  hooks.on_progress = [&](const v1::Job& updated) { OnFoldDone(id, updated); };
   const absl::Status status = RunJob(env, &job, hooks);
   if (FinishRun(id, job, status)) {
     // Checkpoints only serve resumption; a finished job keeps its results in the store.
     std::error_code ec;
     fs::remove_all(env.checkpoint_dir, ec);
+  }
+  Publish();
+}
+
+bool JobManager::OnEpoch(const std::string& id, const EpochReport& r, absl::Time started, int* epochs_done) {
+  {
+    absl::MutexLock lock(&mu_);
+    if (stopping_ || cancel_[id]) return false;
+    if (!r.resumed && metrics_.epoch_seconds != nullptr) metrics_.epoch_seconds->Observe(r.seconds);
+    ++*epochs_done;
+    v1::Job& live = live_[id];
+    v1::JobProgress* p = live.mutable_progress();
+    p->set_fold(r.fold);
+    p->set_folds(r.folds);
+    p->set_epoch(r.epoch);
+    p->set_epochs(r.epochs);
+    p->set_train_loss(r.loss);
+    p->set_train_accuracy(r.accuracy);
+    p->set_epoch_seconds(r.seconds);
+    const bool final_fit = live.spec().training().final_fit() || live.spec().publish().mode() != v1::PublishPolicy::NEVER;
+    const int64_t total = int64_t{r.folds + (final_fit ? 1 : 0)} * r.epochs;
+    const int64_t done = int64_t{r.fold} * r.epochs + r.epoch;
+    const double per_epoch = absl::ToDoubleSeconds(absl::Now() - started) / std::max(*epochs_done, 1);
+    p->set_eta_seconds(static_cast<double>(std::max<int64_t>(total - done, 0)) * per_epoch);
+    Record(live, FormatEpochLine(r));
+  }
+  Publish();
+  return true;
+}
+
+void JobManager::OnFoldDone(const std::string& id, const v1::Job& updated) {
+  {
+    absl::MutexLock lock(&mu_);
+    v1::Job& live = live_[id];
+    *live.mutable_cross_validation() = updated.cross_validation();
+    const v1::FoldResult& fold = updated.cross_validation().folds(updated.cross_validation().folds_size() - 1);
+    if (metrics_.folds_completed != nullptr) metrics_.folds_completed->Increment();
+    Record(live, absl::StrFormat("fold %d/%d done: test accuracy %.2f%%, edit %.2f, F1@50 %.2f", fold.fold() + 1,
+                                 updated.spec().training().folds(), fold.test().frame_accuracy(),
+                                 fold.test().edit_score(), fold.test().f1_at_50()));
   }
   Publish();
 }

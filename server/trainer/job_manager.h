@@ -17,6 +17,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
 #include "dtfcn/v1/trainer.pb.h"
 #include "prometheus/counter.h"
 #include "prometheus/family.h"
@@ -24,6 +25,10 @@
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 #include "server/trainer/job_store.h"
+
+namespace dtfcn {
+struct EpochReport;  // model/train/train.h
+}
 
 namespace dtfcn::server {
 
@@ -102,6 +107,11 @@ class JobManager {
   JobManager(JobManagerOptions options, std::unique_ptr<JobStore> store);
   void Work();
   void RunOne(v1::Job job);
+  // RunOne's hooks: an epoch ended (false: stop the job), a fold ended.
+  // `started` and `epochs_done` are the run's, for the ETA.
+  bool OnEpoch(const std::string& id, const EpochReport& r, absl::Time started, int* epochs_done)
+      ABSL_LOCKS_EXCLUDED(mu_);
+  void OnFoldDone(const std::string& id, const v1::Job& updated) ABSL_LOCKS_EXCLUDED(mu_);
   // Ends a job's run in memory: its final state, or queued again when the
   // manager stops. True if the job ended.
   bool FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status);

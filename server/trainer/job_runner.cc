@@ -75,7 +75,7 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   if (std::error_code ec; !fs::exists(dir / kManifestFileName, ec)) {
     return absl::NotFoundError(absl::StrCat("no dataset '", spec->dataset(), "' under the trainer's data root"));
   }
-  if (spec->architecture().name().empty()) spec->mutable_architecture()->set_name("dtfcn");
+  if (spec->architecture().name().empty()) spec->mutable_architecture()->set_name(kDefaultArchitecture);
   TrainOptions options;
   options.architecture = spec->architecture();
   options.training = spec->training();

@@ -5,6 +5,10 @@
 //                 [--port 8501] [--metrics_port 9091] [--tls_cert F --tls_key F [--tls_client_ca F]]
 //   dtfcn-trainer run-fold --job_dir DIR --data_root DIR [--fold I]
 //   dtfcn-trainer aggregate --job_dir DIR --data_root DIR --model_repository DIR
+//   dtfcn-trainer train --data DIR [--arch dtfcn] [--folds 7] [--epochs 100] [--out REPO/NAME] [--fold I]
+//   dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR
+//
+// train and eval run here, without the service (local_commands.h).
 //
 // run-fold and aggregate are the job's units for running beyond one machine
 // (see job_folder.h): --fold defaults to $JOB_COMPLETION_INDEX, as a
@@ -30,6 +34,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
 #include "absl/synchronization/mutex.h"
+#include "client/lib/train_flags.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
@@ -37,11 +42,12 @@
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
-#include "server/common/tls_credentials.h"
+#include "server/common/tls_flags.h"
 #include "server/common/work_pool.h"
 #include "server/trainer/dataset_upload.h"
 #include "server/trainer/job_folder.h"
 #include "server/trainer/job_manager.h"
+#include "server/trainer/local_commands.h"
 #include "server/trainer/trainer_service.h"
 
 ABSL_FLAG(std::string, data_root, "", "folder of dataset folders, each with a manifest.json (required)");
@@ -51,7 +57,7 @@ ABSL_FLAG(std::string, host, "127.0.0.1", "address to listen on (0.0.0.0 for all
 ABSL_FLAG(int, port, 8501, "gRPC port; 0 picks a free one (it is logged)");
 ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one");
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
-ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs");
+ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs (train, eval: of that run)");
 ABSL_FLAG(int, max_upload_mb, 4096, "largest dataset UploadDataset accepts, MiB");
 ABSL_FLAG(int, job_threads, 2, "threads answering job calls (Get, List, Cancel, Watch: the job store)");
 ABSL_FLAG(int, dataset_threads, 2, "threads checking datasets (Submit, ListDatasets) and writing uploads");
@@ -60,12 +66,9 @@ ABSL_FLAG(double, drain_seconds, 10, "on SIGTERM: grace period for running calls
 ABSL_FLAG(bool, deadlock_detection, false,
           "check every lock acquisition against the lock order seen so far and abort on a cycle (tests)");
 ABSL_FLAG(std::string, job_dir, "", "run-fold/aggregate: the job's folder on shared storage (spec.json inside)");
-ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold; -1 = $JOB_COMPLETION_INDEX");
+ABSL_FLAG(int, fold, -1, "run-fold: 0-based fold, -1 = $JOB_COMPLETION_INDEX; train: only this fold, -1 = all");
 ABSL_FLAG(std::string, auth_token_file, "",
           "file holding a bearer token; when set, SubmitJob, CancelJob and UploadDataset need it");
-ABSL_FLAG(std::string, tls_cert, "", "PEM server certificate (enables TLS with --tls_key)");
-ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
-ABSL_FLAG(std::string, tls_client_ca, "", "PEM CA; when set, clients must present a certificate it signed (mTLS)");
 
 namespace dtfcn::server {
 namespace {
@@ -91,9 +94,7 @@ absl::Status Run() {
     token = std::string(absl::StripAsciiWhitespace(token));
     if (token.empty()) return absl::InvalidArgumentError(absl::StrCat("--auth_token_file ", file, " is empty"));
   }
-  ASSIGN_OR_RETURN(auto credentials,
-                   ServerCredentialsFromFiles({absl::GetFlag(FLAGS_tls_cert), absl::GetFlag(FLAGS_tls_key),
-                                               absl::GetFlag(FLAGS_tls_client_ca)}));
+  ASSIGN_OR_RETURN(auto credentials, ServerCredentialsFromFiles(TlsFilesFromFlags()));
   const std::string host = absl::GetFlag(FLAGS_host);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
@@ -148,9 +149,7 @@ absl::Status Run() {
 
 // Prints epochs as the service's log does.
 bool PrintEpoch(const EpochReport& r) {
-  std::cout << (r.fold == r.folds ? std::string("final fit") : absl::StrCat("fold ", r.fold + 1, "/", r.folds))
-            << " epoch " << r.epoch << "/" << r.epochs << " loss " << r.loss << (r.resumed ? " (from checkpoint)" : "")
-            << std::endl;
+  std::cout << FormatEpochLine(r) << std::endl;
   return true;
 }
 
@@ -187,16 +186,29 @@ absl::Status RunUnit(const std::string& command) {
 
 int main(int argc, char** argv) {
   absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
-    return absl::EndsWith(file, "server/trainer/trainer_main.cc");
+    return absl::EndsWith(file, "server/trainer/trainer_main.cc") ||
+           absl::EndsWith(file, "server/trainer/local_commands.cc") || absl::EndsWith(file, dtfcn::kTrainFlagsFile) ||
+           absl::EndsWith(file, dtfcn::server::kTlsFlagsFile);
   }});
-  absl::SetProgramUsageMessage("dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]");
+  absl::SetProgramUsageMessage(
+      "dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]\n"
+      "  dtfcn-trainer run-fold|aggregate --job_dir DIR ...   one unit of a job on shared storage\n"
+      "  dtfcn-trainer train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]   local cross-validation\n"
+      "  dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR   metrics of a package on a dataset");
   const std::vector<char*> args = absl::ParseCommandLine(argc, argv);
   absl::Status status;
   if (args.size() > 1) {
     const std::string command = args[1];
-    status = command == "run-fold" || command == "aggregate"
-                 ? dtfcn::server::RunUnit(command)
-                 : absl::InvalidArgumentError(absl::StrCat("unknown command '", command, "' (run-fold, aggregate)"));
+    if (command == "run-fold" || command == "aggregate") {
+      status = dtfcn::server::RunUnit(command);
+    } else if (command == "train") {
+      status = dtfcn::server::RunLocalTrain(absl::GetFlag(FLAGS_threads), absl::GetFlag(FLAGS_fold), std::cout);
+    } else if (command == "eval") {
+      status = dtfcn::server::RunLocalEval(absl::GetFlag(FLAGS_threads), std::cout);
+    } else {
+      status = absl::InvalidArgumentError(
+          absl::StrCat("unknown command '", command, "' (run-fold, aggregate, train, eval)"));
+    }
   } else {
     absl::SetMutexDeadlockDetectionMode(absl::GetFlag(FLAGS_deadlock_detection) ? absl::OnDeadlockCycle::kAbort
                                                                                 : absl::OnDeadlockCycle::kIgnore);

@@ -4,7 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/common/status_util.h"
-#include "model/util/tsan_handoff.h"
+#include "server/common/tsan_handoff.h"
 #include "server/trainer/dataset_upload.h"
 
 namespace dtfcn::server {

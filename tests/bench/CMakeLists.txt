@@ -1,20 +1,27 @@
 # Google Benchmark programs. Each also runs once, very briefly, as a ctest
 # (label "bench-smoke") so that they keep working; real figures come from
 # running them by hand (see tests/README.md).
+#   dtfcn_bench(NAME LIBS lib... [SMOKE_ARGS arg...])
 function(dtfcn_bench name)
+  cmake_parse_arguments(PARSE_ARGV 1 bench "" "" "LIBS;SMOKE_ARGS")
   add_executable(${name} ${name}.cc)
-  target_link_libraries(${name} PRIVATE ${ARGN} benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE ${bench_LIBS} benchmark::benchmark)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}")
-  add_test(NAME ${name}_smoke COMMAND ${name} --benchmark_min_time=0.01)
+  add_test(NAME ${name}_smoke COMMAND ${name} --benchmark_min_time=0.01 ${bench_SMOKE_ARGS})
   set_tests_properties(${name}_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
 endfunction()
 
-dtfcn_bench(io_bench dtfcn_io dtfcn_encode)
+dtfcn_bench(io_bench LIBS dtfcn_synth dtfcn_encode)
 
 find_package(Torch REQUIRED CONFIG)
-dtfcn_bench(nets_bench dtfcn_nets ${TORCH_LIBRARIES})
-dtfcn_bench(stream_bench dtfcn_stream ${TORCH_LIBRARIES})
+dtfcn_bench(nets_bench LIBS dtfcn_nets ${TORCH_LIBRARIES})
+# The smoke run keeps to 1 and 64 sessions: 1024 sessions warming up under
+# the sanitizers took two minutes of CI to show nothing the smaller batch does not.
+dtfcn_bench(stream_bench LIBS dtfcn_stream ${TORCH_LIBRARIES}
+            SMOKE_ARGS "--benchmark_filter=BM_IncrementalStep/sessions:(1|64)/|BM_WindowRecompute")
+dtfcn_torch_pch(nets_bench)
+dtfcn_torch_pch(stream_bench)
 
 # Programs that drive a real dtfcn-server (commands, not Google Benchmark):
 # serving overhead of Segment, and concurrent live sessions.

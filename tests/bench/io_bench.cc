@@ -7,7 +7,7 @@
 #include "model/encode/encode.h"
 #include "model/io/bvh.h"
 #include "model/io/kinematics.h"
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 #include "model/util/file_util.h"
 
 namespace dtfcn {

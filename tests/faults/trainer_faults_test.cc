@@ -22,6 +22,7 @@
 #include "model/package/package.h"
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
+#include "tests/integration/trainer_fixture.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
@@ -29,91 +30,24 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class TrainerFaultsTest : public ::testing::Test {
+class TrainerFaultsTest : public testing::TrainerTest {
  protected:
-  static void SetUpTestSuite() {
-    root_ = new fs::path(fs::path(::testing::TempDir()) / "trainer_faults_test");
-    fs::remove_all(*root_);
-    fs::create_directories(*root_ / "data");
-    const std::string synth = std::string(DTFCN_CLI_BINARY) + " synth --out " + (*root_ / "data" / "small").string() +
-                              " --sequences 6 --seed 3 --min_frames 240 --max_frames 360 >/dev/null";
-    ASSERT_EQ(std::system(synth.c_str()), 0);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*root_);
-    delete root_;
-  }
-  void SetUp() override {
-    dir_ = *root_ / ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-
   // A trainer on `repo` and `state`; `crash_at` sets DTFCN_CRASH_AT for it
   // alone ("DTFCN_THROW_AT=..." sets that variable instead).
   std::unique_ptr<testing::ServerProcess> StartTrainer(const fs::path& repo, const fs::path& state,
                                                        const std::string& crash_at = "",
                                                        const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
-                                     "--model_repository", repo.string(), "--state_dir", state.string(),
-                                     "--port", "0", "--metrics_port", "0", "--deadlock_detection"};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    if (!crash_at.empty()) {
-      const std::string variable = crash_at.starts_with("DTFCN_") ? crash_at : "DTFCN_CRASH_AT=" + crash_at;
-      argv.insert(argv.begin(), {"/usr/bin/env", variable});
-    }
-    auto p = std::make_unique<testing::ServerProcess>(argv);
-    if (p->started()) {
-      stub_ = v1::Trainer::NewStub(grpc::CreateChannel(p->address(), grpc::InsecureChannelCredentials()));
-    }
-    return p;
+    const std::string env = crash_at.empty() || crash_at.starts_with("DTFCN_") ? crash_at : "DTFCN_CRASH_AT=" + crash_at;
+    return StartTrainerOn(repo, state, extra, env);
   }
-
-  static v1::JobSpec Spec(int epochs) {
-    v1::JobSpec spec;
-    spec.set_dataset("small");
-    spec.set_model_name("walker");
-    spec.mutable_architecture()->set_name("dtfcn");
-    spec.mutable_architecture()->set_channels(32);
-    spec.mutable_training()->set_folds(2);
-    spec.mutable_training()->set_epochs(epochs);
-    spec.mutable_training()->set_seed(11);
-    spec.mutable_publish()->set_mode(v1::PublishPolicy::ALWAYS);
-    return spec;
-  }
-  grpc::Status Submit(const v1::JobSpec& spec, v1::Job* job) {
-    grpc::ClientContext ctx;
-    v1::SubmitJobRequest request;
-    *request.mutable_spec() = spec;
-    return stub_->SubmitJob(&ctx, request, job);
-  }
+  static v1::JobSpec Spec(int epochs) { return SmallSpec(epochs, /*channels=*/32, /*seed=*/11); }
   // The job, or an empty one if the trainer does not answer (it may just have died).
   v1::Job Get(const std::string& id) {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
-    v1::GetJobRequest request;
-    request.set_id(id);
     v1::Job job;
-    if (!stub_->GetJob(&ctx, request, &job).ok()) job.Clear();
+    TryGet(id, &job);
     return job;
   }
-  v1::Job WaitUntil(const std::string& id, const std::function<bool(const v1::Job&)>& done, double seconds = 300) {
-    v1::Job job;
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (std::chrono::steady_clock::now() < deadline) {
-      job = Get(id);
-      if (done(job)) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return job;
-  }
-  static bool Ended(const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; }
-
-  static fs::path* root_;
-  fs::path dir_;
-  std::unique_ptr<v1::Trainer::Stub> stub_;
 };
-fs::path* TrainerFaultsTest::root_ = nullptr;
 
 // Watches a model folder the whole time: every numbered version that ever
 // appears must be a complete package that loads, from the first moment it

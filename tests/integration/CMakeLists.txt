@@ -1,11 +1,17 @@
 # Integration tests drive the real binaries.
 add_test(NAME cli_train_eval_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_train_eval_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>)
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_train_eval_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
+                 $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(cli_train_eval_test PROPERTIES LABELS integration TIMEOUT 600)
 add_test(NAME cli_services_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_services_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
                  $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(cli_services_test PROPERTIES LABELS integration TIMEOUT 600)
+
+# A capture or ingest machine installs the client alone: no LibTorch in it.
+add_test(NAME client_links_no_libtorch
+         COMMAND bash -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | grep -i -e torch -e c10" $<TARGET_FILE:dtfcn>)
+set_tests_properties(client_links_no_libtorch PROPERTIES LABELS integration TIMEOUT 60)
 
 add_library(dtfcn_server_process server_process.cc)
 target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
@@ -20,8 +26,8 @@ function(dtfcn_server_test name)
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
                                              DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>"
                                              DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>"
-                                             DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>")
-  target_precompile_headers(${name} PRIVATE <torch/torch.h>)
+                                             DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>"
+                                             DTFCN_PROJECT_VERSION="${PROJECT_VERSION}")
   add_dependencies(${name} dtfcn-server dtfcn-trainer dtfcn)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 600)
@@ -49,7 +55,7 @@ set_tests_properties(deploy_test PROPERTIES LABELS integration TIMEOUT 120)
 # The wire contract from Python (python3-grpcio, grpc_python_plugin).
 add_test(NAME python_client_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
-                 ${PROJECT_SOURCE_DIR}/proto)
+                 ${PROJECT_SOURCE_DIR}/proto $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 300)
 
 # The README's main job, on this build tree (serial: it re-runs cmake on it).

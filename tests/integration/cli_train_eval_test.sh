@@ -1,39 +1,55 @@
 #!/usr/bin/env bash
-# The offline pipeline through the real `dtfcn` binary: synth -> train (CV +
-# publish) -> eval of the published package; and the errors a user sees.
-# Then `dtfcn segment` against a real dtfcn-server serving the published model.
-#   cli_train_eval_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY
+# The offline pipeline through the real binaries: dtfcn synth -> dtfcn-trainer
+# train (CV + publish) -> dtfcn-trainer eval of the published package; the old
+# spellings `dtfcn train|eval`; the errors a user sees. Then `dtfcn segment`
+# against a real dtfcn-server serving the published model.
+#   cli_train_eval_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY DTFCN_TRAINER_BINARY
 set -euo pipefail
 dtfcn=$1
 server=$2
+trainer=$3
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
+# A command's --help: its usage and its own flags, exit 0.
+"$dtfcn" segment --help >"$work/help.txt" || fail "dtfcn segment --help exited $?"
+grep -q "usage: dtfcn segment FILE.bvh" "$work/help.txt" || fail "segment help: $(cat "$work/help.txt")"
+grep -q -- "--format (default table)" "$work/help.txt" || fail "segment help lacks --format: $(cat "$work/help.txt")"
+if grep -q -- "--sequences" "$work/help.txt"; then fail "segment help lists synth's flags"; fi
+"$dtfcn" train --help >"$work/help.txt" || fail "dtfcn train --help exited $?"
+grep -q -- "--epochs (default 100)" "$work/help.txt" || fail "train help lacks --epochs: $(cat "$work/help.txt")"
+
 "$dtfcn" synth --out "$work/data" --sequences 4 --min_frames 200 --max_frames 260 --fps 30 --seed 3 >"$work/synth.txt"
 grep -q "dataset data: 4 sequences" "$work/synth.txt" || fail "synth summary: $(cat "$work/synth.txt")"
 
-"$dtfcn" train --data "$work/data" --folds 2 --epochs 2 --channels 8 --out "$work/repo/walker" >"$work/train.txt"
+"$trainer" train --data "$work/data" --folds 2 --epochs 2 --channels 8 --out "$work/repo/walker" >"$work/train.txt"
 grep -q "fold 1/2 epoch 2/2" "$work/train.txt" || fail "no per-epoch progress"
 grep -q "^mean " "$work/train.txt" || fail "no CV table"
 grep -q "published $work/repo/walker/1" "$work/train.txt" || fail "not published: $(tail -3 "$work/train.txt")"
 [[ -f "$work/repo/walker/1/model_card.json" && -f "$work/repo/walker/1/weights.pt" ]] || fail "package files missing"
 grep -q '"dataset_fingerprint"' "$work/repo/walker/1/model_card.json" || fail "card lacks the fingerprint"
 
-# A second publish is version 2 with version 1 as its parent.
-"$dtfcn" train --data "$work/data" --folds 2 --epochs 1 --channels 8 --out "$work/repo/walker" --quiet >/dev/null
+# A second publish, through the old spelling, is version 2 with version 1 as its parent.
+"$dtfcn" train --data "$work/data" --folds 2 --epochs 1 --channels 8 --out "$work/repo/walker" --quiet \
+  >/dev/null 2>"$work/moved.txt"
+grep -q "'dtfcn train' is now 'dtfcn-trainer train'" "$work/moved.txt" || fail "no note: $(cat "$work/moved.txt")"
 grep -q '"parent_version": "1"' "$work/repo/walker/2/model_card.json" || fail "version 2 lacks its parent"
 
-"$dtfcn" eval --model "$work/repo/walker/2" --data "$work/data" >"$work/eval.txt"
+"$trainer" eval --model "$work/repo/walker/2" --data "$work/data" >"$work/eval.txt"
 grep -q "frame accuracy" "$work/eval.txt" || fail "eval output: $(cat "$work/eval.txt")"
 grep -q "truth" "$work/eval.txt" || fail "no confusion matrix"
+"$dtfcn" eval --model "$work/repo/walker/2" --data "$work/data" >"$work/eval_moved.txt" 2>/dev/null
+cmp -s "$work/eval.txt" "$work/eval_moved.txt" || fail "dtfcn eval differs from dtfcn-trainer eval"
+if "$dtfcn" train --data "$work/data" --fold 2 2>"$work/err.txt"; then fail "the 1-based --fold was forwarded"; fi
+grep -q "dtfcn-trainer train --fold N-1" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 
 # Errors name what is wrong and exit non-zero.
-if "$dtfcn" train --data "$work/nope" 2>"$work/err.txt"; then fail "missing dataset accepted"; fi
+if "$trainer" train --data "$work/nope" 2>"$work/err.txt"; then fail "missing dataset accepted"; fi
 grep -q "no dataset folder $work/nope" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
-if "$dtfcn" train --data "$work/data" --arch transformer 2>"$work/err.txt"; then fail "unknown arch accepted"; fi
+if "$trainer" train --data "$work/data" --arch transformer 2>"$work/err.txt"; then fail "unknown arch accepted"; fi
 grep -q "unknown architecture 'transformer'" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
-if "$dtfcn" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "negative lr accepted"; fi
+if "$trainer" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "negative lr accepted"; fi
 grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 # segment through a real server on a free port.
 "$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &

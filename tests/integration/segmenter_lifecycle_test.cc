@@ -2,7 +2,6 @@
 // following the repository, session limits, idle streams, the end of the
 // drain grace period, TLS and mutual TLS, and memory across repeated reloads.
 #include <signal.h>
-#include <torch/torch.h>
 
 #include <cstdlib>
 #include <filesystem>

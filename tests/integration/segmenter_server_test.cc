@@ -1,6 +1,5 @@
 // dtfcn-server end to end: the real binary on a loopback port, real gRPC.
 #include <signal.h>
-#include <torch/torch.h>
 
 #include <filesystem>
 #include <thread>
@@ -212,7 +211,9 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   EXPECT_NE(page.find("dtfcn_request_duration_seconds_bucket{method=\"Segment\""), std::string::npos);
   EXPECT_NE(page.find("dtfcn_frames_segmented_total{model=\"walker\"}"), std::string::npos);
   EXPECT_NE(page.find("dtfcn_model_loads_total{model=\"walker\",result=\"success\"}"), std::string::npos);
-  EXPECT_NE(page.find("dtfcn_build_info"), std::string::npos);
+  // The version is the project's (CMakeLists.txt), with the checkout's `git describe` after it.
+  EXPECT_NE(page.find("dtfcn_build_info{service=\"dtfcn-server\",version=\"" DTFCN_PROJECT_VERSION), std::string::npos)
+      << page;
 }
 
 // Series on a /metrics page (lines that are not comments).

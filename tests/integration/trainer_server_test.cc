@@ -16,6 +16,7 @@
 #include "model/util/sha256.h"
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
+#include "tests/integration/trainer_fixture.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
@@ -26,70 +27,34 @@ namespace fs = std::filesystem;
 pid_t Spawn(std::vector<std::string> argv, const fs::path& log) { return testing::SpawnProcess(argv, log.string()); }
 int Wait(pid_t pid) { return testing::WaitProcess(pid); }
 
-class TrainerServerTest : public ::testing::Test {
+// The trainer on this test's repo/ and state/ folders.
+class TrainerServerTest : public testing::TrainerTest {
  protected:
-  static void SetUpTestSuite() {
-    root_ = new fs::path(fs::path(::testing::TempDir()) / "trainer_server_test");
-    fs::remove_all(*root_);
-    fs::create_directories(*root_ / "data");
-    const std::string synth = std::string(DTFCN_CLI_BINARY) + " synth --out " + (*root_ / "data" / "small").string() +
-                              " --sequences 6 --seed 3 --min_frames 240 --max_frames 360 >/dev/null";
-    ASSERT_EQ(std::system(synth.c_str()), 0);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*root_);
-    delete root_;
-  }
   void SetUp() override {
-    dir_ = *root_ / ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    fs::remove_all(dir_);
+    TrainerTest::SetUp();
     fs::create_directories(dir_ / "repo");
   }
 
   // The trainer's command line for this test's folders, plus `extra`.
   std::vector<std::string> TrainerArgv(const std::vector<std::string>& extra) const {
-    std::vector<std::string> argv = {DTFCN_TRAINER_BINARY, "--data_root", (*root_ / "data").string(),
-                                     "--model_repository", (dir_ / "repo").string(), "--state_dir",
-                                     (dir_ / "state").string(), "--port", "0", "--metrics_port", "0",
-                                     "--deadlock_detection"};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    return argv;
+    return TrainerArgvOn(dir_ / "repo", dir_ / "state", extra);
   }
 
-  std::unique_ptr<testing::ServerProcess> StartTrainer(std::vector<std::string> extra = {}) {
-    auto p = std::make_unique<testing::ServerProcess>(TrainerArgv(extra));
+  // `env` ("NAME=VALUE", e.g. a DTFCN_CRASH_AT point) is set for this trainer alone.
+  std::unique_ptr<testing::ServerProcess> StartTrainer(std::vector<std::string> extra = {}, const std::string& env = "") {
+    auto p = StartTrainerOn(dir_ / "repo", dir_ / "state", extra, env);
     EXPECT_TRUE(p->started()) << p->output();
-    stub_ = v1::Trainer::NewStub(grpc::CreateChannel(p->address(), grpc::InsecureChannelCredentials()));
     return p;
   }
 
   // A job small enough for CI: 6 short takes, 2 folds, a few epochs of a narrow DTFCN.
   static v1::JobSpec SmallSpec(int epochs, v1::PublishPolicy::Mode mode = v1::PublishPolicy::ALWAYS) {
-    v1::JobSpec spec;
-    spec.set_dataset("small");
-    spec.set_model_name("walker");
-    spec.mutable_architecture()->set_name("dtfcn");
-    spec.mutable_architecture()->set_channels(16);
-    spec.mutable_training()->set_folds(2);
-    spec.mutable_training()->set_epochs(epochs);
-    spec.mutable_training()->set_seed(7);
-    spec.mutable_publish()->set_mode(mode);
-    return spec;
+    return TrainerTest::SmallSpec(epochs, /*channels=*/16, /*seed=*/7, mode);
   }
 
-  grpc::Status Submit(const v1::JobSpec& spec, v1::Job* job, const std::string& token = "") {
-    grpc::ClientContext ctx;
-    if (!token.empty()) ctx.AddMetadata("authorization", "Bearer " + token);
-    v1::SubmitJobRequest request;
-    *request.mutable_spec() = spec;
-    return stub_->SubmitJob(&ctx, request, job);
-  }
   v1::Job Get(const std::string& id) {
-    grpc::ClientContext ctx;
-    v1::GetJobRequest request;
-    request.set_id(id);
     v1::Job job;
-    EXPECT_TRUE(stub_->GetJob(&ctx, request, &job).ok());
+    EXPECT_TRUE(TryGet(id, &job)) << "GetJob " << id;
     return job;
   }
   // Watches a job to its end; returns the events.
@@ -105,23 +70,7 @@ class TrainerServerTest : public ::testing::Test {
     *status = reader->Finish();
     return events;
   }
-  // Polls the job until `done` (or 10 minutes: jobs here take seconds, more under the sanitizers).
-  v1::Job WaitUntil(const std::string& id, const std::function<bool(const v1::Job&)>& done) {
-    v1::Job job;
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(10);
-    while (std::chrono::steady_clock::now() < deadline) {
-      job = Get(id);
-      if (done(job)) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return job;
-  }
-
-  static fs::path* root_;
-  fs::path dir_;
-  std::unique_ptr<v1::Trainer::Stub> stub_;
 };
-fs::path* TrainerServerTest::root_ = nullptr;
 
 TEST_F(TrainerServerTest, JobRunsPublishesAndTheServerAnswersWithTheNewVersion) {
   auto server = std::make_unique<testing::ServerProcess>(std::vector<std::string>{
@@ -219,11 +168,12 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }
 
+// Epochs per fold of the jobs that are killed part-way and resumed.
+constexpr int kResumableEpochs = 8;
+
 TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
-  // Wide and long enough that the rest of a fold outlasts the test's reaction to the progress it sees.
-  v1::JobSpec spec = SmallSpec(40, v1::PublishPolicy::NEVER);
+  v1::JobSpec spec = SmallSpec(kResumableEpochs, v1::PublishPolicy::NEVER);
   spec.mutable_training()->set_folds(3);
-  spec.mutable_architecture()->set_channels(96);
   // Reference: the same job, uninterrupted, on a trainer of its own.
   v1::Job reference;
   {
@@ -234,17 +184,15 @@ TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
     ASSERT_EQ(reference.state(), v1::Job::SUCCEEDED) << reference.error();
     stub_.reset();
   }
-  auto trainer = StartTrainer();
+  // kill -9 in the middle of the second fold: right after its third epoch's checkpoint.
+  auto trainer = StartTrainer({}, "DTFCN_CRASH_AT=fold.epoch_done:" + std::to_string(kResumableEpochs + 3));
   v1::Job job;
   ASSERT_TRUE(Submit(spec, &job).ok());
-  // kill -9 in the middle of the second fold.
-  const v1::Job before =
-      WaitUntil(job.id(), [](const v1::Job& j) { return j.progress().fold() == 1 && j.progress().epoch() >= 3; });
   stub_.reset();
-  ASSERT_EQ(trainer->Stop(SIGKILL), 128 + SIGKILL);
-  ASSERT_EQ(before.state(), v1::Job::RUNNING);
-  ASSERT_EQ(before.progress().fold(), 1);
-  ASSERT_LT(before.progress().epoch(), 40) << "killed before the fold ended";
+  ASSERT_EQ(trainer->WaitForExit(600), 128 + SIGKILL) << trainer->output();
+  const std::string epochs = "/" + std::to_string(kResumableEpochs) + " ";
+  ASSERT_NE(trainer->output().find("fold 2/3 epoch 3" + epochs), std::string::npos) << trainer->output();
+  ASSERT_EQ(trainer->output().find("fold 2/3 epoch 4" + epochs), std::string::npos) << trainer->output();
   trainer = StartTrainer();
   const v1::Job resumed = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() >= v1::Job::SUCCEEDED; });
   ASSERT_EQ(resumed.state(), v1::Job::SUCCEEDED) << resumed.error() << trainer->output();
@@ -269,9 +217,9 @@ v1::JobSpec ResumableSpec() {
   spec.set_dataset("small");
   spec.set_model_name("walker");
   spec.mutable_architecture()->set_name("dtfcn");
-  spec.mutable_architecture()->set_channels(96);
+  spec.mutable_architecture()->set_channels(16);
   spec.mutable_training()->set_folds(3);
-  spec.mutable_training()->set_epochs(40);
+  spec.mutable_training()->set_epochs(kResumableEpochs);
   spec.mutable_training()->set_seed(7);
   spec.mutable_publish()->set_mode(v1::PublishPolicy::ALWAYS);
   return spec;
@@ -298,17 +246,14 @@ TEST_F(TrainerServerTest, FoldsAsSeparateProcessesEqualTheService) {
     if (fold >= 0) argv.push_back("--fold=" + std::to_string(fold));
     return argv;
   };
-  // Fold 1 is killed part-way (once its checkpoint shows a few epochs) and run again.
+  // Fold 1 is killed part-way (right after its third epoch's checkpoint) and run again.
   const fs::path log1 = dir_ / "fold1.log";
-  const pid_t victim = Spawn(unit("run-fold", 1), log1);
-  ASSERT_GT(victim, 0);
-  for (int i = 0; i < 3000; ++i) {
-    const std::string out = ReadFile(log1.string()).value_or("");
-    if (out.find("epoch 3/40") != std::string::npos) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ::kill(victim, SIGKILL);
-  EXPECT_EQ(Wait(victim), 128 + SIGKILL);
+  std::vector<std::string> doomed = unit("run-fold", 1);
+  doomed.insert(doomed.begin(), {"/usr/bin/env", "DTFCN_CRASH_AT=fold.epoch_done:3"});
+  EXPECT_EQ(Wait(Spawn(doomed, log1)), 128 + SIGKILL);
+  const std::string epochs = "/" + std::to_string(kResumableEpochs) + " ";
+  EXPECT_NE(ReadFile(log1.string()).value_or("").find("epoch 3" + epochs), std::string::npos);
+  EXPECT_EQ(ReadFile(log1.string()).value_or("").find("epoch 4" + epochs), std::string::npos);
   EXPECT_FALSE(fs::exists(job_dir / "fold_1.json")) << "killed before the fold ended";
   EXPECT_EQ(Wait(Spawn(unit("aggregate", -1), dir_ / "early.log")), 1) << "aggregation needs every fold";
   EXPECT_NE(ReadFile((dir_ / "early.log").string()).value_or("").find("lacks the results of fold(s) 0, 1, 2"),

@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <cstring>
 
-#include "model/util/tsan_handoff.h"
+#include "server/common/tsan_handoff.h"
 
 namespace dtfcn::load {
 

@@ -3,7 +3,7 @@
 #include <filesystem>
 
 #include "gtest/gtest.h"
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
 

@@ -7,7 +7,7 @@
 #include "dtfcn/v1/model.pb.h"
 #include "gtest/gtest.h"
 #include "model/io/kinematics.h"
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {

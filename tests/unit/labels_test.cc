@@ -34,6 +34,43 @@ TEST(SegmentsTest, FramesToSegmentsAndBack) {
   EXPECT_TRUE(FramesToSegments({}).empty());
 }
 
+TEST(SegmentsTest, ConfidenceIsTheMeanOverTheSegmentsFrames) {
+  const std::vector<int> labels = {2, 2, 0, 0, 0, 1};
+  const std::vector<float> confidence = {0.5f, 1.0f, 0.25f, 0.5f, 0.75f, 0.9f};
+  const std::vector<ScoredSegment> whole = ScoredSegments(labels, confidence);
+  ASSERT_EQ(whole.size(), 3u);
+  EXPECT_EQ(whole[0].span, (LabeledSegment{0, 2, 2}));
+  EXPECT_DOUBLE_EQ(whole[0].confidence, 0.75);
+  EXPECT_EQ(whole[1].span, (LabeledSegment{2, 5, 0}));
+  EXPECT_DOUBLE_EQ(whole[1].confidence, 0.5);
+  EXPECT_EQ(whole[2].span, (LabeledSegment{5, 6, 1}));
+  EXPECT_NEAR(whole[2].confidence, 0.9, 1e-7);
+  // Frame by frame, as a stream makes them final: each run closes when the next opens.
+  SegmentTracker tracker;
+  std::vector<ScoredSegment> streamed;
+  int opened = 0;
+  for (size_t t = 0; t < labels.size(); ++t) {
+    if (auto closed = tracker.Add(static_cast<int64_t>(t), labels[t], confidence[t])) streamed.push_back(*closed);
+    opened += tracker.opened() ? 1 : 0;
+  }
+  EXPECT_EQ(streamed.size(), 2u) << "the last run is still open";
+  if (auto last = tracker.Close(6)) streamed.push_back(*last);
+  EXPECT_EQ(opened, 3);
+  ASSERT_EQ(streamed.size(), whole.size());
+  for (size_t i = 0; i < whole.size(); ++i) {
+    EXPECT_EQ(streamed[i].span, whole[i].span);
+    EXPECT_DOUBLE_EQ(streamed[i].confidence, whole[i].confidence);
+  }
+  EXPECT_FALSE(tracker.Close(6).has_value()) << "nothing is open after Close";
+  EXPECT_TRUE(ScoredSegments({}, {}).empty());
+}
+
+TEST(SegmentsTest, MostLikelyLabelTakesTheFirstOfEqualMaxima) {
+  EXPECT_EQ(MostLikelyLabel(std::vector<float>{0.1f, 0.7f, 0.2f}), 1);
+  EXPECT_EQ(MostLikelyLabel(std::vector<float>{0.4f, 0.2f, 0.4f}), 0);
+  EXPECT_EQ(MostLikelyLabel(std::vector<float>{1.0f}), 0);
+}
+
 TEST(SegmentsTest, SegmentsMustTileTheRecording) {
   EXPECT_NE(SegmentsToFrames(std::vector<LabeledSegment>{{0, 2, 0}, {3, 5, 1}}, 5, 3).status().message().find("gap"),
             std::string::npos);

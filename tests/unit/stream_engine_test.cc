@@ -226,10 +226,21 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   EXPECT_EQ(final_labels, Stream(*model, m, 11).labels) << "asking for provisional labels changes nothing final";
 }
 
-TEST(StreamEngineTest, OnlyDtfcnStreams) {
-  ModelBundle bundle = Bundle(3, 60);
-  bundle.card.mutable_architecture()->set_name("tdnn");
-  EXPECT_EQ(StreamingModel::Create(bundle).status().code(), absl::StatusCode::kInvalidArgument);
+// The registry says which architectures stream; the engine runs those and refuses the others by name.
+TEST(StreamEngineTest, StreamsWhatTheRegistrySaysStreams) {
+  for (const Architecture& arch : Architectures()) {
+    SCOPED_TRACE(arch.name);
+    const ModelBundle bundle = testing::TinyCmuModel({.arch = arch.name, .channels = 8, .num_labels = 4});
+    const auto model = StreamingModel::Create(bundle);
+    if (arch.streams) {
+      EXPECT_OK(model);
+    } else {
+      EXPECT_EQ(model.status().code(), absl::StatusCode::kInvalidArgument);
+      EXPECT_NE(model.status().message().find(std::string("this model is ") + arch.name), std::string::npos)
+          << model.status();
+      EXPECT_NE(model.status().message().find("(dtfcn"), std::string::npos) << model.status();
+    }
+  }
 }
 
 }  // namespace

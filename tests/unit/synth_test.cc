@@ -1,4 +1,4 @@
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 
 #include <cmath>
 #include <numbers>

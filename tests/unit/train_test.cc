@@ -8,7 +8,7 @@
 #include <thread>
 
 #include "gtest/gtest.h"
-#include "model/io/synth.h"
+#include "model/synth/synth.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {

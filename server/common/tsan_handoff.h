@@ -5,8 +5,8 @@
 // ThreadSanitizer, so in our TSan build (tests/sanitizers/tsan.sh) that
 // order is invisible and every field a reactor hands to its callbacks would
 // look racy. These two calls state it; outside TSan builds they are nothing.
-#ifndef DTFCN_MODEL_UTIL_TSAN_HANDOFF_H_
-#define DTFCN_MODEL_UTIL_TSAN_HANDOFF_H_
+#ifndef DTFCN_SERVER_COMMON_TSAN_HANDOFF_H_
+#define DTFCN_SERVER_COMMON_TSAN_HANDOFF_H_
 
 #if defined(__SANITIZE_THREAD__)
 #include <sanitizer/tsan_interface.h>
@@ -43,4 +43,4 @@ class GrpcCallbackScope {
 
 }  // namespace dtfcn
 
-#endif  // DTFCN_MODEL_UTIL_TSAN_HANDOFF_H_
+#endif  // DTFCN_SERVER_COMMON_TSAN_HANDOFF_H_

@@ -3,8 +3,8 @@
 // labels. Deterministic by seed. The default skeleton is the CMU 31-joint one
 // (same names, hierarchy and offsets as the CMU BVH conversions); any BVH
 // hierarchy with recognisable leg and arm joint names can be animated instead.
-#ifndef DTFCN_MODEL_IO_SYNTH_H_
-#define DTFCN_MODEL_IO_SYNTH_H_
+#ifndef DTFCN_MODEL_SYNTH_SYNTH_H_
+#define DTFCN_MODEL_SYNTH_SYNTH_H_
 
 #include <cstdint>
 #include <optional>
@@ -52,4 +52,4 @@ absl::Status WriteSynthDataset(const std::string& dir, const SynthOptions& optio
 
 }  // namespace dtfcn
 
-#endif  // DTFCN_MODEL_IO_SYNTH_H_
+#endif  // DTFCN_MODEL_SYNTH_SYNTH_H_

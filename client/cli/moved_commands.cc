@@ -1,0 +1,70 @@
+#include "client/cli/moved_commands.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+namespace dtfcn::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool IsRemoteSubcommand(const std::string& word) {
+  return word == "submit" || word == "watch" || word == "list" || word == "cancel";
+}
+
+// dtfcn-trainer beside this binary (an install), then where the build tree
+// puts it, then "dtfcn-trainer" for a PATH lookup.
+std::string TrainerBinary() {
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    for (const fs::path& candidate : {self.parent_path() / "dtfcn-trainer",
+                                      self.parent_path() / ".." / ".." / "server" / "trainer" / "dtfcn-trainer"}) {
+      if (::access(candidate.c_str(), X_OK) == 0) return candidate.lexically_normal().string();
+    }
+  }
+  return "dtfcn-trainer";
+}
+
+}  // namespace
+
+bool IsMovedTrainerCommand(int argc, char** argv) {
+  if (argc < 2) return false;
+  const std::string command = argv[1];
+  if (command == "eval") return true;
+  if (command != "train") return false;
+  for (int i = 2; i < argc; ++i) {
+    if (IsRemoteSubcommand(argv[i])) return false;
+  }
+  return true;
+}
+
+int RunMovedTrainerCommand(int argc, char** argv) {
+  const std::string command = argv[1];
+  for (int i = 2; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--fold" || arg.starts_with("--fold=")) {
+      // The only flag whose meaning changed: 1-based here, 0-based as run-fold there.
+      std::cerr << "dtfcn: 'dtfcn train --fold N' is now 'dtfcn-trainer train --fold N-1' (0-based, as run-fold)\n";
+      return 2;
+    }
+  }
+  std::cerr << "dtfcn: 'dtfcn " << command << "' is now 'dtfcn-trainer " << command
+            << "'; running that (this spelling goes away in the next release)" << std::endl;
+  const std::string trainer = TrainerBinary();
+  std::vector<char*> args = {const_cast<char*>(trainer.c_str()), argv[1]};
+  for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
+  args.push_back(nullptr);
+  ::execvp(trainer.c_str(), args.data());
+  std::cerr << "dtfcn: cannot run " << trainer << " (install dtfcn-trainer beside dtfcn or on PATH): "
+            << std::strerror(errno) << "\n";
+  return 1;
+}
+
+}  // namespace dtfcn::cli

@@ -1,0 +1,116 @@
+#include "server/trainer/local_commands.h"
+
+#include <string>
+
+#include "absl/flags/flag.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/lib/train_flags.h"
+#include "google/protobuf/util/json_util.h"
+#include "model/train/train.h"
+#include "model/util/file_util.h"
+#include "model/util/status_macros.h"
+
+ABSL_FLAG(std::string, data, "", "train, eval: dataset folder (manifest.json + BVH + labels)");
+ABSL_FLAG(std::string, out, "", "train: model folder REPO/NAME to publish the final fit to");
+ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION)");
+ABSL_FLAG(std::string, noise_kind, "flip", "train: label noise kind, flip or jitter");
+ABSL_FLAG(std::string, body_frame, "body", "train: normalisation frame, body or root");
+ABSL_FLAG(double, train_fps, 0.0, "train: frame rate to train at (0 = the dataset's)");
+ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out)");
+ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
+ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
+ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
+
+namespace dtfcn::server {
+namespace {
+
+absl::StatusOr<TrainOptions> TrainOptionsFromFlags(int threads) {
+  TrainOptions t;
+  t.architecture = ArchitectureFromFlags();
+  t.training = TrainingFromFlags();
+  t.training.set_threads(threads);
+  t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit) || !absl::GetFlag(FLAGS_out).empty());
+  t.frame_rate = absl::GetFlag(FLAGS_train_fps);
+  t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
+  const std::string noise = absl::GetFlag(FLAGS_noise_kind), frame = absl::GetFlag(FLAGS_body_frame);
+  if (noise != "flip" && noise != "jitter") return absl::InvalidArgumentError("--noise_kind must be flip or jitter");
+  if (frame != "body" && frame != "root") return absl::InvalidArgumentError("--body_frame must be body or root");
+  t.noise_kind = noise == "flip" ? LabelNoise::kFrameFlips : LabelNoise::kBoundaryJitter;
+  t.body_frame = frame == "body" ? BodyFrame::kBodyFrame : BodyFrame::kRootRelative;
+  RETURN_IF_ERROR(CompleteTrainOptions(&t));
+  return t;
+}
+
+absl::Status WriteResults(const v1::CrossValidation& cv, const std::string& path, std::ostream& out) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions print;
+  print.add_whitespace = true;
+  print.preserve_proto_field_names = true;
+  if (!google::protobuf::util::MessageToJsonString(cv, &json, print).ok()) {
+    return absl::InternalError("cannot print the results as JSON");
+  }
+  RETURN_IF_ERROR(WriteFileAtomically(path, json));
+  out << "results written to " << path << "\n";
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status RunLocalTrain(int threads, int fold, std::ostream& out) {
+  const std::string data_dir = absl::GetFlag(FLAGS_data), publish_dir = absl::GetFlag(FLAGS_out);
+  if (data_dir.empty()) return absl::InvalidArgumentError("train needs --data DIR");
+  ASSIGN_OR_RETURN(const TrainOptions train, TrainOptionsFromFlags(threads));
+  ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(data_dir));
+  out << absl::StreamFormat("training %s on %s: %d sequences, %d frames, %d folds x %d epochs, %d threads\n",
+                            train.architecture.name(), dataset.name, dataset.sequences.size(), dataset.num_frames(),
+                            train.training.folds(), train.training.epochs(), train.training.threads());
+  const bool quiet = absl::GetFlag(FLAGS_quiet);
+  ProgressCallback progress = [&](const EpochReport& r) {
+    if (!quiet || r.epoch == r.epochs || r.resumed) out << FormatEpochLine(r) << std::endl;
+    return true;
+  };
+  if (fold >= 0) {
+    if (fold >= train.training.folds()) {
+      return absl::InvalidArgumentError(absl::StrCat("--fold must be 0..", train.training.folds() - 1));
+    }
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(dataset, train, fold, progress));
+    v1::CrossValidation cv;
+    *cv.add_folds() = result;
+    AggregateFolds(&cv);
+    out << "\n" << FormatCrossValidation(cv);
+    return absl::OkStatus();
+  }
+  ASSIGN_OR_RETURN(CrossValidationOutcome outcome, RunCrossValidation(dataset, train, progress));
+  out << "\n" << FormatCrossValidation(outcome.cross_validation);
+  if (const std::string path = absl::GetFlag(FLAGS_results); !path.empty()) {
+    RETURN_IF_ERROR(WriteResults(outcome.cross_validation, path, out));
+  }
+  if (!publish_dir.empty() && outcome.final_model) {
+    ASSIGN_OR_RETURN(int64_t version, PublishPackage(publish_dir, *outcome.final_model));
+    const v1::ModelCard& card = outcome.final_model->card;
+    out << absl::StreamFormat("published %s/%d (%d parameters, lookahead %d frames at %.1f Hz)\n", publish_dir,
+                              version, card.architecture().parameter_count(), card.architecture().lookahead_frames(),
+                              card.frame_rate());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunLocalEval(int threads, std::ostream& out) {
+  const std::string package_dir = absl::GetFlag(FLAGS_model), data_dir = absl::GetFlag(FLAGS_data);
+  if (package_dir.empty() || data_dir.empty()) {
+    return absl::InvalidArgumentError("usage: dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR");
+  }
+  SetIntraOpThreads(threads);
+  ASSIGN_OR_RETURN(ModelBundle bundle, LoadPackage(package_dir));
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
+  ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
+  const SplitMetrics s = metrics.Summary();
+  out << absl::StreamFormat("%s on %s (%d sequences, %d frames)\n", package_dir, dataset.name, s.sequences, s.frames);
+  out << absl::StreamFormat("frame accuracy %.2f%%  edit %.2f  F1@10 %.2f  F1@25 %.2f  F1@50 %.2f\n\n",
+                            s.frame_accuracy, s.edit, s.f1[0], s.f1[1], s.f1[2]);
+  out << FormatConfusion(metrics, dataset.labels.names());
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::server
