@@ -56,7 +56,9 @@ Tensor Dropout(const Tensor& x, double p, bool training) {
 // A 1-D convolution with "same" zero padding in time (asymmetric for even widths).
 class SameConv1dImpl : public torch::nn::Module {
  public:
-  SameConv1dImpl(int64_t in, int64_t out, int64_t w, int64_t d) : context_(SameContext(w, d)) {
+  SameConv1dImpl(int64_t in, int64_t out, int64_t w, int64_t d) : SameConv1dImpl(in, out, w, d, SameContext(w, d)) {}
+  // With the zero padding given (`context` must add up to d * (w - 1)).
+  SameConv1dImpl(int64_t in, int64_t out, int64_t w, int64_t d, Context context) : context_(context) {
     auto options = torch::nn::Conv1dOptions(in, out, w).dilation(d);
     // Symmetric padding goes into the convolution itself (no extra copy).
     symmetric_ = context_.before == context_.after;
@@ -86,14 +88,17 @@ struct DtfcnOptions {
   TORCH_ARG(int64_t, kernel_width) = 3;
   TORCH_ARG(int64_t, num_layers) = 4;
   TORCH_ARG(double, dropout) = 0;
+  // All context from the past (zero lookahead), for labels without delay.
+  TORCH_ARG(bool, causal) = false;
 };
 
-DtfcnOptions DtfcnOptionsOf(const v1::ArchitectureConfig& c) {
+DtfcnOptions DtfcnOptionsOf(const v1::ArchitectureConfig& c, bool causal) {
   return DtfcnOptions(c.num_joints(), c.num_classes())
       .channels(c.channels())
       .kernel_width(c.kernel_width())
       .num_layers(c.num_layers())
-      .dropout(c.dropout());
+      .dropout(c.dropout())
+      .causal(causal);
 }
 
 // The spatial layer first, then the dilated ones; the sum of `after` is the lookahead.
@@ -101,7 +106,7 @@ std::vector<ConvGeometry> DtfcnGeometry(const DtfcnOptions& o) {
   std::vector<ConvGeometry> layers;
   int64_t d = 1;
   for (int64_t l = 0; l <= o.num_layers(); ++l, d *= o.kernel_width()) {
-    const Context ctx = SameContext(o.kernel_width(), d);
+    const Context ctx = o.causal() ? Context{d * (o.kernel_width() - 1), 0} : SameContext(o.kernel_width(), d);
     layers.push_back({o.kernel_width(), d, ctx.before, ctx.after});
   }
   return layers;
@@ -117,8 +122,9 @@ class DtfcnImpl : public torch::nn::Module {
     if (first_symmetric_) spatial.padding({0, first.before});
     spatial_ = register_module("spatial", torch::nn::Conv2d(spatial));
     for (int64_t l = 0; l < o.num_layers(); ++l) {
+      const ConvGeometry& g = geometry_[l + 1];
       temporal_.push_back(register_module(absl::StrCat("temporal", l),
-                                          SameConv1d(o.channels(), o.channels(), w, geometry_[l + 1].dilation)));
+                                          SameConv1d(o.channels(), o.channels(), w, g.dilation, Context{g.before, g.after})));
     }
     classifier_ = register_module("classifier",
                                   torch::nn::Conv1d(torch::nn::Conv1dOptions(o.channels(), o.num_classes(), 1)));
@@ -160,12 +166,13 @@ class DtfcnImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Dtfcn);
 
+template <bool kCausal>
 absl::StatusOr<FrameContext> DtfcnContext(const v1::ArchitectureConfig& c) {
   const int64_t w = c.kernel_width();
   if (w < 2 || w > 5) return absl::InvalidArgumentError(absl::StrCat("dtfcn kernel_width must be 2..5, got ", w));
   if (c.num_layers() < 1 || c.num_layers() > 6) return absl::InvalidArgumentError("dtfcn num_layers must be 1..6");
   FrameContext context;
-  for (const ConvGeometry& g : DtfcnGeometry(DtfcnOptionsOf(c))) {
+  for (const ConvGeometry& g : DtfcnGeometry(DtfcnOptionsOf(c, kCausal))) {
     context.before += g.before;
     context.after += g.after;
   }
@@ -451,15 +458,18 @@ std::unique_ptr<Network> Create(const v1::ArchitectureConfig& c) {
   return std::make_unique<TorchNetwork<Holder>>(c, c);
 }
 
+template <bool kCausal>
 std::unique_ptr<Network> CreateDtfcn(const v1::ArchitectureConfig& c) {
-  return std::make_unique<TorchNetwork<Dtfcn>>(c, DtfcnOptionsOf(c));
+  return std::make_unique<TorchNetwork<Dtfcn>>(c, DtfcnOptionsOf(c, kCausal));
 }
 
 // The registry. The reference network first, then the baselines of the paper's Table 1.
 const std::vector<Architecture>& Registry() {
   static const auto* registry = new std::vector<Architecture>{
       {"dtfcn", "dilated temporal fully-convolutional network (Cheema et al. 2018)", 3, 128, 4, /*streams=*/true,
-       DtfcnContext, DtfcnFlops, CreateDtfcn},
+       DtfcnContext<false>, DtfcnFlops, CreateDtfcn<false>},
+      {"dtfcn_causal", "DTFCN with all context from the past: final labels without lookahead", 3, 128, 4,
+       /*streams=*/true, DtfcnContext<true>, DtfcnFlops, CreateDtfcn<true>},
       {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnFlops, Create<EdTcn>},
       {"wavenet", "causal dilated TCN with gated units (van den Oord et al. 2016)", 2, 64, 8, false, WaveNetContext,
        WaveNetFlops, Create<WaveNet>},

@@ -85,9 +85,9 @@ INSTANTIATE_TEST_SUITE_P(Nets, AllArchitecturesTest, ::testing::ValuesIn(Archite
 
 // Output frame t may depend on input frames up to t + lookahead and no further.
 TEST(ArchitectureTest, LookaheadIsExact) {
-  for (const std::string name : {"dtfcn", "wavenet", "tdnn"}) {
+  for (const std::string name : {"dtfcn", "dtfcn_causal", "wavenet", "tdnn"}) {
     v1::ArchitectureConfig c = Config(name);
-    if (name == "dtfcn") c.set_kernel_width(2);  // lookahead 16, small enough to probe
+    if (name.starts_with("dtfcn")) c.set_kernel_width(2);  // receptive field 32, small enough to probe
     ASSERT_OK(CompleteArchitecture(&c));
     torch::manual_seed(5);
     auto net = Build(c);

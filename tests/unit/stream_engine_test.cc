@@ -226,6 +226,34 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   EXPECT_EQ(final_labels, Stream(*model, m, 11).labels) << "asking for provisional labels changes nothing final";
 }
 
+// The causal DTFCN (zero lookahead): every frame's label is final as soon as
+// its frame has arrived, and the labels equal offline segmentation.
+TEST(StreamEngineTest, CausalDtfcnLabelsAreFinalOnArrival) {
+  const Motion m = Take(600);
+  // At the take's own rate: no resampling, so no frame waits for a neighbour.
+  const ModelBundle bundle =
+      testing::TinyCmuModel({.arch = "dtfcn_causal", .channels = 8, .num_labels = 4, .frame_rate = m.frame_rate});
+  ASSERT_EQ(bundle.card.architecture().lookahead_frames(), 0);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  StreamSession session(*model, m.frame_rate);
+  const int64_t per_frame = int64_t{m.num_joints()} * 3;
+  std::vector<int> labels, all;
+  std::vector<float> conf;
+  for (int64_t t = 0; t < m.num_frames; ++t) {
+    session.Push(std::span<const float>(m.positions.data() + t * per_frame, static_cast<size_t>(per_frame)));
+    StreamSession* s = &session;
+    ASSERT_OK(AdvanceSessions(std::span<StreamSession* const>(&s, 1)));
+    ASSERT_EQ(session.TakeFinal(&labels, &conf), t);
+    ASSERT_EQ(labels.size(), 1u) << "frame " << t << " is final on arrival";
+    all.push_back(labels[0]);
+  }
+  auto offline = OfflineServable(bundle)->Segment(m, false);
+  ASSERT_OK(offline);
+  EXPECT_EQ(all, offline->labels);
+  ExpectEqualsOffline(bundle, *model, m, 5);
+}
+
 // The registry says which architectures stream; the engine runs those and refuses the others by name.
 TEST(StreamEngineTest, StreamsWhatTheRegistrySaysStreams) {
   for (const Architecture& arch : Architectures()) {

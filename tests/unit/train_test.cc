@@ -186,8 +186,10 @@ TEST(TrainTest, CrossValidationPublishesACompleteCard) {
   EXPECT_EQ(metrics->Summary().sequences, 6);
 }
 
+// Every registered architecture besides the reference one (trained above).
 TEST(TrainTest, OtherArchitecturesTrainToo) {
-  for (const char* arch : {"ed_tcn", "wavenet", "tdnn", "lstm"}) {
+  for (const std::string& arch : ArchitectureNames()) {
+    if (arch == kDefaultArchitecture) continue;
     TrainOptions options = Tiny(2);
     options.architecture.set_name(arch);
     options.architecture.set_channels(8);
