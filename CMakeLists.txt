@@ -68,6 +68,12 @@ function(dtfcn_torch_pch target)
     target_precompile_headers(${target} PRIVATE <torch/torch.h>)
   else()
     target_precompile_headers(${target} REUSE_FROM dtfcn_nets)
+    # The header was compiled at the build type's optimisation level; a test's -O1 would not match it.
+    get_target_property(options ${target} COMPILE_OPTIONS)
+    if(options AND DTFCN_TEST_COMPILE_OPTIONS)
+      list(REMOVE_ITEM options ${DTFCN_TEST_COMPILE_OPTIONS})
+      set_target_properties(${target} PROPERTIES COMPILE_OPTIONS "${options}")
+    endif()
   endif()
 endfunction()
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (ASan + UBSan) and runs each for
-# FUZZ_SECONDS (default 60) from the seed corpus (tests/fuzz/corpus/<name>,
+# FUZZ_SECONDS (default 60), as many at once as there are cores, from the seed corpus (tests/fuzz/corpus/<name>,
 # made by make_seeds.py where not hand-written). Exits non-zero on a crash.
 #   tests/fuzz/run.sh [build-dir]
 set -euo pipefail
@@ -15,17 +15,33 @@ cmake --build "$build" --target "${fuzzers[@]/%/_fuzzer}"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-failed=0
-for fuzzer in "${fuzzers[@]}"; do
+
+# One fuzzer for `seconds`; its exit code in $work/$fuzzer.rc.
+run_one() {
+  local fuzzer=$1 rc=0
   mkdir -p "$work/$fuzzer"
-  echo "fuzz: ${fuzzer}_fuzzer for ${seconds}s"
-  dict=()
+  local dict=()
   [[ -f "$src/tests/fuzz/$fuzzer.dict" ]] && dict=(-dict="$src/tests/fuzz/$fuzzer.dict")
-  rc=0
   (cd "$work" && "$build/tests/fuzz/${fuzzer}_fuzzer" -max_total_time="$seconds" -timeout=10 \
      -rss_limit_mb=2048 -max_len=16384 "${dict[@]}" -print_final_stats=1 \
      -artifact_prefix="$work/${fuzzer}-" "$work/$fuzzer" "$src/tests/fuzz/corpus/$fuzzer") \
      >"$work/$fuzzer.log" 2>&1 || rc=$?
+  echo "$rc" >"$work/$fuzzer.rc"
+}
+
+# As many at once as there are cores: each still gets its `seconds` of one core.
+parallel=$(nproc)
+for fuzzer in "${fuzzers[@]}"; do
+  while (($(jobs -rp | wc -l) >= parallel)); do wait -n || true; done
+  echo "fuzz: ${fuzzer}_fuzzer for ${seconds}s"
+  run_one "$fuzzer" &
+done
+wait
+
+failed=0
+for fuzzer in "${fuzzers[@]}"; do
+  rc=$(cat "$work/$fuzzer.rc")
+  echo "fuzz: ${fuzzer}_fuzzer"
   grep -E '^(#[0-9]+[[:space:]]+DONE|stat::(number_of_executed_units|average_exec_per_sec|new_units_added)|INFO: seed)' \
     "$work/$fuzzer.log" || true
   if [[ $rc -ne 0 ]]; then

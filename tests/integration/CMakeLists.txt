@@ -14,12 +14,14 @@ add_test(NAME client_links_no_libtorch
 set_tests_properties(client_links_no_libtorch PROPERTIES LABELS integration TIMEOUT 60)
 
 add_library(dtfcn_server_process server_process.cc)
+target_compile_options(dtfcn_server_process PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
 target_include_directories(dtfcn_server_process PUBLIC ${PROJECT_SOURCE_DIR})
 
 find_package(Torch REQUIRED CONFIG)
 # gtest programs that spawn dtfcn-server.
 function(dtfcn_server_test name)
   add_executable(${name} ${name}.cc)
+  target_compile_options(${name} PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
   target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc
                                         dtfcn_server_process ${TORCH_LIBRARIES} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})

@@ -234,7 +234,9 @@ TEST_F(SegmenterServerTest, NamesClientsMakeUpAddNoMetricSeries) {
     v1::SegmentRequest segment = BvhRequest("01_01.bvh");
     segment.set_model("runner-" + std::to_string(i));
     v1::SegmentResponse response;
-    if (i % 10 == 0) EXPECT_EQ(Segment(segment, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+    if (i % 10 == 0) {
+      EXPECT_EQ(Segment(segment, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+    }
   };
   for (int i = 0; i < 10; ++i) unknown(i);  // the series for unknown names exist from here on
   const std::string before = testing::HttpGet(server_->metrics_port(), "/metrics");

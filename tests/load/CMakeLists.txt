@@ -7,6 +7,7 @@ target_link_libraries(dtfcn_load PUBLIC dtfcn_proto_grpc dtfcn_io)
 
 find_package(Torch REQUIRED CONFIG)
 add_executable(soak soak.cc)
+target_compile_options(soak PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
 target_link_libraries(soak PRIVATE dtfcn_load dtfcn_server_common dtfcn_package dtfcn_test_models dtfcn_server_process absl::flags
                                    absl::flags_parse ${TORCH_LIBRARIES})
 target_compile_definitions(soak PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"

@@ -6,6 +6,7 @@ set(DTFCN_TEST_BVH_DIR "/usr/share/assimp/models/BVH" CACHE PATH
 function(dtfcn_unit_test name)
   add_executable(${name} ${name}.cc)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_compile_options(${name} PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}")
   add_test(NAME ${name} COMMAND ${name})
