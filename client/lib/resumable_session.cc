@@ -26,22 +26,32 @@ class Progress {
     for (int64_t i = from; i < to; ++i) sent_at_[static_cast<size_t>(i)] = now;
   }
 
-  // A response of the stream that started at frame `base` of the take.
+  // A response of the stream that started at frame `base` of the take. The
+  // callbacks run after the lock is released (only the current stream's
+  // reader thread gets here, so they still run one at a time, in order).
   void OnResponse(int64_t base, const v1::StreamSegmentResponse& r) {
-    std::lock_guard lock(mu_);
-    if (r.has_ready() && !have_ready_) {
-      ready_ = r.ready();
-      have_ready_ = true;
-      if (callbacks_.on_ready) callbacks_.on_ready(ready_);
-    } else if (r.has_labels() && r.labels().final()) {
-      for (int i = 0; i < r.labels().labels_size(); ++i) {
-        const int64_t f = base + r.labels().first_frame() + i;
-        if (f < final_frames_) continue;  // resent history: labelled by an earlier stream
-        if (callbacks_.on_final) {
-          callbacks_.on_final(f, r.labels().labels(i), r.labels().confidences(i), sent_at_[static_cast<size_t>(f)]);
-        }
-        ++final_frames_;
+    bool first_ready = false;
+    int64_t first_new = 0, new_frames = 0;  // the label indices of this response not labelled before
+    std::vector<Clock::time_point> sent;
+    {
+      std::lock_guard lock(mu_);
+      if (r.has_ready() && !have_ready_) {
+        ready_ = r.ready();
+        have_ready_ = first_ready = true;
+      } else if (r.has_labels() && r.labels().final()) {
+        const int64_t first = base + r.labels().first_frame();
+        first_new = std::max<int64_t>(final_frames_ - first, 0);  // resent history: labelled by an earlier stream
+        new_frames = std::max<int64_t>(r.labels().labels_size() - first_new, 0);
+        for (int64_t i = 0; i < new_frames; ++i) sent.push_back(sent_at_[static_cast<size_t>(first + first_new + i)]);
+        final_frames_ += new_frames;
       }
+    }
+    if (first_ready && callbacks_.on_ready) callbacks_.on_ready(r.ready());
+    if (!callbacks_.on_final) return;
+    const int64_t first = base + r.labels().first_frame();
+    for (int64_t i = 0; i < new_frames; ++i) {
+      const int k = static_cast<int>(first_new + i);
+      callbacks_.on_final(first + k, r.labels().labels(k), r.labels().confidences(k), sent[static_cast<size_t>(i)]);
     }
   }
 

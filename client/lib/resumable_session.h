@@ -26,7 +26,7 @@ struct ResumableSessionOptions {
   double reconnect_seconds = 30;
 };
 
-// Called on the session's reader thread, one call at a time.
+// Called on the session's reader thread, one call at a time, with no lock held.
 struct ResumableSessionCallbacks {
   // The first stream's StreamReady (model, version, lookahead).
   std::function<void(const v1::StreamReady&)> on_ready;
