@@ -27,14 +27,15 @@ grpc::ServerUnaryReactor* FinishNow(grpc::CallbackServerContext* context, const 
 }  // namespace
 
 SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics,
-                                   SegmenterLimits limits, StreamLimits stream_limits, int stream_threads)
+                                   SegmenterLimits limits, StreamLimits stream_limits,
+                                   StreamSchedulerOptions stream_scheduling)
     : repository_(repository),
       pool_(pool),
       metrics_(metrics),
       limits_(limits),
       stream_limits_(stream_limits),
       slots_(stream_limits.max_sessions, stream_limits.max_sessions_per_host),
-      scheduler_(stream_threads, metrics) {}
+      scheduler_(stream_scheduling, metrics) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
                                          v1::SegmentResponse* response, std::string* model, int64_t* version) {
@@ -108,7 +109,7 @@ grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* Se
     };
     return new Refuse;
   }
-  return new StreamReactor(context, repository_, &scheduler_, metrics_, &slots_, stream_limits_);
+  return StreamReactor::Start(context, repository_, &scheduler_, metrics_, &slots_, stream_limits_);
 }
 
 grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,

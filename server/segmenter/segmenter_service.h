@@ -23,7 +23,7 @@ using SegmenterLimits = MotionLimits;
 class SegmenterService final : public v1::Segmenter::CallbackService {
  public:
   SegmenterService(ModelRepository* repository, WorkPool* pool, ServerMetrics* metrics, SegmenterLimits limits,
-                   StreamLimits stream_limits = {}, int stream_threads = 1);
+                   StreamLimits stream_limits = {}, StreamSchedulerOptions stream_scheduling = {});
 
   grpc::ServerUnaryReactor* Segment(grpc::CallbackServerContext* context, const v1::SegmentRequest* request,
                                     v1::SegmentResponse* response) override;

@@ -40,6 +40,8 @@ ABSL_FLAG(std::string, version_policy, "latest", "latest, latest:N, all or speci
 ABSL_FLAG(int, inference_threads, 2, "threads running forward passes");
 ABSL_FLAG(int, intra_op_threads, 1, "LibTorch threads per forward pass");
 ABSL_FLAG(int, stream_threads, 2, "threads sharing a streaming step when many sessions are live");
+ABSL_FLAG(double, stream_step_ms, 4,
+          "streaming steps start at most this often (ms); input arriving meanwhile is batched into the next one");
 ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
@@ -60,6 +62,7 @@ struct Options {
   TlsFiles tls;
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
   int stream_threads = 2;
+  double stream_step_ms = 4;
   int max_message_mb = 256;
   int max_streams = 2000;
   int max_streams_per_peer = 0;
@@ -91,7 +94,8 @@ absl::Status Run(const Options& o) {
                            StreamLimits{.max_sessions = o.max_streams,
                                         .max_sessions_per_host = o.max_streams_per_peer,
                                         .idle_timeout = absl::Seconds(o.stream_idle_seconds)},
-                           o.stream_threads);
+                           StreamSchedulerOptions{.threads = o.stream_threads,
+                                                  .step_interval = absl::Milliseconds(o.stream_step_ms)});
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -179,6 +183,7 @@ int main(int argc, char** argv) {
   o.inference_threads = absl::GetFlag(FLAGS_inference_threads);
   o.intra_op_threads = absl::GetFlag(FLAGS_intra_op_threads);
   o.stream_threads = absl::GetFlag(FLAGS_stream_threads);
+  o.stream_step_ms = absl::GetFlag(FLAGS_stream_step_ms);
   o.max_queued = absl::GetFlag(FLAGS_max_queued_requests);
   o.max_frames = absl::GetFlag(FLAGS_max_frames);
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);

@@ -19,7 +19,20 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
       slots_(slots),
       host_(PeerHost(context->peer())),
       limits_(limits),
-      last_activity_(absl::Now()) {
+      last_activity_(absl::Now()) {}
+
+StreamReactor* StreamReactor::Start(grpc::CallbackServerContext* context, ModelRepository* repository,
+                                    StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
+                                    StreamLimits limits) {
+  std::shared_ptr<StreamReactor> reactor(
+      new StreamReactor(context, repository, scheduler, metrics, slots, limits));
+  reactor->self_ = reactor;
+  StreamReactor* call = reactor.get();
+  call->Begin();
+  return call;
+}
+
+void StreamReactor::Begin() {
   if (absl::Status slot = slots_->Acquire(host_); !slot.ok()) {
     absl::MutexLock lock(&mu_);
     FinishOnce(ToGrpcStatus(slot));
@@ -33,7 +46,7 @@ StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelReposito
   // Registered from the start, so that a client that never sends a config
   // still times out; the scheduler may call CheckIdle() or Stop() from here
   // on, so everything they read is set above.
-  scheduler_->Add(this);
+  scheduler_->Add(self_);
   registered_ = true;
   absl::MutexLock lock(&mu_);
   if (finished_) return;  // stopped meanwhile
@@ -116,7 +129,8 @@ void StreamReactor::OnReadDone(bool ok) {
       return;
     }
   }
-  // Scheduler calls take its lock, which is held while it calls into us: never under mu_.
+  // Hand-overs to the scheduler, outside mu_ (its queue lock is a leaf, but
+  // there is no need to nest them).
   if (new_session != nullptr) scheduler_->Attach(this, std::move(new_session));
   if (wake) scheduler_->Wake(this);
   absl::MutexLock lock(&mu_);
@@ -192,14 +206,24 @@ void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
 void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
                                   bool final) {
   const v1::ModelCard& card = served_->servable->card();
+  auto append = [&](v1::LabelUpdate* u) {
+    for (size_t i = 0; i < labels.size(); ++i) {
+      u->add_labels(card.label_names(labels[i]));
+      u->add_confidences(confidence[i]);
+    }
+  };
+  // Final labels that directly follow the last update still queued (not the
+  // one being written) join it: a client that reads slower than steps come
+  // gets fewer, larger messages, in the same order.
+  if (final && writes_.size() > 1 && writes_.back().has_labels()) {
+    v1::LabelUpdate* last = writes_.back().mutable_labels();
+    if (last->final() && last->first_frame() + last->labels_size() == first) return append(last);
+  }
   v1::StreamSegmentResponse update;
   v1::LabelUpdate* u = update.mutable_labels();
   u->set_first_frame(first);
   u->set_final(final);
-  for (size_t i = 0; i < labels.size(); ++i) {
-    u->add_labels(card.label_names(labels[i]));
-    u->add_confidences(confidence[i]);
-  }
+  append(u);
   Enqueue(std::move(update));
 }
 
@@ -293,7 +317,8 @@ void StreamReactor::OnCancel() {
 void StreamReactor::OnDone() {
   InGrpcCallback(this);
   if (registered_) scheduler_->Remove(this);
-  delete this;
+  // Deletes this reactor now, or when the scheduler lets go of it.
+  std::shared_ptr<StreamReactor> last = std::move(self_);
 }
 
 }  // namespace dtfcn::server

@@ -36,8 +36,12 @@ struct StreamLimits {
 class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>,
                             public StreamClient {
  public:
-  StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
-                ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
+  // Starts the call. The reactor owns itself until OnDone(); the scheduler
+  // shares that ownership while it knows the session, so a step may finish
+  // with a reactor whose call has ended.
+  static StreamReactor* Start(grpc::CallbackServerContext* context, ModelRepository* repository,
+                              StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
+                              StreamLimits limits);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -51,6 +55,10 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void Stop() override;
 
  private:
+  StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
+                ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
+  // Takes a slot, registers with the scheduler, starts the first read.
+  void Begin();
   absl::Status Configure(const v1::StreamConfig& config);
   absl::Status AcceptFrames(const v1::FrameChunk& chunk);
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -72,11 +80,12 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   const StreamLimits limits_;
   bool counted_ ABSL_GUARDED_BY(mu_) = false;  // holds a slot of *slots_ until FinishOnce
   bool registered_ = false;
+  std::shared_ptr<StreamReactor> self_;  // from Start() to OnDone()
 
   v1::StreamSegmentRequest request_;  // the read in flight
-  // Guards everything below. Lock order: StreamScheduler's lock (held while
-  // it calls FeedInput/AfterStep/CheckIdle/Stop/Fail) before this one,
-  // this one before SessionSlots'; never call the scheduler while holding it.
+  // Guards everything below. Taken by gRPC's callbacks and by the
+  // scheduler's calls (FeedInput/AfterStep/CheckIdle/Stop/Fail); held only
+  // for bookkeeping, never across a step. Before SessionSlots' lock.
   absl::Mutex mu_;
   std::shared_ptr<const ServedVersion> served_ ABSL_GUARDED_BY(mu_);
   StreamInput input_ ABSL_GUARDED_BY(mu_);

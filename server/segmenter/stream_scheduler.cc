@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <map>
 #include <span>
+#include <utility>
 
 #include "absl/time/clock.h"
 
@@ -27,108 +28,155 @@ void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSe
 }
 }  // namespace
 
-StreamScheduler::StreamScheduler(int threads, ServerMetrics* metrics)
-    : threads_(std::max(threads, 1)), metrics_(metrics), thread_([this] { Loop(); }) {}
+StreamScheduler::StreamScheduler(StreamSchedulerOptions options, ServerMetrics* metrics)
+    : threads_(std::max(options.threads, 1)),
+      step_interval_(std::max(options.step_interval, absl::ZeroDuration())),
+      metrics_(metrics),
+      helpers_(threads_ - 1, threads_),
+      thread_([this] { Loop(); }) {}
 
 StreamScheduler::~StreamScheduler() {
   {
-    absl::MutexLock lock(&wake_mu_);
+    absl::MutexLock lock(&queue_mu_);
     exit_ = true;
   }
   thread_.join();
-  // gRPC has run every reactor's OnDone() (and so Remove()) by now; clearing
-  // under the lock lets ThreadSanitizer see that order too.
-  absl::MutexLock lock(&mu_);
-  entries_.clear();
+  // gRPC has run every reactor's OnDone() by now; the clients still here,
+  // and those in commands never applied, are released with the members.
 }
 
-void StreamScheduler::Add(StreamClient* client) {
-  absl::MutexLock lock(&mu_);
-  entries_[client];
+void StreamScheduler::Add(std::shared_ptr<StreamClient> client) {
+  StreamClient* key = client.get();
+  absl::MutexLock lock(&queue_mu_);
+  commands_.push_back({.kind = Command::kAdd, .key = key, .client = std::move(client)});
 }
 
 void StreamScheduler::Attach(StreamClient* client, std::unique_ptr<StreamSession> session) {
-  absl::MutexLock lock(&mu_);
-  if (auto it = entries_.find(client); it != entries_.end()) it->second.session = std::move(session);
+  absl::MutexLock lock(&queue_mu_);
+  commands_.push_back({.kind = Command::kAttach, .key = client, .session = std::move(session)});
 }
 
 void StreamScheduler::Remove(StreamClient* client) {
-  absl::MutexLock lock(&mu_);
-  entries_.erase(client);
+  absl::MutexLock lock(&queue_mu_);
+  commands_.push_back({.kind = Command::kRemove, .key = client});
 }
 
-// The pointer is only a key: a client removed before the step is skipped.
+// Called for every message received: one short append.
 void StreamScheduler::Wake(StreamClient* client) {
-  absl::MutexLock lock(&wake_mu_);
-  woken_.push_back(client);
+  absl::MutexLock lock(&queue_mu_);
+  commands_.push_back({.kind = Command::kWake, .key = client});
 }
 
 void StreamScheduler::StopAll() {
-  absl::MutexLock lock(&wake_mu_);
+  absl::MutexLock lock(&queue_mu_);
   stop_all_ = true;
 }
 
 void StreamScheduler::Loop() {
   absl::Time next_idle_check = absl::Now() + kIdleCheckInterval;
-  auto has_work = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->wake_mu_) {
-    return s->exit_ || s->stop_all_ || !s->woken_.empty();
+  auto has_work = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->queue_mu_) {
+    return s->exit_ || s->stop_all_ || !s->commands_.empty();
   };
+  auto must_stop = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->queue_mu_) {
+    return s->exit_ || s->stop_all_;
+  };
+  std::vector<Command> commands;
   std::vector<StreamClient*> woken;
+  absl::Time next_step = absl::InfinitePast();
   while (true) {
     bool stop_all = false;
-    woken.clear();
     {
-      absl::MutexLock lock(&wake_mu_);
-      wake_mu_.AwaitWithDeadline(absl::Condition(has_work, this), next_idle_check);
+      absl::MutexLock lock(&queue_mu_);
+      // Gather until the step is due; only stopping cuts the wait short.
+      if (absl::Now() < next_step) queue_mu_.AwaitWithDeadline(absl::Condition(must_stop, this), next_step);
+      queue_mu_.AwaitWithDeadline(absl::Condition(has_work, this), next_idle_check);
       if (exit_) return;
       std::swap(stop_all, stop_all_);
-      woken.swap(woken_);
+      commands.swap(commands_);
     }
-    absl::MutexLock lock(&mu_);
+    woken.clear();
+    Apply(commands, &woken);
+    commands.clear();  // releases removed clients (a reactor may be deleted here)
     if (stop_all) {
-      for (auto& [client, entry] : entries_) client->Stop();
+      for (auto& [key, entry] : entries_) entry.client->Stop();
     }
-    if (!woken.empty()) Step(woken);
+    if (!woken.empty()) {
+      next_step = absl::Now() + step_interval_;
+      Step(woken);
+    }
     const absl::Time now = absl::Now();
     if (now >= next_idle_check) {
-      for (auto& [client, entry] : entries_) client->CheckIdle(now);
+      for (auto& [key, entry] : entries_) entry.client->CheckIdle(now);
       next_idle_check = now + kIdleCheckInterval;
+    }
+  }
+}
+
+void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamClient*>* woken) {
+  for (Command& c : commands) {
+    switch (c.kind) {
+      case Command::kAdd:
+        entries_[c.key].client = std::move(c.client);
+        break;
+      case Command::kAttach:
+        if (auto it = entries_.find(c.key); it != entries_.end()) it->second.session = std::move(c.session);
+        break;
+      case Command::kWake:
+        // Once per step, however many wakes; only clients with a session.
+        if (auto it = entries_.find(c.key); it != entries_.end() && it->second.session != nullptr && !it->second.wanted) {
+          it->second.wanted = true;
+          woken->push_back(c.key);
+        }
+        break;
+      case Command::kRemove:
+        if (auto it = entries_.find(c.key); it != entries_.end()) {
+          c.client = std::move(it->second.client);  // released with the command, after the loop
+          entries_.erase(it);
+        }
+        break;
     }
   }
 }
 
 // One batched step per model version over every session that asked.
 void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
-  std::map<const StreamingModel*, std::vector<std::pair<StreamClient*, StreamSession*>>> groups;
-  for (StreamClient* client : woken) {
-    auto it = entries_.find(client);
-    if (it == entries_.end() || it->second.session == nullptr || it->second.wanted) continue;
-    it->second.wanted = true;  // once per step, however many wakes
-    client->FeedInput(*it->second.session);
-    groups[&it->second.session->model()].emplace_back(client, it->second.session.get());
+  std::map<const StreamingModel*, std::pair<std::vector<StreamClient*>, std::vector<StreamSession*>>> groups;
+  for (StreamClient* key : woken) {
+    auto it = entries_.find(key);
+    if (it == entries_.end()) continue;  // removed after its wake
+    it->second.wanted = false;
+    StreamSession& session = *it->second.session;
+    key->FeedInput(session);
+    auto& [clients, sessions] = groups[&session.model()];
+    clients.push_back(key);
+    sessions.push_back(&session);
   }
-  std::vector<StreamClient*> clients;
-  std::vector<StreamSession*> sessions;
   for (auto& [model, group] : groups) {
-    clients.clear();
-    sessions.clear();
-    for (auto [client, session] : group) {
-      clients.push_back(client);
-      sessions.push_back(session);
-      entries_[client].wanted = false;
-    }
-    if (metrics_ != nullptr) metrics_->RecordStreamStep(static_cast<int64_t>(sessions.size()));
-    const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
-    std::vector<std::thread> helpers;
-    const size_t share = (sessions.size() + parts - 1) / parts;
-    for (size_t p = 1; p < parts; ++p) {
-      const size_t from = p * share, n = std::min(share, sessions.size() - from);
-      helpers.emplace_back(AdvanceAndNotify, std::span(clients).subspan(from, n), std::span(sessions).subspan(from, n));
-    }
-    AdvanceAndNotify(std::span(clients).first(std::min(share, clients.size())),
-                     std::span(sessions).first(std::min(share, sessions.size())));
-    for (std::thread& h : helpers) h.join();
+    if (metrics_ != nullptr) metrics_->RecordStreamStep(static_cast<int64_t>(group.second.size()));
+    AdvanceGroup(group.first, group.second);
   }
+}
+
+void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
+  const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
+  const size_t share = (sessions.size() + parts - 1) / parts;
+  for (size_t p = 1; p < parts; ++p) {
+    const size_t from = p * share, n = std::min(share, sessions.size() - from);
+    auto part = [this, clients = clients.subspan(from, n), sessions = sessions.subspan(from, n)] {
+      AdvanceAndNotify(clients, sessions);
+      absl::MutexLock lock(&parts_mu_);
+      --parts_left_;
+    };
+    {
+      absl::MutexLock lock(&parts_mu_);
+      ++parts_left_;
+    }
+    if (!helpers_.TrySchedule(part)) part();  // cannot happen: at most threads_ - 1 parts are queued
+  }
+  AdvanceAndNotify(clients.first(std::min(share, clients.size())), sessions.first(std::min(share, sessions.size())));
+  absl::MutexLock lock(&parts_mu_);
+  parts_mu_.Await(absl::Condition(
+      +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->parts_mu_) { return s->parts_left_ == 0; }, this));
 }
 
 }  // namespace dtfcn::server

@@ -1,13 +1,18 @@
-// Runs the streaming engine for every live session on one thread, batching
-// all sessions of a model version into one AdvanceSessions() step, so that
-// sessions never hold a thread of their own and no gRPC callback blocks.
-// The same thread checks idle sessions a few times a second; large steps
-// are shared with helper threads.
+// Runs the streaming engine for every live session on one owned thread,
+// batching all sessions of a model version into one AdvanceSessions() step,
+// so that sessions never hold a thread of their own and no gRPC callback
+// blocks. The threading rule of the server (ARCHITECTURE.md §6): reactors
+// only hand work over — every public call below appends a command to a queue
+// under a short-held lock and returns — and the scheduler thread alone owns
+// the sessions, so no lock is held across a step. Clients are
+// reference-counted: a reactor that ends mid-step stays alive until the
+// scheduler lets go of it. Large steps are shared with persistent helper
+// threads; the scheduler thread also checks idle sessions a few times a second.
 #ifndef DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 #define DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 
-#include <functional>
 #include <memory>
+#include <span>
 #include <thread>
 #include <vector>
 
@@ -17,12 +22,13 @@
 #include "absl/time/time.h"
 #include "model/stream/stream_engine.h"
 #include "server/common/metrics.h"
+#include "server/common/work_pool.h"
 
 namespace dtfcn::server {
 
 // What a session hands the scheduler: frames to push, whether the stream
 // ended, and a callback that receives the engine session after the step.
-// Every call comes on the scheduler thread.
+// Every call comes from a scheduler thread, never two at once for one client.
 class StreamClient {
  public:
   virtual ~StreamClient() = default;
@@ -38,18 +44,29 @@ class StreamClient {
   virtual void Stop() = 0;
 };
 
+struct StreamSchedulerOptions {
+  // > 1 splits large steps (many sessions of one version) across that many
+  // threads: the scheduler's plus threads - 1 persistent helpers.
+  int threads = 1;
+  // Steps start at most this often; input arriving meanwhile joins the next
+  // one. A step's cost is mostly fixed per layer until it holds a few dozen
+  // sessions, so gathering for a few milliseconds buys most of the engine's
+  // batched throughput for that much label delay. Zero: step on every wake.
+  absl::Duration step_interval = absl::Milliseconds(4);
+};
+
 class StreamScheduler {
  public:
-  // `threads` > 1 splits large steps (many sessions of one version) across
-  // that many threads, each advancing its share of the sessions.
   // `metrics` (may be null) gets the size of every batched step.
-  explicit StreamScheduler(int threads = 1, ServerMetrics* metrics = nullptr);
-  ~StreamScheduler();
+  explicit StreamScheduler(StreamSchedulerOptions options = {}, ServerMetrics* metrics = nullptr);
+  ~StreamScheduler();  // releases every client still registered
 
-  // Registers a client (for idle checks and Stop); `client` must outlive Remove().
-  void Add(StreamClient* client);
+  // Registers a client (for idle checks and Stop); the scheduler keeps a
+  // reference until Remove().
+  void Add(std::shared_ptr<StreamClient> client);
   // Gives a registered client its engine session; steps start with Wake().
   void Attach(StreamClient* client, std::unique_ptr<StreamSession> session);
+  // The client ends: no call reaches it after the scheduler has seen this.
   void Remove(StreamClient* client);
   // Asks for a step of this client's session soon (after new input or Finish).
   void Wake(StreamClient* client);
@@ -57,27 +74,41 @@ class StreamScheduler {
   void StopAll();
 
  private:
+  struct Command {
+    enum Kind { kAdd, kAttach, kWake, kRemove } kind;
+    StreamClient* key;
+    std::shared_ptr<StreamClient> client;   // kAdd
+    std::unique_ptr<StreamSession> session;  // kAttach
+  };
   struct Entry {
+    std::shared_ptr<StreamClient> client;
     std::unique_ptr<StreamSession> session;  // null until Attach()
-    bool wanted = false;
+    bool wanted = false;                     // in the step being gathered
   };
   void Loop();
-  void Step(const std::vector<StreamClient*>& woken) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Applies commands in order; the clients woken, once each, into `woken`.
+  void Apply(std::vector<Command>& commands, std::vector<StreamClient*>* woken);
+  void Step(const std::vector<StreamClient*>& woken);
+  // Advances one model version's sessions, split over the helpers when large.
+  void AdvanceGroup(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions);
+
   const int threads_;
+  const absl::Duration step_interval_;
   ServerMetrics* const metrics_;
+  WorkPool helpers_;  // threads_ - 1 threads
 
-  // Wake() is called for every message received, so it takes only this
-  // short-held lock, never the one held across a step.
-  absl::Mutex wake_mu_;
-  std::vector<StreamClient*> woken_ ABSL_GUARDED_BY(wake_mu_);
-  bool stop_all_ ABSL_GUARDED_BY(wake_mu_) = false;
-  bool exit_ ABSL_GUARDED_BY(wake_mu_) = false;
+  // The only lock callers take; never held while calling a client.
+  absl::Mutex queue_mu_;
+  std::vector<Command> commands_ ABSL_GUARDED_BY(queue_mu_);
+  bool stop_all_ ABSL_GUARDED_BY(queue_mu_) = false;
+  bool exit_ ABSL_GUARDED_BY(queue_mu_) = false;
 
-  // Held across a step, so that Remove() waits for it. Lock order: this
-  // before a client's own lock (StreamReactor::mu_, taken in the client
-  // calls above), which comes before SessionSlots'. Never nested with wake_mu_.
-  absl::Mutex mu_;
-  absl::flat_hash_map<StreamClient*, Entry> entries_ ABSL_GUARDED_BY(mu_);
+  // Parts of a split step still running on helpers.
+  absl::Mutex parts_mu_;
+  size_t parts_left_ ABSL_GUARDED_BY(parts_mu_) = 0;
+
+  // The scheduler thread's own: no lock.
+  absl::flat_hash_map<StreamClient*, Entry> entries_;
   std::thread thread_;
 };
 

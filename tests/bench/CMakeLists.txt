@@ -37,9 +37,11 @@ function(dtfcn_server_bench name)
   set_tests_properties(${name}_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
 endfunction()
 
-dtfcn_server_bench(segment_bench --requests 3)
-dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1)
-target_link_libraries(stream_load_bench PRIVATE dtfcn_load)
+dtfcn_server_bench(segment_bench --requests 3 --ingest_takes 2)
+target_compile_definitions(segment_bench PRIVATE DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>")
+add_dependencies(segment_bench dtfcn)
+dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1 --engine_sessions 4)
+target_link_libraries(stream_load_bench PRIVATE dtfcn_load dtfcn_stream)
 
 # Service overhead of dtfcn-trainer against an in-process cross-validation.
 add_executable(trainer_bench trainer_bench.cc)

@@ -1,16 +1,22 @@
 // Serving overhead of Segment: the same model and take, in process and
 // through a real dtfcn-server on loopback, same run, same thread counts.
 //
-//   build/tests/bench/segment_bench [--requests 200] [--threads 1]
+//   build/tests/bench/segment_bench [--requests 200] [--threads 1] [--ingest_takes 200]
 //
 // Model: DTFCN w=3, C=128, K=10 on the CMU skeleton at 120 Hz; take: the
 // first 1500 frames (31 joints) of 01_01.bvh as packed positions. Prints
 // p50/p99 latency and throughput of (a) Servable::Segment called directly
 // and (b) gRPC Segment against dtfcn-server --inference_threads T
 // --intra_op_threads 1, with T concurrent callers in both, and the ratios.
+//
+// With --ingest_takes N: N BVH files of those 1500 frames, segmented (c) in
+// process — read, parsed, forward kinematics and Servable::Segment on J
+// threads — and (d) by `dtfcn ingest --jobs J` against a dtfcn-server with its
+// default threads, for J = 1, 2, 4: takes per second and the ratio.
 #include <signal.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -25,6 +31,7 @@
 #include "absl/synchronization/notification.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
+#include "model/io/bvh.h"
 #include "model/io/kinematics.h"
 #include "model/nets/networks.h"
 #include "model/package/package.h"
@@ -35,6 +42,7 @@
 
 ABSL_FLAG(int, requests, 200, "requests per caller and path");
 ABSL_FLAG(int, threads, 1, "concurrent callers = server inference threads");
+ABSL_FLAG(int, ingest_takes, 0, "also time ingest of this many BVH takes, in process and through dtfcn ingest");
 
 namespace dtfcn {
 namespace {
@@ -67,6 +75,67 @@ Figures Measure(int threads, int requests, const std::function<void()>& call) {
   std::sort(all.begin(), all.end());
   return {all[all.size() / 2], all[std::min(all.size() - 1, all.size() * 99 / 100)],
           static_cast<double>(all.size()) / seconds};
+}
+
+double SecondsOf(const std::function<void()>& work) {
+  const auto start = Clock::now();
+  work();
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// (c) and (d): takes per second in process and through `dtfcn ingest`.
+int IngestBench(ModelBundle& bundle, const Servable& servable, int takes) {
+  auto clip = ReadBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
+  if (!clip.ok()) return std::fprintf(stderr, "%s\n", clip.status().ToString().c_str()), 1;
+  clip->num_frames = 1500;
+  clip->values.resize(1500 * static_cast<size_t>(clip->skeleton.num_channels));
+  const std::filesystem::path root = std::filesystem::temp_directory_path() / "segment_bench_ingest";
+  std::filesystem::remove_all(root);
+  std::filesystem::create_directories(root / "takes");
+  const std::string text = WriteBvh(*clip);
+  std::vector<std::string> files;
+  for (int i = 0; i < takes; ++i) {
+    files.push_back((root / "takes" / ("take" + std::to_string(1000 + i) + ".bvh")).string());
+    std::FILE* f = std::fopen(files.back().c_str(), "wb");
+    if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size()) return 1;
+    std::fclose(f);
+  }
+  const std::filesystem::path repo = root / "repo";
+  if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
+  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+                                 "--metrics_port", "0", "--repository_poll_seconds", "0"});
+  if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
+  std::printf("\ningest of %d BVH takes (1500 frames, 31 joints each); server with its default threads\n", takes);
+  std::printf("%5s %22s %22s %8s\n", "jobs", "in-process takes/s", "dtfcn ingest takes/s", "ratio");
+  for (int jobs : {1, 2, 4}) {
+    std::atomic<int> next{0};
+    const double local = SecondsOf([&] {
+      std::vector<std::thread> workers;
+      for (int j = 0; j < jobs; ++j) {
+        workers.emplace_back([&] {
+          for (int i = next++; i < takes; i = next++) {
+            auto motion = ReadMotionFromBvhFile(files[i]);
+            if (!motion.ok() || !servable.Segment(*motion, false).ok()) std::abort();
+          }
+        });
+      }
+      for (std::thread& w : workers) w.join();
+    });
+    const std::string out = (root / ("ingest-" + std::to_string(jobs) + ".jsonl")).string();
+    int exit_code = -1;
+    const double remote = SecondsOf([&] {
+      exit_code = testing::WaitProcess(testing::SpawnProcess(
+          {DTFCN_CLI_BINARY, "ingest", (root / "takes").string(), "--out", out, "--jobs", std::to_string(jobs),
+           "--server", server.address(), "--model", "bench"},
+          out + ".log"));
+    });
+    if (exit_code != 0) return std::fprintf(stderr, "dtfcn ingest failed (exit %d), see %s.log\n", exit_code, out.c_str()), 1;
+    std::printf("%5d %22.1f %22.1f %7.2fx\n", jobs, takes / local, takes / remote, local / remote);
+    std::fflush(stdout);
+  }
+  server.Stop(SIGTERM);
+  std::filesystem::remove_all(root);
+  return 0;
 }
 
 int Main() {
@@ -153,6 +222,8 @@ int Main() {
   std::printf("inside the server (its latency histogram, warm-up included): mean %.2f ms\n", server_mean_ms);
   std::printf("overhead: p50 %+.1f %%, p99 %+.1f %%, throughput %+.1f %%\n", 100 * (served.p50_ms / direct.p50_ms - 1),
               100 * (served.p99_ms / direct.p99_ms - 1), 100 * (1 - served.per_second / direct.per_second));
+  std::fflush(stdout);
+  if (const int takes = absl::GetFlag(FLAGS_ingest_takes); takes > 0) return IngestBench(bundle, **servable, takes);
   return 0;
 }
 

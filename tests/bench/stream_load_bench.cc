@@ -1,23 +1,33 @@
-// How many live 120 Hz sessions one dtfcn-server sustains with every final
-// label arriving no later than the model's lookahead plus 50 ms.
+// How many live 120 Hz sessions one dtfcn-server sustains with the p99 final
+// label arriving no later than the model's lookahead plus 50 ms and no
+// session failing, against what its streaming engine alone computes on the
+// same cores in the same run.
 //
-//   build/tests/bench/stream_load_bench [--sessions 250,500,1000,1500,2000]
-//       [--chunk_frames 4] [--seconds 8] [--server_threads 1]
+//   build/tests/bench/stream_load_bench [--sessions 250,500,750,1000,1250,1500]
+//       [--chunk_frames 4] [--seconds 8] [--pin]
 //
-// The real server on loopback, and the load generator in this process on
-// the same two cores (so the figures include the clients' own cost). Every
+// Engine-only capacity: the server's sessions without the server — the same
+// model in this process, every session given one chunk per step, the
+// sessions split over as many threads as the server has cores (two, or one
+// with --pin), sessions at 120 Hz = frames computed per second / 120.
+//
+// End to end: the real server on loopback, and the load generator in this
+// process on the same two cores (so the figures include the clients' own
+// cost), or with --pin the generator on CPU 0 and the server on CPU 1. Every
 // session streams 01_01.bvh in a loop at 120 Hz, `chunk_frames` frames per
 // message, phases spread over a chunk period; all use the gRPC callback API
 // (no thread per session). Delay of frame f's final label = time it arrives
 // - capture time of frame f + L, where L is the lookahead the server
 // announced (StreamReady.lookahead_frames); capture time is the ideal
 // 120 Hz schedule, so time a frame waits for its chunk to fill counts too.
+#include <sched.h>
 #include <signal.h>
 
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <barrier>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -33,15 +43,20 @@
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "model/io/kinematics.h"
+#include "model/nets/networks.h"
 #include "model/package/package.h"
+#include "model/stream/stream_engine.h"
 #include "tests/integration/server_process.h"
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
-ABSL_FLAG(std::string, sessions, "250,500,1000,1500,2000", "session counts to try, in order");
+ABSL_FLAG(std::string, sessions, "250,500,750,1000,1250,1500",
+          "session counts to try, in order (stops after the first that misses the bound)");
 ABSL_FLAG(int, chunk_frames, 4, "frames per message (4 = one message per 33 ms)");
 ABSL_FLAG(double, seconds, 8, "measured seconds per session count (after the lookahead has filled)");
 ABSL_FLAG(int, channels, 8, "gRPC connections the sessions are spread over");
+ABSL_FLAG(bool, pin, false, "load generator on CPU 0, server (and the engine-only run) on CPU 1");
+ABSL_FLAG(int, engine_sessions, 512, "sessions in the engine-only run");
 
 namespace dtfcn {
 namespace {
@@ -99,6 +114,56 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
           (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds)};
 }
 
+void PinTo(int cpu) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("sched_setaffinity");
+}
+
+// Sessions at 120 Hz the streaming engine alone sustains: `sessions`
+// sessions, each pushed `chunk` frames of the take per step, split over
+// `threads` threads that each advance their share (as the server splits a
+// step), timed after the lookahead has filled.
+double EngineCapacity(const ModelBundle& bundle, const Motion& take, int sessions, int threads, int chunk) {
+  std::shared_ptr<const StreamingModel> model = *StreamingModel::Create(bundle);
+  const int64_t per_frame = int64_t{take.num_joints()} * 3;
+  const int warmup = static_cast<int>(2 * model->lookahead_frames() / chunk) + 20;  // input frames: 2 per model frame
+  const int measured = 120;
+  std::barrier start_timing(threads);
+  std::vector<double> seconds(threads);
+  std::vector<std::thread> workers;
+  for (int t = 0; t < threads; ++t) {
+    const int share = sessions / threads + (t < sessions % threads ? 1 : 0);
+    workers.emplace_back([&, t, share] {
+      std::vector<std::unique_ptr<StreamSession>> own;
+      std::vector<StreamSession*> pointers;
+      for (int i = 0; i < share; ++i) {
+        own.push_back(std::make_unique<StreamSession>(model, kRate));
+        pointers.push_back(own.back().get());
+      }
+      std::vector<int> labels;
+      std::vector<float> confidence;
+      for (int step = 0; step < warmup + measured; ++step) {
+        if (step == warmup) start_timing.arrive_and_wait();
+        const Clock::time_point a = Clock::now();
+        for (StreamSession* s : pointers) {
+          for (int i = 0; i < chunk; ++i) {
+            const int64_t f = (int64_t{step} * chunk + i) % take.num_frames;
+            s->Push(std::span<const float>(take.positions.data() + f * per_frame, per_frame));
+          }
+        }
+        if (!AdvanceSessions(pointers).ok()) std::abort();
+        for (StreamSession* s : pointers) s->TakeFinal(&labels, &confidence);
+        if (step >= warmup) seconds[t] += std::chrono::duration<double>(Clock::now() - a).count();
+      }
+    });
+  }
+  for (std::thread& w : workers) w.join();
+  const double slowest = *std::max_element(seconds.begin(), seconds.end());
+  return static_cast<double>(sessions) * chunk * measured / slowest / kRate;
+}
+
 int Main() {
   auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
   if (!motion.ok()) return std::fprintf(stderr, "%s\n", motion.status().ToString().c_str()), 1;
@@ -107,8 +172,24 @@ int Main() {
   // The reference model of stream_bench: DTFCN w=3, C=128, K=10 at 60 Hz.
   ModelBundle bundle = testing::TinyCmuModel({.channels = 128, .num_labels = 10, .frame_rate = 60});
   if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
-  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
-                                 "--metrics_port", "0", "--repository_poll_seconds", "0", "--max_streams", "10000"});
+  const bool pin = absl::GetFlag(FLAGS_pin);
+  const int chunk = absl::GetFlag(FLAGS_chunk_frames);
+  const int server_cores = pin ? 1 : 2;
+
+  // The engine alone first, on the server's cores.
+  if (pin) PinTo(1);
+  SetIntraOpThreads(1);  // as the server runs it
+  const int engine_sessions = absl::GetFlag(FLAGS_engine_sessions);
+  const double engine = EngineCapacity(bundle, *motion, engine_sessions, server_cores, chunk);
+  std::printf("engine only (%d sessions, %d frames per step, %d thread%s%s): %.0f sessions at 120 Hz\n",
+              engine_sessions, chunk, server_cores, server_cores == 1 ? "" : "s", pin ? ", CPU 1" : "", engine);
+  if (pin) PinTo(0);
+
+  std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+                                   "--metrics_port", "0", "--repository_poll_seconds", "0", "--max_streams", "10000",
+                                   "--stream_threads", std::to_string(server_cores)};
+  if (pin) argv.insert(argv.begin(), {"/usr/bin/taskset", "-c", "1"});
+  testing::ServerProcess server(argv);
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
   std::this_thread::sleep_for(std::chrono::seconds(1));
   std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs;
@@ -119,21 +200,27 @@ int Main() {
         grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args)));
   }
   std::printf("StreamSegment load: 120 Hz sessions, %d frames per message, DTFCN w=3 C=128 at 60 Hz, "
-              "lookahead 121 model frames (~2.03 s)\n", absl::GetFlag(FLAGS_chunk_frames));
+              "lookahead 121 model frames (~2.03 s), %s\n", chunk,
+              pin ? "generator on CPU 0, server on CPU 1" : "generator and server on the same cores");
   std::printf("final-label delay beyond the lookahead, ms, from the capture time / from the send time of the frame "
               "that makes the label final\n");
   std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99", "cap max",
-              "send p50", "send p99", "send max", "failed", "server", "send max <= 50 ms");
+              "send p50", "send p99", "send max", "failed", "server", "cap p99 <= 50 ms, none failed");
+  int capacity = 0;
   for (absl::string_view s : absl::StrSplit(absl::GetFlag(FLAGS_sessions), ',')) {
     int n = 0;
     if (!absl::SimpleAtoi(s, &n) || n <= 0) return std::fprintf(stderr, "bad --sessions entry '%s'\n", std::string(s).c_str()), 1;
     const Result r = Run(stubs, *motion, n, server.pid());
-    const bool within = r.failed == 0 && r.labels > 0 && r.from_send.max <= 50;
+    const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
     std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7d %6.2fc  %s\n", n, r.labels, r.from_capture.p50,
                 r.from_capture.p99, r.from_capture.max, r.from_send.p50, r.from_send.p99, r.from_send.max, r.failed,
                 r.server_cores, within ? "yes" : "no");
     std::fflush(stdout);
+    if (!within) break;
+    capacity = std::max(capacity, n);
   }
+  std::printf("capacity: end to end %d sessions (largest tried within the bound), engine only %.0f: %.0f %%\n",
+              capacity, engine, 100 * capacity / engine);
   server.Stop(SIGTERM);
   std::filesystem::remove_all(repo);
   return 0;
