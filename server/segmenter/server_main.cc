@@ -40,7 +40,7 @@ ABSL_FLAG(std::string, version_policy, "latest", "latest, latest:N, all or speci
 ABSL_FLAG(int, inference_threads, 2, "threads running forward passes");
 ABSL_FLAG(int, intra_op_threads, 1, "LibTorch threads per forward pass");
 ABSL_FLAG(int, stream_threads, 2, "threads sharing a streaming step when many sessions are live");
-ABSL_FLAG(double, stream_step_ms, 4,
+ABSL_FLAG(double, stream_step_ms, 1,
           "streaming steps start at most this often (ms); input arriving meanwhile is batched into the next one");
 ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
@@ -62,7 +62,7 @@ struct Options {
   TlsFiles tls;
   int port = 8500, metrics_port = 9090, inference_threads = 2, intra_op_threads = 1, max_queued = 64;
   int stream_threads = 2;
-  double stream_step_ms = 4;
+  double stream_step_ms = 1;
   int max_message_mb = 256;
   int max_streams = 2000;
   int max_streams_per_peer = 0;

@@ -52,7 +52,7 @@ struct StreamSchedulerOptions {
   // one. A step's cost is mostly fixed per layer until it holds a few dozen
   // sessions, so gathering for a few milliseconds buys most of the engine's
   // batched throughput for that much label delay. Zero: step on every wake.
-  absl::Duration step_interval = absl::Milliseconds(4);
+  absl::Duration step_interval = absl::Milliseconds(1);
 };
 
 class StreamScheduler {

@@ -40,8 +40,10 @@
 #include "tests/integration/server_process.h"
 #include "tests/unit/test_models.h"
 
+ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY, "the dtfcn-server to measure (e.g. an older build, for before/after)");
 ABSL_FLAG(int, requests, 200, "requests per caller and path");
 ABSL_FLAG(int, threads, 1, "concurrent callers = server inference threads");
+ABSL_FLAG(int, rounds, 5, "blocks per path, interleaved with the other paths' blocks");
 ABSL_FLAG(int, ingest_takes, 0, "also time ingest of this many BVH takes, in process and through dtfcn ingest");
 
 namespace dtfcn {
@@ -49,13 +51,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct Figures {
-  double p50_ms, p99_ms, per_second;
+// One way of running a Segment call, and what its calls took.
+struct Path {
+  std::string name;
+  std::function<void()> call;
+  std::vector<double> latencies_ms;
+  double seconds = 0;  // wall time of its blocks
+  double p50() const { return latencies_ms[latencies_ms.size() / 2]; }
+  double p99() const { return latencies_ms[std::min(latencies_ms.size() - 1, latencies_ms.size() * 99 / 100)]; }
+  double per_second() const { return static_cast<double>(latencies_ms.size()) / seconds; }
 };
 
-// Runs `call` `requests` times on each of `threads` threads; latencies and throughput.
-Figures Measure(int threads, int requests, const std::function<void()>& call) {
-  for (int i = 0; i < 5; ++i) call();  // warm-up
+// One block: `requests` calls of `path` on each of `threads` threads.
+void RunBlock(int threads, int requests, Path& path) {
   std::vector<std::vector<double>> latencies(threads);
   const auto start = Clock::now();
   std::vector<std::thread> callers;
@@ -63,18 +71,27 @@ Figures Measure(int threads, int requests, const std::function<void()>& call) {
     callers.emplace_back([&, t] {
       for (int i = 0; i < requests; ++i) {
         const auto a = Clock::now();
-        call();
+        path.call();
         latencies[t].push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
       }
     });
   }
   for (std::thread& c : callers) c.join();
-  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  std::vector<double> all;
-  for (const auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
-  std::sort(all.begin(), all.end());
-  return {all[all.size() / 2], all[std::min(all.size() - 1, all.size() * 99 / 100)],
-          static_cast<double>(all.size()) / seconds};
+  path.seconds += std::chrono::duration<double>(Clock::now() - start).count();
+  for (const auto& l : latencies) path.latencies_ms.insert(path.latencies_ms.end(), l.begin(), l.end());
+}
+
+// Blocks of the paths in turn, `rounds` times, the order rotating, so that
+// the machine's drift (frequency, neighbours) falls on every path alike.
+void Measure(int threads, int requests, int rounds, std::vector<Path>& paths) {
+  for (Path& p : paths) {
+    for (int i = 0; i < 5; ++i) p.call();  // warm-up
+  }
+  const int per_block = std::max(1, requests / rounds);
+  for (int r = 0; r < rounds; ++r) {
+    for (size_t i = 0; i < paths.size(); ++i) RunBlock(threads, per_block, paths[(i + r) % paths.size()]);
+  }
+  for (Path& p : paths) std::sort(p.latencies_ms.begin(), p.latencies_ms.end());
 }
 
 double SecondsOf(const std::function<void()>& work) {
@@ -102,7 +119,7 @@ int IngestBench(ModelBundle& bundle, const Servable& servable, int takes) {
   }
   const std::filesystem::path repo = root / "repo";
   if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
-  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+  testing::ServerProcess server({absl::GetFlag(FLAGS_server_binary), "--model_repository", repo.string(), "--port", "0",
                                  "--metrics_port", "0", "--repository_poll_seconds", "0"});
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
   std::printf("\ningest of %d BVH takes (1500 frames, 31 joints each); server with its default threads\n", takes);
@@ -151,33 +168,31 @@ int Main() {
   SetIntraOpThreads(1);
   auto servable = Servable::Create(testing::TinyCmuModel(options));
   if (!servable.ok()) return std::fprintf(stderr, "%s\n", servable.status().ToString().c_str()), 1;
-  const Figures direct = Measure(threads, requests, [&] {
-    if (!(*servable)->Segment(take, false).ok()) std::abort();
-  });
+  std::vector<Path> paths;
+  paths.push_back({.name = "in-process", .call = [&] {
+                     if (!(*servable)->Segment(take, false).ok()) std::abort();
+                   }});
 
   // (a') The same, but each call handed to a WorkPool thread and waited for,
   // as the server does: separates the cost of the hand-off from gRPC's.
-  Figures handed_off;
-  {
-    server::WorkPool pool(threads, 64);
-    handed_off = Measure(threads, requests, [&] {
-      absl::Notification done;
-      if (!pool.TrySchedule([&] {
-            if (!(*servable)->Segment(take, false).ok()) std::abort();
-            done.Notify();
-          })) {
-        std::abort();
-      }
-      done.WaitForNotification();
-    });
-  }
+  server::WorkPool pool(threads, 64);
+  paths.push_back({.name = "in-process, work pool", .call = [&] {
+                     absl::Notification done;
+                     if (!pool.TrySchedule([&] {
+                           if (!(*servable)->Segment(take, false).ok()) std::abort();
+                           done.Notify();
+                         })) {
+                       std::abort();
+                     }
+                     done.WaitForNotification();
+                   }});
 
   // (b) Through dtfcn-server.
   const std::filesystem::path repo = std::filesystem::temp_directory_path() / "segment_bench_repo";
   std::filesystem::remove_all(repo);
   ModelBundle bundle = testing::TinyCmuModel(options);
   if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
-  testing::ServerProcess server({DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
+  testing::ServerProcess server({absl::GetFlag(FLAGS_server_binary), "--model_repository", repo.string(), "--port", "0",
                                  "--metrics_port", "0", "--inference_threads", std::to_string(threads),
                                  "--intra_op_threads", "1", "--repository_poll_seconds", "0"});
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
@@ -193,15 +208,18 @@ int Main() {
     if (stub->Segment(&ctx, request, &response).ok()) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  const Figures served = Measure(threads, requests, [&] {
-    grpc::ClientContext ctx;
-    v1::SegmentResponse response;
-    const grpc::Status s = stub->Segment(&ctx, request, &response);
-    if (!s.ok() || response.frame_labels_size() != 1500) {
-      std::fprintf(stderr, "Segment failed: %s\n", s.error_message().c_str());
-      std::abort();
-    }
-  });
+  paths.push_back({.name = "dtfcn-server (gRPC)", .call = [&] {
+                     grpc::ClientContext ctx;
+                     v1::SegmentResponse response;
+                     const grpc::Status s = stub->Segment(&ctx, request, &response);
+                     if (!s.ok() || response.frame_labels_size() != 1500) {
+                       std::fprintf(stderr, "Segment failed: %s\n", s.error_message().c_str());
+                       std::abort();
+                     }
+                   }});
+  Measure(threads, requests, absl::GetFlag(FLAGS_rounds), paths);
+  const Path& direct = paths[0];
+  const Path& served = paths[2];
   // The server's own view: mean time from the call's arrival to its reply.
   const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
   auto value = [&](const std::string& series) {
@@ -213,15 +231,13 @@ int Main() {
   server.Stop(SIGTERM);
   std::filesystem::remove_all(repo);
 
-  std::printf("Segment, 1500 frames x 31 joints, DTFCN w=3 C=128, %d caller(s) x %d requests\n", threads, requests);
+  std::printf("Segment, 1500 frames x 31 joints, DTFCN w=3 C=128, %d caller(s) x %d requests per path, in %d "
+              "interleaved rounds\n", threads, requests, absl::GetFlag(FLAGS_rounds));
   std::printf("%-22s %9s %9s %10s\n", "path", "p50 ms", "p99 ms", "takes/s");
-  std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process", direct.p50_ms, direct.p99_ms, direct.per_second);
-  std::printf("%-22s %9.2f %9.2f %10.1f\n", "in-process, work pool", handed_off.p50_ms, handed_off.p99_ms,
-              handed_off.per_second);
-  std::printf("%-22s %9.2f %9.2f %10.1f\n", "dtfcn-server (gRPC)", served.p50_ms, served.p99_ms, served.per_second);
+  for (const Path& p : paths) std::printf("%-22s %9.2f %9.2f %10.1f\n", p.name.c_str(), p.p50(), p.p99(), p.per_second());
   std::printf("inside the server (its latency histogram, warm-up included): mean %.2f ms\n", server_mean_ms);
-  std::printf("overhead: p50 %+.1f %%, p99 %+.1f %%, throughput %+.1f %%\n", 100 * (served.p50_ms / direct.p50_ms - 1),
-              100 * (served.p99_ms / direct.p99_ms - 1), 100 * (1 - served.per_second / direct.per_second));
+  std::printf("server / in-process: p50 %.3fx, p99 %.3fx, throughput %.3fx\n", served.p50() / direct.p50(),
+              served.p99() / direct.p99(), served.per_second() / direct.per_second());
   std::fflush(stdout);
   if (const int takes = absl::GetFlag(FLAGS_ingest_takes); takes > 0) return IngestBench(bundle, **servable, takes);
   return 0;

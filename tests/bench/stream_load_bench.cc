@@ -50,6 +50,7 @@
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
+ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY, "the dtfcn-server to measure (e.g. an older build, for before/after)");
 ABSL_FLAG(std::string, sessions, "250,500,750,1000,1250,1500",
           "session counts to try, in order (stops after the first that misses the bound)");
 ABSL_FLAG(int, chunk_frames, 4, "frames per message (4 = one message per 33 ms)");
@@ -185,8 +186,8 @@ int Main() {
               engine_sessions, chunk, server_cores, server_cores == 1 ? "" : "s", pin ? ", CPU 1" : "", engine);
   if (pin) PinTo(0);
 
-  std::vector<std::string> argv = {DTFCN_SERVER_BINARY, "--model_repository", repo.string(), "--port", "0",
-                                   "--metrics_port", "0", "--repository_poll_seconds", "0", "--max_streams", "10000",
+  std::vector<std::string> argv = {absl::GetFlag(FLAGS_server_binary), "--model_repository", repo.string(),
+                                   "--port", "0", "--metrics_port", "0", "--repository_poll_seconds", "0", "--max_streams", "10000",
                                    "--stream_threads", std::to_string(server_cores)};
   if (pin) argv.insert(argv.begin(), {"/usr/bin/taskset", "-c", "1"});
   testing::ServerProcess server(argv);
