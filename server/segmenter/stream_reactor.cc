@@ -1,6 +1,8 @@
 #include "server/segmenter/stream_reactor.h"
 
+#include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "absl/strings/str_cat.h"
 #include "model/util/status_macros.h"
@@ -138,14 +140,21 @@ void StreamReactor::OnReadDone(bool ok) {
 }
 
 void StreamReactor::FeedInput(StreamSession& session) {
-  absl::MutexLock lock(&mu_);
-  if (!pending_.empty()) {
-    session.Push(pending_);
-    pending_.clear();
-    fed_since_ = pending_since_;
-    MaybeReadMore();  // reads may have paused for the engine to catch up
+  bool more = false;
+  {
+    absl::MutexLock lock(&mu_);
+    if (!pending_.empty()) {
+      const size_t per_frame = static_cast<size_t>(input_.model_joints()) * 3;
+      const size_t slice = std::min(pending_.size(), static_cast<size_t>(limits_.max_frames_per_step) * per_frame);
+      session.Push(std::span<const float>(pending_.data(), slice));
+      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(slice));
+      fed_since_ = pending_since_;  // the rest arrived no earlier
+      more = !pending_.empty();
+      MaybeReadMore();  // reads may have paused for the engine to catch up
+    }
+    if (input_done_ && pending_.empty() && !session.finished()) session.Finish();
   }
-  if (input_done_ && !session.finished()) session.Finish();
+  if (more) scheduler_->Wake(this);  // the next slice in the next step
 }
 
 void StreamReactor::AfterStep(StreamSession& session) {
@@ -214,10 +223,15 @@ void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels,
   };
   // Final labels that directly follow the last update still queued (not the
   // one being written) join it: a client that reads slower than steps come
-  // gets fewer, larger messages, in the same order.
+  // gets fewer, larger messages, in the same order. Up to a size, so that
+  // the count of queued messages still bounds what a slow reader makes us hold.
+  constexpr int kMaxLabelsPerUpdate = 256;
   if (final && writes_.size() > 1 && writes_.back().has_labels()) {
     v1::LabelUpdate* last = writes_.back().mutable_labels();
-    if (last->final() && last->first_frame() + last->labels_size() == first) return append(last);
+    if (last->final() && last->first_frame() + last->labels_size() == first &&
+        last->labels_size() + static_cast<int>(labels.size()) <= kMaxLabelsPerUpdate) {
+      return append(last);
+    }
   }
   v1::StreamSegmentResponse update;
   v1::LabelUpdate* u = update.mutable_labels();

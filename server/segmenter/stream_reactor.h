@@ -27,6 +27,10 @@ struct StreamLimits {
   int64_t max_chunk_frames = 1 << 16;
   // Frames received but not yet taken by the engine before reads pause.
   int64_t max_pending_frames = 1024;
+  // Frames one step takes from a session: a session catching up is fed in
+  // slices, so the engine's per-layer buffers (and a step's batch) stay a few
+  // slices big instead of growing with the backlog.
+  int64_t max_frames_per_step = 64;
   // A session with no message read or written for this long ends with DEADLINE_EXCEEDED.
   absl::Duration idle_timeout = absl::Seconds(60);
   // Provisional labels (when asked for) at most this often per session.

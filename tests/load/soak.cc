@@ -109,6 +109,21 @@ int Main() {
   std::printf("soak: %d live 120 Hz sessions, %.0f Segment/s, a new version every %.0f s, for %.0f s "
               "(DTFCN w=3 C=%d K=10 at 60 Hz)\n",
               sessions, absl::GetFlag(FLAGS_segment_per_second), absl::GetFlag(FLAGS_reload_seconds), seconds, channels);
+  v1::SegmentRequest segment_request;  // 01_03 as packed positions
+  segment_request.set_model("soak");
+  segment_request.mutable_motion()->mutable_positions()->Assign(short_take->positions.begin(),
+                                                                short_take->positions.end());
+  for (const std::string& j : short_take->joint_names) segment_request.mutable_motion()->add_joint_names(j);
+  segment_request.mutable_motion()->set_frame_rate(short_take->frame_rate);
+  // With the model loaded and warmed by one Segment call, before any session.
+  for (int i = 0; i < 100; ++i) {
+    grpc::ClientContext ctx;
+    v1::SegmentResponse response;
+    if (stubs[0]->Segment(&ctx, segment_request, &response).ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  const double idle_rss = static_cast<double>(server.ResidentBytes());
+  std::printf("server RSS before any session: %.1f MB\n", idle_rss / 1e6);
 
   const Clock::time_point begin = Clock::now();
   const Clock::time_point end = begin + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
@@ -135,12 +150,6 @@ int Main() {
   // Unary Segment loop, paced.
   std::vector<double> segment_ms;
   std::thread segmenter([&] {
-    v1::SegmentRequest request;
-    request.set_model("soak");
-    const Motion& m = *short_take;
-    request.mutable_motion()->mutable_positions()->Assign(m.positions.begin(), m.positions.end());
-    for (const std::string& j : m.joint_names) request.mutable_motion()->add_joint_names(j);
-    request.mutable_motion()->set_frame_rate(m.frame_rate);
     const double period = 1.0 / absl::GetFlag(FLAGS_segment_per_second);
     for (int64_t i = 0; !stop; ++i) {
       std::this_thread::sleep_until(begin + std::chrono::duration_cast<Clock::duration>(
@@ -149,7 +158,7 @@ int Main() {
       ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
       v1::SegmentResponse response;
       const Clock::time_point t = Clock::now();
-      const grpc::Status s = stubs[0]->Segment(&ctx, request, &response);
+      const grpc::Status s = stubs[0]->Segment(&ctx, segment_request, &response);
       segment_ms.push_back(Since(t) * 1000);
       outcomes.Add("Segment", s);
     }
@@ -237,6 +246,8 @@ int Main() {
   std::printf("versions published: %d\n", published.load());
   std::printf("server RSS: %.1f MB after the %.0f s warm-up, %.1f MB at the end (%+.2f %%), max %.1f MB\n",
               rss_start / 1e6, warmup, rss_end / 1e6, growth, rss_max / 1e6);
+  std::printf("server RSS per live session (after the warm-up, less the RSS before any session): %.1f kB\n",
+              (rss_start - idle_rss) / sessions / 1e3);
   server.Stop(SIGTERM);
   fs::remove_all(repo);
 
