@@ -43,3 +43,4 @@ dtfcn_unit_test(stream_engine_test dtfcn_stream dtfcn_io dtfcn_test_models ${TOR
 dtfcn_torch_pch(stream_engine_test)
 dtfcn_unit_test(repository_test dtfcn_repository dtfcn_io dtfcn_test_models ${TORCH_LIBRARIES})
 dtfcn_torch_pch(repository_test)
+dtfcn_unit_test(stream_scheduler_test dtfcn_segmenter dtfcn_test_models ${TORCH_LIBRARIES})

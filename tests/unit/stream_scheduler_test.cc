@@ -1,0 +1,210 @@
+// StreamScheduler with real engine sessions and test clients (no gRPC): the
+// hand-over rule (callers only queue commands), every woken session stepped
+// once, large steps split over the helpers, and client lifetime — a client
+// removed while its step runs is released only after the step.
+#include "server/segmenter/stream_scheduler.h"
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
+#include "absl/time/clock.h"
+#include "gtest/gtest.h"
+#include "model/stream/stream_engine.h"
+#include "tests/unit/test_models.h"
+
+namespace dtfcn::server {
+namespace {
+
+// What happened to one client, kept beyond its lifetime.
+struct Record {
+  absl::Mutex mu;
+  std::vector<std::string> events ABSL_GUARDED_BY(mu);
+  std::atomic<int> steps{0};
+  std::atomic<int64_t> final_frames{0};
+  absl::Notification destroyed;
+  void Add(const std::string& e) {
+    absl::MutexLock lock(&mu);
+    events.push_back(e);
+  }
+  std::vector<std::string> Events() {
+    absl::MutexLock lock(&mu);
+    return events;
+  }
+  std::thread::id AfterStepThread() {
+    absl::MutexLock lock(&mu);
+    return after_step_thread;
+  }
+  std::thread::id after_step_thread ABSL_GUARDED_BY(mu);
+};
+
+class TestClient : public StreamClient {
+ public:
+  TestClient(std::shared_ptr<Record> record, int frames_per_wake, int joints)
+      : record_(std::move(record)), frame_(static_cast<size_t>(frames_per_wake) * joints * 3, 0.5f) {}
+  ~TestClient() override {
+    record_->Add("destroyed");
+    record_->destroyed.Notify();
+  }
+  void FeedInput(StreamSession& session) override {
+    if (block_feed_ != nullptr) {
+      entered_feed_.Notify();
+      block_feed_->WaitForNotification();
+    }
+    session.Push(frame_);
+  }
+  void AfterStep(StreamSession& session) override {
+    std::vector<int> labels;
+    std::vector<float> confidence;
+    session.TakeFinal(&labels, &confidence);
+    record_->final_frames += static_cast<int64_t>(labels.size());
+    {
+      absl::MutexLock lock(&record_->mu);
+      record_->after_step_thread = std::this_thread::get_id();
+    }
+    record_->Add("after_step");
+    ++record_->steps;
+  }
+  void Fail(const absl::Status& status) override { record_->Add("fail"); }
+  void CheckIdle(absl::Time now) override {}
+  void Stop() override { record_->Add("stop"); }
+
+  // FeedInput waits for `gate` (set before the client is woken).
+  void BlockFeedOn(absl::Notification* gate) { block_feed_ = gate; }
+  absl::Notification entered_feed_;
+
+ private:
+  std::shared_ptr<Record> record_;
+  std::vector<float> frame_;
+  absl::Notification* block_feed_ = nullptr;
+};
+
+class StreamSchedulerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    model_ = new std::shared_ptr<const StreamingModel>(*StreamingModel::Create(testing::TinyCmuModel()));
+  }
+  static std::shared_ptr<const StreamingModel> model() { return *model_; }
+  static int joints() { return (*model_)->num_joints(); }
+
+  // Waits (polling, bounded) until `done` holds.
+  template <typename F>
+  static bool Eventually(F done) {
+    const absl::Time deadline = absl::Now() + absl::Seconds(30);
+    while (!done()) {
+      if (absl::Now() > deadline) return false;
+      absl::SleepFor(absl::Milliseconds(1));
+    }
+    return true;
+  }
+
+  static std::shared_ptr<const StreamingModel>* model_;
+};
+std::shared_ptr<const StreamingModel>* StreamSchedulerTest::model_ = nullptr;
+
+TEST_F(StreamSchedulerTest, EveryWokenSessionIsSteppedAndItsLabelsBecomeFinal) {
+  StreamScheduler scheduler({.threads = 1, .step_interval = absl::ZeroDuration()});
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, /*frames_per_wake=*/8, joints());
+  StreamClient* key = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(key, std::make_unique<StreamSession>(model(), 60.0));
+  // Enough frames to pass the lookahead: some labels must come out final.
+  const int wakes = static_cast<int>(model()->lookahead_frames()) / 8 + 20;
+  for (int i = 0; i < wakes; ++i) {
+    const int before = record->steps.load();
+    scheduler.Wake(key);
+    ASSERT_TRUE(Eventually([&] { return record->steps.load() > before; })) << "wake " << i << " was not stepped";
+  }
+  EXPECT_GT(record->final_frames.load(), 0);
+  scheduler.Remove(key);
+  client.reset();
+  EXPECT_TRUE(Eventually([&] { return record->destroyed.HasBeenNotified(); }));
+}
+
+TEST_F(StreamSchedulerTest, AClientRemovedDuringItsStepIsReleasedOnlyAfterTheStep) {
+  StreamScheduler scheduler({.threads = 1, .step_interval = absl::ZeroDuration()});
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, 2, joints());
+  absl::Notification gate;
+  client->BlockFeedOn(&gate);
+  TestClient* raw = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(raw, std::make_unique<StreamSession>(model(), 60.0));
+  scheduler.Wake(raw);
+  raw->entered_feed_.WaitForNotification();  // the step has begun with this client
+  // As a reactor's OnDone does: tell the scheduler, drop our own reference.
+  scheduler.Remove(raw);
+  client.reset();
+  EXPECT_FALSE(record->destroyed.HasBeenNotified()) << "released while its step was running";
+  gate.Notify();
+  ASSERT_TRUE(Eventually([&] { return record->destroyed.HasBeenNotified(); }));
+  EXPECT_EQ(record->Events(), (std::vector<std::string>{"after_step", "destroyed"}));
+}
+
+TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedOnce) {
+  StreamScheduler scheduler({.threads = 2, .step_interval = absl::ZeroDuration()});
+  // A client whose step blocks holds the scheduler while every other wake queues up.
+  auto blocker_record = std::make_shared<Record>();
+  auto blocker = std::make_shared<TestClient>(blocker_record, 1, joints());
+  absl::Notification gate;
+  blocker->BlockFeedOn(&gate);
+  TestClient* blocker_key = blocker.get();
+  scheduler.Add(std::move(blocker));
+  scheduler.Attach(blocker_key, std::make_unique<StreamSession>(model(), 60.0));
+  scheduler.Wake(blocker_key);
+  blocker_key->entered_feed_.WaitForNotification();
+
+  constexpr int kClients = 200;  // one step, above the split threshold of 2 x 48
+  std::vector<std::shared_ptr<Record>> records;
+  std::vector<StreamClient*> keys;
+  for (int i = 0; i < kClients; ++i) {
+    records.push_back(std::make_shared<Record>());
+    auto client = std::make_shared<TestClient>(records.back(), 4, joints());
+    keys.push_back(client.get());
+    scheduler.Add(std::move(client));  // the scheduler holds the only reference
+    scheduler.Attach(keys.back(), std::make_unique<StreamSession>(model(), 60.0));
+    scheduler.Wake(keys.back());
+    scheduler.Wake(keys.back());  // twice in one step: stepped once
+  }
+  gate.Notify();
+  ASSERT_TRUE(Eventually([&] {
+    for (auto& r : records) {
+      if (r->steps.load() < 1) return false;
+    }
+    return true;
+  }));
+  absl::flat_hash_set<std::thread::id> threads;
+  for (auto& r : records) {
+    EXPECT_EQ(r->steps.load(), 1);
+    threads.insert(r->AfterStepThread());
+  }
+  EXPECT_EQ(threads.size(), 2u) << "the step was not split over the scheduler thread and its helper";
+
+  scheduler.StopAll();
+  ASSERT_TRUE(Eventually([&] {
+    for (auto& r : records) {
+      if (r->Events().back() != "stop") return false;
+    }
+    return true;
+  }));
+  for (StreamClient* key : keys) scheduler.Remove(key);
+  for (auto& r : records) EXPECT_TRUE(Eventually([&] { return r->destroyed.HasBeenNotified(); }));
+}
+
+TEST_F(StreamSchedulerTest, ClientsStillRegisteredAreReleasedWithTheScheduler) {
+  auto record = std::make_shared<Record>();
+  {
+    StreamScheduler scheduler;
+    scheduler.Add(std::make_shared<TestClient>(record, 1, joints()));
+  }
+  EXPECT_TRUE(record->destroyed.HasBeenNotified());
+}
+
+}  // namespace
+}  // namespace dtfcn::server
