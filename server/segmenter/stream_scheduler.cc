@@ -123,7 +123,8 @@ void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamCl
         break;
       case Command::kWake:
         // Once per step, however many wakes; only clients with a session.
-        if (auto it = entries_.find(c.key); it != entries_.end() && it->second.session != nullptr && !it->second.wanted) {
+        if (auto it = entries_.find(c.key);
+            it != entries_.end() && it->second.session != nullptr && !it->second.wanted) {
           it->second.wanted = true;
           woken->push_back(c.key);
         }

@@ -40,7 +40,8 @@
 #include "tests/integration/server_process.h"
 #include "tests/unit/test_models.h"
 
-ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY, "the dtfcn-server to measure (e.g. an older build, for before/after)");
+ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY,
+          "the dtfcn-server to measure (e.g. an older build, for before/after)");
 ABSL_FLAG(int, requests, 200, "requests per caller and path");
 ABSL_FLAG(int, threads, 1, "concurrent callers = server inference threads");
 ABSL_FLAG(int, rounds, 5, "blocks per path, interleaved with the other paths' blocks");

@@ -50,7 +50,8 @@
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
-ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY, "the dtfcn-server to measure (e.g. an older build, for before/after)");
+ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY,
+          "the dtfcn-server to measure (e.g. an older build, for before/after)");
 ABSL_FLAG(std::string, sessions, "250,500,750,1000,1250,1500",
           "session counts to try, in order (stops after the first that misses the bound)");
 ABSL_FLAG(int, chunk_frames, 4, "frames per message (4 = one message per 33 ms)");
@@ -187,8 +188,8 @@ int Main() {
   if (pin) PinTo(0);
 
   std::vector<std::string> argv = {absl::GetFlag(FLAGS_server_binary), "--model_repository", repo.string(),
-                                   "--port", "0", "--metrics_port", "0", "--repository_poll_seconds", "0", "--max_streams", "10000",
-                                   "--stream_threads", std::to_string(server_cores)};
+                                   "--port", "0", "--metrics_port", "0", "--repository_poll_seconds", "0",
+                                   "--max_streams", "10000", "--stream_threads", std::to_string(server_cores)};
   if (pin) argv.insert(argv.begin(), {"/usr/bin/taskset", "-c", "1"});
   testing::ServerProcess server(argv);
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
