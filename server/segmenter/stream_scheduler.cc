@@ -161,6 +161,10 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
 void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
   const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
   const size_t share = (sessions.size() + parts - 1) / parts;
+  {
+    absl::MutexLock lock(&parts_mu_);
+    parts_left_ = parts - 1;
+  }
   for (size_t p = 1; p < parts; ++p) {
     const size_t from = p * share, n = std::min(share, sessions.size() - from);
     auto part = [this, clients = clients.subspan(from, n), sessions = sessions.subspan(from, n)] {
@@ -168,10 +172,6 @@ void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::
       absl::MutexLock lock(&parts_mu_);
       --parts_left_;
     };
-    {
-      absl::MutexLock lock(&parts_mu_);
-      ++parts_left_;
-    }
     if (!helpers_.TrySchedule(part)) part();  // cannot happen: at most threads_ - 1 parts are queued
   }
   AdvanceAndNotify(clients.first(std::min(share, clients.size())), sessions.first(std::min(share, sessions.size())));

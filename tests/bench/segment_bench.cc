@@ -36,6 +36,7 @@
 #include "model/nets/networks.h"
 #include "model/package/package.h"
 #include "model/package/servable.h"
+#include "model/util/file_util.h"
 #include "server/common/work_pool.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/test_models.h"
@@ -114,9 +115,9 @@ int IngestBench(ModelBundle& bundle, const Servable& servable, int takes) {
   std::vector<std::string> files;
   for (int i = 0; i < takes; ++i) {
     files.push_back((root / "takes" / ("take" + std::to_string(1000 + i) + ".bvh")).string());
-    std::FILE* f = std::fopen(files.back().c_str(), "wb");
-    if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size()) return 1;
-    std::fclose(f);
+    if (absl::Status s = WriteFileAtomically(files.back(), text); !s.ok()) {
+      return std::fprintf(stderr, "%s\n", s.ToString().c_str()), 1;
+    }
   }
   const std::filesystem::path repo = root / "repo";
   if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
