@@ -1,6 +1,7 @@
-# Motion data: BVH read/write, forward kinematics, labels, datasets.
+# Motion data: BVH read/write, C3D read (and point-data write), forward kinematics, labels, datasets.
 add_library(dtfcn_io
   bvh.cc
+  c3d.cc
   dataset.cc
   kinematics.cc
   labels.cc

@@ -19,6 +19,10 @@ struct Motion {
   int64_t num_frames = 0;
   // Row-major [T, J, 3]: positions[(t * J + j) * 3 + axis].
   std::vector<float> positions;
+  // Points the recording names but cannot give (e.g. a C3D marker missing
+  // for longer than the gap limit), each "name: why"; they are not among
+  // joint_names, and a mapping that needs one reports the reason.
+  std::vector<std::string> unusable_joints;
 
   int num_joints() const { return static_cast<int>(joint_names.size()); }
   float at(int64_t t, int j, int axis) const {

@@ -11,6 +11,7 @@ function(dtfcn_fuzzer name)
 endfunction()
 
 dtfcn_fuzzer(bvh dtfcn_io)
+dtfcn_fuzzer(c3d dtfcn_io)
 dtfcn_fuzzer(labels dtfcn_io)
 dtfcn_fuzzer(manifest dtfcn_io)
 dtfcn_fuzzer(request dtfcn_io dtfcn_encode)

@@ -10,21 +10,32 @@ seconds=${FUZZ_SECONDS:-60}
 
 cmake -S "$src" -B "$build" -G Ninja -DDTFCN_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=clang++ >/dev/null
-fuzzers=(bvh labels manifest request stream)
+fuzzers=(bvh c3d labels manifest request stream)
 cmake --build "$build" --target "${fuzzers[@]/%/_fuzzer}"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
+# The C3D seeds are heads of the real files beside the checkout, made here, never stored in the repo.
+c3d_dir=${DTFCN_C3D_DIR:-$src/../shared/mocap/c3d}
+mkdir -p "$work/seeds/c3d"
+if [[ -d "$c3d_dir" ]]; then
+  python3 "$src/tests/fuzz/c3d_seeds.py" "$c3d_dir" "$work/seeds/c3d" 40000
+else
+  echo "fuzz: no $c3d_dir; c3d_fuzzer starts from an empty corpus" >&2
+fi
+seeds_of() { if [[ $1 == c3d ]]; then echo "$work/seeds/c3d"; else echo "$src/tests/fuzz/corpus/$1"; fi; }
+
 # One fuzzer for `seconds`; its exit code in $work/$fuzzer.rc.
 run_one() {
-  local fuzzer=$1 rc=0
+  local fuzzer=$1 rc=0 max_len=16384
+  [[ $fuzzer == c3d ]] && max_len=40000  # a real file's header and parameters alone are 14 KB
   mkdir -p "$work/$fuzzer"
   local dict=()
   [[ -f "$src/tests/fuzz/$fuzzer.dict" ]] && dict=(-dict="$src/tests/fuzz/$fuzzer.dict")
   (cd "$work" && "$build/tests/fuzz/${fuzzer}_fuzzer" -max_total_time="$seconds" -timeout=10 \
-     -rss_limit_mb=2048 -max_len=16384 "${dict[@]}" -print_final_stats=1 \
-     -artifact_prefix="$work/${fuzzer}-" "$work/$fuzzer" "$src/tests/fuzz/corpus/$fuzzer") \
+     -rss_limit_mb=2048 -max_len="$max_len" "${dict[@]}" -print_final_stats=1 \
+     -artifact_prefix="$work/${fuzzer}-" "$work/$fuzzer" "$(seeds_of "$fuzzer")") \
      >"$work/$fuzzer.log" 2>&1 || rc=$?
   echo "$rc" >"$work/$fuzzer.rc"
 }

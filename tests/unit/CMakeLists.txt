@@ -3,12 +3,16 @@
 set(DTFCN_TEST_BVH_DIR "/usr/share/assimp/models/BVH" CACHE PATH
     "Folder with the CMU BVH files of Debian's assimp-testmodels")
 
+set(DTFCN_TEST_C3D_DIR "${PROJECT_SOURCE_DIR}/../shared/mocap/c3d" CACHE PATH
+    "Folder with the real C3D files (Qualisys.c3d, Vicon.c3d, Optotrak.c3d)")
+
 function(dtfcn_unit_test name)
   add_executable(${name} ${name}.cc)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_options(${name} PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
-  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}")
+  target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
+                                             DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 300)
 endfunction()
@@ -20,6 +24,7 @@ dtfcn_unit_test(job_store_test dtfcn_job_store)
 dtfcn_unit_test(bvh_reader_test dtfcn_io)
 dtfcn_unit_test(bvh_malformed_test dtfcn_io)
 dtfcn_unit_test(bvh_writer_test dtfcn_io)
+dtfcn_unit_test(c3d_test dtfcn_io)
 dtfcn_unit_test(kinematics_test dtfcn_io)
 dtfcn_unit_test(labels_test dtfcn_io)
 dtfcn_unit_test(dataset_test dtfcn_synth)
