@@ -3,7 +3,9 @@
 #include <map>
 
 #include "absl/strings/str_format.h"
+#include "model/io/c3d.h"
 #include "model/io/dataset.h"
+#include "model/io/motion_file.h"
 #include "model/io/kinematics.h"
 #include "model/util/status_macros.h"
 
@@ -21,9 +23,37 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
   return RunDatasetSummary(options.out_dir, out);
 }
 
-absl::Status RunInspect(const std::vector<std::string>& files, std::ostream& out) {
-  if (files.empty()) return absl::InvalidArgumentError("inspect needs at least one BVH file");
+namespace {
+
+absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostream& out) {
+  ASSIGN_OR_RETURN(const C3dFile c3d, ReadC3dFile(file, {.allow_truncated = allow_truncated}));
+  ASSIGN_OR_RETURN(const Motion motion, C3dToMotion(c3d, file));
+  static constexpr const char* kProcessor[] = {"Intel", "DEC", "MIPS"};
+  out << absl::StreamFormat("%s: C3D (%s, %s storage), %d markers (%d usable), %d frames at %.3f Hz (%.2f s) from "
+                            "frame %d, units %s, %d analog values per frame (skipped)\n",
+                            file, kProcessor[static_cast<int>(c3d.processor) - 84],
+                            c3d.point_scale < 0 ? "float" : "integer", c3d.num_points(), motion.num_joints(),
+                            c3d.num_frames, c3d.point_rate, c3d.num_frames / c3d.point_rate, c3d.first_frame,
+                            c3d.point_units, c3d.analog_values_per_frame);
+  for (const C3dEvent& e : c3d.events) {
+    out << absl::StreamFormat("  event %s%s%s at %.3f s\n", e.context, e.context.empty() ? "" : " ", e.label,
+                              e.time_s);
+  }
+  for (const std::string& why : motion.unusable_joints) out << "  unusable: " << why << "\n";
+  for (const std::string& warning : c3d.warnings) out << "  warning: " << warning << "\n";
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out) {
+  if (files.empty()) return absl::InvalidArgumentError("inspect needs at least one BVH or C3D file");
   for (const std::string& file : files) {
+    ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(file));
+    if (format == MotionFormat::kC3d) {
+      RETURN_IF_ERROR(InspectC3d(file, allow_truncated, out));
+      continue;
+    }
     ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(file));
     ASSIGN_OR_RETURN(Motion motion, ForwardKinematics(clip));
     out << absl::StreamFormat("%s: %d joints, %d channels, %d frames at %.3f Hz (%.2f s)\n", file,

@@ -22,7 +22,8 @@ struct SynthCommandOptions {
 absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out);
 
 // Prints skeleton, frames, rate and warnings of each BVH file.
-absl::Status RunInspect(const std::vector<std::string>& files, std::ostream& out);
+// `allow_truncated`: a C3D with fewer frames than its header promises is read, with a warning.
+absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out);
 
 // Loads and validates a dataset folder and prints its summary.
 absl::Status RunDatasetSummary(const std::string& dir, std::ostream& out);

@@ -14,6 +14,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/io/motion_file.h"
+#include "model/io/motion_proto.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -34,12 +36,12 @@ std::set<std::string> DoneFiles(const std::string& path) {
   return done;
 }
 
-// Every .bvh (any case) under `dir`, sorted.
+// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
 std::vector<std::string> ListTakes(const std::string& dir) {
   std::vector<std::string> files;
   std::error_code ec;
   for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator(); it.increment(ec)) {
-    if (it->is_regular_file(ec) && absl::AsciiStrToLower(it->path().extension().string()) == ".bvh") {
+    if (it->is_regular_file(ec) && IsMotionFile(it->path().string())) {
       files.push_back(it->path().string());
     }
   }
@@ -53,8 +55,7 @@ absl::StatusOr<std::string> SegmentToRecord(const client::SegmenterClient& segme
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
   v1::SegmentRequest request;
   request.set_model(model);
-  request.mutable_motion()->set_bvh(std::move(bytes));
-  request.mutable_motion()->set_name(file);
+  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
   ASSIGN_OR_RETURN(const v1::SegmentResponse response, segmenter.Segment(request));  // retried while UNAVAILABLE
   v1::IngestRecord record;
   record.set_file(file);

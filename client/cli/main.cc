@@ -1,7 +1,7 @@
 // dtfcn: the command-line tool.
 //
 //   dtfcn synth --out DIR [--sequences 70] [--seed 1] [--fps 60] [--template FILE.bvh]
-//   dtfcn inspect FILE.bvh...
+//   dtfcn inspect FILE.bvh|FILE.c3d...
 //   dtfcn dataset DIR
 //   dtfcn segment|stream|ingest|render|models|health ... [--server HOST:PORT]
 //   dtfcn train submit|watch|list|cancel ... [--trainer HOST:PORT]
@@ -60,6 +60,8 @@ ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(double, reconnect_seconds, 30,
           "stream, ingest: how long to keep reconnecting to a server that went away (restart, drain)");
+ABSL_FLAG(bool, allow_truncated, false,
+          "inspect: read the frames a truncated C3D file holds (with a warning) instead of refusing it");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
 ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
@@ -152,7 +154,7 @@ absl::Status Render(const Operands& operands) {
   options.out_path = absl::GetFlag(FLAGS_o).empty() ? absl::GetFlag(FLAGS_out) : absl::GetFlag(FLAGS_o);
   options.labels_path = absl::GetFlag(FLAGS_labels);
   options.model = absl::GetFlag(FLAGS_model);
-  return RunOnOne(operands, "usage: dtfcn render FILE.bvh -o take.png [--labels L] [--model M]", options,
+  return RunOnOne(operands, "usage: dtfcn render FILE.bvh|FILE.c3d -o take.png [--labels L] [--model M]", options,
                   dtfcn::cli::RunRender);
 }
 
@@ -163,11 +165,13 @@ absl::Status Stream(const Operands& operands) {
   options.rate = absl::GetFlag(FLAGS_rate);
   options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
-  return RunOnOne(operands, "usage: dtfcn stream FILE.bvh [--rate HZ] [--server HOST:PORT]", options,
+  return RunOnOne(operands, "usage: dtfcn stream FILE.bvh|FILE.c3d [--rate HZ] [--server HOST:PORT]", options,
                   dtfcn::cli::RunStream);
 }
 
-absl::Status Inspect(const Operands& operands) { return dtfcn::cli::RunInspect(operands, std::cout); }
+absl::Status Inspect(const Operands& operands) {
+  return dtfcn::cli::RunInspect(operands, absl::GetFlag(FLAGS_allow_truncated), std::cout);
+}
 
 absl::Status DatasetSummary(const Operands& operands) {
   if (operands.size() != 1) return absl::InvalidArgumentError("usage: dtfcn dataset DIR");
@@ -223,10 +227,12 @@ const std::vector<Command>& Commands() {
       {"synth", "--out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]",
        "generate a synthetic labelled dataset (BVH + segments + manifest.json)",
        {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh"}, Synth},
-      {"segment", "FILE.bvh... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
+      {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
        "segment recordings through a running dtfcn-server",
        WithConnectFlags({"server", "model", "version", "format", "probabilities"}), Segment},
-      {"inspect", "FILE.bvh...", "print skeleton, frame count and rate of BVH files", {}, Inspect},
+      {"inspect", "FILE.bvh|FILE.c3d... [--allow_truncated]",
+       "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files",
+       {"allow_truncated"}, Inspect},
       {"dataset", "DIR", "validate a dataset folder and print its label statistics", {}, DatasetSummary},
       {"train", "submit|watch JOB|list|cancel JOB [--trainer HOST:PORT] ...",
        "cross-validation jobs on a running dtfcn-trainer: submit --data NAME --model NAME [--arch A] [--folds 7] "
@@ -235,13 +241,13 @@ const std::vector<Command>& Commands() {
                          "bidirectional", "folds", "epochs", "batch_size", "lr", "weight_decay", "seed", "label_noise",
                          "smoothing", "max_grad_norm", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
        Train},
-      {"stream", "FILE.bvh [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
+      {"stream", "FILE.bvh|FILE.c3d [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
        "replay a recording as a live capture session; segments as they close, label delay",
        WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds"}), Stream},
       {"ingest", "DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]",
-       "segment every BVH under DIR into JSON lines; resumable, failures listed at the end",
+       "segment every BVH and C3D file under DIR into JSON lines; resumable, failures listed at the end",
        WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds"}), Ingest},
-      {"render", "FILE.bvh -o take.png [--labels FILE.segments] [--model NAME --server HOST:PORT]",
+      {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server"}), Render},
       {"models", "[NAME] [--server HOST:PORT]", "models and versions, or one model card",

@@ -9,7 +9,8 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
+#include "model/io/motion_proto.h"
 #include "model/io/labels.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -60,8 +61,8 @@ absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const 
   names->assign(card.label_names().begin(), card.label_names().end());
   v1::SegmentRequest request;
   request.set_model(options.model);
-  ASSIGN_OR_RETURN(*request.mutable_motion()->mutable_bvh(), ReadFile(file));
-  request.mutable_motion()->set_name(file);
+  ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
+  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
   std::vector<int> predicted;
   for (const std::string& l : response.frame_labels()) {
@@ -155,7 +156,7 @@ void DrawLegend(cairo_t* cr, const LabelSet& label_set, double top, int width) {
 
 absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
   if (options.out_path.empty()) return absl::InvalidArgumentError("render needs -o FILE.png (or --out)");
-  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFromBvhFile(file));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
   if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
   const int J = motion.num_joints();
   const int64_t T = motion.num_frames;

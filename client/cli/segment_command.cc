@@ -3,7 +3,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/json_util.h"
-#include "model/io/bvh.h"
+#include "model/io/motion_file.h"
+#include "model/io/motion_proto.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -11,7 +12,7 @@ namespace dtfcn::cli {
 
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
                         std::ostream& out) {
-  if (files.empty()) return absl::InvalidArgumentError("usage: dtfcn segment FILE.bvh... [--server HOST:PORT]");
+  if (files.empty()) return absl::InvalidArgumentError("usage: dtfcn segment FILE.bvh|FILE.c3d... [--server HOST:PORT]");
   if (options.format != "table" && options.format != "json" && options.format != "csv") {
     return absl::InvalidArgumentError("--format must be table, json or csv");
   }
@@ -19,15 +20,15 @@ absl::Status RunSegment(const std::vector<std::string>& files, const SegmentComm
   if (options.format == "csv") out << "file,start_frame,end_frame,start_s,end_s,label,confidence\n";
   for (const std::string& file : files) {
     ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
+    ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(file));
     // Rate of the file, to print times; the server parses the file itself.
     double rate = 0;
-    if (auto clip = ParseBvh(bytes, file); clip.ok()) rate = clip->frame_rate();
+    if (auto motion = ParseMotion(bytes, format, file); motion.ok()) rate = motion->frame_rate;
     v1::SegmentRequest request;
     request.set_model(options.model);
     request.set_version(options.version);
     request.set_include_probabilities(options.probabilities);
-    request.mutable_motion()->set_bvh(bytes);
-    request.mutable_motion()->set_name(file);
+    RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
     absl::StatusOr<v1::SegmentResponse> response = segmenter.Segment(request);
     if (!response.ok()) return absl::Status(response.status().code(), absl::StrCat(file, ": ", response.status().message()));
     auto seconds = [&](int64_t frame) { return rate > 0 ? static_cast<double>(frame) / rate : 0.0; };

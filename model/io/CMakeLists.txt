@@ -6,6 +6,7 @@ add_library(dtfcn_io
   kinematics.cc
   labels.cc
   motion.cc
+  motion_file.cc
   motion_proto.cc
 )
 target_link_libraries(dtfcn_io

@@ -391,7 +391,7 @@ class Parser {
         return absl::InvalidArgumentError(absl::StrCat(
             source_, ": truncated: the header promises ", expected_frames_, " frames (", file_.first_frame, "..",
             file_.first_frame + expected_frames_ - 1, ") but the data section holds ", present,
-            present == 0 ? "" : " (read them with the truncated-file option)"));
+            present == 0 ? "" : " (the allow_truncated option, e.g. dtfcn inspect --allow_truncated, reads them)"));
       }
       file_.warnings.push_back(absl::StrCat("truncated: read ", present, " of the ", expected_frames_,
                                             " frames the header promises"));

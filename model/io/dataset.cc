@@ -6,7 +6,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
-#include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
 #include "model/util/file_util.h"
 #include "model/util/sha256.h"
 #include "model/util/status_macros.h"
@@ -100,7 +100,7 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
     seq.motion_path = (fs::path(dir) / entry.motion()).string();
     seq.labels_path = (fs::path(dir) / entry.labels()).string();
     seq.name = fs::path(entry.motion()).stem().string();
-    ASSIGN_OR_RETURN(seq.motion, ReadMotionFromBvhFile(seq.motion_path));
+    ASSIGN_OR_RETURN(seq.motion, ReadMotionFile(seq.motion_path));
     if (absl::Status s = ValidateMotion(seq.motion); !s.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
     }

@@ -1,29 +1,24 @@
 #include "model/io/motion_proto.h"
 
 #include "absl/strings/str_cat.h"
-#include "model/io/bvh.h"
-#include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
 
 absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimits& limits) {
   const std::string name = proto.name().empty() ? "motion" : proto.name();
-  if (!proto.bvh().empty()) {
-    if (!proto.positions().empty() || !proto.joint_names().empty() || proto.frame_rate() != 0) {
-      return absl::InvalidArgumentError("motion: set either bvh or positions/joint_names/frame_rate, not both");
-    }
-    BvhReadOptions options;
+  const bool has_positions = !proto.positions().empty() || !proto.joint_names().empty() || proto.frame_rate() != 0;
+  if (int(has_positions) + int(!proto.bvh().empty()) + int(!proto.c3d().empty()) > 1) {
+    return absl::InvalidArgumentError("motion: set one of bvh, c3d or positions/joint_names/frame_rate");
+  }
+  if (!proto.bvh().empty() || !proto.c3d().empty()) {
+    MotionReadOptions options;
     options.max_frames = limits.max_frames;
     options.max_joints = limits.max_joints;
-    ASSIGN_OR_RETURN(BvhClip clip, ParseBvh(proto.bvh(), name, options));
-    // A skeleton-only file parses; there is nothing to segment in it.
-    if (clip.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(name, ": the BVH has no frame rows"));
-    ASSIGN_OR_RETURN(Motion motion, ForwardKinematics(clip));
-    if (absl::Status s = ValidateMotion(motion); !s.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(name, ": ", s.message()));
-    }
-    return motion;
+    const bool bvh = !proto.bvh().empty();
+    return ParseMotion(bvh ? proto.bvh() : proto.c3d(), bvh ? MotionFormat::kBvh : MotionFormat::kC3d, name,
+                       options);
   }
   Motion motion;
   motion.joint_names.assign(proto.joint_names().begin(), proto.joint_names().end());
@@ -47,6 +42,17 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimi
   motion.positions.assign(proto.positions().begin(), proto.positions().end());
   RETURN_IF_ERROR(ValidateMotion(motion));
   return motion;
+}
+
+absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto) {
+  ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(path));
+  if (format == MotionFormat::kBvh) {
+    proto->set_bvh(std::move(bytes));
+  } else {
+    proto->set_c3d(std::move(bytes));
+  }
+  proto->set_name(path);
+  return absl::OkStatus();
 }
 
 }  // namespace dtfcn

@@ -1,8 +1,9 @@
-// The wire Motion message (packed positions or BVH bytes) as a Motion.
+// The wire Motion message (packed positions, BVH or C3D bytes) as a Motion.
 #ifndef DTFCN_MODEL_IO_MOTION_PROTO_H_
 #define DTFCN_MODEL_IO_MOTION_PROTO_H_
 
 #include <cstdint>
+#include <string>
 
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/motion.pb.h"
@@ -18,8 +19,12 @@ struct MotionLimits {
 
 // Converts a request's Motion to a Motion, enforcing the limits:
 // INVALID_ARGUMENT / RESOURCE_EXHAUSTED naming the field (and, for BVH
-// bytes, the line and column).
+// bytes, the line and column; for C3D, the byte or parameter).
 absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimits& limits);
+
+// Puts a motion file's bytes into the field its extension names (bvh or c3d)
+// and its path into name; INVALID_ARGUMENT for another extension.
+absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto);
 
 }  // namespace dtfcn
 

@@ -1,11 +1,13 @@
-// Data-layer throughput: BVH parsing (MB/s), forward kinematics (frames/s),
-// synthetic take generation and motion-image encoding, on CMU 01_01.bvh.
+// Data-layer throughput: BVH parsing (MB/s) on CMU 01_01.bvh beside C3D
+// parsing (MB/s) on Vicon.c3d, forward kinematics (frames/s), synthetic take
+// generation and motion-image encoding.
 //   build/tests/bench/io_bench
 #include <string>
 
 #include "benchmark/benchmark.h"
 #include "model/encode/encode.h"
 #include "model/io/bvh.h"
+#include "model/io/c3d.h"
 #include "model/io/kinematics.h"
 #include "model/synth/synth.h"
 #include "model/util/file_util.h"
@@ -13,16 +15,18 @@
 namespace dtfcn {
 namespace {
 
+const std::string& ReadOrDie(const std::string& path) {
+  auto read = ReadFile(path);
+  if (!read.ok()) {
+    fprintf(stderr, "%s\n", std::string(read.status().message()).c_str());
+    std::abort();
+  }
+  return *new std::string(*std::move(read));
+}
+
 const std::string& CmuText() {
-  static const std::string* text = [] {
-    auto read = ReadFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
-    if (!read.ok()) {
-      fprintf(stderr, "%s\n", std::string(read.status().message()).c_str());
-      std::abort();
-    }
-    return new std::string(*std::move(read));
-  }();
-  return *text;
+  static const std::string& text = ReadOrDie(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
+  return text;
 }
 
 void BM_ParseBvh(benchmark::State& state) {
@@ -34,6 +38,23 @@ void BM_ParseBvh(benchmark::State& state) {
   state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(text.size()));
 }
 BENCHMARK(BM_ParseBvh)->Unit(benchmark::kMillisecond);
+
+// The whole file: header, parameters, 580 frames of 51 points; its 38 analog
+// channels (two thirds of the bytes) are skipped, and count in the MB/s.
+void BM_ParseC3d(benchmark::State& state) {
+  static const std::string& bytes = ReadOrDie(std::string(DTFCN_TEST_C3D_DIR) + "/Vicon.c3d");
+  for (auto _ : state) {
+    auto file = ParseC3d(bytes, "Vicon.c3d");
+    if (!file.ok()) std::abort();
+    benchmark::DoNotOptimize(file);
+  }
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(bytes.size()));
+  // The bytes actually decoded: X, Y, Z and residual of every point in every frame.
+  state.counters["point_bytes_per_second"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * 580 * 51 * 16, benchmark::Counter::kIsRate,
+                         benchmark::Counter::kIs1024);
+}
+BENCHMARK(BM_ParseC3d)->Unit(benchmark::kMillisecond);
 
 void BM_ForwardKinematics(benchmark::State& state) {
   auto clip = ParseBvh(CmuText(), "01_01.bvh");

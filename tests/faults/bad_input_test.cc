@@ -104,6 +104,16 @@ class BadInputTest : public ::testing::Test {
     r.mutable_motion()->set_name("take.bvh");
     return r;
   }
+  // A real C3D file from ../shared/mocap/c3d as the request's motion.
+  static v1::SegmentRequest C3d(const std::string& file) {
+    v1::SegmentRequest r;
+    r.set_model("walker");
+    auto bytes = ReadFile(std::string(DTFCN_TEST_C3D_DIR) + "/" + file);
+    EXPECT_TRUE(bytes.ok()) << bytes.status();
+    r.mutable_motion()->set_c3d(bytes.ok() ? *bytes : "");
+    r.mutable_motion()->set_name(file);
+    return r;
+  }
   // Sends `messages` on one StreamSegment call and returns how it ended.
   grpc::Status Stream(const std::vector<v1::StreamSegmentRequest>& messages) {
     grpc::ClientContext ctx;
@@ -241,7 +251,19 @@ TEST_F(BadInputTest, Segment) {
          StatusCode::RESOURCE_EXHAUSTED, "motion is 22493 frames at the model's 60 Hz (3000 at 8 Hz)");
   r = Packed(10);
   r.mutable_motion()->set_bvh("HIERARCHY");
-  Expect("Segment: both BVH bytes and positions", Segment(r), StatusCode::INVALID_ARGUMENT, "not both");
+  Expect("Segment: both BVH bytes and positions", Segment(r), StatusCode::INVALID_ARGUMENT, "set one of bvh, c3d");
+  r = C3d("Optotrak.c3d");
+  Expect("Segment: a truncated C3D (Optotrak.c3d)", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "Optotrak.c3d: truncated: the header promises 1149 frames (1..1149) but the data section holds 29");
+  r.mutable_motion()->set_bvh("HIERARCHY");
+  Expect("Segment: both C3D and BVH bytes", Segment(r), StatusCode::INVALID_ARGUMENT, "set one of bvh, c3d");
+  r = C3d("Qualisys.c3d");
+  r.mutable_motion()->mutable_c3d()->resize(600);
+  Expect("Segment: a C3D cut inside its parameter section", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "Qualisys.c3d: byte");
+  r = C3d("Qualisys.c3d");
+  (*r.mutable_motion()->mutable_c3d())[1] = 'x';
+  Expect("Segment: bytes that are not a C3D file", Segment(r), StatusCode::INVALID_ARGUMENT, "not a C3D file");
   Expect("Segment: 8 MB message (server --max_message_mb 4)", Segment(Packed(22000)), StatusCode::RESOURCE_EXHAUSTED,
          "larger than max");
 }
