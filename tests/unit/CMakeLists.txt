@@ -30,6 +30,7 @@ dtfcn_unit_test(labels_test dtfcn_io)
 dtfcn_unit_test(dataset_test dtfcn_synth)
 dtfcn_unit_test(synth_test dtfcn_synth)
 dtfcn_unit_test(encode_test dtfcn_encode dtfcn_synth)
+dtfcn_unit_test(body_test dtfcn_encode dtfcn_synth)
 dtfcn_unit_test(metrics_test dtfcn_eval)
 
 # Tests that use LibTorch directly.

@@ -1,0 +1,194 @@
+// Skeleton maps onto the canonical body: the file format, the built-in maps
+// on real rigs (CMU, Boxing_Toes, Qualisys, the synthetic default), the
+// automatic choice, the errors, and the frame convention (+Y up, leg = 1).
+#include "model/encode/body.h"
+
+#include <cmath>
+
+#include "gtest/gtest.h"
+#include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
+#include "model/synth/synth.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+Motion Read(const std::string& path) {
+  auto motion = ReadMotionFile(path);
+  EXPECT_TRUE(motion.ok()) << motion.status();
+  return motion.ok() ? *std::move(motion) : Motion{};
+}
+std::string Bvh(const std::string& name) { return std::string(DTFCN_TEST_BVH_DIR) + "/" + name; }
+std::string C3d(const std::string& name) { return std::string(DTFCN_TEST_C3D_DIR) + "/" + name; }
+
+int Point(const char* name) {
+  const auto& p = CanonicalPoints();
+  return static_cast<int>(std::find(p.begin(), p.end(), name) - p.begin());
+}
+
+// Upright, leg-length units: the head above the pelvis above the ankles, legs of length ~1.
+void ExpectCanonicalFrame(const Motion& m, int64_t t, const std::string& what) {
+  const float head = m.at(t, Point("head"), 1), pelvis = m.at(t, Point("pelvis"), 1);
+  const float ankle = 0.5f * (m.at(t, Point("left_ankle"), 1) + m.at(t, Point("right_ankle"), 1));
+  EXPECT_GT(head, pelvis) << what;
+  EXPECT_GT(pelvis, ankle) << what;
+  auto d = [&](const char* a, const char* b) {
+    double s = 0;
+    for (int k = 0; k < 3; ++k) s += std::pow(m.at(t, Point(a), k) - m.at(t, Point(b), k), 2);
+    return std::sqrt(s);
+  };
+  const double leg = 0.5 * (d("left_hip", "left_knee") + d("left_knee", "left_ankle") + d("right_hip", "right_knee") +
+                            d("right_knee", "right_ankle"));
+  EXPECT_NEAR(leg, 1.0, 1e-4) << what;
+  // Pelvis to ankle: between half a leg and a leg, whatever the rig's units were.
+  EXPECT_GT(pelvis - ankle, 0.5) << what;
+  EXPECT_LT(pelvis - ankle, 1.2) << what;
+}
+
+TEST(SkeletonMaps, EveryBuiltInMapParsesAndRoundTrips) {
+  ASSERT_GE(BuiltInSkeletonMaps().size(), 7u);
+  for (const SkeletonMap& map : BuiltInSkeletonMaps()) {
+    auto again = ParseSkeletonMap(FormatSkeletonMap(map), "formatted");
+    ASSERT_TRUE(again.ok()) << map.name << ": " << again.status();
+    EXPECT_EQ(again->name, map.name);
+    EXPECT_EQ(again->up, map.up);
+    EXPECT_EQ(again->sources, map.sources);
+  }
+}
+
+TEST(SkeletonMaps, ErrorsNameTheLine) {
+  const std::string full = FormatSkeletonMap(BuiltInSkeletonMaps()[0]);
+  const std::pair<std::string, std::string> cases[] = {
+      {"name x\nthigh = LeftUpLeg\n", "my.map:2: 'thigh' is not a canonical point"},
+      {full + "pelvis = Root\n", "my.map:22: 'pelvis' is already given on line 4"},
+      {"up sideways\n", "my.map:1: up must be x, y, z, -x, -y, -z or auto, not 'sideways'"},
+      {"pelvis = \"Bip01 Pelvis\n", "my.map:1: 'pelvis': a quoted name has no closing"},
+      {"pelvis =\n", "my.map:1: 'pelvis' has no joint or marker names"},
+      {"pelvis Hips\n", "my.map:1: expected 'POINT = NAME...'"},
+      {"pelvis = Hips\n", "my.map: the map does not give left_hip, right_hip"},
+  };
+  for (const auto& [text, message] : cases) {
+    auto map = ParseSkeletonMap(text, "my.map");
+    ASSERT_FALSE(map.ok()) << text;
+    EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(map.status().message().find(message), std::string::npos) << map.status();
+  }
+}
+
+TEST(SkeletonMaps, SpecIsANameOrMapText) {
+  auto by_name = SkeletonMapFromSpec("Qualisys", "request");
+  ASSERT_TRUE(by_name.ok()) << by_name.status();
+  EXPECT_EQ(by_name->name, "qualisys");
+  auto by_text = SkeletonMapFromSpec(FormatSkeletonMap(BuiltInSkeletonMaps()[1]), "request");
+  ASSERT_TRUE(by_text.ok()) << by_text.status();
+  EXPECT_EQ(by_text->sources, BuiltInSkeletonMaps()[1].sources);
+  auto unknown = SkeletonMapFromSpec("kinect", "request");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find("'kinect' is no built-in skeleton map (cmu, boxing, qualisys"),
+            std::string::npos)
+      << unknown.status();
+}
+
+TEST(CanonicalBody, RealRigsPickTheirMapAndComeOutUpright) {
+  const std::pair<std::string, std::string> rigs[] = {
+      {Bvh("01_01.bvh"), "cmu"}, {Bvh("01_03.bvh"), "cmu"}, {Bvh("Boxing_Toes.bvh"), "boxing"},
+      {C3d("Qualisys.c3d"), "qualisys"}};
+  for (const auto& [path, expected] : rigs) {
+    const Motion motion = Read(path);
+    std::string used;
+    auto canonical = MapToCanonicalBody(motion, nullptr, &used);
+    ASSERT_TRUE(canonical.ok()) << path << ": " << canonical.status();
+    EXPECT_EQ(used, expected) << path;
+    EXPECT_EQ(canonical->joint_names, CanonicalPoints());
+    EXPECT_EQ(canonical->num_frames, motion.num_frames);
+    for (int64_t t : {int64_t{0}, motion.num_frames / 2, motion.num_frames - 1}) ExpectCanonicalFrame(*canonical, t, path);
+  }
+}
+
+TEST(CanonicalBody, SyntheticDefaultRigIsCmu) {
+  SynthOptions options;
+  options.num_sequences = 1;
+  options.min_frames = options.max_frames = 120;
+  auto seq = SynthesizeSequence(options, 0);
+  ASSERT_TRUE(seq.ok()) << seq.status();
+  auto motion = ForwardKinematics(seq->clip);
+  ASSERT_TRUE(motion.ok()) << motion.status();
+  std::string used;
+  auto canonical = MapToCanonicalBody(*motion, nullptr, &used);
+  ASSERT_TRUE(canonical.ok()) << canonical.status();
+  EXPECT_EQ(used, "cmu");
+  ExpectCanonicalFrame(*canonical, 0, "synthetic");
+}
+
+// The same take turned to Z-up and in other units maps to the same frames.
+TEST(CanonicalBody, InvariantToUpAxisAndUnits) {
+  const Motion motion = Read(Bvh("01_01.bvh"));
+  Motion turned = motion;
+  for (size_t i = 0; i < turned.positions.size(); i += 3) {
+    const float x = motion.positions[i], y = motion.positions[i + 1], z = motion.positions[i + 2];
+    turned.positions[i] = 25.4f * x, turned.positions[i + 1] = -25.4f * z, turned.positions[i + 2] = 25.4f * y;
+  }
+  SkeletonMap auto_up = BuiltInSkeletonMaps()[0];
+  auto_up.up = 0;  // detected from the head and feet
+  auto a = MapToCanonicalBody(motion, &auto_up);
+  auto b = MapToCanonicalBody(turned, &auto_up);
+  ASSERT_TRUE(a.ok() && b.ok());
+  for (size_t i = 0; i < a->positions.size(); ++i) ASSERT_NEAR(a->positions[i], b->positions[i], 1e-4) << i;
+}
+
+TEST(CanonicalBody, MarkersAreAveraged) {
+  const Motion motion = Read(C3d("Qualisys.c3d"));
+  auto canonical = MapToCanonicalBody(motion, nullptr);
+  ASSERT_TRUE(canonical.ok());
+  // Qualisys is Z-up: canonical Y is the lab's Z, scaled; the knee is the epicondyles' mean.
+  const int fle = motion.FindJoint("L_FLE"), fme = motion.FindJoint("L_FME");
+  const int ias = motion.FindJoint("L_IAS"), ips = motion.FindJoint("L_IPS");
+  const int rias = motion.FindJoint("R_IAS"), rips = motion.FindJoint("R_IPS");
+  const double knee_z = 0.5 * (motion.at(5, fle, 2) + motion.at(5, fme, 2));
+  const double pelvis_z = 0.25 * (motion.at(5, ias, 2) + motion.at(5, ips, 2) + motion.at(5, rias, 2) + motion.at(5, rips, 2));
+  const double ratio = canonical->at(5, Point("left_knee"), 1) / canonical->at(5, Point("pelvis"), 1);
+  EXPECT_NEAR(ratio, knee_z / pelvis_z, 1e-4);
+}
+
+TEST(CanonicalBody, MissingPointsNamedWithClosestNamesAndGaps) {
+  // Vicon.c3d is an upper-body marker set on a subject "Daphnee:": no legs.
+  const Motion vicon = Read(C3d("Vicon.c3d"));
+  auto canonical = MapToCanonicalBody(vicon, nullptr);
+  ASSERT_FALSE(canonical.ok());
+  EXPECT_EQ(canonical.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(canonical.status().message().find("the rig cannot give"), std::string::npos) << canonical.status();
+  EXPECT_NE(canonical.status().message().find("left_knee (needs"), std::string::npos) << canonical.status();
+  // A marker left out for a long gap says so.
+  Motion qualisys = Read(C3d("Qualisys.c3d"));
+  const int fle = qualisys.FindJoint("L_FLE");
+  qualisys.joint_names[fle] = "L_FLE_gone";
+  qualisys.unusable_joints.push_back("L_FLE: missing for 40 frames (0.200 s) from frame 800, longer than the 0.1 s gap limit");
+  auto gap = MapToCanonicalBody(qualisys, nullptr);
+  ASSERT_FALSE(gap.ok());
+  EXPECT_NE(gap.status().message().find("left_knee (needs L_FLE; L_FLE: missing for 40 frames"), std::string::npos)
+      << gap.status();
+  // Without a reason, the nearest name the rig has.
+  qualisys.unusable_joints.clear();
+  auto renamed = MapToCanonicalBody(qualisys, nullptr);
+  ASSERT_FALSE(renamed.ok());
+  EXPECT_NE(renamed.status().message().find("closest: L_FLE_gone"), std::string::npos) << renamed.status();
+}
+
+TEST(CanonicalBody, PrefixedRigsMatch) {
+  Motion mixamo = Read(Bvh("01_01.bvh"));
+  for (std::string& name : mixamo.joint_names) {
+    if (name == "Spine1") name = "Spine2";
+    name = "mixamorig:" + name;
+  }
+  std::string used;
+  ASSERT_TRUE(MapToCanonicalBody(mixamo, nullptr, &used).ok());
+  EXPECT_EQ(used, "mixamo");
+  Motion subject = Read(Bvh("01_01.bvh"));
+  for (std::string& name : subject.joint_names) name = "Actor1:" + name;
+  ASSERT_TRUE(MapToCanonicalBody(subject, nullptr, &used).ok());
+  EXPECT_EQ(used, "cmu");
+}
+
+}  // namespace
+}  // namespace dtfcn
