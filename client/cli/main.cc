@@ -196,6 +196,7 @@ absl::Status Train(const Operands& operands) {
   *options.spec.mutable_training() = dtfcn::TrainingFromFlags();  // threads: the trainer's budget decides
   options.spec.set_dataset(absl::GetFlag(FLAGS_data));
   options.spec.set_model_name(absl::GetFlag(FLAGS_model));
+  options.spec.set_body(dtfcn::BodyFromFlags());
   dtfcn::v1::PublishPolicy::Mode mode;
   if (!dtfcn::v1::PublishPolicy::Mode_Parse(absl::AsciiStrToUpper(absl::GetFlag(FLAGS_publish)), &mode)) {
     return absl::InvalidArgumentError("--publish must be never, always or if_better");
@@ -236,8 +237,8 @@ const std::vector<Command>& Commands() {
       {"dataset", "DIR", "validate a dataset folder and print its label statistics", {}, DatasetSummary},
       {"train", "submit|watch JOB|list|cancel JOB [--trainer HOST:PORT] ...",
        "cross-validation jobs on a running dtfcn-trainer: submit --data NAME --model NAME [--arch A] [--folds 7] "
-       "[--epochs 100] [--publish P] [--watch]; list [--state S]",
-       WithConnectFlags({"trainer", "data", "model", "arch", "channels", "kernel_width", "layers", "dropout",
+       "[--epochs 100] [--body canonical] [--publish P] [--watch]; list [--state S]",
+       WithConnectFlags({"trainer", "data", "model", "arch", "body", "channels", "kernel_width", "layers", "dropout",
                          "bidirectional", "folds", "epochs", "batch_size", "lr", "weight_decay", "seed", "label_noise",
                          "smoothing", "max_grad_norm", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
        Train},

@@ -18,9 +18,14 @@ ABSL_FLAG(double, weight_decay, 0.0, "train: Adam weight decay");
 ABSL_FLAG(uint64_t, seed, 1, "train, synth: random seed (same seed, same weights or data)");
 ABSL_FLAG(double, label_noise, 0.0, "train: fraction of training labels corrupted (0..1)");
 ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss (MS-TCN uses 0.15)");
+ABSL_FLAG(std::string, body, "",
+          "train: \"canonical\" maps every take onto the canonical body first (the model then serves any rig a "
+          "skeleton map covers); empty = the dataset's own joints");
 ABSL_FLAG(double, max_grad_norm, 0.0, "train: clip gradients to this L2 norm (0 = default 1.0, negative = off)");
 
 namespace dtfcn {
+
+std::string BodyFromFlags() { return absl::GetFlag(FLAGS_body); }
 
 v1::ArchitectureConfig ArchitectureFromFlags() {
   v1::ArchitectureConfig a;

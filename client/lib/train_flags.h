@@ -6,6 +6,7 @@
 #define DTFCN_CLIENT_LIB_TRAIN_FLAGS_H_
 
 #include <cstdint>
+#include <string>
 
 #include "absl/flags/declare.h"
 #include "dtfcn/v1/model.pb.h"
@@ -22,6 +23,8 @@ v1::ArchitectureConfig ArchitectureFromFlags();
 // --folds, --epochs, --batch_size, --lr, --weight_decay, --seed,
 // --label_noise, --smoothing, --max_grad_norm (threads are each binary's own).
 v1::TrainingParams TrainingFromFlags();
+// --body: "" (the dataset's own joints) or "canonical".
+std::string BodyFromFlags();
 
 }  // namespace dtfcn
 

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "model/encode/encode.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -399,10 +400,21 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
       else if (!closest.empty()) absl::StrAppend(&part, "; closest: ", absl::StrJoin(closest, ", "));
       parts.push_back(part + ")");
     }
+    // Every point for a near miss; for a rig no map fits, the first few.
+    constexpr size_t kShown = 4;
+    const size_t total = CanonicalPoints().size(), given = total - best_lacking.size();
+    std::string detail = absl::StrJoin(parts.begin(), parts.begin() + std::min(parts.size(), kShown), ", ");
+    if (parts.size() > kShown) absl::StrAppend(&detail, " and ", parts.size() - kShown, " more");
+    if (map == nullptr && given < total / 2) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "no built-in skeleton map fits the rig's ", joint_names.size(), " joint names (the best, '", best->name,
+          "', gives ", given, " of the ", total, " canonical points; it lacks ", detail,
+          "); pass a map of your own (skeleton_map, dtfcn --skeleton_map FILE)"));
+    }
     return absl::InvalidArgumentError(
         absl::StrCat("the rig cannot give ", best_lacking.size(), " canonical point(s) with skeleton map '",
                      best->name, "'", map == nullptr ? " (the built-in map that matches it best)" : "", ": ",
-                     absl::StrJoin(parts, ", ")));
+                     detail));
   }
   mapper.map_name_ = best->name;
   mapper.automatic_ = map == nullptr;
@@ -472,6 +484,20 @@ absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMa
   }
   if (map_used != nullptr) *map_used = mapper.map_name();
   return out;
+}
+
+absl::StatusOr<Motion> MapToModelBody(const Motion& motion, absl::string_view body,
+                                      const std::vector<std::string>& model_joints, const SkeletonMap* map,
+                                      std::string* map_used) {
+  if (body != kCanonicalBody) return MapJoints(motion, model_joints);
+  ASSIGN_OR_RETURN(Motion canonical, MapToCanonicalBody(motion, map, map_used));
+  return MapJoints(canonical, model_joints);
+}
+
+absl::Status CheckBodyName(absl::string_view body) {
+  if (body.empty() || body == kCanonicalBody) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat("body must be empty (the data's own joints) or \"", kCanonicalBody, "\", not \"", body, "\""));
 }
 
 }  // namespace dtfcn

@@ -89,6 +89,16 @@ class BodyMapper {
 absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMap* map,
                                           std::string* map_used = nullptr);
 
+// A take on a model's joints: for a model of the canonical body (`body` ==
+// kCanonicalBody) through a skeleton map, else by exact joint name
+// (MapJoints); `map` and `map_used` only matter for the former.
+absl::StatusOr<Motion> MapToModelBody(const Motion& motion, absl::string_view body,
+                                      const std::vector<std::string>& model_joints, const SkeletonMap* map,
+                                      std::string* map_used = nullptr);
+
+// INVALID_ARGUMENT unless `body` is "" or kCanonicalBody.
+absl::Status CheckBodyName(absl::string_view body);
+
 }  // namespace dtfcn
 
 #endif  // DTFCN_MODEL_ENCODE_BODY_H_

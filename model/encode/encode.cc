@@ -15,7 +15,8 @@ namespace {
 // Left/right hip joint names tried, in order, for the body heading.
 constexpr std::pair<const char*, const char*> kHipPairs[] = {
     {"LeftUpLeg", "RightUpLeg"}, {"LeftHip", "RightHip"},     {"LeftThigh", "RightThigh"},
-    {"LThigh", "RThigh"},        {"LHipJoint", "RHipJoint"}, {"L_Hip", "R_Hip"}};
+    {"LThigh", "RThigh"},        {"LHipJoint", "RHipJoint"}, {"L_Hip", "R_Hip"},
+    {"left_hip", "right_hip"}};  // the canonical body's
 
 double WrapDegrees(double d) {
   while (d > 180) d -= 360;

@@ -51,6 +51,26 @@ double MatchCounts::F1() const {
   return precision + recall > 0 ? 200.0 * precision * recall / (precision + recall) : 0.0;
 }
 
+std::vector<int64_t> BoundaryOffsets(std::span<const int> pred, std::span<const int> truth) {
+  auto boundaries = [](std::span<const int> labels) {
+    std::vector<int64_t> out;
+    for (size_t t = 1; t < labels.size(); ++t) {
+      if (labels[t] != labels[t - 1]) out.push_back(static_cast<int64_t>(t));
+    }
+    return out;
+  };
+  const std::vector<int64_t> p = boundaries(pred);
+  std::vector<int64_t> offsets;
+  for (int64_t b : boundaries(truth)) {
+    int64_t best = -1;
+    for (int64_t q : p) {
+      if (best < 0 || std::abs(q - b) < best) best = std::abs(q - b);
+    }
+    offsets.push_back(best);
+  }
+  return offsets;
+}
+
 MatchCounts OverlapMatches(std::span<const int> pred, std::span<const int> truth, double iou_threshold) {
   const std::vector<LabeledSegment> p = FramesToSegments(pred), t = FramesToSegments(truth);
   std::vector<bool> used(t.size(), false);

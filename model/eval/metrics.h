@@ -22,6 +22,11 @@ double FrameAccuracy(std::span<const int> pred, std::span<const int> truth);
 // Edit score in [0, 100]; two empty sequences score 100.
 double EditScore(std::span<const int> pred, std::span<const int> truth);
 
+// For each boundary of `truth` (a frame whose label differs from the one
+// before), the distance in frames to the nearest boundary of `pred` (of any
+// labels); -1 for each when `pred` has none. Equal lengths.
+std::vector<int64_t> BoundaryOffsets(std::span<const int> pred, std::span<const int> truth);
+
 struct MatchCounts {
   int64_t tp = 0, fp = 0, fn = 0;
   double F1() const;  // in [0, 100]; 0 when there is nothing to match

@@ -3,6 +3,7 @@ add_library(dtfcn_io
   bvh.cc
   c3d.cc
   dataset.cc
+  gait.cc
   kinematics.cc
   labels.cc
   motion.cc

@@ -6,6 +6,8 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/io/c3d.h"
+#include "model/io/gait.h"
 #include "model/io/motion_file.h"
 #include "model/util/file_util.h"
 #include "model/util/sha256.h"
@@ -70,7 +72,17 @@ absl::StatusOr<dtfcn::v1::DatasetManifest> ParseManifest(const std::string& json
     if (absl::Status s = CheckRelativePath(seq.motion(), "motion", i); !s.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.message()));
     }
-    if (absl::Status s = CheckRelativePath(seq.labels(), "labels", i); !s.ok()) {
+    if (!seq.labels_from_events().empty()) {
+      if (seq.labels_from_events() != kGaitStepsRule) {
+        return absl::InvalidArgumentError(absl::StrCat(path, ": sequences[", i, "].labels_from_events is '",
+                                                       seq.labels_from_events(), "'; the known rule is '",
+                                                       kGaitStepsRule, "'"));
+      }
+      if (!seq.labels().empty() || MotionFormatOf(seq.motion()).value_or(MotionFormat::kBvh) != MotionFormat::kC3d) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            path, ": sequences[", i, "]: labels_from_events needs a .c3d motion and no labels file"));
+      }
+    } else if (absl::Status s = CheckRelativePath(seq.labels(), "labels", i); !s.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": ", s.message()));
     }
     if (!seen.insert(seq.motion()).second) {
@@ -79,6 +91,15 @@ absl::StatusOr<dtfcn::v1::DatasetManifest> ParseManifest(const std::string& json
     }
   }
   return manifest;
+}
+
+absl::StatusOr<std::vector<int>> GaitStepLabelsOfFile(const std::string& path, const LabelSet& labels) {
+  const int left = labels.Find("left_step"), right = labels.Find("right_step");
+  if (left < 0 || right < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": the gait_steps rule needs labels left_step and right_step"));
+  }
+  ASSIGN_OR_RETURN(const C3dFile file, ReadC3dFile(path));
+  return GaitStepLabels(file, path, left, right);
 }
 
 absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
@@ -116,8 +137,12 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
           absl::StrCat(seq.motion_path, ": skeleton differs from that of ",
                        dataset.sequences.front().motion_path));
     }
-    ASSIGN_OR_RETURN(seq.labels,
-                     ReadFrameLabelsFile(seq.labels_path, dataset.labels, seq.motion.num_frames));
+    if (entry.labels_from_events().empty()) {
+      ASSIGN_OR_RETURN(seq.labels, ReadFrameLabelsFile(seq.labels_path, dataset.labels, seq.motion.num_frames));
+    } else {
+      seq.labels_path.clear();
+      ASSIGN_OR_RETURN(seq.labels, GaitStepLabelsOfFile(seq.motion_path, dataset.labels));
+    }
     dataset.sequences.push_back(std::move(seq));
   }
   ASSIGN_OR_RETURN(dataset.fingerprint, DatasetFingerprint(dir, manifest));
@@ -139,7 +164,7 @@ absl::StatusOr<std::string> DatasetFingerprint(const std::string& dir,
   RETURN_IF_ERROR(add(kManifestFileName));
   for (const auto& seq : manifest.sequences()) {
     RETURN_IF_ERROR(add(seq.motion()));
-    RETURN_IF_ERROR(add(seq.labels()));
+    if (!seq.labels().empty()) RETURN_IF_ERROR(add(seq.labels()));
   }
   return hash.HexDigest();
 }

@@ -42,6 +42,10 @@ inline constexpr char kManifestFileName[] = "manifest.json";
 // Errors name the file (and line) that is wrong.
 absl::StatusOr<Dataset> LoadDataset(const std::string& dir);
 
+// Labels of a C3D's frames from its heel-strike events (model/io/gait.h) as
+// indices of `labels`' left_step and right_step.
+absl::StatusOr<std::vector<int>> GaitStepLabelsOfFile(const std::string& path, const LabelSet& labels);
+
 // Reads and validates manifest.json only (no recordings).
 absl::StatusOr<dtfcn::v1::DatasetManifest> ReadManifest(const std::string& dir);
 // The same checks on manifest text; `path` names it in errors.

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include "absl/strings/str_cat.h"
+#include "model/encode/body.h"
 #include "model/io/labels.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
@@ -18,12 +19,13 @@ absl::StatusOr<std::unique_ptr<Servable>> Servable::Create(ModelBundle bundle) {
 
 Servable::~Servable() = default;
 
-absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion) const {
+absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const SkeletonMap* map,
+                                             std::string* map_used) const {
   RETURN_IF_ERROR(ValidateMotion(motion));
   if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
   RETURN_IF_ERROR(CheckResampling(motion.frame_rate, bundle_.card.frame_rate()));
   const std::vector<std::string> joints(bundle_.card.joint_names().begin(), bundle_.card.joint_names().end());
-  ASSIGN_OR_RETURN(Motion mapped, MapJoints(motion, joints));
+  ASSIGN_OR_RETURN(Motion mapped, MapToModelBody(motion, bundle_.card.body(), joints, map, map_used));
   return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);
 }
 
@@ -61,11 +63,12 @@ void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::ve
   }
 }
 
-absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities) const {
-  ASSIGN_OR_RETURN(MotionImage image, Encode(motion));
+absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities,
+                                               const SkeletonMap* map) const {
+  FrameOutputs out;
+  ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &out.skeleton_map));
   ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image));
   const int k = num_labels();
-  FrameOutputs out;
   out.model_frames = image.frames;
   // Back to the caller's rate: each input frame takes the nearest model frame.
   std::vector<int> model_index(static_cast<size_t>(image.frames));

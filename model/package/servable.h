@@ -5,6 +5,7 @@
 #define DTFCN_MODEL_PACKAGE_SERVABLE_H_
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -13,6 +14,8 @@
 
 namespace dtfcn {
 
+struct SkeletonMap;
+
 struct FrameOutputs {
   // One per input frame, at the input's rate.
   std::vector<int> labels;
@@ -20,6 +23,7 @@ struct FrameOutputs {
   // [T_input, K] row-major when requested, else empty.
   std::vector<float> probabilities;
   int64_t model_frames = 0;  // frames after resampling to the model's rate
+  std::string skeleton_map;  // the map used, for a model of the canonical body
 };
 
 class Servable {
@@ -34,10 +38,15 @@ class Servable {
   absl::StatusOr<std::vector<float>> Probabilities(const MotionImage& image) const;
 
   // The whole pipeline. INVALID_ARGUMENT for missing joints or bad values.
-  absl::StatusOr<FrameOutputs> Segment(const Motion& motion, bool want_probabilities) const;
+  // `map`: for a model of the canonical body, the skeleton map to use
+  // (nullptr = the built-in map that fits the motion best).
+  absl::StatusOr<FrameOutputs> Segment(const Motion& motion, bool want_probabilities,
+                                       const SkeletonMap* map = nullptr) const;
 
-  // Brings the motion to the model's skeleton and rate and encodes it.
-  absl::StatusOr<MotionImage> Encode(const Motion& motion) const;
+  // Brings the motion to the model's skeleton and rate and encodes it;
+  // `map_used` receives the skeleton map's name (canonical-body models).
+  absl::StatusOr<MotionImage> Encode(const Motion& motion, const SkeletonMap* map = nullptr,
+                                     std::string* map_used = nullptr) const;
 
  private:
   explicit Servable(ModelBundle bundle) : bundle_(std::move(bundle)) {}

@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "model/encode/body.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/random.h"
@@ -140,7 +141,7 @@ Tensor SmoothingLoss(const Tensor& logits, const Tensor& mask) {
 std::string CheckpointSignature(const TrainOptions& options, const Dataset& dataset, int fold) {
   return Sha256Hex(absl::StrCat(options.architecture.SerializeAsString(), "|", options.training.SerializeAsString(),
                                 "|", static_cast<int>(options.noise_kind), "|", static_cast<int>(options.body_frame), "|",
-                                options.frame_rate, "|", dataset.fingerprint, "|", fold))
+                                options.frame_rate, "|", options.body, "|", dataset.fingerprint, "|", fold))
       .substr(0, 15);
 }
 
@@ -271,7 +272,7 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (t.smoothing_weight() < 0 || t.smoothing_weight() > 10) return absl::InvalidArgumentError("training.smoothing_weight must be in [0, 10]");
   if (t.threads() < 1 || t.threads() > 256) return absl::InvalidArgumentError("training.threads must be 1..256");
   if (o->frame_rate < 0 || !std::isfinite(o->frame_rate)) return absl::InvalidArgumentError("frame_rate must be >= 0");
-  return absl::OkStatus();
+  return CheckBodyName(o->body);
 }
 
 std::vector<int> FoldTestSequences(int n, int folds, int fold) {
@@ -458,6 +459,7 @@ void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Netwo
   for (const std::string& name : dataset.labels.names()) card.add_label_names(name);
   for (const std::string& name : dataset.sequences.front().motion.joint_names) card.add_joint_names(name);
   card.set_frame_rate(d.rate);
+  card.set_body(d.options.body);
   StatsToProto(d.stats, card.mutable_normalization());
   *card.mutable_training() = d.options.training;
   card.set_dataset_fingerprint(dataset.fingerprint);
@@ -468,6 +470,28 @@ void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Netwo
   bundle->stats = d.stats;
   net->module()->eval();
   bundle->network = std::move(net);
+}
+
+// The dataset with every take mapped onto the canonical body; errors name the take.
+absl::StatusOr<Dataset> OnCanonicalBody(const Dataset& dataset) {
+  Dataset out;
+  out.name = dataset.name;
+  out.root = dataset.root;
+  out.labels = dataset.labels;
+  out.frame_rate = dataset.frame_rate;
+  out.fingerprint = dataset.fingerprint;
+  for (const LabeledSequence& seq : dataset.sequences) {
+    LabeledSequence mapped;
+    mapped.name = seq.name;
+    mapped.motion_path = seq.motion_path;
+    mapped.labels_path = seq.labels_path;
+    mapped.labels = seq.labels;
+    auto motion = MapToCanonicalBody(seq.motion, nullptr);
+    if (!motion.ok()) return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", motion.status().message()));
+    mapped.motion = *std::move(motion);
+    out.sequences.push_back(std::move(mapped));
+  }
+  return out;
 }
 
 absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const TrainOptions& options, int fold,
@@ -501,6 +525,10 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   // messages; this catches the rest (data preparation, the card), so no
   // exception of model code reaches a service's thread.
   try {
+    if (options.body == kCanonicalBody) {
+      ASSIGN_OR_RETURN(const Dataset canonical, OnCanonicalBody(dataset));
+      return RunFoldOrThrow(canonical, options, fold, progress, bundle);
+    }
     return RunFoldOrThrow(dataset, options, fold, progress, bundle);
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
@@ -573,7 +601,7 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
   std::vector<int> positions;
   for (int i : chosen) {
     LabeledSequence seq = dataset.sequences[i];
-    ASSIGN_OR_RETURN(seq.motion, MapJoints(seq.motion, joints));
+    ASSIGN_OR_RETURN(seq.motion, MapToModelBody(seq.motion, bundle.card.body(), joints, nullptr));
     positions.push_back(static_cast<int>(mapped.sequences.size()));
     mapped.sequences.push_back(std::move(seq));
   }

@@ -41,6 +41,9 @@ struct TrainOptions {
   double frame_rate = 0;
   // Per-fold checkpoints go here when set; a run finds and resumes them.
   std::string checkpoint_dir;
+  // "" = the dataset's own joints; kCanonicalBody = every take mapped onto
+  // the canonical body by the built-in skeleton map that fits it (the card records it).
+  std::string body;
 };
 
 // Fills zero fields with defaults (100 epochs, batch 4, lr 1e-3, 7 folds,

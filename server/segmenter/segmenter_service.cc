@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "model/encode/body.h"
 #include "model/encode/encode.h"
 #include "model/io/labels.h"
 #include "model/util/status_macros.h"
@@ -48,12 +49,18 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   if (context->deadline() < std::chrono::system_clock::now()) {
     return absl::DeadlineExceededError("deadline passed before the forward pass");
   }
-  ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities()));
+  std::optional<SkeletonMap> map;
+  if (!request.skeleton_map().empty()) {
+    ASSIGN_OR_RETURN(map, SkeletonMapFromSpec(request.skeleton_map(), "skeleton_map"));
+  }
+  ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities(),
+                                                               map ? &*map : nullptr));
   const v1::ModelCard& card = served->servable->card();
   response->set_model(served->name);
   response->set_version(served->version);
   response->set_num_frames(motion.num_frames);
   response->set_model_frames(out.model_frames);
+  response->set_skeleton_map(out.skeleton_map);
   for (int label : out.labels) response->add_frame_labels(card.label_names(label));
   for (const ScoredSegment& s : ScoredSegments(out.labels, out.confidence)) {
     v1::Segment* seg = response->add_segments();

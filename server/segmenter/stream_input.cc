@@ -12,7 +12,7 @@ namespace dtfcn::server {
 
 absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
                                                 const std::vector<std::string>& model_joints, double model_rate,
-                                                int64_t max_chunk_frames) {
+                                                int64_t max_chunk_frames, absl::string_view body) {
   if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
     return absl::InvalidArgumentError("config.frame_rate must be a positive number");
   }
@@ -20,12 +20,29 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
     return absl::InvalidArgumentError(absl::StrCat("config.frame_rate: ", s.message()));
   }
   StreamInput input;
+  const std::vector<std::string> config_joints(config.joint_names().begin(), config.joint_names().end());
+  // The names the model's joints are looked up in: the rig's, or the canonical points.
+  const std::vector<std::string>* names = &config_joints;
+  if (body == kCanonicalBody) {
+    std::optional<SkeletonMap> map;
+    if (!config.skeleton_map().empty()) {
+      auto parsed = SkeletonMapFromSpec(config.skeleton_map(), "config.skeleton_map");
+      if (!parsed.ok()) return parsed.status();
+      map = *std::move(parsed);
+    }
+    auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
+    if (!mapper.ok()) return absl::InvalidArgumentError(absl::StrCat("config.joint_names: ", mapper.status().message()));
+    input.skeleton_map_ = mapper->map_name();
+    input.mapper_ = *std::move(mapper);
+    input.canonical_frame_.resize(CanonicalPoints().size() * 3);
+    names = &CanonicalPoints();
+  }
   input.joint_map_.resize(model_joints.size());
   std::vector<std::string> missing;
   for (size_t j = 0; j < model_joints.size(); ++j) {
-    auto it = std::find(config.joint_names().begin(), config.joint_names().end(), model_joints[j]);
-    if (it == config.joint_names().end()) missing.push_back(model_joints[j]);
-    input.joint_map_[j] = static_cast<int>(it - config.joint_names().begin());
+    auto it = std::find(names->begin(), names->end(), model_joints[j]);
+    if (it == names->end()) missing.push_back(model_joints[j]);
+    input.joint_map_[j] = static_cast<int>(it - names->begin());
   }
   if (!missing.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("config.joint_names lacks ", missing.size(),
@@ -60,6 +77,10 @@ absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>
   pending->reserve(pending->size() + static_cast<size_t>(n) * joint_map_.size() * 3);
   for (int64_t f = 0; f < n; ++f) {
     const float* in = chunk.positions().data() + f * per_frame;
+    if (mapper_) {
+      mapper_->MapFrame(in, canonical_frame_.data());
+      in = canonical_frame_.data();
+    }
     for (int j : joint_map_) pending->insert(pending->end(), in + j * 3, in + j * 3 + 3);
   }
   frames_in_ += n;

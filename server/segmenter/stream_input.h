@@ -6,10 +6,13 @@
 #define DTFCN_SERVER_SEGMENTER_STREAM_INPUT_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "model/encode/body.h"
 #include "dtfcn/v1/segmenter.pb.h"
 
 namespace dtfcn::server {
@@ -19,10 +22,12 @@ class StreamInput {
   StreamInput() = default;
   // INVALID_ARGUMENT for a frame rate that is not a positive number or too
   // low to resample to the model's `model_rate` (CheckResampling), or
-  // listing the model joints the config lacks.
+  // listing the model joints the config lacks. For a model of the canonical
+  // body (`body`, ModelCard.body), the config's joints go through a skeleton
+  // map (config.skeleton_map, or the built-in map that fits them best).
   static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
                                             const std::vector<std::string>& model_joints, double model_rate,
-                                            int64_t max_chunk_frames);
+                                            int64_t max_chunk_frames, absl::string_view body = "");
 
   // Checks the chunk and appends its frames, in the model's joint order
   // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a
@@ -33,9 +38,14 @@ class StreamInput {
 
   int64_t frames_in() const { return frames_in_; }
   int model_joints() const { return static_cast<int>(joint_map_.size()); }
+  // The skeleton map in use; empty for a model of its own skeleton.
+  const std::string& skeleton_map() const { return skeleton_map_; }
 
  private:
-  std::vector<int> joint_map_;  // model joint -> input joint
+  std::vector<int> joint_map_;  // model joint -> input joint (or canonical point, with a mapper)
+  std::optional<BodyMapper> mapper_;
+  std::string skeleton_map_;
+  std::vector<float> canonical_frame_;  // scratch: one frame on the canonical body
   int input_joints_ = 0;
   int64_t max_chunk_frames_ = 0;
   int64_t frames_in_ = 0;

@@ -67,7 +67,7 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   }
   const v1::ModelCard& card = (*served)->servable->card();
   ASSIGN_OR_RETURN(input_, StreamInput::Create(config, {card.joint_names().begin(), card.joint_names().end()},
-                                               card.frame_rate(), limits_.max_chunk_frames));
+                                               card.frame_rate(), limits_.max_chunk_frames, card.body()));
   served_ = *served;
   want_provisional_ = config.provisional_labels();
   v1::StreamSegmentResponse ready;
@@ -83,6 +83,7 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   r->set_lookahead_frames(static_cast<int64_t>(std::ceil(static_cast<double>(after) * to_stream_rate)) + 1);
   r->set_history_frames(static_cast<int64_t>(std::ceil(static_cast<double>(before) * to_stream_rate)) + 1);
   r->set_model_frame_rate(card.frame_rate());
+  r->set_skeleton_map(input_.skeleton_map());
   Enqueue(std::move(ready));
   return absl::OkStatus();
 }

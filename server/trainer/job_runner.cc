@@ -20,6 +20,7 @@ TrainOptions OptionsOf(const v1::JobSpec& spec, const JobEnvironment& env) {
   options.training = spec.training();
   options.training.set_threads(env.threads);
   options.checkpoint_dir = env.checkpoint_dir;
+  options.body = spec.body();
   return options;
 }
 
@@ -79,6 +80,7 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   TrainOptions options;
   options.architecture = spec->architecture();
   options.training = spec->training();
+  options.body = spec->body();
   RETURN_IF_ERROR(CompleteTrainOptions(&options));
   // The architecture is checked against a dataset-sized config at run time;
   // here its name and widths are checked with placeholder sizes.

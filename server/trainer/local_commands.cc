@@ -7,11 +7,16 @@
 #include "absl/strings/str_format.h"
 #include "client/lib/train_flags.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/io/dataset.h"
+#include "model/io/motion_file.h"
+#include "model/package/servable.h"
 #include "model/train/train.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
-ABSL_FLAG(std::string, data, "", "train, eval: dataset folder (manifest.json + BVH + labels)");
+ABSL_FLAG(std::string, data, "",
+          "train, eval: dataset folder (manifest.json + BVH/C3D + labels); eval also takes one .c3d file whose "
+          "heel-strike events are the ground truth (gait_steps rule, model/io/gait.h)");
 ABSL_FLAG(std::string, out, "", "train: model folder REPO/NAME to publish the final fit to");
 ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION)");
 ABSL_FLAG(std::string, noise_kind, "flip", "train: label noise kind, flip or jitter");
@@ -33,6 +38,7 @@ absl::StatusOr<TrainOptions> TrainOptionsFromFlags(int threads) {
   t.training.set_final_fit(absl::GetFlag(FLAGS_final_fit) || !absl::GetFlag(FLAGS_out).empty());
   t.frame_rate = absl::GetFlag(FLAGS_train_fps);
   t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
+  t.body = BodyFromFlags();
   const std::string noise = absl::GetFlag(FLAGS_noise_kind), frame = absl::GetFlag(FLAGS_body_frame);
   if (noise != "flip" && noise != "jitter") return absl::InvalidArgumentError("--noise_kind must be flip or jitter");
   if (frame != "body" && frame != "root") return absl::InvalidArgumentError("--body_frame must be body or root");
@@ -96,6 +102,58 @@ absl::Status RunLocalTrain(int threads, int fold, std::ostream& out) {
   return absl::OkStatus();
 }
 
+int64_t CountBoundaries(const std::vector<int>& labels) {
+  int64_t n = 0;
+  for (size_t t = 1; t < labels.size(); ++t) n += labels[t] != labels[t - 1];
+  return n;
+}
+
+// A C3D take scored against its own heel-strike events: frame metrics and
+// how far (ms) each true step boundary is from the nearest predicted one.
+absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& package_dir, const std::string& path,
+                                   std::ostream& out) {
+  ASSIGN_OR_RETURN(const LabelSet labels,
+                   LabelSet::Create({bundle.card.label_names().begin(), bundle.card.label_names().end()}));
+  ASSIGN_OR_RETURN(const std::vector<int> truth, GaitStepLabelsOfFile(path, labels));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(path));
+  ASSIGN_OR_RETURN(std::unique_ptr<Servable> servable, Servable::Create(std::move(bundle)));
+  ASSIGN_OR_RETURN(const FrameOutputs predicted, servable->Segment(motion, false));
+  MetricsAccumulator metrics(labels.size());
+  metrics.Add(predicted.labels, truth);
+  const SplitMetrics s = metrics.Summary();
+  out << absl::StreamFormat("%s on %s (%d frames at %.3f Hz, %.2f s; ground truth: heel strike to heel strike, "
+                            "skeleton map %s)\n",
+                            package_dir, path, motion.num_frames, motion.frame_rate,
+                            motion.num_frames / motion.frame_rate, predicted.skeleton_map.empty() ? "none" : predicted.skeleton_map);
+  out << absl::StreamFormat("frame accuracy %.2f%%  edit %.2f  F1@10 %.2f  F1@25 %.2f  F1@50 %.2f\n", s.frame_accuracy,
+                            s.edit, s.f1[0], s.f1[1], s.f1[2]);
+  const std::vector<int64_t> offsets = BoundaryOffsets(predicted.labels, truth);
+  std::string each;
+  double sum = 0, worst = 0;
+  for (int64_t o : offsets) {
+    const double ms = o < 0 ? -1 : 1000.0 * static_cast<double>(o) / motion.frame_rate;
+    absl::StrAppend(&each, each.empty() ? "" : ", ", o < 0 ? std::string("none") : absl::StrFormat("%.0f", ms));
+    sum += ms;
+    worst = std::max(worst, ms);
+  }
+  if (!offsets.empty() && offsets[0] >= 0) {
+    out << absl::StreamFormat("step boundaries: %d true, %d predicted; error to the nearest predicted: mean %.0f ms, "
+                              "max %.0f ms (each: %s)\n",
+                              offsets.size(), CountBoundaries(predicted.labels), sum / offsets.size(),
+                              worst, each);
+  } else {
+    out << absl::StreamFormat("step boundaries: %d true, none predicted\n", offsets.size());
+  }
+  std::string sequence;
+  for (const ScoredSegment& seg : ScoredSegments(predicted.labels, predicted.confidence)) {
+    absl::StrAppend(&sequence, sequence.empty() ? "" : " ", labels.name(seg.span.label), "@",
+                    absl::StrFormat("%.3f", (motion.num_frames ? seg.span.start : 0) / motion.frame_rate));
+  }
+  out << "predicted: " << sequence << "\n\n";
+  out << FormatConfusion(metrics, labels.names());
+  return absl::OkStatus();
+}
+
 absl::Status RunLocalEval(int threads, std::ostream& out) {
   const std::string package_dir = absl::GetFlag(FLAGS_model), data_dir = absl::GetFlag(FLAGS_data);
   if (package_dir.empty() || data_dir.empty()) {
@@ -103,6 +161,9 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
   }
   SetIntraOpThreads(threads);
   ASSIGN_OR_RETURN(ModelBundle bundle, LoadPackage(package_dir));
+  if (MotionFormatOf(data_dir).value_or(MotionFormat::kBvh) == MotionFormat::kC3d) {
+    return EvalAgainstGaitEvents(std::move(bundle), package_dir, data_dir, out);
+  }
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
   ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
   const SplitMetrics s = metrics.Summary();

@@ -157,8 +157,11 @@ TEST(CanonicalBody, MissingPointsNamedWithClosestNamesAndGaps) {
   auto canonical = MapToCanonicalBody(vicon, nullptr);
   ASSERT_FALSE(canonical.ok());
   EXPECT_EQ(canonical.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(canonical.status().message().find("the rig cannot give"), std::string::npos) << canonical.status();
-  EXPECT_NE(canonical.status().message().find("left_knee (needs"), std::string::npos) << canonical.status();
+  EXPECT_NE(canonical.status().message().find("no built-in skeleton map fits the rig's 45 joint names"),
+            std::string::npos)
+      << canonical.status();
+  EXPECT_NE(canonical.status().message().find("and 14 more); pass a map of your own"), std::string::npos)
+      << canonical.status();
   // A marker left out for a long gap says so.
   Motion qualisys = Read(C3d("Qualisys.c3d"));
   const int fle = qualisys.FindJoint("L_FLE");

@@ -1,0 +1,54 @@
+#include "model/io/gait.h"
+
+#include <algorithm>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+
+absl::StatusOr<std::vector<HeelStrike>> HeelStrikes(const std::vector<C3dEvent>& events, absl::string_view source) {
+  std::vector<HeelStrike> strikes;
+  for (const C3dEvent& e : events) {
+    const std::string label = absl::AsciiStrToUpper(e.label);
+    if (label == "LHS" || label == "RHS") {
+      strikes.push_back({e.time_s, label[0] == 'L'});
+    } else if (label == "FOOT STRIKE" && (absl::EqualsIgnoreCase(e.context, "left") || absl::EqualsIgnoreCase(e.context, "right"))) {
+      strikes.push_back({e.time_s, absl::EqualsIgnoreCase(e.context, "left")});
+    }
+  }
+  if (strikes.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        source, ": no heel-strike events (labels LHS/RHS, or Left/Right \"Foot Strike\") among its ", events.size(),
+        " events"));
+  }
+  std::stable_sort(strikes.begin(), strikes.end(), [](const HeelStrike& a, const HeelStrike& b) { return a.time_s < b.time_s; });
+  for (size_t i = 1; i < strikes.size(); ++i) {
+    if (strikes[i].left == strikes[i - 1].left) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: heel strikes at %.3f s and %.3f s are both %s: the events do not alternate (one is missing?)", source,
+          strikes[i - 1].time_s, strikes[i].time_s, strikes[i].left ? "left" : "right"));
+    }
+  }
+  return strikes;
+}
+
+absl::StatusOr<std::vector<int>> GaitStepLabels(const C3dFile& file, absl::string_view source, int left_step,
+                                                int right_step) {
+  ASSIGN_OR_RETURN(const std::vector<HeelStrike> strikes, HeelStrikes(file.events, source));
+  std::vector<int> labels(file.num_frames);
+  size_t next = 0;  // the first heel strike after the frame
+  for (int64_t t = 0; t < file.num_frames; ++t) {
+    const double time = static_cast<double>(file.first_frame - 1 + t) / file.point_rate;
+    while (next < strikes.size() && strikes[next].time_s <= time) ++next;
+    // The step ending at the next heel strike; after the last one, the other foot's.
+    const bool left = next < strikes.size() ? strikes[next].left : !strikes.back().left;
+    labels[t] = left ? left_step : right_step;
+  }
+  return labels;
+}
+
+}  // namespace dtfcn
