@@ -3,6 +3,8 @@
 #include <map>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "model/encode/body.h"
 #include "model/io/c3d.h"
 #include "model/io/dataset.h"
 #include "model/io/motion_file.h"
@@ -45,6 +47,20 @@ absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostr
 }
 
 }  // namespace
+
+absl::Status RunMaps(const std::vector<std::string>& names, std::ostream& out) {
+  if (names.empty()) {
+    out << absl::StreamFormat("%-14s %s\n", "map", "rig");
+    for (const SkeletonMap& map : BuiltInSkeletonMaps()) out << absl::StreamFormat("%-14s %s\n", map.name, map.description);
+    out << "\ncanonical points: " << absl::StrJoin(CanonicalPoints(), " ") << "\n";
+    return absl::OkStatus();
+  }
+  for (const std::string& name : names) {
+    ASSIGN_OR_RETURN(const SkeletonMap map, SkeletonMapFromSpec(name, "dtfcn maps"));
+    out << FormatSkeletonMap(map);
+  }
+  return absl::OkStatus();
+}
 
 absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out) {
   if (files.empty()) return absl::InvalidArgumentError("inspect needs at least one BVH or C3D file");

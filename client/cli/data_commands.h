@@ -23,6 +23,10 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out);
 
 // Prints skeleton, frames, rate and warnings of each BVH file.
 // `allow_truncated`: a C3D with fewer frames than its header promises is read, with a warning.
+// `dtfcn maps`: the built-in skeleton maps; with a name, that map as a file
+// (a template for one's own).
+absl::Status RunMaps(const std::vector<std::string>& names, std::ostream& out);
+
 absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out);
 
 // Loads and validates a dataset folder and prints its summary.

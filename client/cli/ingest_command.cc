@@ -51,10 +51,11 @@ std::vector<std::string> ListTakes(const std::string& dir) {
 
 // One take through the server, as the JSON line of its IngestRecord.
 absl::StatusOr<std::string> SegmentToRecord(const client::SegmenterClient& segmenter, const std::string& model,
-                                            const std::string& file) {
+                                            const std::string& skeleton_map, const std::string& file) {
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
   v1::SegmentRequest request;
   request.set_model(model);
+  request.set_skeleton_map(skeleton_map);
   RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
   ASSIGN_OR_RETURN(const v1::SegmentResponse response, segmenter.Segment(request));  // retried while UNAVAILABLE
   v1::IngestRecord record;
@@ -145,7 +146,7 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   for (int j = 0; j < std::min<int>(options.jobs, static_cast<int>(std::max<size_t>(todo.size(), 1))); ++j) {
     workers.emplace_back([&] {
       for (size_t i = next++; i < todo.size(); i = next++) {
-        sink.Finished(todo[i], SegmentToRecord(segmenter, options.model, todo[i]));
+        sink.Finished(todo[i], SegmentToRecord(segmenter, options.model, options.skeleton_map, todo[i]));
       }
     });
   }

@@ -19,9 +19,12 @@ struct IngestCommandOptions {
   // A file whose Segment call finds the server gone (restart, drain) is
   // retried for up to this long before it counts as failed.
   double reconnect_seconds = 30;
+  // For a model of the canonical body: a built-in skeleton map's name or a
+  // map file's text; empty = the built-in map that fits the take best.
+  std::string skeleton_map;
 };
 
-// Segments every .bvh under `dir` (recursively, in path order), skipping files
+// Segments every .bvh and .c3d under `dir` (recursively, in path order), skipping files
 // already in `out_path` from an earlier run. Failures are listed at the end
 // and make the command fail; results of the others are kept.
 absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out);

@@ -13,6 +13,7 @@
 // `dtfcn train --data` and `dtfcn eval` still run them, through that binary.
 #include <unistd.h>
 
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -60,6 +61,10 @@ ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(double, reconnect_seconds, 30,
           "stream, ingest: how long to keep reconnecting to a server that went away (restart, drain)");
+ABSL_FLAG(std::string, skeleton_map, "",
+          "segment, ingest, stream, render: for a model of the canonical body, the skeleton map of the takes' rig: "
+          "a map file, or a built-in map's name (cmu, boxing, qualisys, plug-in-gait, mixamo, biped, canonical); "
+          "empty = the built-in map that fits best");
 ABSL_FLAG(bool, allow_truncated, false,
           "inspect: read the frames a truncated C3D file holds (with a warning) instead of refusing it");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
@@ -128,8 +133,16 @@ absl::Status Synth(const Operands&) {
   return dtfcn::cli::RunSynth(options, std::cout);
 }
 
+// --skeleton_map as the wire wants it: a file's text, or the name as given.
+absl::StatusOr<std::string> SkeletonMapFlag() {
+  const std::string value = absl::GetFlag(FLAGS_skeleton_map);
+  if (std::error_code ec; value.empty() || !std::filesystem::is_regular_file(value, ec)) return value;
+  return dtfcn::ReadFile(value);
+}
+
 absl::Status Segment(const Operands& operands) {
   dtfcn::cli::SegmentCommandOptions options;
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
   options.model = absl::GetFlag(FLAGS_model);
   options.version = absl::GetFlag(FLAGS_version);
   options.format = absl::GetFlag(FLAGS_format);
@@ -140,6 +153,7 @@ absl::Status Segment(const Operands& operands) {
 
 absl::Status Ingest(const Operands& operands) {
   dtfcn::cli::IngestCommandOptions options;
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
   options.model = absl::GetFlag(FLAGS_model);
   options.out_path = absl::GetFlag(FLAGS_out);
   options.jobs = absl::GetFlag(FLAGS_jobs);
@@ -151,6 +165,7 @@ absl::Status Ingest(const Operands& operands) {
 
 absl::Status Render(const Operands& operands) {
   dtfcn::cli::RenderCommandOptions options;
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
   options.out_path = absl::GetFlag(FLAGS_o).empty() ? absl::GetFlag(FLAGS_out) : absl::GetFlag(FLAGS_o);
   options.labels_path = absl::GetFlag(FLAGS_labels);
   options.model = absl::GetFlag(FLAGS_model);
@@ -160,6 +175,7 @@ absl::Status Render(const Operands& operands) {
 
 absl::Status Stream(const Operands& operands) {
   dtfcn::cli::StreamCommandOptions options;
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
   options.model = absl::GetFlag(FLAGS_model);
   options.version = absl::GetFlag(FLAGS_version);
   options.rate = absl::GetFlag(FLAGS_rate);
@@ -168,6 +184,8 @@ absl::Status Stream(const Operands& operands) {
   return RunOnOne(operands, "usage: dtfcn stream FILE.bvh|FILE.c3d [--rate HZ] [--server HOST:PORT]", options,
                   dtfcn::cli::RunStream);
 }
+
+absl::Status Maps(const Operands& operands) { return dtfcn::cli::RunMaps(operands, std::cout); }
 
 absl::Status Inspect(const Operands& operands) {
   return dtfcn::cli::RunInspect(operands, absl::GetFlag(FLAGS_allow_truncated), std::cout);
@@ -230,10 +248,12 @@ const std::vector<Command>& Commands() {
        {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh"}, Synth},
       {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
        "segment recordings through a running dtfcn-server",
-       WithConnectFlags({"server", "model", "version", "format", "probabilities"}), Segment},
+       WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map"}), Segment},
       {"inspect", "FILE.bvh|FILE.c3d... [--allow_truncated]",
        "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files",
        {"allow_truncated"}, Inspect},
+      {"maps", "[NAME...]", "the built-in skeleton maps onto the canonical body; with NAME, that map as a file", {},
+       Maps},
       {"dataset", "DIR", "validate a dataset folder and print its label statistics", {}, DatasetSummary},
       {"train", "submit|watch JOB|list|cancel JOB [--trainer HOST:PORT] ...",
        "cross-validation jobs on a running dtfcn-trainer: submit --data NAME --model NAME [--arch A] [--folds 7] "
@@ -244,13 +264,14 @@ const std::vector<Command>& Commands() {
        Train},
       {"stream", "FILE.bvh|FILE.c3d [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
        "replay a recording as a live capture session; segments as they close, label delay",
-       WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds"}), Stream},
+       WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map"}),
+       Stream},
       {"ingest", "DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]",
        "segment every BVH and C3D file under DIR into JSON lines; resumable, failures listed at the end",
-       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds"}), Ingest},
+       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map"}), Ingest},
       {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
-       WithConnectFlags({"o", "out", "labels", "model", "server"}), Render},
+       WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},
       {"models", "[NAME] [--server HOST:PORT]", "models and versions, or one model card",
        WithConnectFlags({"server"}), Models},
       {"health", "[--server HOST:PORT] [--trainer HOST:PORT]", "health of both services",

@@ -61,6 +61,7 @@ absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const 
   names->assign(card.label_names().begin(), card.label_names().end());
   v1::SegmentRequest request;
   request.set_model(options.model);
+  request.set_skeleton_map(options.skeleton_map);
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
   RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));

@@ -16,6 +16,9 @@ struct RenderCommandOptions {
   std::string model;        // optional: the predicted-label bar, from dtfcn-server
   client::ConnectOptions server;
   int max_width = 1600;     // frames are binned to at most this many columns
+  // For a model of the canonical body: a built-in skeleton map's name or a
+  // map file's text; empty = the built-in map that fits the take best.
+  std::string skeleton_map;
 };
 
 // The motion as an RGB image (columns = frames, rows = joints, colour = the

@@ -28,6 +28,7 @@ absl::Status RunSegment(const std::vector<std::string>& files, const SegmentComm
     request.set_model(options.model);
     request.set_version(options.version);
     request.set_include_probabilities(options.probabilities);
+    request.set_skeleton_map(options.skeleton_map);
     RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
     absl::StatusOr<v1::SegmentResponse> response = segmenter.Segment(request);
     if (!response.ok()) return absl::Status(response.status().code(), absl::StrCat(file, ": ", response.status().message()));
@@ -49,8 +50,9 @@ absl::Status RunSegment(const std::vector<std::string>& files, const SegmentComm
       }
       continue;
     }
-    out << absl::StreamFormat("%s: %d frames, model %s version %d, %d segments\n", file, response->num_frames(),
-                              response->model(), response->version(), response->segments_size());
+    const std::string map = response->skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", response->skeleton_map());
+    out << absl::StreamFormat("%s: %d frames, model %s version %d%s, %d segments\n", file, response->num_frames(),
+                              response->model(), response->version(), map, response->segments_size());
     out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label",
                               "confidence");
     for (const v1::Segment& s : response->segments()) {

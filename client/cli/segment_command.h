@@ -17,6 +17,9 @@ struct SegmentCommandOptions {
   int64_t version = 0;
   std::string format = "table";  // table, json or csv
   bool probabilities = false;    // json: also the per-frame probabilities
+  // For a model of the canonical body: a built-in skeleton map's name or a
+  // map file's text; empty = the built-in map that fits the take best.
+  std::string skeleton_map;
 };
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
                         std::ostream& out);

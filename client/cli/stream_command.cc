@@ -54,6 +54,7 @@ absl::Status RunStream(const std::string& file, const StreamCommandOptions& opti
   config.set_model(options.model);
   config.set_version(options.version);
   config.set_frame_rate(motion.frame_rate);
+  config.set_skeleton_map(options.skeleton_map);
   for (const std::string& j : motion.joint_names) config.add_joint_names(j);
 
   // Touched by the session's reader thread only, one callback at a time; read here after it ends.
@@ -64,8 +65,10 @@ absl::Status RunStream(const std::string& file, const StreamCommandOptions& opti
   client::ResumableSessionCallbacks callbacks;
   callbacks.on_ready = [&](const v1::StreamReady& r) {
     ready = r;
-    out << absl::StreamFormat("%s: model %s version %d, labels final %d frames (%.2f s) after they arrive\n", file,
-                              r.model(), r.version(), r.lookahead_frames(), r.lookahead_frames() / motion.frame_rate);
+    out << absl::StreamFormat("%s: model %s version %d%s, labels final %d frames (%.2f s) after they arrive\n", file,
+                              r.model(), r.version(),
+                              r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map()),
+                              r.lookahead_frames(), r.lookahead_frames() / motion.frame_rate);
     out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label",
                               "confidence");
     out.flush();

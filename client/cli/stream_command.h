@@ -19,6 +19,9 @@ struct StreamCommandOptions {
   // A stream that ends with UNAVAILABLE (server restarted or draining) is
   // resumed on a new one, for up to this long without progress.
   double reconnect_seconds = 30;
+  // For a model of the canonical body: a built-in skeleton map's name or a
+  // map file's text; empty = the built-in map that fits the take best.
+  std::string skeleton_map;
 };
 
 // Prints each segment as it closes, then the delay from a frame's sending

@@ -8,7 +8,10 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
+#include "model/encode/body.h"
 #include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
+#include "model/io/motion_proto.h"
 #include "model/package/package.h"
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
@@ -33,6 +36,8 @@ class SegmenterServerTest : public ::testing::Test {
     repo_ = new fs::path(fs::path(::testing::TempDir()) / "segmenter_server_test_repo");
     fs::remove_all(*repo_);
     PublishModel(*repo_ / "walker", 1);
+    ModelBundle anybody = testing::TinyCmuModel({.body = kCanonicalBody});
+    EXPECT_OK(PublishPackage((*repo_ / "anybody").string(), anybody));
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", repo_->string(), "--port", "0",
                                           "--metrics_port", "0", "--repository_poll_seconds", "0.2",
                                           "--max_frames", "4000", "--deadlock_detection"});
@@ -166,9 +171,10 @@ TEST_F(SegmenterServerTest, ListAndGetModel) {
   grpc::ClientContext ctx;
   v1::ListModelsResponse list;
   ASSERT_TRUE(stub_->ListModels(&ctx, v1::ListModelsRequest(), &list).ok());
-  ASSERT_EQ(list.models_size(), 1);
-  EXPECT_EQ(list.models(0).name(), "walker");
-  EXPECT_EQ(list.models(0).versions(0).state(), v1::ModelVersionStatus::READY);
+  ASSERT_EQ(list.models_size(), 2);  // sorted by name
+  EXPECT_EQ(list.models(0).name(), "anybody");
+  EXPECT_EQ(list.models(1).name(), "walker");
+  EXPECT_EQ(list.models(1).versions(0).state(), v1::ModelVersionStatus::READY);
   grpc::ClientContext ctx2;
   v1::GetModelRequest req;
   req.set_model("walker");
@@ -254,12 +260,14 @@ struct StreamResult {
   std::vector<v1::SegmentEvent> events;
   int64_t lookahead = 0;
   int provisional_updates = 0;
+  std::string skeleton_map;  // StreamReady's
 };
 
 struct StreamOptions {
   bool out_of_order = false;
   bool skip_config = false;
   bool provisional = false;  // also paces the chunks, as a live capture would
+  std::string model = "walker";
 };
 
 // Streams `motion` in chunks of random size while another thread reads.
@@ -271,7 +279,7 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
   std::thread reader([&] {
     v1::StreamSegmentResponse r;
     while (stream->Read(&r)) {
-      if (r.has_ready()) result.lookahead = r.ready().lookahead_frames();
+      if (r.has_ready()) result.lookahead = r.ready().lookahead_frames(), result.skeleton_map = r.ready().skeleton_map();
       if (r.has_labels() && r.labels().final()) {
         EXPECT_EQ(r.labels().first_frame(), static_cast<int64_t>(result.labels.size()));
         for (const std::string& l : r.labels().labels()) result.labels.push_back(l);
@@ -288,7 +296,7 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
   });
   if (!options.skip_config) {
     v1::StreamSegmentRequest config;
-    config.mutable_config()->set_model("walker");
+    config.mutable_config()->set_model(options.model);
     for (const std::string& j : motion.joint_names) config.mutable_config()->add_joint_names(j);
     config.mutable_config()->set_frame_rate(motion.frame_rate);
     config.mutable_config()->set_provisional_labels(options.provisional);
@@ -369,6 +377,77 @@ TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {
   StreamResult missing = StreamTake(stub_.get(), renamed, 5);
   EXPECT_EQ(missing.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(missing.status.error_message().find("Hips"), std::string::npos) << missing.status.error_message();
+}
+
+// A model of the canonical body serves BVH skeletons and a C3D marker set
+// with no per-file options, says which map it used, and names what a rig lacks.
+TEST_F(SegmenterServerTest, CanonicalBodyModelServesEveryRig) {
+  const std::pair<std::string, std::string> takes[] = {
+      // (01_03 is over this server's 4000-frame limit; body_test maps it.)
+      {DTFCN_CMU_BVH("Boxing_Toes.bvh"), "boxing"}, {DTFCN_CMU_BVH("01_01.bvh"), "cmu"},
+      {std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d", "qualisys"}};
+  for (const auto& [path, map] : takes) {
+    v1::SegmentRequest request;
+    request.set_model("anybody");
+    ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
+    v1::SegmentResponse response;
+    const grpc::Status status = Segment(request, &response);
+    ASSERT_TRUE(status.ok()) << path << ": " << status.error_message();
+    EXPECT_EQ(response.skeleton_map(), map) << path;
+    EXPECT_EQ(response.frame_labels_size(), response.num_frames()) << path;
+    EXPECT_GT(response.num_frames(), 300) << path;
+  }
+  // The model of its own skeleton says nothing of maps.
+  v1::SegmentResponse own;
+  ASSERT_TRUE(Segment(BvhRequest("01_01.bvh"), &own).ok());
+  EXPECT_EQ(own.skeleton_map(), "");
+
+  const std::string qualisys = std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d";
+  v1::SegmentRequest forced;
+  forced.set_model("anybody");
+  ASSERT_OK(SetMotionFile(qualisys, *ReadFile(qualisys), forced.mutable_motion()));
+  forced.set_skeleton_map("cmu");
+  v1::SegmentResponse response;
+  grpc::Status status = Segment(forced, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("with skeleton map 'cmu': pelvis (needs Hips"), std::string::npos)
+      << status.error_message();
+  // A map's text: the qualisys map with the knee taken from the lateral marker only.
+  std::string text = FormatSkeletonMap(*SkeletonMapFromSpec("qualisys", "test"));
+  text.replace(text.find("left_knee = L_FLE L_FME"), 23, "left_knee = L_FLE");
+  forced.set_skeleton_map(text);
+  status = Segment(forced, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.skeleton_map(), "qualisys");
+  forced.set_skeleton_map("pelvis = Hips\nknee = LeftLeg\n");
+  status = Segment(forced, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("skeleton_map:2: 'knee' is not a canonical point"), std::string::npos)
+      << status.error_message();
+
+  const std::string vicon = std::string(DTFCN_TEST_C3D_DIR) + "/Vicon.c3d";
+  v1::SegmentRequest upper_body;
+  upper_body.set_model("anybody");
+  ASSERT_OK(SetMotionFile(vicon, *ReadFile(vicon), upper_body.mutable_motion()));
+  status = Segment(upper_body, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("no built-in skeleton map fits"), std::string::npos) << status.error_message();
+}
+
+// A C3D's markers streamed frame by frame through the map give Segment's labels.
+TEST_F(SegmenterServerTest, CanonicalBodyStreamEqualsSegment) {
+  const std::string path = std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d";
+  auto motion = ReadMotionFile(path);
+  ASSERT_OK(motion);
+  v1::SegmentRequest request;
+  request.set_model("anybody");
+  ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
+  v1::SegmentResponse offline;
+  ASSERT_TRUE(Segment(request, &offline).ok());
+  StreamResult streamed = StreamTake(stub_.get(), *motion, 7, {.model = "anybody"});
+  ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
+  EXPECT_EQ(streamed.skeleton_map, "qualisys");
+  EXPECT_EQ(streamed.labels, std::vector<std::string>(offline.frame_labels().begin(), offline.frame_labels().end()));
 }
 
 // Runs last (gtest keeps file order): SIGTERM drains and exits 0.

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <iostream>
 
+#include "model/encode/body.h"
 #include "model/io/kinematics.h"
 
 namespace dtfcn::testing {
@@ -19,22 +20,27 @@ ModelBundle TinyCmuModel(const TinyModelOptions& o) {
     return new Motion(*std::move(motion));
   }();
   ModelBundle b;
+  Motion take = *cmu;
+  if (o.body == kCanonicalBody) {
+    take = *MapToCanonicalBody(*cmu, nullptr);
+    b.card.set_body(kCanonicalBody);
+  }
   v1::ArchitectureConfig& a = *b.card.mutable_architecture();
   a.set_name(o.arch);
   a.set_kernel_width(o.kernel_width);
   a.set_channels(o.channels);
-  a.set_num_joints(cmu->num_joints());
+  a.set_num_joints(take.num_joints());
   a.set_num_classes(o.num_labels);
   if (absl::Status s = CompleteArchitecture(&a); !s.ok()) {
     std::cerr << s << "\n";
     std::abort();
   }
   for (int k = 0; k < o.num_labels; ++k) b.card.add_label_names("l" + std::to_string(k));
-  for (const std::string& j : cmu->joint_names) b.card.add_joint_names(j);
+  for (const std::string& j : take.joint_names) b.card.add_joint_names(j);
   b.card.set_frame_rate(o.frame_rate);
-  const Motion resampled = ResampleMotion(*cmu, o.frame_rate);
+  const Motion resampled = ResampleMotion(take, o.frame_rate);
   const Motion* motions[] = {&resampled};
-  b.stats = *FitNormalization(motions, *DefaultStatsLayout(cmu->joint_names, BodyFrame::kBodyFrame));
+  b.stats = *FitNormalization(motions, *DefaultStatsLayout(take.joint_names, BodyFrame::kBodyFrame));
   StatsToProto(b.stats, b.card.mutable_normalization());
   torch::manual_seed(o.seed);
   b.network = *CreateNetwork(a);

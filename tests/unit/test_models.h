@@ -17,10 +17,13 @@ struct TinyModelOptions {
   int num_labels = 3;    // named l0, l1, ...
   double frame_rate = 60;
   uint64_t seed = 1;
+  // "canonical": a model of the canonical body (01_01 mapped onto it by the cmu map).
+  std::string body;
 };
 
 // A randomly initialised network (in eval mode) with a complete card: the
-// 31 CMU joints of 01_01.bvh, normalisation fitted on that take at the model's rate.
+// 31 CMU joints of 01_01.bvh (or the canonical points), normalisation fitted
+// on that take at the model's rate.
 ModelBundle TinyCmuModel(const TinyModelOptions& options = {});
 
 }  // namespace dtfcn::testing

@@ -8,6 +8,9 @@
 #include <thread>
 
 #include "gtest/gtest.h"
+#include "model/encode/body.h"
+#include "model/io/motion_file.h"
+#include "model/package/servable.h"
 #include "model/synth/synth.h"
 #include "tests/unit/status_testing.h"
 
@@ -184,6 +187,34 @@ TEST(TrainTest, CrossValidationPublishesACompleteCard) {
   auto metrics = EvaluateBundle(*outcome->final_model, TinyDataset(), {});
   ASSERT_OK(metrics);
   EXPECT_EQ(metrics->Summary().sequences, 6);
+}
+
+// --body canonical: the takes go through the cmu map, the card says so, and
+// the model segments a C3D marker set as well as the BVH it was trained on.
+TEST(TrainTest, CanonicalBodyModelServesAnotherRig) {
+  TrainOptions options = Tiny(1);
+  options.training.set_folds(2);
+  options.training.set_final_fit(true);
+  options.body = kCanonicalBody;
+  auto outcome = RunCrossValidation(TinyDataset(), options, nullptr);
+  ASSERT_OK(outcome);
+  const v1::ModelCard& card = outcome->final_model->card;
+  EXPECT_EQ(card.body(), kCanonicalBody);
+  EXPECT_EQ(std::vector<std::string>(card.joint_names().begin(), card.joint_names().end()), CanonicalPoints());
+  auto metrics = EvaluateBundle(*outcome->final_model, TinyDataset(), {});
+  ASSERT_OK(metrics);
+  EXPECT_EQ(metrics->Summary().sequences, 6);
+  auto qualisys = ReadMotionFile(std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d");
+  ASSERT_OK(qualisys);
+  auto servable = Servable::Create(*std::move(outcome->final_model));
+  ASSERT_OK(servable);
+  auto out = (*servable)->Segment(*qualisys, false);
+  ASSERT_OK(out);
+  EXPECT_EQ(out->skeleton_map, "qualisys");
+  EXPECT_EQ(out->labels.size(), 340u);
+  TrainOptions nonsense = Tiny(1);
+  nonsense.body = "cmu";
+  EXPECT_NE(CompleteTrainOptions(&nonsense).message().find("body must be empty"), std::string::npos);
 }
 
 // Every registered architecture besides the reference one (trained above).
