@@ -1,6 +1,7 @@
 #include "model/io/gait.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -39,11 +40,16 @@ absl::StatusOr<std::vector<HeelStrike>> HeelStrikes(const std::vector<C3dEvent>&
 absl::StatusOr<std::vector<int>> GaitStepLabels(const C3dFile& file, absl::string_view source, int left_step,
                                                 int right_step) {
   ASSIGN_OR_RETURN(const std::vector<HeelStrike> strikes, HeelStrikes(file.events, source));
+  // Each heel strike at the frame nearest its time (event times are floats
+  // in the file): that frame starts the next step.
+  std::vector<int64_t> strike_frames;
+  for (const HeelStrike& h : strikes) {
+    strike_frames.push_back(std::llround(h.time_s * file.point_rate) - (file.first_frame - 1));
+  }
   std::vector<int> labels(file.num_frames);
   size_t next = 0;  // the first heel strike after the frame
   for (int64_t t = 0; t < file.num_frames; ++t) {
-    const double time = static_cast<double>(file.first_frame - 1 + t) / file.point_rate;
-    while (next < strikes.size() && strikes[next].time_s <= time) ++next;
+    while (next < strikes.size() && strike_frames[next] <= t) ++next;
     // The step ending at the next heel strike; after the last one, the other foot's.
     const bool left = next < strikes.size() ? strikes[next].left : !strikes.back().left;
     labels[t] = left ? left_step : right_step;

@@ -37,7 +37,9 @@ struct HeelStrike {
 absl::StatusOr<std::vector<HeelStrike>> HeelStrikes(const std::vector<C3dEvent>& events, absl::string_view source);
 
 // Per-frame labels of the file's frames by the rule above, as indices of
-// `left_step` and `right_step`. Frame t is at capture time (first_frame - 1 + t) / rate.
+// `left_step` and `right_step`. Frame t is at capture time
+// (first_frame - 1 + t) / rate; a heel strike falls on the frame nearest its
+// time, which is the first frame of the next step.
 absl::StatusOr<std::vector<int>> GaitStepLabels(const C3dFile& file, absl::string_view source, int left_step,
                                                 int right_step);
 

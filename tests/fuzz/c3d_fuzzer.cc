@@ -1,6 +1,6 @@
 // libFuzzer target for the C3D reader. Any input must either be refused with
 // INVALID_ARGUMENT / RESOURCE_EXHAUSTED or parse into a file whose points
-// survive a write/read round trip for each processor type and convert to a
+// survive a write/read round trip (as Intel, DEC or MIPS) and convert to a
 // Motion of finite positions (or a clear error).
 #include <cmath>
 #include <cstddef>
@@ -43,13 +43,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (const std::string& label : file->point_labels) writable &= label.size() <= 255;
   for (const dtfcn::C3dEvent& e : file->events) writable &= e.label.size() <= 255 && e.context.size() <= 255;
   if (writable && file->num_frames > 0 && file->num_points() > 0) {
-    for (auto processor : {dtfcn::C3dProcessor::kIntel, dtfcn::C3dProcessor::kDec, dtfcn::C3dProcessor::kMips}) {
-      dtfcn::C3dFile as_float = *file;
-      as_float.point_scale = -1;
-      auto again = dtfcn::ParseC3d(dtfcn::WriteC3d(as_float, processor), "rewritten.c3d", options);
-      if (!again.ok()) std::abort();
-      if (!SamePoints(*file, *again) && processor != dtfcn::C3dProcessor::kDec) std::abort();
-    }
+    // One processor type per input (a byte of it picks which), to keep runs fast.
+    const auto processor = static_cast<dtfcn::C3dProcessor>(84 + data[size / 2] % 3);
+    dtfcn::C3dFile as_float = *file;
+    as_float.point_scale = -1;
+    auto again = dtfcn::ParseC3d(dtfcn::WriteC3d(as_float, processor), "rewritten.c3d", options);
+    if (!again.ok()) std::abort();
+    // DEC floats hold neither IEEE's largest values nor its subnormals.
+    if (!SamePoints(*file, *again) && processor != dtfcn::C3dProcessor::kDec) std::abort();
   }
   auto motion = dtfcn::C3dToMotion(*file, "fuzz.c3d");
   if (!motion.ok()) {

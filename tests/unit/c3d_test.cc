@@ -5,9 +5,12 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <string>
 
 #include "gtest/gtest.h"
+#include "model/io/dataset.h"
+#include "model/io/gait.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
 
@@ -370,6 +373,68 @@ TEST(C3dMalformed, EveryPrefixOfARealFileIsRefusedCleanly) {
     auto f = ParseC3d(absl::string_view(*bytes).substr(0, n), "prefix.c3d");
     EXPECT_FALSE(f.ok()) << n;
   }
+}
+
+// --- gait events as ground truth ---------------------------------------------
+
+TEST(GaitEvents, QualisysHeelStrikesGiveAlternatingSteps) {
+  const C3dFile f = ReadOrDie("Qualisys.c3d");
+  auto strikes = HeelStrikes(f.events, "Qualisys.c3d");
+  ASSERT_TRUE(strikes.ok()) << strikes.status();
+  ASSERT_EQ(strikes->size(), 4u);  // LHS 3.590, RHS 4.050, LHS 4.535, RHS 5.030; toe-offs are not strikes
+  EXPECT_TRUE((*strikes)[0].left);
+  EXPECT_FALSE((*strikes)[1].left);
+  EXPECT_NEAR((*strikes)[3].time_s, 5.030, 5e-4);
+  auto labels = GaitStepLabels(f, "Qualisys.c3d", /*left_step=*/1, /*right_step=*/2);
+  ASSERT_TRUE(labels.ok()) << labels.status();
+  ASSERT_EQ(labels->size(), 340u);
+  // Frame t is at (704 + t) / 200 s: the strikes fall on frames 14, 106, 203 and 302.
+  std::vector<std::pair<int64_t, int>> changes = {{0, (*labels)[0]}};
+  for (size_t t = 1; t < labels->size(); ++t) {
+    if ((*labels)[t] != (*labels)[t - 1]) changes.emplace_back(t, (*labels)[t]);
+  }
+  EXPECT_EQ(changes, (std::vector<std::pair<int64_t, int>>{{0, 1}, {14, 2}, {106, 1}, {203, 2}, {302, 1}}));
+}
+
+TEST(GaitEvents, NexusStyleContextsAndErrors) {
+  const std::vector<C3dEvent> nexus = {{"Right", "Foot Strike", 1.0}, {"Left", "Foot Off", 1.1},
+                                       {"Left", "Foot Strike", 1.5}, {"General", "Event", 1.6}};
+  auto strikes = HeelStrikes(nexus, "take.c3d");
+  ASSERT_TRUE(strikes.ok()) << strikes.status();
+  ASSERT_EQ(strikes->size(), 2u);
+  EXPECT_FALSE((*strikes)[0].left);
+  EXPECT_TRUE((*strikes)[1].left);
+  auto twice = HeelStrikes({{"", "LHS", 1.0}, {"", "LHS", 1.5}}, "take.c3d");
+  ASSERT_FALSE(twice.ok());
+  EXPECT_NE(twice.status().message().find("take.c3d: heel strikes at 1.000 s and 1.500 s are both left"),
+            std::string::npos)
+      << twice.status();
+  auto none = HeelStrikes({{"Left", "Foot Off", 1.0}}, "take.c3d");
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.status().message().find("no heel-strike events"), std::string::npos) << none.status();
+}
+
+TEST(GaitEvents, DatasetSequenceLabelledByItsEvents) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / "gait_dataset";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::filesystem::create_symlink(C3dPath("Qualisys.c3d"), dir / "walk.c3d");
+  const std::string manifest = R"({"name": "gait", "frame_rate": 200,
+      "label_names": ["standing", "left_step", "right_step"],
+      "sequences": [{"motion": "walk.c3d", "labels_from_events": "gait_steps"}]})";
+  ASSERT_TRUE(WriteFileAtomically((dir / "manifest.json").string(), manifest).ok());
+  auto dataset = LoadDataset(dir.string());
+  ASSERT_TRUE(dataset.ok()) << dataset.status();
+  ASSERT_EQ(dataset->sequences.size(), 1u);
+  EXPECT_EQ(dataset->sequences[0].motion.num_frames, 340);
+  EXPECT_EQ(dataset->sequences[0].labels[0], 1);
+  EXPECT_EQ(dataset->sequences[0].labels[14], 2);
+  // A rule the reader does not know, or a label file beside it, is refused.
+  std::string unknown = manifest;
+  unknown.replace(unknown.find("gait_steps"), 10, "gait_phase");
+  auto refused = ParseManifest(unknown, "m.json");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("labels_from_events is 'gait_phase'"), std::string::npos) << refused.status();
 }
 
 }  // namespace
