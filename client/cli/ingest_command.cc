@@ -132,7 +132,7 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   for (const std::string& f : files) {
     if (!done.contains(f)) todo.push_back(f);
   }
-  out << absl::StreamFormat("ingest: %d BVH files under %s, %d done by an earlier run, %d to segment with %d jobs\n",
+  out << absl::StreamFormat("ingest: %d motion files under %s, %d done by an earlier run, %d to segment with %d jobs\n",
                             files.size(), dir, files.size() - todo.size(), todo.size(), options.jobs);
   client::ConnectOptions connect = options.server;
   connect.retry_for = absl::Seconds(options.reconnect_seconds);

@@ -87,7 +87,7 @@ echo "not a take" >"$work/takes/c/notes.txt"
 if "$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" --jobs 3 --server "127.0.0.1:$port" >"$work/ingest.txt"; then
   fail "ingest with a corrupt file succeeded"
 fi
-grep -q "4 BVH files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
+grep -q "4 motion files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
 grep -q "1 file(s) failed" "$work/ingest.txt" && grep -q "broken.bvh:" "$work/ingest.txt" || fail "failure not listed: $(cat "$work/ingest.txt")"
 [[ $(wc -l <"$work/ingest.jsonl") == 3 ]] || fail "expected 3 records: $(cat "$work/ingest.jsonl" | head -c 300)"
 /usr/bin/python3 -c "

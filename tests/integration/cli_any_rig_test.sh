@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Any rig through the real binaries: dtfcn-trainer trains a model of the
+# canonical body on synthetic BVH takes; dtfcn-server then segments a BVH of
+# another skeleton (Boxing_Toes) and a C3D marker set (Qualisys.c3d) with no
+# per-file options, streams the C3D as Segment does, takes a map file the user
+# wrote, and dtfcn-trainer eval scores the C3D against its own gait events.
+#   cli_any_rig_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY DTFCN_TRAINER_BINARY C3D_DIR
+set -euo pipefail
+dtfcn=$1
+server=$2
+trainer=$3
+c3d_dir=$4
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+qualisys=$c3d_dir/Qualisys.c3d
+boxing=/usr/share/assimp/models/BVH/Boxing_Toes.bvh
+
+# inspect reads a C3D: markers, rate, events; a truncated file is refused, or read when asked.
+"$dtfcn" inspect "$qualisys" >"$work/inspect.txt" || fail "inspect: $(cat "$work/inspect.txt")"
+grep -q "55 markers (55 usable), 340 frames at 200.000 Hz" "$work/inspect.txt" || fail "inspect: $(cat "$work/inspect.txt")"
+grep -q "event LHS at 3.590 s" "$work/inspect.txt" || fail "no events: $(cat "$work/inspect.txt")"
+if "$dtfcn" inspect "$c3d_dir/Optotrak.c3d" 2>"$work/err.txt"; then fail "truncated C3D accepted"; fi
+grep -q "promises 1149 frames" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+"$dtfcn" inspect --allow_truncated "$c3d_dir/Optotrak.c3d" | grep -q "warning: truncated: read 29 of the 1149" \
+  || fail "--allow_truncated"
+
+# The built-in maps, and one written out as the template of a user's own.
+"$dtfcn" maps >"$work/maps.txt"
+for map in cmu boxing qualisys plug-in-gait mixamo biped canonical; do
+  grep -q "^$map " "$work/maps.txt" || fail "maps lacks $map: $(cat "$work/maps.txt")"
+done
+"$dtfcn" maps qualisys | sed 's/^left_knee = L_FLE L_FME$/left_knee = L_FLE/; s/^name qualisys$/name lateral-knee/' \
+  >"$work/lateral.map"
+grep -q "left_knee = L_FLE$" "$work/lateral.map" || fail "map template: $(cat "$work/lateral.map")"
+
+"$dtfcn" synth --out "$work/data" --sequences 6 --min_frames 300 --max_frames 400 --fps 30 >/dev/null
+"$trainer" train --data "$work/data" --body canonical --folds 2 --epochs 2 --channels 8 --quiet \
+  --out "$work/repo/anybody" >"$work/train.txt" || fail "train: $(tail -3 "$work/train.txt")"
+grep -q '"body": "canonical"' "$work/repo/anybody/1/model_card.json" || fail "card lacks the body"
+grep -q '"left_wrist"' "$work/repo/anybody/1/model_card.json" || fail "card lacks the canonical joints"
+if "$trainer" train --data "$work/data" --body cmu --epochs 1 2>"$work/err.txt"; then fail "--body cmu accepted"; fi
+grep -q 'body must be empty' "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+
+# The lab's gait events as ground truth.
+"$trainer" eval --model "$work/repo/anybody/1" --data "$qualisys" >"$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
+grep -q "skeleton map qualisys" "$work/gait.txt" || fail "eval: $(head -2 "$work/gait.txt")"
+grep -q "step boundaries: 4 true" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
+grep -q "^frame accuracy" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
+
+"$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
+pid=$!
+trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
+for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
+port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
+[[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
+S="--server 127.0.0.1:$port"
+
+# No per-file options: each rig finds its map.
+"$dtfcn" segment "$qualisys" $S >"$work/c3d.txt" || fail "segment C3D: $(cat "$work/c3d.txt")"
+grep -q "Qualisys.c3d: 340 frames, model anybody version 1, skeleton map qualisys" "$work/c3d.txt" \
+  || fail "segment C3D: $(head -2 "$work/c3d.txt")"
+"$dtfcn" segment "$boxing" $S >"$work/boxing.txt" || fail "segment Boxing_Toes: $(cat "$work/boxing.txt")"
+grep -q "Boxing_Toes.bvh: 3070 frames, model anybody version 1, skeleton map boxing" "$work/boxing.txt" \
+  || fail "segment Boxing_Toes: $(head -2 "$work/boxing.txt")"
+# A C3D streamed marker by marker gives Segment's segments.
+"$dtfcn" stream "$qualisys" $S --rate 0 --chunk_frames 5 >"$work/stream.txt" || fail "stream: $(tail -3 "$work/stream.txt")"
+grep -q "skeleton map qualisys" "$work/stream.txt" || fail "stream: $(head -2 "$work/stream.txt")"
+rows() { grep -E '^ +[0-9]+ +[0-9]+ ' "$1" | awk '{print $1, $2, $3, $4, $5}'; }
+[[ -n "$(rows "$work/c3d.txt")" ]] || fail "no segment rows"
+diff <(rows "$work/c3d.txt") <(rows "$work/stream.txt") >"$work/stream.diff" || fail "stream != segment: $(head "$work/stream.diff")"
+# The user's own map file, and a map that does not fit.
+"$dtfcn" segment "$qualisys" $S --skeleton_map "$work/lateral.map" | grep -q "skeleton map lateral-knee" \
+  || fail "--skeleton_map FILE not used"
+if "$dtfcn" segment "$qualisys" $S --skeleton_map cmu 2>"$work/err.txt"; then fail "a map that does not fit was accepted"; fi
+grep -q "with skeleton map 'cmu': pelvis (needs Hips" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+
+# ingest takes BVH and C3D files side by side.
+mkdir -p "$work/takes"
+ln -s "$qualisys" "$work/takes/walk.c3d"
+cp "$boxing" "$work/takes/boxing.bvh"
+"$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" $S >"$work/ingest.txt" || fail "ingest: $(cat "$work/ingest.txt")"
+grep -q "2 motion files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
+[[ $(wc -l <"$work/ingest.jsonl") == 2 ]] || fail "expected 2 records: $(head -c 300 "$work/ingest.jsonl")"
+echo "PASS"
