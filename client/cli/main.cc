@@ -55,7 +55,9 @@ ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address"
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
 ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
 ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
-ABSL_FLAG(std::string, labels, "", "render: .segments or .frames file of the take's true labels");
+ABSL_FLAG(std::string, labels, "",
+          "render: .segments or .frames file of the take's true labels, or \"events\": a C3D's heel-strike events "
+          "(heel strike to heel strike steps)");
 ABSL_FLAG(std::string, o, "", "render: output PNG (same as --out)");
 ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
@@ -269,7 +271,7 @@ const std::vector<Command>& Commands() {
       {"ingest", "DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]",
        "segment every BVH and C3D file under DIR into JSON lines; resumable, failures listed at the end",
        WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map"}), Ingest},
-      {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments] [--model NAME --server HOST:PORT]",
+      {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},
       {"models", "[NAME] [--server HOST:PORT]", "models and versions, or one model card",

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/io/motion_file.h"
 #include "model/io/motion_proto.h"
+#include "model/io/dataset.h"
 #include "model/io/labels.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -169,7 +170,9 @@ absl::Status RunRender(const std::string& file, const RenderCommandOptions& opti
     ASSIGN_OR_RETURN(predicted, PredictedLabels(file, options, &names));
   }
   ASSIGN_OR_RETURN(const LabelSet label_set, LabelSet::Create(names));
-  if (!options.labels_path.empty()) {
+  if (options.labels_path == kLabelsFromEvents) {
+    ASSIGN_OR_RETURN(truth, GaitStepLabelsOfFile(file, label_set));
+  } else if (!options.labels_path.empty()) {
     ASSIGN_OR_RETURN(truth, TrueLabels(file, options.labels_path, T, label_set));
   }
 

@@ -10,9 +10,13 @@
 
 namespace dtfcn::cli {
 
+inline constexpr char kLabelsFromEvents[] = "events";
+
 struct RenderCommandOptions {
   std::string out_path;     // PNG
-  std::string labels_path;  // optional .segments / .frames: the true-label bar
+  // optional .segments / .frames: the true-label bar; kLabelsFromEvents: a
+  // C3D's heel-strike events by the gait_steps rule (model/io/gait.h).
+  std::string labels_path;
   std::string model;        // optional: the predicted-label bar, from dtfcn-server
   client::ConnectOptions server;
   int max_width = 1600;     // frames are binned to at most this many columns

@@ -222,6 +222,9 @@ v1::JobSpec ResumableSpec() {
   spec.mutable_training()->set_epochs(kResumableEpochs);
   spec.mutable_training()->set_seed(7);
   spec.mutable_publish()->set_mode(v1::PublishPolicy::ALWAYS);
+  // On the canonical body, so the spec's body travels through the service, the
+  // per-fold processes and their checkpoints (the other jobs use the dataset's joints).
+  spec.set_body("canonical");
   return spec;
 }
 
@@ -284,6 +287,10 @@ TEST_F(TrainerServerTest, FoldsAsSeparateProcessesEqualTheService) {
             reference.cross_validation().mean_test().frame_accuracy());
   EXPECT_TRUE(distributed.published());
   EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
+  auto card = CardFromJson(*ReadFile((dir_ / "repo" / "walker" / "1" / kModelCardFile).string()), "card");
+  ASSERT_OK(card);
+  EXPECT_EQ(card->body(), "canonical");
+  EXPECT_EQ(card->joint_names_size(), 18);
   // Aggregating again publishes nothing new.
   ASSERT_EQ(Wait(Spawn(unit("aggregate", -1), dir_ / "aggregate2.log")), 0);
   EXPECT_EQ(ListVersions((dir_ / "repo" / "walker").string()), std::vector<int64_t>{1});
@@ -316,6 +323,11 @@ TEST_F(TrainerServerTest, BadSpecsAndTokensAreRefused) {
   s = Submit(epochs, &job, "s3cret");
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("epochs"), std::string::npos) << s.error_message();
+  v1::JobSpec body = SmallSpec(1);
+  body.set_body("cmu");
+  s = Submit(body, &job, "s3cret");
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("body must be empty"), std::string::npos) << s.error_message();
   v1::JobSpec folds = SmallSpec(1);
   folds.mutable_training()->set_folds(9);  // 6 sequences
   s = Submit(folds, &job, "s3cret");
