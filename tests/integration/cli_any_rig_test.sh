@@ -48,13 +48,11 @@ grep -q "skeleton map qualisys" "$work/gait.txt" || fail "eval: $(head -2 "$work
 grep -q "step boundaries: 4 true" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
 grep -q "^frame accuracy" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
 
-"$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
-pid=$!
-trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
-for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
-port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
-[[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
-S="--server 127.0.0.1:$port"
+source "$(dirname "$0")/services.sh"
+trap 'stop_services; rm -rf "$work"' EXIT
+start server "$work/server.log" "$server" --model_repository "$work/repo"
+[[ -n "$server_port" ]] || fail "server did not start: $(cat "$work/server.log")"
+S="--server 127.0.0.1:$server_port"
 
 # No per-file options: each rig finds its map.
 "$dtfcn" segment "$qualisys" $S >"$work/c3d.txt" || fail "segment C3D: $(cat "$work/c3d.txt")"

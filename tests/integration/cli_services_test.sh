@@ -8,20 +8,9 @@ dtfcn=$1
 server_bin=$2
 trainer_bin=$3
 work=$(mktemp -d)
-pids=()
-cleanup() { for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done; rm -rf "$work"; }
-trap cleanup EXIT
+source "$(dirname "$0")/services.sh"
+trap 'stop_services; rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
-
-# start NAME LOG BINARY ARGS...: runs a service on port 0 and sets NAME_port from its log.
-start() {
-  local name=$1 log=$2
-  shift 2
-  "$@" --port 0 --metrics_port 0 >"$log" 2>&1 &
-  pids+=($!)
-  for _ in $(seq 1 600); do grep -q "listening on" "$log" && break; sleep 0.1; done
-  printf -v "${name}_port" '%s' "$(grep -o 'listening on [0-9.]*:[0-9]*' "$log" | grep -o '[0-9]*$')"
-}
 
 mkdir -p "$work/data" "$work/repo"
 "$dtfcn" synth --out "$work/data/small" --sequences 4 --min_frames 200 --max_frames 260 --seed 3 >/dev/null

@@ -52,11 +52,10 @@ grep -q "unknown architecture 'transformer'" "$work/err.txt" || fail "unclear er
 if "$trainer" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "negative lr accepted"; fi
 grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 # segment through a real server on a free port.
-"$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
-pid=$!
-trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
-for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
-port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
+source "$(dirname "$0")/services.sh"
+trap 'stop_services; rm -rf "$work"' EXIT
+start server "$work/server.log" "$server" --model_repository "$work/repo"
+port=$server_port
 [[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
 cmu=/usr/share/assimp/models/BVH/01_01.bvh
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" >"$work/segment.txt"

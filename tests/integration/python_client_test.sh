@@ -8,9 +8,8 @@ server=$2
 proto=$3
 trainer=$4
 work=$(mktemp -d)
-pid=
-cleanup() { [[ -n $pid ]] && kill -TERM "$pid" 2>/dev/null && wait "$pid" 2>/dev/null; rm -rf "$work"; }
-trap cleanup EXIT
+source "$(dirname "$0")/services.sh"
+trap 'stop_services; rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 mkdir -p "$work/py" "$work/health_proto/health_check"
@@ -24,10 +23,8 @@ protoc --proto_path="$work/health_proto" --python_out="$work/py" --grpc_out="$wo
 
 "$dtfcn" synth --out "$work/data" --sequences 4 --min_frames 200 --max_frames 260 --seed 3 >/dev/null
 "$trainer" train --data "$work/data" --folds 2 --epochs 1 --channels 8 --out "$work/repo/walker" --quiet >/dev/null
-"$server" --model_repository "$work/repo" --port 0 --metrics_port 0 >"$work/server.log" 2>&1 &
-pid=$!
-for _ in $(seq 1 600); do grep -q "listening on" "$work/server.log" && break; sleep 0.1; done
-port=$(grep -o 'listening on [0-9.]*:[0-9]*' "$work/server.log" | grep -o '[0-9]*$')
+start server "$work/server.log" "$server" --model_repository "$work/repo"
+port=$server_port
 [[ -n $port ]] || fail "server did not start: $(cat "$work/server.log")"
 
 PYTHONPATH="$work/py" /usr/bin/python3 - "127.0.0.1:$port" /usr/share/assimp/models/BVH/01_01.bvh <<'PY'

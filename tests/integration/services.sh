@@ -1,0 +1,20 @@
+# Sourced by the integration scripts: start a dtfcn service on a free port.
+#   start NAME LOG BINARY ARGS...   runs BINARY ARGS --port 0 --metrics_port 0 in the background,
+#                                   waits for its "listening on" line and sets NAME_port from it
+#   stop_services                   SIGTERM to every service started, and waits for each
+pids=()
+start() {
+  local name=$1 log=$2
+  shift 2
+  "$@" --port 0 --metrics_port 0 >"$log" 2>&1 &
+  pids+=($!)
+  for _ in $(seq 1 600); do
+    grep -q "listening on" "$log" && break
+    kill -0 "${pids[-1]}" 2>/dev/null || break
+    sleep 0.1
+  done
+  printf -v "${name}_port" '%s' "$(grep -o 'listening on [0-9.]*:[0-9]*' "$log" | grep -o '[0-9]*$')"
+}
+stop_services() {
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
+}
