@@ -88,7 +88,9 @@ bool LooksLikeC3d(absl::string_view bytes);
 // Writes point_labels, point_rate, point_units, first_frame, points (NaN =
 // missing) and events as a C3D file for `processor`: float storage, or
 // 16-bit integers in units of point_scale when it is positive. Other
-// parameters and analog data are not written.
+// parameters and analog data are not written. The format's one-byte
+// dimensions bound labels, units and event names to 255 characters and the
+// events to 255; the caller keeps within them.
 std::string WriteC3d(const C3dFile& file, C3dProcessor processor = C3dProcessor::kIntel);
 
 struct C3dMotionOptions {

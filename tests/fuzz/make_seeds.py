@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Writes the seed corpora of the request, stream and manifest fuzzers from
-real data (the head of CMU 01_01.bvh, a synthetic manifest), encoding the
-protobuf messages with protoc. Rerun after changing the wire contract:
+real data (the head of CMU 01_01.bvh, a synthetic manifest, `dtfcn maps cmu`
+from build/ when it is there), encoding the protobuf messages with protoc.
+Rerun after changing the wire contract:
   /usr/bin/python3 tests/fuzz/make_seeds.py [BVH_DIR]
 """
 import os
@@ -45,6 +46,16 @@ positions = " ".join(f"positions: {0.5 * i}" for i in range(2 * len(joints) * 3)
 write("request", "packed_2_frames.bin",
       encode("SegmentRequest", f'model: "walker" version: 3 motion {{ {names} frame_rate: 120 {positions} }}'))
 write("request", "both_set.bin", encode("SegmentRequest", f'motion {{ bvh: "HIERARCHY" {names} }}'))
+# A model of the canonical body (include_probabilities in the fuzzer): the
+# head through the built-in map, and through a map given as text.
+write("request", "canonical_bvh_head.bin", encode(
+    "SegmentRequest", f'include_probabilities: true motion {{ name: "01_01.bvh" bvh: {quoted(head)} }}'))
+cmu_map = subprocess.run([os.path.join(src, "build", "client", "cli", "dtfcn"), "maps", "cmu"], capture_output=True,
+                         text=True).stdout if os.path.exists(os.path.join(src, "build", "client", "cli", "dtfcn")) else ""
+if cmu_map:
+    write("request", "canonical_map_text.bin", encode(
+        "SegmentRequest",
+        f'include_probabilities: true skeleton_map: {quoted(cmu_map)} motion {{ name: "01_01.bvh" bvh: {quoted(head)} }}'))
 
 
 def framed(messages):

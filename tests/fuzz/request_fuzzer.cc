@@ -2,8 +2,9 @@
 // bytes as a serialized dtfcn.v1.SegmentRequest, its Motion (BVH bytes or
 // packed positions) converted as the server does (MotionFromProto), checked
 // against the model's rate and frame limit (CheckResampledLength), then
-// encoded as Servable::Encode does for a four-joint model at 60 Hz (joint
-// mapping, resampling, body-frame features) and the model's frames mapped
+// encoded as Servable::Encode does for a four-joint model at 60 Hz, or for a
+// model of the canonical body through the request's skeleton map (joint
+// mapping or skeleton map, resampling, body-frame features) and the model's frames mapped
 // back to the caller's (ResampleLabels). Refused inputs get INVALID_ARGUMENT
 // or RESOURCE_EXHAUSTED; accepted ones are a well-formed motion (finite
 // positions within ±kMaxCoordinate, [frames, joints, 3], within limits) and
@@ -13,10 +14,12 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "dtfcn/v1/segmenter.pb.h"
+#include "model/encode/body.h"
 #include "model/encode/encode.h"
 #include "model/io/motion_proto.h"
 
@@ -47,16 +50,36 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   if (!(motion->frame_rate > 0) || !std::isfinite(motion->frame_rate)) std::abort();
 
-  // The model's side, as the server runs it before the forward pass.
-  static const std::vector<std::string> kModelJoints = {"Hips", "Spine", "LeftUpLeg", "RightUpLeg"};
+  // The model's side, as the server runs it before the forward pass: a model
+  // of its own four joints, or (include_probabilities set) of the canonical
+  // body, through request.skeleton_map (a map's name or text) or the best built-in map.
+  const bool canonical = request.include_probabilities();
+  static const std::vector<std::string> kOwnJoints = {"Hips", "Spine", "LeftUpLeg", "RightUpLeg"};
+  const std::vector<std::string>& kModelJoints = canonical ? dtfcn::CanonicalPoints() : kOwnJoints;
   constexpr double kModelRate = 60;
-  static const dtfcn::NormalizationStats kStats =
-      *dtfcn::DefaultStatsLayout(kModelJoints, dtfcn::BodyFrame::kBodyFrame);
+  static const dtfcn::NormalizationStats kOwnStats =
+      *dtfcn::DefaultStatsLayout(kOwnJoints, dtfcn::BodyFrame::kBodyFrame);
+  static const dtfcn::NormalizationStats kCanonicalStats =
+      *dtfcn::DefaultStatsLayout(dtfcn::CanonicalPoints(), dtfcn::BodyFrame::kBodyFrame);
+  const dtfcn::NormalizationStats& kStats = canonical ? kCanonicalStats : kOwnStats;
+  std::optional<dtfcn::SkeletonMap> map;
+  if (canonical && !request.skeleton_map().empty()) {
+    auto parsed = dtfcn::SkeletonMapFromSpec(request.skeleton_map(), "skeleton_map");
+    if (!parsed.ok()) {
+      if (parsed.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
+      return 0;
+    }
+    // What the parser accepts, it writes out and reads back the same.
+    auto again = dtfcn::ParseSkeletonMap(dtfcn::FormatSkeletonMap(*parsed), "formatted");
+    if (!again.ok() || again->sources != parsed->sources || again->up != parsed->up) std::abort();
+    map = *std::move(parsed);
+  }
   if (const absl::Status s = dtfcn::CheckResampledLength(*motion, kModelRate, limits.max_frames); !s.ok()) {
     if (!Refused(s)) std::abort();
     return 0;
   }
-  auto mapped = dtfcn::MapJoints(*motion, kModelJoints);
+  auto mapped = dtfcn::MapToModelBody(*motion, canonical ? dtfcn::kCanonicalBody : "", kModelJoints,
+                                      map ? &*map : nullptr);
   if (!mapped.ok()) {
     if (mapped.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
     return 0;
