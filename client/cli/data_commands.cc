@@ -27,6 +27,16 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
 
 namespace {
 
+// The built-in map a model of the canonical body would use for this rig, or why none fits.
+void PrintSkeletonMapChoice(const Motion& motion, std::ostream& out) {
+  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, nullptr);
+  if (mapper.ok()) {
+    out << "  skeleton map: " << mapper->map_name() << " (all " << CanonicalPoints().size() << " canonical points)\n";
+  } else {
+    out << "  skeleton map: none fits: " << mapper.status().message() << "\n";
+  }
+}
+
 absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostream& out) {
   ASSIGN_OR_RETURN(const C3dFile c3d, ReadC3dFile(file, {.allow_truncated = allow_truncated}));
   ASSIGN_OR_RETURN(const Motion motion, C3dToMotion(c3d, file));
@@ -42,6 +52,7 @@ absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostr
                               e.time_s);
   }
   for (const std::string& why : motion.unusable_joints) out << "  unusable: " << why << "\n";
+  PrintSkeletonMapChoice(motion, out);
   for (const std::string& warning : c3d.warnings) out << "  warning: " << warning << "\n";
   return absl::OkStatus();
 }
@@ -80,6 +91,7 @@ absl::Status RunInspect(const std::vector<std::string>& files, bool allow_trunca
                                 motion.joint_names[0], motion.at(0, 0, 0), motion.at(0, 0, 1),
                                 motion.at(0, 0, 2));
     }
+    PrintSkeletonMapChoice(motion, out);
     for (const std::string& warning : clip.warnings) out << "  warning: " << warning << "\n";
   }
   return absl::OkStatus();

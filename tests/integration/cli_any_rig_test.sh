@@ -20,6 +20,8 @@ boxing=/usr/share/assimp/models/BVH/Boxing_Toes.bvh
 "$dtfcn" inspect "$qualisys" >"$work/inspect.txt" || fail "inspect: $(cat "$work/inspect.txt")"
 grep -q "55 markers (55 usable), 340 frames at 200.000 Hz" "$work/inspect.txt" || fail "inspect: $(cat "$work/inspect.txt")"
 grep -q "event LHS at 3.590 s" "$work/inspect.txt" || fail "no events: $(cat "$work/inspect.txt")"
+grep -q "skeleton map: qualisys" "$work/inspect.txt" || fail "no map choice: $(cat "$work/inspect.txt")"
+"$dtfcn" inspect "$boxing" | grep -q "skeleton map: boxing" || fail "inspect Boxing_Toes: no map choice"
 if "$dtfcn" inspect "$c3d_dir/Optotrak.c3d" 2>"$work/err.txt"; then fail "truncated C3D accepted"; fi
 grep -q "promises 1149 frames" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 "$dtfcn" inspect --allow_truncated "$c3d_dir/Optotrak.c3d" | grep -q "warning: truncated: read 29 of the 1149" \
