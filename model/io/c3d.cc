@@ -81,6 +81,14 @@ class Encoder {
   C3dProcessor processor_;
 };
 
+// A count or block number from a numeric parameter: int16 values are stored
+// signed but mean 0..65535; a float's value must be a whole number in that
+// range. nullopt for anything else (never a cast out of range).
+std::optional<int64_t> UnsignedWord(double v) {
+  if (!(v >= -32768 && v <= 65535) || v != std::floor(v)) return std::nullopt;
+  return v < 0 ? static_cast<int64_t>(v) + 65536 : static_cast<int64_t>(v);
+}
+
 std::string TrimBlanks(absl::string_view s) {
   while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.remove_suffix(1);
   return std::string(absl::StripLeadingAsciiWhitespace(s));
@@ -271,7 +279,7 @@ class Parser {
     const C3dParameter* start_field = Find("TRIAL", "ACTUAL_START_FIELD");
     const C3dParameter* end_field = Find("TRIAL", "ACTUAL_END_FIELD");
     if (start_field && end_field && start_field->numbers.size() >= 2 && end_field->numbers.size() >= 2) {
-      auto word = [](double v) { return static_cast<int64_t>(static_cast<uint16_t>(static_cast<int16_t>(v))); };
+      auto word = [](double v) { return UnsignedWord(v).value_or(0); };
       const int64_t trial_first = word(start_field->numbers[0]) + (word(start_field->numbers[1]) << 16);
       const int64_t trial_last = word(end_field->numbers[0]) + (word(end_field->numbers[1]) << 16);
       // The header's 16-bit words saturate at 65535; only then do the TRIAL words decide.
@@ -283,7 +291,8 @@ class Parser {
                                               trial_last, ", the header ", first, "..", last, "; using the header"));
       }
     }
-    if (const auto long_frames = Number("POINT", "LONG_FRAMES"); last == 65535 && long_frames && *long_frames >= 1) {
+    if (const auto long_frames = Number("POINT", "LONG_FRAMES");
+        last == 65535 && long_frames && *long_frames >= 1 && *long_frames <= 1e12) {
       last = first + static_cast<int64_t>(*long_frames) - 1;  // Qualisys' way past 65535
     }
     if (first < 1 || last < first) {
@@ -299,9 +308,9 @@ class Parser {
       return absl::ResourceExhaustedError(absl::StrCat(source_, ": ", num_points_, " points, over the limit of ",
                                                        options_.max_points));
     }
-    if (const auto used = Number("POINT", "USED"); used && static_cast<uint16_t>(*used) != num_points_) {
-      file_.warnings.push_back(absl::StrCat("POINT:USED says ", static_cast<uint16_t>(*used),
-                                            " points, the header ", num_points_, "; using the header"));
+    if (const auto used = Number("POINT", "USED"); used && UnsignedWord(*used) != num_points_) {
+      file_.warnings.push_back(absl::StrCat("POINT:USED says ", *used, " points, the header ", num_points_,
+                                            "; using the header"));
     }
 
     double scale = Number("POINT", "SCALE").value_or(HeaderFloat(7));
@@ -328,7 +337,7 @@ class Parser {
 
     int64_t data_block = decoder_->Uint16(data_ + 16);
     if (const auto start = Number("POINT", "DATA_START"); start && data_block == 0) {
-      data_block = static_cast<uint16_t>(*start);
+      data_block = UnsignedWord(*start).value_or(0);
     }
     data_start_ = (data_block - 1) * kBlock;
     if (data_block < 2 || data_start_ <= parameter_start_) {
@@ -344,7 +353,7 @@ class Parser {
     const std::vector<std::string> labels = Strings("EVENT", "LABELS");
     const std::vector<std::string> contexts = Strings("EVENT", "CONTEXTS");
     int64_t used = static_cast<int64_t>(times->numbers.size() / 2);
-    if (const auto u = Number("EVENT", "USED")) used = std::min<int64_t>(used, static_cast<uint16_t>(*u));
+    if (const auto u = Number("EVENT", "USED")) used = std::min<int64_t>(used, UnsignedWord(*u).value_or(0));
     if (times->dims.size() != 2 || times->dims[0] != 2) {
       return ParameterError("EVENT", "TIMES", "is not a 2 x N array of (minutes, seconds)");
     }
@@ -611,7 +620,9 @@ absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source
   const int points = file.num_points();
   const int64_t frames = file.num_frames;
   if (frames == 0) return absl::InvalidArgumentError(absl::StrCat(source, ": the C3D has no frames"));
-  const int64_t max_gap = static_cast<int64_t>(std::floor(options.max_gap_seconds * file.point_rate + 1e-9));
+  // Bounded before the cast: a rate may be any positive float.
+  const int64_t max_gap =
+      static_cast<int64_t>(std::floor(std::min(options.max_gap_seconds * file.point_rate, 1e15) + 1e-9));
   Motion motion;
   motion.frame_rate = file.point_rate;
   motion.num_frames = frames;

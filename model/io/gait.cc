@@ -44,7 +44,7 @@ absl::StatusOr<std::vector<int>> GaitStepLabels(const C3dFile& file, absl::strin
   // in the file): that frame starts the next step.
   std::vector<int64_t> strike_frames;
   for (const HeelStrike& h : strikes) {
-    strike_frames.push_back(std::llround(h.time_s * file.point_rate) - (file.first_frame - 1));
+    strike_frames.push_back(std::llround(std::clamp(h.time_s * file.point_rate, -1e15, 1e15)) - (file.first_frame - 1));
   }
   std::vector<int> labels(file.num_frames);
   size_t next = 0;  // the first heel strike after the frame

@@ -366,6 +366,18 @@ TEST(C3dMalformed, EveryCaseIsAClearErrorNamingTheSource) {
   EXPECT_GE(std::size(kMalformed), 15u);
 }
 
+// Found by c3d_fuzzer: POINT:USED of -55 (a negative count) was cast to
+// uint16 from a double, undefined behaviour. Now a warning; the header decides.
+TEST(C3dMalformed, NegativeCountsAreWarningsNotCasts) {
+  std::string bytes = SmallFile();
+  PutInt16(&bytes, ValueAt(bytes, "USED"), -55);
+  auto f = ParseC3d(bytes, "small.c3d");
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_EQ(f->num_points(), 3);
+  ASSERT_EQ(f->warnings.size(), 1u);
+  EXPECT_NE(f->warnings[0].find("POINT:USED says -55 points, the header 3"), std::string::npos) << f->warnings[0];
+}
+
 TEST(C3dMalformed, EveryPrefixOfARealFileIsRefusedCleanly) {
   auto bytes = ReadFile(C3dPath("Optotrak.c3d"));
   ASSERT_TRUE(bytes.ok());
