@@ -89,6 +89,7 @@ TEST(C3dRealFiles, QualisysCoordinatesEqualAHandDecode) {
 
 TEST(C3dRealFiles, ViconMatchesTheIndependentReader) {
   const C3dFile f = ReadOrDie("Vicon.c3d");
+  EXPECT_EQ(f.processor, C3dProcessor::kIntel);
   ASSERT_EQ(f.num_points(), 51);
   EXPECT_EQ(f.point_labels[0], "boite:gauche_ext");
   EXPECT_EQ(f.point_labels[8], "Daphnee:ASISr");
@@ -113,6 +114,9 @@ TEST(C3dRealFiles, TruncatedOptotrakIsAnErrorNamingBothCounts) {
 
 TEST(C3dRealFiles, TruncatedOptotrakReadsWhatIsThereWhenAsked) {
   const C3dFile f = ReadOrDie("Optotrak.c3d", {.allow_truncated = true});
+  EXPECT_EQ(f.processor, C3dProcessor::kIntel);
+  EXPECT_LT(f.point_scale, 0);  // float storage
+  EXPECT_EQ(f.first_frame, 1);
   EXPECT_EQ(f.num_points(), 54);
   EXPECT_EQ(f.num_frames, 29);
   EXPECT_DOUBLE_EQ(f.point_rate, 30);
