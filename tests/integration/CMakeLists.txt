@@ -13,8 +13,9 @@ add_test(NAME cli_any_rig_test
 set_tests_properties(cli_any_rig_test PROPERTIES LABELS integration TIMEOUT 600)
 
 # A capture or ingest machine installs the client alone: no LibTorch in it.
+# Library names only: a load address such as 0x...ac1000 holds "c10" too.
 add_test(NAME client_links_no_libtorch
-         COMMAND bash -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | grep -i -e torch -e c10" $<TARGET_FILE:dtfcn>)
+         COMMAND bash -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | awk '{print $1}' | grep -i -e torch -e libc10" $<TARGET_FILE:dtfcn>)
 set_tests_properties(client_links_no_libtorch PROPERTIES LABELS integration TIMEOUT 60)
 
 add_library(dtfcn_server_process server_process.cc)
