@@ -417,7 +417,6 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
                      detail));
   }
   mapper.map_name_ = best->name;
-  mapper.automatic_ = map == nullptr;
   mapper.num_inputs_ = static_cast<int>(joint_names.size());
   mapper.up_ = best->up;
   return mapper;
@@ -491,6 +490,7 @@ absl::StatusOr<Motion> MapToModelBody(const Motion& motion, absl::string_view bo
                                       std::string* map_used) {
   if (body != kCanonicalBody) return MapJoints(motion, model_joints);
   ASSIGN_OR_RETURN(Motion canonical, MapToCanonicalBody(motion, map, map_used));
+  if (canonical.joint_names == model_joints) return canonical;  // the usual case: no reordering copy
   return MapJoints(canonical, model_joints);
 }
 

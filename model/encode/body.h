@@ -71,14 +71,12 @@ class BodyMapper {
                                            const std::vector<std::string>& unusable, const SkeletonMap* map);
 
   const std::string& map_name() const { return map_name_; }
-  bool automatic() const { return automatic_; }
   int num_inputs() const { return num_inputs_; }
   // `in` is [num_inputs, 3], `out` receives [CanonicalPoints().size(), 3].
   void MapFrame(const float* in, float* out) const;
 
  private:
   std::string map_name_;
-  bool automatic_ = false;
   int num_inputs_ = 0;
   int up_ = 0;
   std::vector<std::vector<int>> sources_;  // per canonical point, input indices

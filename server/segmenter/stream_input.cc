@@ -32,7 +32,6 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
     }
     auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
     if (!mapper.ok()) return absl::InvalidArgumentError(absl::StrCat("config.joint_names: ", mapper.status().message()));
-    input.skeleton_map_ = mapper->map_name();
     input.mapper_ = *std::move(mapper);
     input.canonical_frame_.resize(CanonicalPoints().size() * 3);
     names = &CanonicalPoints();

@@ -39,12 +39,11 @@ class StreamInput {
   int64_t frames_in() const { return frames_in_; }
   int model_joints() const { return static_cast<int>(joint_map_.size()); }
   // The skeleton map in use; empty for a model of its own skeleton.
-  const std::string& skeleton_map() const { return skeleton_map_; }
+  std::string skeleton_map() const { return mapper_ ? mapper_->map_name() : std::string(); }
 
  private:
   std::vector<int> joint_map_;  // model joint -> input joint (or canonical point, with a mapper)
   std::optional<BodyMapper> mapper_;
-  std::string skeleton_map_;
   std::vector<float> canonical_frame_;  // scratch: one frame on the canonical body
   int input_joints_ = 0;
   int64_t max_chunk_frames_ = 0;
