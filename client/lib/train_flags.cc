@@ -1,8 +1,11 @@
 #include "client/lib/train_flags.h"
 
+#include <cmath>
 #include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
+#include "absl/strings/numbers.h"
 
 ABSL_FLAG(std::string, arch, "dtfcn", "train: the architecture (an unknown name is refused with the list of known ones)");
 ABSL_FLAG(int, channels, 0, "train: hidden channels (0 = the architecture's default)");
@@ -10,6 +13,11 @@ ABSL_FLAG(int, kernel_width, 0, "train: temporal kernel width w (0 = default; dt
 ABSL_FLAG(int, layers, 0, "train: dilated / recurrent layers (0 = default)");
 ABSL_FLAG(double, dropout, 0.0, "train: dropout probability of hidden layers");
 ABSL_FLAG(bool, bidirectional, false, "train: bidirectional LSTM");
+ABSL_FLAG(double, lookahead_seconds, -1,
+          "train: lookahead budget, at most this many seconds of future per label (0 = causal; dtfcn keeps its "
+          "receptive field and takes the rest from the past); negative = the architecture's own (dtfcn: half)");
+ABSL_FLAG(int64_t, lookahead_frames, -1,
+          "train: the lookahead budget in frames at the model's rate instead (negative = unset)");
 ABSL_FLAG(int, folds, 7, "train: cross-validation folds (contiguous blocks of sequences)");
 ABSL_FLAG(int, epochs, 100, "train: epochs per fold");
 ABSL_FLAG(int, batch_size, 4, "train: sequences per batch (padded and masked)");
@@ -21,6 +29,9 @@ ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss 
 ABSL_FLAG(std::string, body, "",
           "train: \"canonical\" maps every take onto the canonical body first (the model then serves any rig a "
           "skeleton map covers); empty = the dataset's own joints");
+ABSL_FLAG(std::vector<std::string>, provisional_delays, {},
+          "train: also score the test folds on provisional labels this many seconds after each frame (what a "
+          "stream gives before the lookahead has arrived), e.g. 0,0.25,0.5");
 ABSL_FLAG(double, max_grad_norm, 0.0, "train: clip gradients to this L2 norm (0 = default 1.0, negative = off)");
 
 namespace dtfcn {
@@ -35,6 +46,8 @@ v1::ArchitectureConfig ArchitectureFromFlags() {
   a.set_num_layers(absl::GetFlag(FLAGS_layers));
   a.set_dropout(static_cast<float>(absl::GetFlag(FLAGS_dropout)));
   a.set_bidirectional(absl::GetFlag(FLAGS_bidirectional));
+  if (const double seconds = absl::GetFlag(FLAGS_lookahead_seconds); seconds >= 0) a.set_max_lookahead_seconds(seconds);
+  if (const int64_t frames = absl::GetFlag(FLAGS_lookahead_frames); frames >= 0) a.set_max_lookahead_frames(frames);
   return a;
 }
 
@@ -49,6 +62,11 @@ v1::TrainingParams TrainingFromFlags() {
   t.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
   t.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
   t.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
+  for (const std::string& delay : absl::GetFlag(FLAGS_provisional_delays)) {
+    double seconds = 0;
+    // An unparsable delay becomes NaN, which CompleteTrainOptions refuses with the field's name.
+    t.add_provisional_delay_seconds(absl::SimpleAtod(delay, &seconds) ? seconds : std::nan(""));
+  }
   return t;
 }
 

@@ -18,10 +18,12 @@ namespace dtfcn {
 // The file defining the flags, for absl::FlagsUsageConfig::contains_help_flags.
 inline constexpr char kTrainFlagsFile[] = "client/lib/train_flags.cc";
 
-// --arch, --channels, --kernel_width, --layers, --dropout, --bidirectional.
+// --arch, --channels, --kernel_width, --layers, --dropout, --bidirectional,
+// --lookahead_seconds / --lookahead_frames.
 v1::ArchitectureConfig ArchitectureFromFlags();
 // --folds, --epochs, --batch_size, --lr, --weight_decay, --seed,
-// --label_noise, --smoothing, --max_grad_norm (threads are each binary's own).
+// --label_noise, --smoothing, --max_grad_norm, --provisional_delays (threads
+// are each binary's own).
 v1::TrainingParams TrainingFromFlags();
 // --body: "" (the dataset's own joints) or "canonical".
 std::string BodyFromFlags();

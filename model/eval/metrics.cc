@@ -178,6 +178,14 @@ std::string FormatCrossValidation(const v1::CrossValidation& cv) {
   absl::StrAppendFormat(&out, "%-6s %8.2f%% %8.2f%% %7.2f %7.2f %7.2f %7.2f\n", "std", cv.std_train().frame_accuracy(),
                         cv.std_test().frame_accuracy(), cv.std_test().edit_score(), cv.std_test().f1_at_10(),
                         cv.std_test().f1_at_25(), cv.std_test().f1_at_50());
+  if (cv.mean_provisional_size() > 0) {
+    absl::StrAppendFormat(&out, "\nprovisional labels, mean over the test folds:\n%-8s %7s %9s %7s %7s\n", "delay",
+                          "frames", "test acc", "edit", "F1@50");
+    for (const v1::DelayedMetrics& d : cv.mean_provisional()) {
+      absl::StrAppendFormat(&out, "%6.3f s %7d %8.2f%% %7.2f %7.2f\n", d.delay_seconds(), d.delay_frames(),
+                            d.test().frame_accuracy(), d.test().edit_score(), d.test().f1_at_50());
+    }
+  }
   return out;
 }
 

@@ -88,26 +88,35 @@ struct DtfcnOptions {
   TORCH_ARG(int64_t, kernel_width) = 3;
   TORCH_ARG(int64_t, num_layers) = 4;
   TORCH_ARG(double, dropout) = 0;
-  // All context from the past (zero lookahead), for labels without delay.
-  TORCH_ARG(bool, causal) = false;
+  // Lookahead budget: at most this many frames of future context in all
+  // (0 = causal, labels without delay); -1 = "same" padding in every layer.
+  TORCH_ARG(int64_t, max_lookahead) = -1;
 };
 
 DtfcnOptions DtfcnOptionsOf(const v1::ArchitectureConfig& c, bool causal) {
+  const int64_t budget = causal ? 0 : c.has_max_lookahead_frames() ? c.max_lookahead_frames() : -1;
   return DtfcnOptions(c.num_joints(), c.num_classes())
       .channels(c.channels())
       .kernel_width(c.kernel_width())
       .num_layers(c.num_layers())
       .dropout(c.dropout())
-      .causal(causal);
+      .max_lookahead(budget);
 }
 
-// The spatial layer first, then the dilated ones; the sum of `after` is the lookahead.
+// The spatial layer first, then the dilated ones; the sum of `after` is the
+// lookahead. Every layer keeps its width d * (w - 1), so the receptive field
+// does not depend on the budget. The budget goes to the finest layers first:
+// each keeps its symmetric window while the budget lasts (the near future
+// tells a boundary's exact frame), the coarser ones then look only back.
 std::vector<ConvGeometry> DtfcnGeometry(const DtfcnOptions& o) {
   std::vector<ConvGeometry> layers;
+  int64_t budget = o.max_lookahead();
   int64_t d = 1;
   for (int64_t l = 0; l <= o.num_layers(); ++l, d *= o.kernel_width()) {
-    const Context ctx = o.causal() ? Context{d * (o.kernel_width() - 1), 0} : SameContext(o.kernel_width(), d);
-    layers.push_back({o.kernel_width(), d, ctx.before, ctx.after});
+    const Context same = SameContext(o.kernel_width(), d);
+    const int64_t after = budget < 0 ? same.after : std::min(same.after, budget);
+    if (budget >= 0) budget -= after;
+    layers.push_back({o.kernel_width(), d, d * (o.kernel_width() - 1) - after, after});
   }
   return layers;
 }
@@ -468,7 +477,7 @@ const std::vector<Architecture>& Registry() {
   static const auto* registry = new std::vector<Architecture>{
       {"dtfcn", "dilated temporal fully-convolutional network (Cheema et al. 2018)", 3, 128, 4, /*streams=*/true,
        DtfcnContext<false>, DtfcnFlops, CreateDtfcn<false>},
-      {"dtfcn_causal", "DTFCN with all context from the past: final labels without lookahead", 3, 128, 4,
+      {"dtfcn_causal", "DTFCN with all context from the past (max_lookahead_frames 0): final labels on arrival", 3, 128, 4,
        /*streams=*/true, DtfcnContext<true>, DtfcnFlops, CreateDtfcn<true>},
       {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnFlops, Create<EdTcn>},
       {"wavenet", "causal dilated TCN with gated units (van den Oord et al. 2016)", 2, 64, 8, false, WaveNetContext,
@@ -530,12 +539,46 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   if (c->dropout() < 0 || c->dropout() >= 1) {
     return absl::InvalidArgumentError("architecture.dropout must be in [0, 1)");
   }
+  if (c->has_max_lookahead_seconds() && !c->has_max_lookahead_frames()) {
+    return absl::InvalidArgumentError(
+        "architecture.max_lookahead_seconds is turned into max_lookahead_frames at the model's frame rate when "
+        "training starts; here give max_lookahead_frames");
+  }
+  if (c->has_max_lookahead_frames() && c->max_lookahead_frames() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("architecture.max_lookahead_frames must be >= 0, got ", c->max_lookahead_frames()));
+  }
   ASSIGN_OR_RETURN(const FrameContext context, arch->context(*c));
+  if (c->has_max_lookahead_frames() && (context.after < 0 || context.after > c->max_lookahead_frames())) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "architecture '", arch->name, "' cannot keep within a lookahead of ", c->max_lookahead_frames(),
+        " frames: its lookahead is fixed at ", context.after < 0 ? "the whole take" : absl::StrCat(context.after, " frames"),
+        " (a lookahead budget is a dtfcn option)"));
+  }
   const bool bounded = context.before >= 0 && context.after >= 0;
   c->set_receptive_field_frames(bounded ? context.before + context.after + 1 : -1);
   c->set_lookahead_frames(context.after);
   ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetwork(*c));
   c->set_parameter_count(CountParameters(*net));
+  return absl::OkStatus();
+}
+
+absl::Status ResolveLookaheadBudget(v1::ArchitectureConfig* c, double model_rate) {
+  if (!c->has_max_lookahead_seconds()) return absl::OkStatus();
+  const double seconds = c->max_lookahead_seconds();
+  if (!(seconds >= 0 && seconds <= 3600)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("architecture.max_lookahead_seconds must be in [0, 3600], got ", seconds));
+  }
+  if (!(model_rate > 0)) return absl::InvalidArgumentError("the model's frame rate must be positive");
+  // The small epsilon keeps 0.5 s at 60 Hz at 30 frames despite rounding in the product.
+  const auto frames = static_cast<int64_t>(std::floor(seconds * model_rate + 1e-6));
+  if (c->has_max_lookahead_frames() && c->max_lookahead_frames() != frames) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "give architecture.max_lookahead_seconds or max_lookahead_frames, not both: ", seconds, " s is ", frames,
+        " frames at ", model_rate, " Hz, not ", c->max_lookahead_frames()));
+  }
+  c->set_max_lookahead_frames(frames);
   return absl::OkStatus();
 }
 
@@ -554,6 +597,43 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
   } catch (const std::exception& e) {  // bad_alloc for absurd sizes
     return absl::ResourceExhaustedError(absl::StrCat("cannot build ", config.name(), ": ", e.what()));
   }
+}
+
+absl::StatusOr<std::vector<int>> DelayedLabels(Network& network, const Tensor& image, int64_t delay) {
+  const v1::ArchitectureConfig& c = network.config();
+  ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(c.name()));
+  if (!arch->streams || c.receptive_field_frames() < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("labels at a delay are computed for architectures that stream; ",
+                                                   c.name(), " does not"));
+  }
+  if (delay < 0) return absl::InvalidArgumentError("the delay must be >= 0");
+  const int64_t t = image.size(2), lookahead = c.lookahead_frames();
+  const int64_t before = c.receptive_field_frames() - 1 - lookahead;
+  std::vector<int> labels(static_cast<size_t>(t));
+  torch::NoGradGuard no_grad;
+  if (delay >= lookahead) {  // every label is final by then
+    const Tensor pred = network.Forward(image.unsqueeze(0), Tensor()).argmax(1)[0].to(torch::kInt32).contiguous();
+    std::copy(pred.data_ptr<int>(), pred.data_ptr<int>() + t, labels.begin());
+    return labels;
+  }
+  // Frame t's label depends on the input from t - before on, so a window of
+  // frames [t - before, t + delay] gives it exactly. The take is padded with
+  // masked zeros on both sides: before the start (as the first frames see
+  // it) and past the end (a window ending there).
+  const int64_t width = before + 1 + delay;
+  const Tensor padded = F::pad(image.unsqueeze(0), F::PadFuncOptions({before, delay}))[0];  // [3, J, before + T + delay]
+  Tensor mask = torch::zeros({1, before + t + delay}, image.options());
+  mask.narrow(1, before, t).fill_(1);
+  constexpr int64_t kWindowsPerForward = 128;
+  for (int64_t first = 0; first < t; first += kWindowsPerForward) {
+    const int64_t n = std::min(kWindowsPerForward, t - first);
+    // unfold: [3, J, n, width] -> [n, 3, J, width]
+    const Tensor x = padded.narrow(2, first, n + width - 1).unfold(2, width, 1).permute({2, 0, 1, 3}).contiguous();
+    const Tensor m = mask.narrow(1, first, n + width - 1).unfold(1, width, 1).permute({1, 0, 2}).contiguous();
+    const Tensor pred = network.Forward(x, m).select(2, before).argmax(1).to(torch::kInt32).contiguous();
+    std::copy(pred.data_ptr<int>(), pred.data_ptr<int>() + n, labels.begin() + first);
+  }
+  return labels;
 }
 
 Tensor NormalizedRelu(const Tensor& x) {

@@ -74,6 +74,11 @@ absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name);
 // checks ranges. num_joints and num_classes must be set by the caller.
 absl::Status CompleteArchitecture(v1::ArchitectureConfig* config);
 
+// Turns max_lookahead_seconds into max_lookahead_frames at `model_rate`
+// (rounded down); INVALID_ARGUMENT for a negative or absurd budget, or for
+// both fields set and disagreeing. A config without seconds is unchanged.
+absl::Status ResolveLookaheadBudget(v1::ArchitectureConfig* config, double model_rate);
+
 // Analytic multiply-add count x 2 of one forward pass over T frames.
 int64_t ForwardFlops(const v1::ArchitectureConfig& config, int64_t frames);
 
@@ -113,6 +118,14 @@ class Network {
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config);
 
 int64_t CountParameters(Network& network);
+
+// Per frame t of `image` [3, J, T], the label (argmax) the network gives it
+// when the input ends at frame t + delay: what a live stream hands out
+// `delay` model frames after frame t, before the label is final. Needs an
+// architecture that streams (bounded context, the same weights at every
+// frame); INVALID_ARGUMENT otherwise. One forward per frame over its
+// receptive-field window, batched.
+absl::StatusOr<std::vector<int>> DelayedLabels(Network& network, const at::Tensor& image, int64_t delay);
 
 // relu(x) / (max over dimension 1 of relu(x) + 1e-5): per frame over the
 // channels of [N, C, T], per row over the columns of [rows, C] (Lea et al. 2017).

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Reproduction study on the synthetic benchmark: the paper's Table 1, Fig. 3
-# and Fig. 5. Every run keeps per-fold checkpoints, so rerunning this script
-# after an interruption resumes where it stopped; finished runs (their JSON
-# exists) are skipped. Raw results: model/results/*.json; logs: *.log.
+# and Fig. 5, and the label-latency study (lookahead budgets). Every run
+# keeps per-fold checkpoints, so rerunning this script after an interruption
+# resumes where it stopped; finished runs (their JSON exists) are skipped.
+# Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|lstm|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
@@ -72,6 +73,15 @@ if [[ $what == fig5 || $what == all ]]; then
         --label_noise "$(awk "BEGIN{print $noise/100}")" --folds 3 --epochs 50
     done
   done
+fi
+
+if [[ $what == latency || $what == all ]]; then
+  # Label latency: DTFCN with a lookahead budget of L seconds (the rest of its
+  # 243-frame receptive field from the past), Table 1's recipe. The model
+  # without a budget (121 frames, 2.02 s of lookahead) is also scored on the
+  # provisional labels a stream gives at each delay before they are final.
+  run latency_full --arch dtfcn --folds 7 --epochs 100 --provisional_delays 0,0.125,0.25,0.5,1
+  for L in 0 0.5 0.125 0.25 1; do run latency_L$L --arch dtfcn --lookahead_seconds $L --folds 7 --epochs 100; done
 fi
 
 if [[ $what == lstm || $what == all ]]; then

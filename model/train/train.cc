@@ -242,6 +242,18 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
   return metrics;
 }
 
+// Frame metrics of the labels a stream gives `delay` frames after each frame.
+absl::StatusOr<MetricsAccumulator> EvaluateDelayed(Network& net, const std::vector<Example>& examples, int num_classes,
+                                                   int64_t delay) {
+  net.module()->eval();
+  MetricsAccumulator metrics(num_classes);
+  for (const Example& e : examples) {
+    ASSIGN_OR_RETURN(const std::vector<int> labels, DelayedLabels(net, e.image, delay));
+    metrics.Add(labels, e.labels);
+  }
+  return metrics;
+}
+
 std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
 
 }  // namespace
@@ -272,6 +284,12 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (t.smoothing_weight() < 0 || t.smoothing_weight() > 10) return absl::InvalidArgumentError("training.smoothing_weight must be in [0, 10]");
   if (t.threads() < 1 || t.threads() > 256) return absl::InvalidArgumentError("training.threads must be 1..256");
   if (o->frame_rate < 0 || !std::isfinite(o->frame_rate)) return absl::InvalidArgumentError("frame_rate must be >= 0");
+  for (const double delay : t.provisional_delay_seconds()) {
+    if (!(delay >= 0 && delay <= 3600)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("training.provisional_delay_seconds must be in [0, 3600] s, got ", delay));
+    }
+  }
   return CheckBodyName(o->body);
 }
 
@@ -329,11 +347,19 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
   v1::ArchitectureConfig& arch = d.options.architecture;
   arch.set_num_joints(dataset.sequences.front().motion.num_joints());
   arch.set_num_classes(dataset.labels.size());
-  RETURN_IF_ERROR(CompleteArchitecture(&arch));
-
   d.rate = TrainingRate(dataset, d.options);
   if (absl::Status s = CheckResampling(dataset.frame_rate, d.rate); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
+  }
+  RETURN_IF_ERROR(ResolveLookaheadBudget(&arch, d.rate));
+  RETURN_IF_ERROR(CompleteArchitecture(&arch));
+  if (tp.provisional_delay_seconds_size() > 0) {
+    ASSIGN_OR_RETURN(const Architecture* a, FindArchitecture(arch.name()));
+    if (!a->streams) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "provisional labels (training.provisional_delay_seconds) are scored for architectures that stream; ",
+          arch.name(), " does not"));
+    }
   }
   const std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
   ASSIGN_OR_RETURN(d.stats, FitStats(train_motions, dataset.sequences.front().motion.joint_names, d.options));
@@ -438,6 +464,13 @@ absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, int num_classes, 
     if (!d.test_set.empty()) {
       const MetricsAccumulator test_metrics = Evaluate(net, d.test_set, num_classes, &test_loss);
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
+      for (const double delay : d.options.training.provisional_delay_seconds()) {
+        v1::DelayedMetrics* delayed = result.add_provisional();
+        delayed->set_delay_seconds(delay);
+        delayed->set_delay_frames(static_cast<int64_t>(std::floor(delay * d.rate + 1e-6)));
+        ASSIGN_OR_RETURN(const MetricsAccumulator m, EvaluateDelayed(net, d.test_set, num_classes, delayed->delay_frames()));
+        *delayed->mutable_test() = ToProto(m.Summary(), 0);
+      }
     }
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
@@ -563,6 +596,18 @@ void AggregateFolds(v1::CrossValidation* cv) {
             cv->mutable_std_train());
   aggregate([](const v1::FoldResult& f) -> const v1::Metrics& { return f.test(); }, cv->mutable_mean_test(),
             cv->mutable_std_test());
+  // Provisional labels: the same delays in every fold (one TrainingParams).
+  cv->clear_mean_provisional();
+  int delays = cv->folds_size() > 0 ? cv->folds(0).provisional_size() : 0;
+  for (const v1::FoldResult& f : cv->folds()) delays = std::min(delays, f.provisional_size());
+  for (int i = 0; i < delays; ++i) {
+    v1::DelayedMetrics* mean = cv->add_mean_provisional();
+    mean->set_delay_seconds(cv->folds(0).provisional(i).delay_seconds());
+    mean->set_delay_frames(cv->folds(0).provisional(i).delay_frames());
+    v1::Metrics unused_std;
+    aggregate([i](const v1::FoldResult& f) -> const v1::Metrics& { return f.provisional(i).test(); },
+              mean->mutable_test(), &unused_std);
+  }
 }
 
 absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset, const TrainOptions& raw_options,

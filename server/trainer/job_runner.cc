@@ -87,6 +87,9 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   v1::ArchitectureConfig probe = options.architecture;
   probe.set_num_joints(31);
   probe.set_num_classes(2);
+  // A budget in seconds is checked at a placeholder 60 Hz; the run converts
+  // it at the dataset's training rate.
+  RETURN_IF_ERROR(ResolveLookaheadBudget(&probe, 60));
   RETURN_IF_ERROR(CompleteArchitecture(&probe));
   *spec->mutable_training() = options.training;
   const v1::PublishPolicy& p = spec->publish();

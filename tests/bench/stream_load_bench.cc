@@ -59,6 +59,8 @@ ABSL_FLAG(double, seconds, 8, "measured seconds per session count (after the loo
 ABSL_FLAG(int, channels, 8, "gRPC connections the sessions are spread over");
 ABSL_FLAG(bool, pin, false, "load generator on CPU 0, server (and the engine-only run) on CPU 1");
 ABSL_FLAG(int, engine_sessions, 512, "sessions in the engine-only run");
+ABSL_FLAG(int, latency_sessions, 100,
+          "sessions per model in the label-delay comparison of the 2 s and the 0.5 s lookahead model (0 = skip)");
 
 namespace dtfcn {
 namespace {
@@ -67,15 +69,15 @@ using load::Clock;
 constexpr double kRate = 120;
 
 struct Result {
-  load::Percentiles from_capture, from_send;
+  load::Percentiles from_capture, from_send, from_frame;
   size_t labels;
   int failed;
   double server_cores;
 };
 
 Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take, int sessions,
-           pid_t server_pid) {
-  load::LiveLoad shared{.take = &take, .model = "bench", .rate = kRate, .chunk_frames = absl::GetFlag(FLAGS_chunk_frames)};
+           pid_t server_pid, const std::string& model = "bench") {
+  load::LiveLoad shared{.take = &take, .model = model, .rate = kRate, .chunk_frames = absl::GetFlag(FLAGS_chunk_frames)};
   const double chunk_seconds = shared.chunk_frames / kRate;
   // The first final labels come after the lookahead (about 2 s); measure after that.
   const Clock::time_point begin = Clock::now();
@@ -103,16 +105,17 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
   for (auto& s : all) {
     while (!s->done()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  std::vector<double> delays, send_delays;
+  std::vector<double> delays, send_delays, label_delays;
   int failed = 0;
   for (auto& s : all) {
     delays.insert(delays.end(), s->delays_ms().begin(), s->delays_ms().end());
     send_delays.insert(send_delays.end(), s->send_delays_ms().begin(), s->send_delays_ms().end());
+    label_delays.insert(label_delays.end(), s->label_delays_ms().begin(), s->label_delays_ms().end());
     if (!s->status().ok()) {
       if (failed++ == 0) std::fprintf(stderr, "a session failed: %s\n", s->status().error_message().c_str());
     }
   }
-  return {load::Summarize(delays), load::Summarize(send_delays), delays.size(), failed,
+  return {load::Summarize(delays), load::Summarize(send_delays), load::Summarize(label_delays), delays.size(), failed,
           (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds)};
 }
 
@@ -174,6 +177,10 @@ int Main() {
   // The reference model of stream_bench: DTFCN w=3, C=128, K=10 at 60 Hz.
   ModelBundle bundle = testing::TinyCmuModel({.channels = 128, .num_labels = 10, .frame_rate = 60});
   if (!PublishPackage((repo / "bench").string(), bundle).ok()) return 1;
+  // The same network with a lookahead budget of 0.5 s (30 model frames), served beside it.
+  ModelBundle fast =
+      testing::TinyCmuModel({.channels = 128, .num_labels = 10, .frame_rate = 60, .max_lookahead_frames = 30});
+  if (!PublishPackage((repo / "bench-fast").string(), fast).ok()) return 1;
   const bool pin = absl::GetFlag(FLAGS_pin);
   const int chunk = absl::GetFlag(FLAGS_chunk_frames);
   const int server_cores = pin ? 1 : 2;
@@ -223,6 +230,18 @@ int Main() {
   }
   std::printf("capacity: end to end %d sessions (largest tried within the bound), engine only %.0f: %.0f %%\n",
               capacity, engine, 100 * capacity / engine);
+  if (const int n = absl::GetFlag(FLAGS_latency_sessions); n > 0) {
+    // What a client waits for a final label: capture of its frame to arrival.
+    std::printf("\nfinal-label delay from the capture of the labelled frame, ms, %d sessions per model:\n", n);
+    std::printf("%-11s %11s %8s %8s %8s %7s\n", "model", "lookahead", "p50", "p99", "max", "failed");
+    for (const auto& [model, look] : {std::pair<std::string, int64_t>{"bench", bundle.card.architecture().lookahead_frames()},
+                                      {"bench-fast", fast.card.architecture().lookahead_frames()}}) {
+      const Result r = Run(stubs, *motion, n, server.pid(), model);
+      std::printf("%-11s %8.0f ms %8.1f %8.1f %8.1f %7d\n", model.c_str(), 1000.0 * look / 60, r.from_frame.p50,
+                  r.from_frame.p99, r.from_frame.max, r.failed);
+      std::fflush(stdout);
+    }
+  }
   server.Stop(SIGTERM);
   std::filesystem::remove_all(repo);
   return 0;

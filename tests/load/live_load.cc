@@ -76,6 +76,8 @@ void LiveSession::OnReadDone(bool ok) {
         const double due = static_cast<double>(needed) / load_->rate;
         const double delay = std::chrono::duration<double>(now - start_).count() - due;
         delays_ms_.push_back(std::max(0.0, delay * 1000));
+        const double captured = static_cast<double>(first + i) / load_->rate;
+        label_delays_ms_.push_back(1000 * (std::chrono::duration<double>(now - start_).count() - captured));
         // Chunks are whole except perhaps the last, so the chunk index is needed / chunk_frames.
         const size_t chunk = static_cast<size_t>(needed / load_->chunk_frames);
         if (chunk < chunk_sent_at_.size()) {

@@ -46,6 +46,9 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   const std::vector<double>& delays_ms() const { return delays_ms_; }
   // Label arrival - sending of the chunk with the frame that made it final.
   const std::vector<double>& send_delays_ms() const { return send_delays_ms_; }
+  // Label arrival - capture time of the labelled frame itself (the whole
+  // delay a client sees, lookahead included).
+  const std::vector<double>& label_delays_ms() const { return label_delays_ms_; }
 
   void OnWriteDone(bool ok) override;
   void OnReadDone(bool ok) override;
@@ -60,7 +63,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   grpc::ClientContext context_;
   v1::StreamSegmentResponse response_;
   int64_t lookahead_ = 0;
-  std::vector<double> delays_ms_, send_delays_ms_;
+  std::vector<double> delays_ms_, send_delays_ms_, label_delays_ms_;
   std::vector<Clock::time_point> chunk_sent_at_;
   std::mutex mu_;
   std::deque<v1::StreamSegmentRequest> queue_;  // front() is being written

@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 #include "tests/unit/status_testing.h"
 
@@ -83,29 +84,130 @@ TEST_P(AllArchitecturesTest, ShapesAndPaddingInvariance) {
 INSTANTIATE_TEST_SUITE_P(Nets, AllArchitecturesTest, ::testing::ValuesIn(ArchitectureNames()),
                          [](const auto& info) { return info.param; });
 
-// Output frame t may depend on input frames up to t + lookahead and no further.
+// Output frame `probe` depends on input frames probe - before ..
+// probe + lookahead and on no others (before = receptive field - 1 - lookahead;
+// the past edge is probed where it lies inside the take).
+void ExpectContextIsExact(v1::ArchitectureConfig c) {
+  ASSERT_OK(CompleteArchitecture(&c));
+  torch::manual_seed(5);
+  auto net = Build(c);
+  torch::NoGradGuard no_grad;
+  const int64_t t = 100, probe = 40, look = c.lookahead_frames();
+  const int64_t before = c.receptive_field_frames() - 1 - look;
+  const torch::Tensor x = torch::rand({1, 3, 5, t});
+  const torch::Tensor base = net->Forward(x, torch::Tensor()).narrow(2, probe, 1);
+  // Whether output `probe` stays the same when input frames [first, first + count) change.
+  auto unchanged_by = [&](int64_t first, int64_t count) {
+    torch::Tensor y = x.clone();
+    y.narrow(3, first, count).add_(5.0);
+    return torch::allclose(net->Forward(y, torch::Tensor()).narrow(2, probe, 1), base, 1e-5, 1e-6);
+  };
+  const std::string what = absl::StrCat(c.name(), " with lookahead ", look, ", receptive field ", c.receptive_field_frames());
+  EXPECT_TRUE(unchanged_by(probe + look + 1, t - probe - look - 1)) << what << ": frames past the lookahead must not matter";
+  EXPECT_FALSE(unchanged_by(probe + look, 1)) << what << ": frame t + lookahead must matter";
+  if (before <= probe) {
+    if (before < probe) EXPECT_TRUE(unchanged_by(0, probe - before)) << what << ": frames before the field must not matter";
+    EXPECT_FALSE(unchanged_by(probe - before, 1)) << what << ": frame t - before must matter";
+  }
+}
+
 TEST(ArchitectureTest, LookaheadIsExact) {
   for (const std::string name : {"dtfcn", "dtfcn_causal", "wavenet", "tdnn"}) {
     v1::ArchitectureConfig c = Config(name);
     if (name.starts_with("dtfcn")) c.set_kernel_width(2);  // receptive field 32, small enough to probe
-    ASSERT_OK(CompleteArchitecture(&c));
-    torch::manual_seed(5);
-    auto net = Build(c);
-    torch::NoGradGuard no_grad;
-    const int64_t t = 80, probe = 20, look = c.lookahead_frames();
-    torch::Tensor x = torch::rand({1, 3, 5, t});
-    torch::Tensor base = net->Forward(x, torch::Tensor());
-    torch::Tensor beyond = x.clone();
-    beyond.narrow(3, probe + look + 1, t - probe - look - 1).add_(5.0);
-    EXPECT_TRUE(torch::allclose(net->Forward(beyond, torch::Tensor()).narrow(2, 0, probe + 1),
-                                base.narrow(2, 0, probe + 1), 1e-5, 1e-6))
-        << name << ": frames past the lookahead must not matter";
-    torch::Tensor at_edge = x.clone();
-    at_edge.narrow(3, probe + look, 1).add_(5.0);
-    EXPECT_FALSE(torch::allclose(net->Forward(at_edge, torch::Tensor()).narrow(2, probe, 1),
-                                 base.narrow(2, probe, 1), 1e-5, 1e-6))
-        << name << ": frame t + lookahead must matter";
+    ExpectContextIsExact(c);
   }
+}
+
+// A lookahead budget moves context from the future to the past: the
+// receptive field stays w^5 and the lookahead is min(budget, the symmetric one).
+TEST(ArchitectureTest, LookaheadBudgetIsExactForEveryBudget) {
+  for (const int64_t budget : {0, 1, 3, 7, 15, 16, 40}) {
+    v1::ArchitectureConfig c = Config("dtfcn");
+    c.set_kernel_width(2);
+    c.set_max_lookahead_frames(budget);
+    ASSERT_OK(CompleteArchitecture(&c));
+    EXPECT_EQ(c.lookahead_frames(), std::min<int64_t>(budget, 16)) << budget;
+    EXPECT_EQ(c.receptive_field_frames(), 32) << budget;
+    ExpectContextIsExact(c);
+  }
+  v1::ArchitectureConfig reference = Config("dtfcn", 128), budgeted = reference;
+  budgeted.set_max_lookahead_frames(30);
+  ASSERT_OK(CompleteArchitecture(&reference));
+  ASSERT_OK(CompleteArchitecture(&budgeted));
+  EXPECT_EQ(budgeted.lookahead_frames(), 30);
+  EXPECT_EQ(budgeted.receptive_field_frames(), 243);
+  EXPECT_EQ(budgeted.parameter_count(), reference.parameter_count()) << "the budget moves padding, not weights";
+  // A budget of zero is the causal DTFCN.
+  v1::ArchitectureConfig zero = Config("dtfcn"), causal = Config("dtfcn_causal");
+  zero.set_max_lookahead_frames(0);
+  ASSERT_OK(CompleteArchitecture(&zero));
+  ASSERT_OK(CompleteArchitecture(&causal));
+  EXPECT_EQ(zero.lookahead_frames(), 0);
+  EXPECT_EQ(zero.receptive_field_frames(), causal.receptive_field_frames());
+}
+
+TEST(ArchitectureTest, LookaheadBudgetIsCheckedAndConverted) {
+  v1::ArchitectureConfig negative = Config("dtfcn");
+  negative.set_max_lookahead_frames(-1);
+  EXPECT_NE(CompleteArchitecture(&negative).message().find("max_lookahead_frames must be >= 0"), std::string::npos);
+  // An architecture of fixed lookahead takes a budget it keeps within, and refuses a smaller one.
+  v1::ArchitectureConfig tdnn = Config("tdnn");
+  tdnn.set_max_lookahead_frames(11);
+  EXPECT_OK(CompleteArchitecture(&tdnn));
+  tdnn.set_max_lookahead_frames(5);
+  const absl::Status fixed = CompleteArchitecture(&tdnn);
+  EXPECT_EQ(fixed.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(fixed.message().find("'tdnn' cannot keep within a lookahead of 5 frames: its lookahead is fixed at 11"),
+            std::string::npos)
+      << fixed;
+  // Seconds become frames at the model's rate, rounded down.
+  v1::ArchitectureConfig s = Config("dtfcn");
+  s.set_max_lookahead_seconds(0.5);
+  EXPECT_NE(CompleteArchitecture(&s).message().find("max_lookahead_seconds is turned into"), std::string::npos);
+  ASSERT_OK(ResolveLookaheadBudget(&s, 60));
+  EXPECT_EQ(s.max_lookahead_frames(), 30);
+  v1::ArchitectureConfig eighth = Config("dtfcn");
+  eighth.set_max_lookahead_seconds(0.125);
+  ASSERT_OK(ResolveLookaheadBudget(&eighth, 60));
+  EXPECT_EQ(eighth.max_lookahead_frames(), 7);
+  v1::ArchitectureConfig both = Config("dtfcn");
+  both.set_max_lookahead_seconds(1);
+  both.set_max_lookahead_frames(20);
+  EXPECT_NE(ResolveLookaheadBudget(&both, 60).message().find("not both: 1 s is 60 frames at 60 Hz, not 20"),
+            std::string::npos);
+  v1::ArchitectureConfig bad = Config("dtfcn");
+  bad.set_max_lookahead_seconds(-0.5);
+  EXPECT_EQ(ResolveLookaheadBudget(&bad, 60).code(), absl::StatusCode::kInvalidArgument);
+  v1::ArchitectureConfig unset = Config("dtfcn");
+  ASSERT_OK(ResolveLookaheadBudget(&unset, 60));
+  EXPECT_FALSE(unset.has_max_lookahead_frames());
+}
+
+// A label at a delay is the label of the take cut off `delay` frames later.
+TEST(ArchitectureTest, DelayedLabelsAreLabelsOfTheTakeSoFar) {
+  v1::ArchitectureConfig c = Config("dtfcn");
+  c.set_kernel_width(2);  // receptive field 32, lookahead 16
+  auto net = Build(c);
+  torch::manual_seed(9);
+  const int64_t t = 90;
+  const torch::Tensor image = torch::rand({3, 5, t});
+  torch::NoGradGuard no_grad;
+  for (const int64_t delay : {0, 3, 15, 16, 40}) {
+    auto delayed = DelayedLabels(*net, image, delay);
+    ASSERT_OK(delayed);
+    ASSERT_EQ(delayed->size(), static_cast<size_t>(t));
+    int differ_from_final = 0;
+    const torch::Tensor final_labels = net->Forward(image.unsqueeze(0), torch::Tensor()).argmax(1)[0];
+    for (int64_t f = 0; f < t; ++f) {
+      const int64_t end = std::min(t, f + delay + 1);
+      const torch::Tensor cut = net->Forward(image.narrow(2, 0, end).unsqueeze(0), torch::Tensor());
+      ASSERT_EQ((*delayed)[f], cut.argmax(1)[0][f].item<int>()) << "frame " << f << " at delay " << delay;
+      differ_from_final += (*delayed)[f] != final_labels[f].item<int>();
+    }
+    if (delay >= 16) EXPECT_EQ(differ_from_final, 0) << "final by then";
+  }
+  EXPECT_EQ(DelayedLabels(*Build(Config("tdnn")), image, 0).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(ArchitectureTest, FlopsOfTheReferenceDtfcn) {

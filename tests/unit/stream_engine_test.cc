@@ -226,32 +226,68 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   EXPECT_EQ(final_labels, Stream(*model, m, 11).labels) << "asking for provisional labels changes nothing final";
 }
 
-// The causal DTFCN (zero lookahead): every frame's label is final as soon as
-// its frame has arrived, and the labels equal offline segmentation.
-TEST(StreamEngineTest, CausalDtfcnLabelsAreFinalOnArrival) {
+// A DTFCN with a lookahead budget L (0 = causal): at the model's rate, frame
+// t's label is final as soon as frame t + L has arrived, never later, and the
+// labels equal offline segmentation, for any chunking.
+TEST(StreamEngineTest, LabelsOfEveryLookaheadBudgetAreFinalLFramesLate) {
   const Motion m = Take(600);
-  // At the take's own rate: no resampling, so no frame waits for a neighbour.
-  const ModelBundle bundle =
-      testing::TinyCmuModel({.arch = "dtfcn_causal", .channels = 8, .num_labels = 4, .frame_rate = m.frame_rate});
-  ASSERT_EQ(bundle.card.architecture().lookahead_frames(), 0);
-  auto model = StreamingModel::Create(bundle);
-  ASSERT_OK(model);
-  StreamSession session(*model, m.frame_rate);
-  const int64_t per_frame = int64_t{m.num_joints()} * 3;
-  std::vector<int> labels, all;
-  std::vector<float> conf;
-  for (int64_t t = 0; t < m.num_frames; ++t) {
-    session.Push(std::span<const float>(m.positions.data() + t * per_frame, static_cast<size_t>(per_frame)));
+  for (const int64_t budget : {0, 7, 30}) {
+    SCOPED_TRACE(budget);
+    // At the take's own rate: no resampling, so no frame waits for a neighbour.
+    const ModelBundle bundle = testing::TinyCmuModel(
+        {.channels = 8, .num_labels = 4, .frame_rate = m.frame_rate, .max_lookahead_frames = budget});
+    ASSERT_EQ(bundle.card.architecture().lookahead_frames(), budget);
+    ASSERT_EQ(bundle.card.architecture().receptive_field_frames(), 243);
+    auto model = StreamingModel::Create(bundle);
+    ASSERT_OK(model);
+    StreamSession session(*model, m.frame_rate);
+    const int64_t per_frame = int64_t{m.num_joints()} * 3;
+    std::vector<int> labels, all;
+    std::vector<float> conf;
+    for (int64_t t = 0; t < m.num_frames; ++t) {
+      session.Push(std::span<const float>(m.positions.data() + t * per_frame, static_cast<size_t>(per_frame)));
+      StreamSession* s = &session;
+      ASSERT_OK(AdvanceSessions(std::span<StreamSession* const>(&s, 1)));
+      session.TakeFinal(&labels, &conf);
+      ASSERT_EQ(session.frames_final(), std::max<int64_t>(0, t + 1 - budget)) << "after frame " << t;
+      all.insert(all.end(), labels.begin(), labels.end());
+    }
+    session.Finish();
     StreamSession* s = &session;
     ASSERT_OK(AdvanceSessions(std::span<StreamSession* const>(&s, 1)));
-    ASSERT_EQ(session.TakeFinal(&labels, &conf), t);
-    ASSERT_EQ(labels.size(), 1u) << "frame " << t << " is final on arrival";
-    all.push_back(labels[0]);
+    session.TakeFinal(&labels, &conf);
+    all.insert(all.end(), labels.begin(), labels.end());
+    auto offline = OfflineServable(bundle)->Segment(m, false);
+    ASSERT_OK(offline);
+    EXPECT_EQ(all, offline->labels);
+    ExpectEqualsOffline(bundle, *model, m, 5 + budget);
   }
-  auto offline = OfflineServable(bundle)->Segment(m, false);
-  ASSERT_OK(offline);
-  EXPECT_EQ(all, offline->labels);
-  ExpectEqualsOffline(bundle, *model, m, 5);
+}
+
+// Through the resampler (50 Hz in, 60 Hz model) a budgeted model stays exact,
+// and a label is final at most one input frame later than the budget says.
+TEST(StreamEngineTest, BudgetedModelThroughTheResampler) {
+  const ModelBundle bundle =
+      testing::TinyCmuModel({.channels = 8, .num_labels = 4, .frame_rate = 60, .max_lookahead_frames = 30});
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const Motion slow = ResampleMotion(Take(1200), 50);
+  ExpectEqualsOffline(bundle, *model, slow, 21);
+  StreamSession session(*model, slow.frame_rate);
+  const int64_t per_frame = int64_t{slow.num_joints()} * 3;
+  const int64_t budget_in_input_frames = 25;  // 30 model frames at 60 Hz = 0.5 s = 25 frames at 50 Hz
+  int64_t latest = 0;
+  for (int64_t t = 0; t < slow.num_frames; ++t) {
+    session.Push(std::span<const float>(slow.positions.data() + t * per_frame, static_cast<size_t>(per_frame)));
+    StreamSession* s = &session;
+    ASSERT_OK(AdvanceSessions(std::span<StreamSession* const>(&s, 1)));
+    std::vector<int> labels;
+    std::vector<float> conf;
+    session.TakeFinal(&labels, &conf);
+    if (t > 100) latest = std::max(latest, t + 1 - session.frames_final());
+  }
+  EXPECT_GE(latest, budget_in_input_frames);
+  EXPECT_LE(latest, budget_in_input_frames + 1);
 }
 
 // The registry says which architectures stream; the engine runs those and refuses the others by name.

@@ -31,6 +31,7 @@ ModelBundle TinyCmuModel(const TinyModelOptions& o) {
   a.set_channels(o.channels);
   a.set_num_joints(take.num_joints());
   a.set_num_classes(o.num_labels);
+  if (o.max_lookahead_frames >= 0) a.set_max_lookahead_frames(o.max_lookahead_frames);
   if (absl::Status s = CompleteArchitecture(&a); !s.ok()) {
     std::cerr << s << "\n";
     std::abort();

@@ -17,6 +17,8 @@ struct TinyModelOptions {
   int num_labels = 3;    // named l0, l1, ...
   double frame_rate = 60;
   uint64_t seed = 1;
+  // ArchitectureConfig.max_lookahead_frames; negative = unset.
+  int64_t max_lookahead_frames = -1;
   // "canonical": a model of the canonical body (01_01 mapped onto it by the cmu map).
   std::string body;
 };
