@@ -65,8 +65,12 @@ absl::Status RunModels(const client::ConnectOptions& server, const std::vector<s
                             card.parent_version(), card.created_at());
   out << absl::StreamFormat("architecture %s: kernel width %d, %d channels, %d layers, %d parameters\n", a.name(),
                             a.kernel_width(), a.channels(), a.num_layers(), a.parameter_count());
-  out << absl::StreamFormat("%d joints at %.2f Hz, receptive field %d frames, lookahead %d frames\n",
-                            card.joint_names_size(), card.frame_rate(), a.receptive_field_frames(), a.lookahead_frames());
+  out << absl::StreamFormat("%d joints at %.2f Hz, receptive field %d frames, lookahead %d frames (%.3f s%s)\n",
+                            card.joint_names_size(), card.frame_rate(), a.receptive_field_frames(), a.lookahead_frames(),
+                            card.frame_rate() > 0 ? static_cast<double>(a.lookahead_frames()) / card.frame_rate() : 0.0,
+                            a.has_max_lookahead_frames()
+                                ? absl::StrFormat(", budget %d frames", a.max_lookahead_frames())
+                                : std::string(", no budget: half the receptive field"));
   out << "labels: " << absl::StrJoin(card.label_names(), ", ") << "\n";
   if (!card.job_id().empty()) out << "trained by job " << card.job_id() << "\n";
   if (!card.dataset_fingerprint().empty()) out << "dataset sha256 " << card.dataset_fingerprint() << "\n";

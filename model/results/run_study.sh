@@ -77,11 +77,14 @@ fi
 
 if [[ $what == latency || $what == all ]]; then
   # Label latency: DTFCN with a lookahead budget of L seconds (the rest of its
-  # 243-frame receptive field from the past), Table 1's recipe. The model
-  # without a budget (121 frames, 2.02 s of lookahead) is also scored on the
-  # provisional labels a stream gives at each delay before they are final.
-  run latency_full --arch dtfcn --folds 7 --epochs 100 --provisional_delays 0,0.125,0.25,0.5,1
-  for L in 0 0.5 0.125 0.25 1; do run latency_L$L --arch dtfcn --lookahead_seconds $L --folds 7 --epochs 100; done
+  # 243-frame receptive field from the past). The model without a budget
+  # (121 frames, 2.02 s of lookahead) is also scored on the provisional
+  # labels a stream gives at each delay before they are final. 3 folds x 50
+  # epochs (Fig. 5's budget): Table 1's 7 x 100 takes ~28 min per run on the
+  # 2-core machine of this study, against ~6 min.
+  run latency_full --arch dtfcn --folds 3 --epochs 50 --provisional_delays 0,0.125,0.25,0.5,1
+  for L in 0 0.5 0.125 0.25 1; do run latency_L$L --arch dtfcn --lookahead_seconds $L --folds 3 --epochs 50; done
+  run latency_wavenet --arch wavenet --folds 3 --epochs 50
 fi
 
 if [[ $what == lstm || $what == all ]]; then

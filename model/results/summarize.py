@@ -8,6 +8,8 @@ run_study.sh) into the tables and plots of model/README.md:
   fig3.csv/fig3.png  kernel width w vs parameters and train/test accuracy
   fig5.csv/fig5.png  label noise vs test accuracy per receptive field
                      (and the same for the first, reduced attempt in fig5_reduced/)
+  latency.md/.csv/.png  label delay vs accuracy and edit: DTFCN trained for
+                     each lookahead budget, and the 2 s model's provisional labels
 
     /usr/bin/python3 model/results/summarize.py    (needs gnuplot for the PNGs)
 Runs that have not finished are left out; nothing is retrained.
@@ -172,6 +174,83 @@ plot {', '.join(curves)}
 """)
 
 
+LATENCY_BUDGETS = ("0", "0.125", "0.25", "0.5", "1")  # seconds, as run_study.sh names the runs
+RATE = 60  # the benchmark's frame rate
+
+
+def latency():
+    """Accuracy against label delay: DTFCN trained for each lookahead budget,
+    against today's model (no budget, 121 frames) scored on the provisional
+    labels a stream gives at each delay, and the causal WaveNet."""
+    full = load("latency_full")
+    rows = []  # delay_s, frames, trained acc, std, edit, f1@50, provisional acc, edit, f1@50
+    provisional = {}
+    if full is not None:
+        for d in full.get("mean_provisional", []):
+            provisional[int(d.get("delay_frames", 0))] = d["test"]
+    for budget in LATENCY_BUDGETS:
+        cv = load("latency_L" + budget)
+        frames = int(float(budget) * RATE + 1e-6)
+        p = provisional.get(frames)
+        if cv is None and p is None:
+            continue
+        trained = [None] * 4
+        if cv is not None:
+            trained = [get(cv["mean_test"], "frame_accuracy"), get(cv["std_test"], "frame_accuracy"),
+                       get(cv["mean_test"], "edit_score"), get(cv["mean_test"], "f1_at_50")]
+        prov = [get(p, "frame_accuracy"), get(p, "edit_score"), get(p, "f1_at_50")] if p is not None else [None] * 3
+        rows.append([frames / RATE, frames] + trained + prov)
+    if full is not None:
+        m, sd = full["mean_test"], full["std_test"]
+        final = [get(m, "frame_accuracy"), get(sd, "frame_accuracy"), get(m, "edit_score"), get(m, "f1_at_50")]
+        rows.append([121 / RATE, 121] + final + [final[0], final[2], final[3]])
+    if not rows:
+        return
+    fmt = lambda v, spec="{:.2f}": "" if v is None else spec.format(v)
+    md = ["| label delay (s) | lookahead (frames at 60 Hz) | trained for it: test acc | edit | F1@50 "
+          "| 2 s model, provisional: test acc | edit | F1@50 |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        acc = "" if r[2] is None else f"{r[2]:.2f} ± {r[3]:.2f}"
+        md.append(f"| {r[0]:.3f} | {r[1]} | {acc} | {fmt(r[4])} | {fmt(r[5])} | {fmt(r[6])} | {fmt(r[7])} | {fmt(r[8])} |")
+    for name, title in (("latency_wavenet", "WaveNet, causal (3 folds x 50 epochs)"),
+                        ("table1_wavenet", "WaveNet, causal (Table 1: 7 folds x 100 epochs)")):
+        cv = load(name)
+        if cv is not None:
+            md.append(f"| 0.000 | 0 | {title}: {get(cv['mean_test'], 'frame_accuracy'):.2f} ± "
+                      f"{get(cv['std_test'], 'frame_accuracy'):.2f} | {get(cv['mean_test'], 'edit_score'):.2f} | "
+                      f"{get(cv['mean_test'], 'f1_at_50'):.2f} | | | |")
+    with open(os.path.join(HERE, "latency.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    csv = os.path.join(HERE, "latency.csv")
+    with open(csv, "w") as f:
+        f.write("delay_s,lookahead_frames,trained_acc,trained_std,trained_edit,trained_f1_50,"
+                "provisional_acc,provisional_edit,provisional_f1_50\n")
+        for r in rows:
+            f.write(",".join("" if v is None else f"{v}" for v in r) + "\n")
+    wavenet = load("latency_wavenet")
+    points = ""
+    if wavenet is not None:
+        points = (f", '+' using (0):({get(wavenet['mean_test'], 'frame_accuracy')}) with points pt 7 ps 1.5 "
+                  f"title 'WaveNet (causal)'")
+        edit_points = (f", '+' using (0):({get(wavenet['mean_test'], 'edit_score')}) with points pt 7 ps 1.5 "
+                       f"title 'WaveNet (causal)'")
+    else:
+        edit_points = ""
+    plot(f"""
+set output '{os.path.join(HERE, 'latency.png')}'
+set datafile separator ','; set datafile missing ''
+set multiplot layout 1,2 title 'Label delay against accuracy: DTFCN, 3-fold CV, 50 epochs'
+set xlabel 'label delay (s)'; set grid; set key bottom right; set xrange [-0.1:2.2]; set samples 1
+set ylabel 'test frame accuracy (%)'
+plot '{csv}' skip 1 using 1:3:4 with yerrorlines lw 2 title 'trained for the delay (lookahead budget)', \\
+     '' skip 1 using 1:7 with linespoints lw 2 title '2 s model, provisional labels'{points}
+set ylabel 'edit score'
+plot '{csv}' skip 1 using 1:5 with linespoints lw 2 title 'trained for the delay', \\
+     '' skip 1 using 1:8 with linespoints lw 2 title '2 s model, provisional labels'{edit_points}
+unset multiplot
+""")
+
+
 def plot(script):
     try:
         subprocess.run(["gnuplot"], input="set terminal pngcairo size 900,600 font 'sans,11'\n" + script,
@@ -187,4 +266,5 @@ if __name__ == "__main__":
     fig3()
     fig5()
     fig5(os.path.join(HERE, "fig5_reduced"), "first attempt: 30 Hz, 64 channels, 3 folds x 30 epochs")
+    latency()
     print(open(os.path.join(HERE, "table1.md")).read())

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The `dtfcn` commands that talk to the services, against a real
 # dtfcn-trainer and dtfcn-server on loopback: train submit --watch publishes
-# a version the server loads; models, health, train list / cancel; errors.
+# a version the server loads; a variant with a lookahead budget served beside
+# it; models, health, train list / cancel; errors.
 #   cli_services_test.sh DTFCN DTFCN_SERVER DTFCN_TRAINER
 set -euo pipefail
 dtfcn=$1
@@ -41,6 +42,28 @@ grep -q "trained by job $job" "$work/card.txt" || fail "card: $(cat "$work/card.
 grep -q "^mean " "$work/card.txt" || fail "card has no CV table"
 "$dtfcn" health $S $T >"$work/health1.txt" || fail "health: $(cat "$work/health1.txt")"
 [[ $(grep -c " SERVING" "$work/health1.txt") == 2 ]] || fail "health: $(cat "$work/health1.txt")"
+
+# A variant with a lookahead budget, served beside the first: 0.25 s at the
+# data's 60 Hz is 15 frames; a stream of it says so and its labels come sooner.
+"$dtfcn" train submit $T --data small --model walker-fast --lookahead_seconds 0.25 --folds 2 --epochs 2 --channels 8 \
+  --watch >"$work/fast.txt" || fail "submit walker-fast: $(cat "$work/fast.txt")"
+grep -q "published walker-fast version 1" "$work/fast.txt" || fail "walker-fast not published: $(tail -3 "$work/fast.txt")"
+for _ in $(seq 1 50); do "$dtfcn" models $S 2>/dev/null | grep -q "^walker-fast" && break; sleep 0.2; done
+"$dtfcn" models walker-fast $S >"$work/fast_card.txt"
+grep -q "receptive field 243 frames, lookahead 15 frames (0.250 s, budget 15 frames)" "$work/fast_card.txt" \
+  || fail "walker-fast card: $(cat "$work/fast_card.txt")"
+take=$(find "$work/data/small" -name '*.bvh' | sort | head -1)
+for model in walker walker-fast; do
+  "$dtfcn" stream "$take" --model $model --rate 600 $S >"$work/stream_$model.txt" \
+    || fail "stream $model: $(cat "$work/stream_$model.txt")"
+done
+grep -q "model walker version 1, labels final 122 frames" "$work/stream_walker.txt" \
+  || fail "stream walker: $(head -2 "$work/stream_walker.txt")"
+grep -q "model walker-fast version 1, labels final 16 frames" "$work/stream_walker-fast.txt" \
+  || fail "stream walker-fast: $(head -2 "$work/stream_walker-fast.txt")"
+p50() { grep -o "final label: p50 [0-9.]*" "$1" | grep -o "[0-9.]*$"; }
+awk -v slow="$(p50 "$work/stream_walker.txt")" -v fast="$(p50 "$work/stream_walker-fast.txt")" \
+  'BEGIN { exit !(fast < slow) }' || fail "walker-fast labels are not sooner: $(tail -1 "$work/stream_walker-fast.txt")"
 
 # A long job, cancelled while it runs; watch then reports the cancellation.
 long=$("$dtfcn" train submit $T --data small --model walker --folds 2 --epochs 2000 --channels 8)

@@ -9,6 +9,7 @@
 
 #include "gtest/gtest.h"
 #include "model/encode/body.h"
+#include "model/eval/metrics.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
 #include "model/synth/synth.h"
@@ -215,6 +216,44 @@ TEST(TrainTest, CanonicalBodyModelServesAnotherRig) {
   TrainOptions nonsense = Tiny(1);
   nonsense.body = "cmu";
   EXPECT_NE(CompleteTrainOptions(&nonsense).message().find("body must be empty"), std::string::npos);
+}
+
+// A budget in seconds becomes frames at the training rate (30 Hz here) and
+// the card records it; test folds are also scored at each provisional delay.
+TEST(TrainTest, ALookaheadBudgetIsTrainedAndProvisionalLabelsAreScored) {
+  TrainOptions options = Tiny(1);
+  options.training.set_folds(2);
+  options.training.set_final_fit(true);
+  options.architecture.set_max_lookahead_seconds(0.5);
+  for (const double delay : {0.0, 0.5, 5.0}) options.training.add_provisional_delay_seconds(delay);
+  auto outcome = RunCrossValidation(TinyDataset(), options, nullptr);
+  ASSERT_OK(outcome);
+  const v1::ArchitectureConfig& a = outcome->final_model->card.architecture();
+  EXPECT_EQ(a.max_lookahead_frames(), 15);
+  EXPECT_EQ(a.lookahead_frames(), 15);
+  EXPECT_EQ(a.receptive_field_frames(), 243);
+  const v1::CrossValidation& cv = outcome->cross_validation;
+  ASSERT_EQ(cv.mean_provisional_size(), 3);
+  EXPECT_EQ(cv.mean_provisional(0).delay_frames(), 0);
+  EXPECT_EQ(cv.mean_provisional(1).delay_frames(), 15);
+  EXPECT_EQ(cv.mean_provisional(2).delay_frames(), 150);
+  for (const v1::FoldResult& f : cv.folds()) {
+    ASSERT_EQ(f.provisional_size(), 3);
+    // From the lookahead on, provisional labels are the final ones.
+    EXPECT_DOUBLE_EQ(f.provisional(1).test().frame_accuracy(), f.test().frame_accuracy());
+    EXPECT_DOUBLE_EQ(f.provisional(2).test().edit_score(), f.test().edit_score());
+    EXPECT_GT(f.provisional(0).test().frame_accuracy(), 0);
+  }
+  EXPECT_NE(FormatCrossValidation(cv).find(" 0.500 s      15"), std::string::npos) << FormatCrossValidation(cv);
+  TrainOptions bad_delay = Tiny(1);
+  bad_delay.training.add_provisional_delay_seconds(-1);
+  EXPECT_NE(CompleteTrainOptions(&bad_delay).message().find("provisional_delay_seconds"), std::string::npos);
+  TrainOptions tdnn = Tiny(1);
+  tdnn.architecture.set_name("tdnn");
+  tdnn.training.add_provisional_delay_seconds(0);
+  const auto refused = RunFold(TinyDataset(), tdnn, 0, nullptr);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("architectures that stream"), std::string::npos) << refused.status();
 }
 
 // Every registered architecture besides the reference one (trained above).
