@@ -599,43 +599,6 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
   }
 }
 
-absl::StatusOr<std::vector<int>> DelayedLabels(Network& network, const Tensor& image, int64_t delay) {
-  const v1::ArchitectureConfig& c = network.config();
-  ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(c.name()));
-  if (!arch->streams || c.receptive_field_frames() < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("labels at a delay are computed for architectures that stream; ",
-                                                   c.name(), " does not"));
-  }
-  if (delay < 0) return absl::InvalidArgumentError("the delay must be >= 0");
-  const int64_t t = image.size(2), lookahead = c.lookahead_frames();
-  const int64_t before = c.receptive_field_frames() - 1 - lookahead;
-  std::vector<int> labels(static_cast<size_t>(t));
-  torch::NoGradGuard no_grad;
-  if (delay >= lookahead) {  // every label is final by then
-    const Tensor pred = network.Forward(image.unsqueeze(0), Tensor()).argmax(1)[0].to(torch::kInt32).contiguous();
-    std::copy(pred.data_ptr<int>(), pred.data_ptr<int>() + t, labels.begin());
-    return labels;
-  }
-  // Frame t's label depends on the input from t - before on, so a window of
-  // frames [t - before, t + delay] gives it exactly. The take is padded with
-  // masked zeros on both sides: before the start (as the first frames see
-  // it) and past the end (a window ending there).
-  const int64_t width = before + 1 + delay;
-  const Tensor padded = F::pad(image.unsqueeze(0), F::PadFuncOptions({before, delay}))[0];  // [3, J, before + T + delay]
-  Tensor mask = torch::zeros({1, before + t + delay}, image.options());
-  mask.narrow(1, before, t).fill_(1);
-  constexpr int64_t kWindowsPerForward = 128;
-  for (int64_t first = 0; first < t; first += kWindowsPerForward) {
-    const int64_t n = std::min(kWindowsPerForward, t - first);
-    // unfold: [3, J, n, width] -> [n, 3, J, width]
-    const Tensor x = padded.narrow(2, first, n + width - 1).unfold(2, width, 1).permute({2, 0, 1, 3}).contiguous();
-    const Tensor m = mask.narrow(1, first, n + width - 1).unfold(1, width, 1).permute({1, 0, 2}).contiguous();
-    const Tensor pred = network.Forward(x, m).select(2, before).argmax(1).to(torch::kInt32).contiguous();
-    std::copy(pred.data_ptr<int>(), pred.data_ptr<int>() + n, labels.begin() + first);
-  }
-  return labels;
-}
-
 Tensor NormalizedRelu(const Tensor& x) {
   Tensor r = torch::relu(x);
   return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);

@@ -119,14 +119,6 @@ absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig co
 
 int64_t CountParameters(Network& network);
 
-// Per frame t of `image` [3, J, T], the label (argmax) the network gives it
-// when the input ends at frame t + delay: what a live stream hands out
-// `delay` model frames after frame t, before the label is final. Needs an
-// architecture that streams (bounded context, the same weights at every
-// frame); INVALID_ARGUMENT otherwise. One forward per frame over its
-// receptive-field window, batched.
-absl::StatusOr<std::vector<int>> DelayedLabels(Network& network, const at::Tensor& image, int64_t delay);
-
 // relu(x) / (max over dimension 1 of relu(x) + 1e-5): per frame over the
 // channels of [N, C, T], per row over the columns of [rows, C] (Lea et al. 2017).
 at::Tensor NormalizedRelu(const at::Tensor& x);

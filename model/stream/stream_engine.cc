@@ -270,4 +270,42 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::vector<std::vector<int>>> LabelsAtDelays(const std::shared_ptr<const StreamingModel>& model,
+                                                             const Motion& motion, std::span<const int64_t> delays) {
+  for (const int64_t d : delays) {
+    if (d < 0) return absl::InvalidArgumentError(absl::StrCat("a label delay must be >= 0 frames, got ", d));
+  }
+  const int64_t frames = motion.num_frames, per_frame = int64_t{motion.num_joints()} * 3;
+  std::vector<std::vector<int>> at_delay(delays.size(), std::vector<int>(static_cast<size_t>(frames), -1));
+  std::vector<int> final_labels, labels;
+  std::vector<float> confidence;
+  StreamSession session(model, motion.frame_rate);
+  StreamSession* one[] = {&session};
+  auto take_final = [&] {
+    session.TakeFinal(&labels, &confidence);
+    final_labels.insert(final_labels.end(), labels.begin(), labels.end());
+  };
+  for (int64_t s = 0; s < frames; ++s) {
+    session.Push(std::span<const float>(motion.positions.data() + s * per_frame, static_cast<size_t>(per_frame)));
+    RETURN_IF_ERROR(AdvanceSessions(one));
+    take_final();
+    ASSIGN_OR_RETURN(const int64_t first_provisional, session.Provisional(&labels, &confidence));
+    for (size_t i = 0; i < delays.size(); ++i) {
+      const int64_t t = s - delays[i];
+      if (t < 0) continue;
+      at_delay[i][t] = t < first_provisional ? final_labels[t] : labels[t - first_provisional];
+    }
+  }
+  session.Finish();
+  RETURN_IF_ERROR(AdvanceSessions(one));
+  take_final();
+  // The last D frames: the take ended before their delay passed, so their labels are final.
+  for (std::vector<int>& labels_at : at_delay) {
+    for (int64_t t = 0; t < frames; ++t) {
+      if (labels_at[t] < 0) labels_at[t] = final_labels[t];
+    }
+  }
+  return at_delay;
+}
+
 }  // namespace dtfcn

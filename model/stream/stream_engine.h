@@ -124,6 +124,15 @@ class StreamSession {
 // are then in an unknown state and must end; nothing else is affected.
 absl::Status AdvanceSessions(std::span<StreamSession* const> sessions);
 
+// Per delay D (frames of `motion`'s rate), every frame's label as a stream
+// hands it out D frames after the frame arrived: its provisional label then,
+// or its final one if final by then (what a client that does not wait for
+// the lookahead gets). `motion` is in the model's joint order; it is fed
+// frame by frame, with one Provisional() after each frame (so every delay
+// comes from the same pass). INVALID_ARGUMENT for a negative delay.
+absl::StatusOr<std::vector<std::vector<int>>> LabelsAtDelays(const std::shared_ptr<const StreamingModel>& model,
+                                                             const Motion& motion, std::span<const int64_t> delays);
+
 }  // namespace dtfcn
 
 #endif  // DTFCN_MODEL_STREAM_STREAM_ENGINE_H_

@@ -3,17 +3,20 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/encode/body.h"
+#include "model/stream/stream_engine.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/random.h"
@@ -242,18 +245,6 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
   return metrics;
 }
 
-// Frame metrics of the labels a stream gives `delay` frames after each frame.
-absl::StatusOr<MetricsAccumulator> EvaluateDelayed(Network& net, const std::vector<Example>& examples, int num_classes,
-                                                   int64_t delay) {
-  net.module()->eval();
-  MetricsAccumulator metrics(num_classes);
-  for (const Example& e : examples) {
-    ASSIGN_OR_RETURN(const std::vector<int> labels, DelayedLabels(net, e.image, delay));
-    metrics.Add(labels, e.labels);
-  }
-  return metrics;
-}
-
 std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
 
 }  // namespace
@@ -452,10 +443,53 @@ absl::Status TrainEpochs(const FoldData& d, const Dataset& dataset, Network& net
   return absl::OkStatus();
 }
 
-// Metrics of the trained network on its training and test takes.
-absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, int num_classes, Network& net, const History& history) {
+// Test metrics of the labels a stream hands out before they are final, at
+// each of TrainingParams.provisional_delay_seconds: the fold's model run by
+// the streaming engine over each test take, frame by frame.
+absl::Status EvaluateProvisional(const FoldData& d, const Dataset& dataset, const ModelBundle& trained,
+                                 v1::FoldResult* result) {
+  const auto& seconds = d.options.training.provisional_delay_seconds();
+  if (seconds.empty() || d.test.empty()) return absl::OkStatus();
+  ASSIGN_OR_RETURN(const std::shared_ptr<const StreamingModel> model, StreamingModel::Create(trained));
+  std::vector<int64_t> delays;
+  for (const double s : seconds) delays.push_back(static_cast<int64_t>(std::floor(s * d.rate + 1e-6)));
+  const std::vector<Motion> motions = Resampled(dataset, d.test, d.rate);
+  // The engine's per-frame products are small: intra-op threads only wait
+  // on each other there (7x slower at 2 threads). One thread per product, as
+  // the server runs it, and the takes side by side instead.
+  const int threads = d.options.training.threads();
+  SetIntraOpThreads(1);
+  std::vector<absl::StatusOr<std::vector<std::vector<int>>>> per_take(motions.size());
+  std::atomic<size_t> next{0};
+  std::vector<std::thread> workers;
+  for (int w = 0; w < threads; ++w) {
+    workers.emplace_back([&] {
+      for (size_t i; (i = next++) < motions.size();) per_take[i] = LabelsAtDelays(model, motions[i], delays);
+    });
+  }
+  for (std::thread& w : workers) w.join();
+  SetIntraOpThreads(threads);
+  std::vector<MetricsAccumulator> metrics(delays.size(), MetricsAccumulator(dataset.labels.size()));
+  for (size_t i = 0; i < motions.size(); ++i) {
+    RETURN_IF_ERROR(per_take[i].status());
+    for (size_t k = 0; k < delays.size(); ++k) metrics[k].Add((*per_take[i])[k], d.test_set[i].labels);
+  }
+  for (size_t k = 0; k < delays.size(); ++k) {
+    v1::DelayedMetrics* delayed = result->add_provisional();
+    delayed->set_delay_seconds(seconds[static_cast<int>(k)]);
+    delayed->set_delay_frames(delays[k]);
+    *delayed->mutable_test() = ToProto(metrics[k].Summary(), 0);
+  }
+  return absl::OkStatus();
+}
+
+// Metrics of the trained model on its training and test takes.
+absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& dataset, const ModelBundle& trained,
+                                            const History& history) {
   v1::FoldResult result;
   result.set_fold(d.fold);
+  Network& net = *trained.network;
+  const int num_classes = dataset.labels.size();
   try {
     ThrowPoint("fold.evaluate");
     double train_loss = 0, test_loss = 0;
@@ -464,13 +498,7 @@ absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, int num_classes, 
     if (!d.test_set.empty()) {
       const MetricsAccumulator test_metrics = Evaluate(net, d.test_set, num_classes, &test_loss);
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
-      for (const double delay : d.options.training.provisional_delay_seconds()) {
-        v1::DelayedMetrics* delayed = result.add_provisional();
-        delayed->set_delay_seconds(delay);
-        delayed->set_delay_frames(static_cast<int64_t>(std::floor(delay * d.rate + 1e-6)));
-        ASSIGN_OR_RETURN(const MetricsAccumulator m, EvaluateDelayed(net, d.test_set, num_classes, delayed->delay_frames()));
-        *delayed->mutable_test() = ToProto(m.Summary(), 0);
-      }
+      RETURN_IF_ERROR(EvaluateProvisional(d, dataset, trained, &result));
     }
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
@@ -545,8 +573,10 @@ absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const Trai
   const ScopedDropoutGenerator use_rng(&rng);
   History history;
   RETURN_IF_ERROR(TrainEpochs(d, dataset, *net, rng, progress, &history));
-  ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset.labels.size(), *net, history));
-  if (bundle != nullptr) FillBundle(d, dataset, std::move(net), bundle);
+  ModelBundle trained;
+  FillBundle(d, dataset, std::move(net), &trained);
+  ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset, trained, history));
+  if (bundle != nullptr) *bundle = std::move(trained);
   return result;
 }
 

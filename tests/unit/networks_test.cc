@@ -184,32 +184,6 @@ TEST(ArchitectureTest, LookaheadBudgetIsCheckedAndConverted) {
   EXPECT_FALSE(unset.has_max_lookahead_frames());
 }
 
-// A label at a delay is the label of the take cut off `delay` frames later.
-TEST(ArchitectureTest, DelayedLabelsAreLabelsOfTheTakeSoFar) {
-  v1::ArchitectureConfig c = Config("dtfcn");
-  c.set_kernel_width(2);  // receptive field 32, lookahead 16
-  auto net = Build(c);
-  torch::manual_seed(9);
-  const int64_t t = 90;
-  const torch::Tensor image = torch::rand({3, 5, t});
-  torch::NoGradGuard no_grad;
-  for (const int64_t delay : {0, 3, 15, 16, 40}) {
-    auto delayed = DelayedLabels(*net, image, delay);
-    ASSERT_OK(delayed);
-    ASSERT_EQ(delayed->size(), static_cast<size_t>(t));
-    int differ_from_final = 0;
-    const torch::Tensor final_labels = net->Forward(image.unsqueeze(0), torch::Tensor()).argmax(1)[0];
-    for (int64_t f = 0; f < t; ++f) {
-      const int64_t end = std::min(t, f + delay + 1);
-      const torch::Tensor cut = net->Forward(image.narrow(2, 0, end).unsqueeze(0), torch::Tensor());
-      ASSERT_EQ((*delayed)[f], cut.argmax(1)[0][f].item<int>()) << "frame " << f << " at delay " << delay;
-      differ_from_final += (*delayed)[f] != final_labels[f].item<int>();
-    }
-    if (delay >= 16) EXPECT_EQ(differ_from_final, 0) << "final by then";
-  }
-  EXPECT_EQ(DelayedLabels(*Build(Config("tdnn")), image, 0).status().code(), absl::StatusCode::kInvalidArgument);
-}
-
 TEST(ArchitectureTest, FlopsOfTheReferenceDtfcn) {
   v1::ArchitectureConfig c = Config("dtfcn", 128);
   c.set_num_joints(31);

@@ -290,6 +290,42 @@ TEST(StreamEngineTest, BudgetedModelThroughTheResampler) {
   EXPECT_LE(latest, budget_in_input_frames + 1);
 }
 
+// A label at delay D is the offline label of the take cut off D frames
+// after its frame (final from the lookahead on), for every D in one pass.
+TEST(StreamEngineTest, LabelsAtDelaysAreLabelsOfTheTakeSoFar) {
+  const Motion m = Take(400);
+  ModelBundle bundle = testing::TinyCmuModel({.channels = 16, .num_labels = 4, .frame_rate = m.frame_rate});
+  ASSERT_EQ(bundle.card.architecture().lookahead_frames(), 121);
+  {
+    // Untrained weights give one label everywhere; wider ones make labels change over the take.
+    torch::NoGradGuard no_grad;
+    torch::manual_seed(22);
+    for (torch::Tensor& p : bundle.network->module()->parameters()) p.normal_(0, 1);
+  }
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const std::vector<int64_t> delays = {0, 30, 121, 150};
+  auto at_delays = LabelsAtDelays(*model, m, delays);
+  ASSERT_OK(at_delays);
+  ASSERT_EQ(at_delays->size(), delays.size());
+  std::unique_ptr<Servable> servable = OfflineServable(bundle);
+  auto whole = servable->Segment(m, false);
+  ASSERT_OK(whole);
+  for (size_t i = 0; i < delays.size(); ++i) {
+    ASSERT_EQ((*at_delays)[i].size(), 400u);
+    for (const int64_t t : {0, 1, 57, 200, 383, 390, 399}) {
+      auto cut = servable->Segment(Take(std::min<int64_t>(400, t + delays[i] + 1)), false);
+      ASSERT_OK(cut);
+      EXPECT_EQ((*at_delays)[i][t], cut->labels[t]) << "frame " << t << " at delay " << delays[i];
+    }
+    if (delays[i] >= 121) EXPECT_EQ((*at_delays)[i], whole->labels) << "final from the lookahead on";
+  }
+  int changed = 0;
+  for (size_t t = 0; t < 400; ++t) changed += (*at_delays)[0][t] != whole->labels[t];
+  EXPECT_GT(changed, 0) << "labels at no delay must differ somewhere from the final ones, or the test proves nothing";
+  EXPECT_EQ(LabelsAtDelays(*model, m, std::vector<int64_t>{-1}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 // The registry says which architectures stream; the engine runs those and refuses the others by name.
 TEST(StreamEngineTest, StreamsWhatTheRegistrySaysStreams) {
   for (const Architecture& arch : Architectures()) {
