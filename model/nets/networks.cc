@@ -477,8 +477,8 @@ const std::vector<Architecture>& Registry() {
   static const auto* registry = new std::vector<Architecture>{
       {"dtfcn", "dilated temporal fully-convolutional network (Cheema et al. 2018)", 3, 128, 4, /*streams=*/true,
        DtfcnContext<false>, DtfcnFlops, CreateDtfcn<false>},
-      {"dtfcn_causal", "DTFCN with all context from the past (max_lookahead_frames 0): final labels on arrival", 3, 128, 4,
-       /*streams=*/true, DtfcnContext<true>, DtfcnFlops, CreateDtfcn<true>},
+      {"dtfcn_causal", "DTFCN with all context from the past (max_lookahead_frames 0): final labels on arrival", 3,
+       128, 4, /*streams=*/true, DtfcnContext<true>, DtfcnFlops, CreateDtfcn<true>},
       {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnFlops, Create<EdTcn>},
       {"wavenet", "causal dilated TCN with gated units (van den Oord et al. 2016)", 2, 64, 8, false, WaveNetContext,
        WaveNetFlops, Create<WaveNet>},
@@ -563,6 +563,10 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   return absl::OkStatus();
 }
 
+int64_t WholeFrames(double seconds, double rate) {
+  return static_cast<int64_t>(std::floor(seconds * rate + 1e-6));  // the epsilon absorbs the product's rounding
+}
+
 absl::Status ResolveLookaheadBudget(v1::ArchitectureConfig* c, double model_rate) {
   if (!c->has_max_lookahead_seconds()) return absl::OkStatus();
   const double seconds = c->max_lookahead_seconds();
@@ -571,8 +575,7 @@ absl::Status ResolveLookaheadBudget(v1::ArchitectureConfig* c, double model_rate
         absl::StrCat("architecture.max_lookahead_seconds must be in [0, 3600], got ", seconds));
   }
   if (!(model_rate > 0)) return absl::InvalidArgumentError("the model's frame rate must be positive");
-  // The small epsilon keeps 0.5 s at 60 Hz at 30 frames despite rounding in the product.
-  const auto frames = static_cast<int64_t>(std::floor(seconds * model_rate + 1e-6));
+  const int64_t frames = WholeFrames(seconds, model_rate);
   if (c->has_max_lookahead_frames() && c->max_lookahead_frames() != frames) {
     return absl::InvalidArgumentError(absl::StrCat(
         "give architecture.max_lookahead_seconds or max_lookahead_frames, not both: ", seconds, " s is ", frames,

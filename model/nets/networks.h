@@ -74,6 +74,10 @@ absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name);
 // checks ranges. num_joints and num_classes must be set by the caller.
 absl::Status CompleteArchitecture(v1::ArchitectureConfig* config);
 
+// Whole frames at `rate` in `seconds`, rounded down (0.5 s at 60 Hz is 30
+// frames, whatever the rounding of the product).
+int64_t WholeFrames(double seconds, double rate);
+
 // Turns max_lookahead_seconds into max_lookahead_frames at `model_rate`
 // (rounded down); INVALID_ARGUMENT for a negative or absurd budget, or for
 // both fields set and disagreeing. A config without seconds is unchanged.

@@ -452,7 +452,7 @@ absl::Status EvaluateProvisional(const FoldData& d, const Dataset& dataset, cons
   if (seconds.empty() || d.test.empty()) return absl::OkStatus();
   ASSIGN_OR_RETURN(const std::shared_ptr<const StreamingModel> model, StreamingModel::Create(trained));
   std::vector<int64_t> delays;
-  for (const double s : seconds) delays.push_back(static_cast<int64_t>(std::floor(s * d.rate + 1e-6)));
+  for (const double s : seconds) delays.push_back(WholeFrames(s, d.rate));
   const std::vector<Motion> motions = Resampled(dataset, d.test, d.rate);
   // The engine's per-frame products are small: intra-op threads only wait
   // on each other there (7x slower at 2 threads). One thread per product, as
