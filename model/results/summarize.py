@@ -231,9 +231,9 @@ def latency():
     points = ""
     if wavenet is not None:
         points = (f", '+' using (0):({get(wavenet['mean_test'], 'frame_accuracy')}) with points pt 7 ps 1.5 "
-                  f"title 'WaveNet (causal)'")
+                  f"title 'WaveNet (causal, same recipe)'")
         edit_points = (f", '+' using (0):({get(wavenet['mean_test'], 'edit_score')}) with points pt 7 ps 1.5 "
-                       f"title 'WaveNet (causal)'")
+                       f"title 'WaveNet (causal, same recipe)'")
     else:
         edit_points = ""
     plot(f"""
@@ -242,7 +242,7 @@ set datafile separator ','; set datafile missing ''
 set multiplot layout 1,2 title 'Label delay against accuracy: DTFCN, 3-fold CV, 50 epochs'
 set xlabel 'label delay (s)'; set grid; set key bottom right; set xrange [-0.1:2.2]; set samples 1
 set ylabel 'test frame accuracy (%)'
-plot '{csv}' skip 1 using 1:3:4 with yerrorlines lw 2 title 'trained for the delay (lookahead budget)', \\
+plot '{csv}' skip 1 using 1:3:4 with yerrorlines lw 2 title 'trained for the delay (budget)', \\
      '' skip 1 using 1:7 with linespoints lw 2 title '2 s model, provisional labels'{points}
 set ylabel 'edit score'
 plot '{csv}' skip 1 using 1:5 with linespoints lw 2 title 'trained for the delay', \\
