@@ -85,6 +85,8 @@ if [[ $what == latency || $what == all ]]; then
   run latency_full --arch dtfcn --folds 3 --epochs 50 --provisional_delays 0,0.125,0.25,0.5,1
   for L in 0 0.5 0.125 0.25 1; do run latency_L$L --arch dtfcn --lookahead_seconds $L --folds 3 --epochs 50; done
   run latency_wavenet --arch wavenet --folds 3 --epochs 50
+  # The causal DTFCN with Table 1's recipe, against Table 1's WaveNet row.
+  run latency_L0_table1 --arch dtfcn --lookahead_seconds 0 --folds 7 --epochs 100
 fi
 
 if [[ $what == lstm || $what == all ]]; then

@@ -213,6 +213,7 @@ def latency():
         acc = "" if r[2] is None else f"{r[2]:.2f} ± {r[3]:.2f}"
         md.append(f"| {r[0]:.3f} | {r[1]} | {acc} | {fmt(r[4])} | {fmt(r[5])} | {fmt(r[6])} | {fmt(r[7])} | {fmt(r[8])} |")
     for name, title in (("latency_wavenet", "WaveNet, causal (3 folds x 50 epochs)"),
+                        ("latency_L0_table1", "DTFCN, causal (Table 1's recipe: 7 folds x 100 epochs)"),
                         ("table1_wavenet", "WaveNet, causal (Table 1: 7 folds x 100 epochs)")):
         cv = load(name)
         if cv is not None:

@@ -4,7 +4,7 @@
 // same cores in the same run.
 //
 //   build/tests/bench/stream_load_bench [--sessions 250,500,750,1000,1250,1500]
-//       [--chunk_frames 4] [--seconds 8] [--pin]
+//       [--chunk_frames 4] [--seconds 8] [--pin] [--latency_sessions 100]
 //
 // Engine-only capacity: the server's sessions without the server — the same
 // model in this process, every session given one chunk per step, the
@@ -20,6 +20,11 @@
 // - capture time of frame f + L, where L is the lookahead the server
 // announced (StreamReady.lookahead_frames); capture time is the ideal
 // 120 Hz schedule, so time a frame waits for its chunk to fill counts too.
+//
+// Label delay: the same server also serves the network with a 0.5 s
+// lookahead budget ("bench-fast"); --latency_sessions sessions of each model
+// in turn, and the delay from a frame's capture to its final label
+// (lookahead included).
 #include <sched.h>
 #include <signal.h>
 
