@@ -106,7 +106,9 @@ void ExpectContextIsExact(v1::ArchitectureConfig c) {
   EXPECT_TRUE(unchanged_by(probe + look + 1, t - probe - look - 1)) << what << ": frames past the lookahead must not matter";
   EXPECT_FALSE(unchanged_by(probe + look, 1)) << what << ": frame t + lookahead must matter";
   if (before <= probe) {
-    if (before < probe) EXPECT_TRUE(unchanged_by(0, probe - before)) << what << ": frames before the field must not matter";
+    if (before < probe) {
+      EXPECT_TRUE(unchanged_by(0, probe - before)) << what << ": frames before the field must not matter";
+    }
     EXPECT_FALSE(unchanged_by(probe - before, 1)) << what << ": frame t - before must matter";
   }
 }

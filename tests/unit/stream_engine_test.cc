@@ -318,7 +318,9 @@ TEST(StreamEngineTest, LabelsAtDelaysAreLabelsOfTheTakeSoFar) {
       ASSERT_OK(cut);
       EXPECT_EQ((*at_delays)[i][t], cut->labels[t]) << "frame " << t << " at delay " << delays[i];
     }
-    if (delays[i] >= 121) EXPECT_EQ((*at_delays)[i], whole->labels) << "final from the lookahead on";
+    if (delays[i] >= 121) {
+      EXPECT_EQ((*at_delays)[i], whole->labels) << "final from the lookahead on";
+    }
   }
   int changed = 0;
   for (size_t t = 0; t < 400; ++t) changed += (*at_delays)[0][t] != whole->labels[t];
