@@ -525,6 +525,29 @@ absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name) {
       absl::StrCat("unknown architecture '", wanted, "' (known: ", absl::StrJoin(ArchitectureNames(), ", "), ")"));
 }
 
+namespace {
+
+// Building a network draws its initial weights from LibTorch's global
+// generator. Counting its parameters must neither move that generator under a
+// fold that is drawing its dropout from it (an LSTM's GlobalGeneratorSection,
+// in another thread) nor change what a seeded caller draws next: the draws are
+// made under GlobalGeneratorMutex() and the generator's state is put back.
+absl::StatusOr<std::unique_ptr<Network>> CreateNetworkLeavingTheGlobalGenerator(const v1::ArchitectureConfig& c) {
+  std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
+  at::Generator global = at::detail::getDefaultCPUGenerator();
+  Tensor saved;
+  {
+    std::lock_guard<std::mutex> state_lock(global.mutex());
+    saved = global.get_state();
+  }
+  absl::StatusOr<std::unique_ptr<Network>> net = CreateNetwork(c);
+  std::lock_guard<std::mutex> state_lock(global.mutex());
+  global.set_state(saved);
+  return net;
+}
+
+}  // namespace
+
 absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(c->name()));
   c->set_name(arch->name);
@@ -558,7 +581,7 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   const bool bounded = context.before >= 0 && context.after >= 0;
   c->set_receptive_field_frames(bounded ? context.before + context.after + 1 : -1);
   c->set_lookahead_frames(context.after);
-  ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetwork(*c));
+  ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetworkLeavingTheGlobalGenerator(*c));
   c->set_parameter_count(CountParameters(*net));
   return absl::OkStatus();
 }

@@ -186,6 +186,20 @@ TEST(ArchitectureTest, LookaheadBudgetIsCheckedAndConverted) {
   EXPECT_FALSE(unset.has_max_lookahead_frames());
 }
 
+// Completing a config builds a network to count its parameters; that must
+// not move LibTorch's global generator (a concurrent fold may be drawing its
+// LSTM dropout from it), so a seeded draw is the same with or without it.
+TEST(ArchitectureTest, CompletingAConfigLeavesTheGlobalGeneratorAlone) {
+  torch::manual_seed(77);
+  const torch::Tensor expected = torch::rand({8});
+  torch::manual_seed(77);
+  for (const std::string& name : ArchitectureNames()) {
+    v1::ArchitectureConfig c = Config(name);
+    ASSERT_OK(CompleteArchitecture(&c));
+  }
+  EXPECT_TRUE(torch::equal(torch::rand({8}), expected));
+}
+
 TEST(ArchitectureTest, FlopsOfTheReferenceDtfcn) {
   v1::ArchitectureConfig c = Config("dtfcn", 128);
   c.set_num_joints(31);
