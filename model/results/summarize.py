@@ -229,25 +229,23 @@ def latency():
         for r in rows:
             f.write(",".join("" if v is None else f"{v}" for v in r) + "\n")
     wavenet = load("latency_wavenet")
-    points = ""
-    if wavenet is not None:
-        points = (f", '+' using (0):({get(wavenet['mean_test'], 'frame_accuracy')}) with points pt 7 ps 1.5 "
-                  f"title 'WaveNet (causal, same recipe)'")
-        edit_points = (f", '+' using (0):({get(wavenet['mean_test'], 'edit_score')}) with points pt 7 ps 1.5 "
-                       f"title 'WaveNet (causal, same recipe)'")
-    else:
-        edit_points = ""
+
+    def wavenet_point(key):  # the causal WaveNet of the same recipe, at delay 0
+        if wavenet is None:
+            return ""
+        return (f", '+' using (0):({get(wavenet['mean_test'], key)}) with points pt 7 ps 1.5 "
+                f"title 'WaveNet (causal, same recipe)'")
     plot(f"""
 set output '{os.path.join(HERE, 'latency.png')}'
 set datafile separator ','; set datafile missing ''
 set multiplot layout 1,2 title 'Label delay against accuracy: DTFCN, 3-fold CV, 50 epochs'
-set xlabel 'label delay (s)'; set grid; set key bottom right; set xrange [-0.1:2.2]; set samples 1
+set xlabel 'label delay (s)'; set grid; set key bottom right; set xrange [-0.1:2.2]; set samples 2
 set ylabel 'test frame accuracy (%)'
 plot '{csv}' skip 1 using 1:3:4 with yerrorlines lw 2 title 'trained for the delay (budget)', \\
-     '' skip 1 using 1:7 with linespoints lw 2 title '2 s model, provisional labels'{points}
+     '' skip 1 using 1:7 with linespoints lw 2 title '2 s model, provisional labels'{wavenet_point('frame_accuracy')}
 set ylabel 'edit score'
 plot '{csv}' skip 1 using 1:5 with linespoints lw 2 title 'trained for the delay', \\
-     '' skip 1 using 1:8 with linespoints lw 2 title '2 s model, provisional labels'{edit_points}
+     '' skip 1 using 1:8 with linespoints lw 2 title '2 s model, provisional labels'{wavenet_point('edit_score')}
 unset multiplot
 """)
 
