@@ -5,6 +5,7 @@ set(DTFCN_PROTO_FILES
   dtfcn/v1/model.proto
   dtfcn/v1/segmenter.proto
   dtfcn/v1/trainer.proto
+  dtfcn/v1/records.proto
   # The standard health-checking contract, for clients (the servers use gRPC's built-in service).
   grpc/health/v1/health.proto
 )

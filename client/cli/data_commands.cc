@@ -4,18 +4,19 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "client/cli/exit_code.h"
 #include "model/encode/body.h"
 #include "model/io/c3d.h"
 #include "model/io/dataset.h"
-#include "model/io/motion_file.h"
 #include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {
 
 absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
-  if (options.out_dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
-  if (options.synth.num_sequences < 1) return absl::InvalidArgumentError("--sequences must be >= 1");
+  if (options.out_dir.empty()) return UsageError("--out DIR is required");
+  if (options.synth.num_sequences < 1) return UsageError("--sequences must be >= 1");
   SynthOptions synth = options.synth;
   if (!options.template_bvh.empty()) {
     ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(options.template_bvh));
@@ -74,7 +75,7 @@ absl::Status RunMaps(const std::vector<std::string>& names, std::ostream& out) {
 }
 
 absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out) {
-  if (files.empty()) return absl::InvalidArgumentError("inspect needs at least one BVH or C3D file");
+  if (files.empty()) return UsageError("inspect needs at least one BVH or C3D file");
   for (const std::string& file : files) {
     ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(file));
     if (format == MotionFormat::kC3d) {

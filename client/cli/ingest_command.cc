@@ -4,37 +4,23 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
-#include <fstream>
+#include <memory>
 #include <mutex>
-#include <set>
 #include <thread>
 #include <vector>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "google/protobuf/util/json_util.h"
+#include "client/cli/exit_code.h"
+#include "client/cli/take_record.h"
+#include "client/cli/take_sink.h"
 #include "model/io/motion_file.h"
-#include "model/io/motion_proto.h"
-#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Files an earlier run wrote to the output already (their "file" field).
-std::set<std::string> DoneFiles(const std::string& path) {
-  std::set<std::string> done;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    v1::IngestRecord record;
-    if (google::protobuf::util::JsonStringToMessage(line, &record).ok() && !record.file().empty()) done.insert(record.file());
-  }
-  return done;
-}
 
 // Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
 std::vector<std::string> ListTakes(const std::string& dir) {
@@ -49,49 +35,27 @@ std::vector<std::string> ListTakes(const std::string& dir) {
   return files;
 }
 
-// One take through the server, as the JSON line of its IngestRecord.
-absl::StatusOr<std::string> SegmentToRecord(const client::SegmenterClient& segmenter, const std::string& model,
-                                            const std::string& skeleton_map, const std::string& file) {
-  ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
-  v1::SegmentRequest request;
-  request.set_model(model);
-  request.set_skeleton_map(skeleton_map);
-  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
-  ASSIGN_OR_RETURN(const v1::SegmentResponse response, segmenter.Segment(request));  // retried while UNAVAILABLE
-  v1::IngestRecord record;
-  record.set_file(file);
-  record.set_model(response.model());
-  record.set_version(response.version());
-  record.set_num_frames(response.num_frames());
-  *record.mutable_segments() = response.segments();
-  google::protobuf::util::JsonPrintOptions print;
-  print.preserve_proto_field_names = true;
-  std::string line;
-  if (!google::protobuf::util::MessageToJsonString(record, &line, print).ok()) {
-    return absl::InternalError("cannot print the record as JSON");
-  }
-  return line;
-}
-
-// The output file and the progress line, shared by the workers.
-class IngestSink {
+// The output and the progress line, shared by the workers.
+class IngestProgress {
  public:
-  IngestSink(std::ofstream& sink, std::ostream& out, size_t total, bool progress_bar)
+  IngestProgress(TakeSink& sink, std::ostream& out, size_t total, bool progress_bar)
       : sink_(sink), out_(out), total_(total), progress_bar_(progress_bar), start_(Clock::now()) {}
 
-  void Finished(const std::string& file, const absl::StatusOr<std::string>& record) {
+  void Finished(const std::string& file, const absl::StatusOr<v1::TakeRecord>& record) {
     std::lock_guard lock(mu_);
-    if (record.ok()) {
-      sink_ << *record << "\n";
-      sink_.flush();  // a killed run keeps every finished file
-    } else {
-      failures_.push_back(absl::StrCat(file, ": ", record.status().message()));
+    absl::Status status = record.status();
+    if (record.ok()) status = sink_.Write(*record);
+    if (!status.ok()) {
+      failures_.push_back(absl::StrCat(file, ": ", status.message()));
+      unavailable_ = unavailable_ || absl::IsUnavailable(status);
     }
     ++finished_;
     Report();
   }
   // After the workers have ended.
   const std::vector<std::string>& failures() const { return failures_; }
+  // Whether a file failed because the server (or the output) was unavailable.
+  bool unavailable() const { return unavailable_; }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -110,53 +74,56 @@ class IngestSink {
   }
 
   std::mutex mu_;
-  std::ofstream& sink_;
+  TakeSink& sink_;
   std::ostream& out_;
   const size_t total_;
   const bool progress_bar_;
   const Clock::time_point start_;
   std::vector<std::string> failures_;
   size_t finished_ = 0;
+  bool unavailable_ = false;
 };
 
 }  // namespace
 
 absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out) {
-  if (options.out_path.empty()) return absl::InvalidArgumentError("ingest needs --out FILE.jsonl");
-  if (options.jobs < 1) return absl::InvalidArgumentError("--jobs must be at least 1");
+  if (options.out_path.empty()) return UsageError("ingest needs --out FILE.jsonl (or FILE.sqlite)");
+  if (options.jobs < 1) return UsageError("--jobs must be at least 1");
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return absl::NotFoundError(absl::StrCat(dir, " is not a folder"));
   const std::vector<std::string> files = ListTakes(dir);
-  const std::set<std::string> done = DoneFiles(options.out_path);
+  ASSIGN_OR_RETURN(std::unique_ptr<TakeSink> output, OpenTakeSink(options.out_path));
+  if (const std::string repaired = output->repaired(); !repaired.empty()) out << "ingest: " << repaired << "\n";
   std::vector<std::string> todo;
   for (const std::string& f : files) {
-    if (!done.contains(f)) todo.push_back(f);
+    if (!output->done().contains(f)) todo.push_back(f);
   }
   out << absl::StreamFormat("ingest: %d motion files under %s, %d done by an earlier run, %d to segment with %d jobs\n",
                             files.size(), dir, files.size() - todo.size(), todo.size(), options.jobs);
   client::ConnectOptions connect = options.server;
   connect.retry_for = absl::Seconds(options.reconnect_seconds);
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(connect));
-  std::ofstream file_sink(options.out_path, std::ios::app);
-  if (!file_sink) return absl::UnavailableError(absl::StrCat("cannot append to ", options.out_path));
+  const TakeRequest request{.model = options.model, .skeleton_map = options.skeleton_map};
 
-  IngestSink sink(file_sink, out, todo.size(), options.progress_bar);
+  IngestProgress progress(*output, out, todo.size(), options.progress_bar);
   std::atomic<size_t> next{0};
   std::vector<std::thread> workers;
   for (int j = 0; j < std::min<int>(options.jobs, static_cast<int>(std::max<size_t>(todo.size(), 1))); ++j) {
     workers.emplace_back([&] {
       for (size_t i = next++; i < todo.size(); i = next++) {
-        sink.Finished(todo[i], SegmentToRecord(segmenter, options.model, options.skeleton_map, todo[i]));
+        progress.Finished(todo[i], SegmentTake(segmenter, request, todo[i]));
       }
     });
   }
   for (std::thread& w : workers) w.join();
   if (options.progress_bar) out << "\n";
   if (todo.empty()) out << "ingest: nothing to do\n";
-  if (const std::vector<std::string>& failures = sink.failures(); !failures.empty()) {
+  if (const std::vector<std::string>& failures = progress.failures(); !failures.empty()) {
     out << absl::StreamFormat("ingest: %d file(s) failed (rerun the same command to retry just these):\n", failures.size());
     for (const std::string& f : failures) out << "  " << f << "\n";
-    return absl::DataLossError(absl::StrCat(failures.size(), " of ", todo.size(), " files could not be segmented"));
+    const std::string summary = absl::StrCat(failures.size(), " of ", todo.size(), " files could not be segmented");
+    return progress.unavailable() ? absl::UnavailableError(absl::StrCat(summary, " (the server was unavailable)"))
+                                  : absl::DataLossError(summary);
   }
   out << absl::StreamFormat("ingest: %d files segmented into %s\n", todo.size(), options.out_path);
   return absl::OkStatus();

@@ -13,7 +13,7 @@ namespace dtfcn::cli {
 struct IngestCommandOptions {
   client::ConnectOptions server;
   std::string model;
-  std::string out_path;  // JSON lines: {"file", "model", "version", "num_frames", "segments"}
+  std::string out_path;  // JSON lines of v1::TakeRecord, or SQLite (take_sink.h)
   int jobs = 4;          // files in flight
   bool progress_bar = false;  // a redrawn line (terminal) instead of log lines
   // A file whose Segment call finds the server gone (restart, drain) is

@@ -5,6 +5,10 @@
 //   dtfcn dataset DIR
 //   dtfcn segment|stream|ingest|render|models|health ... [--server HOST:PORT]
 //   dtfcn train submit|watch|list|cancel ... [--trainer HOST:PORT]
+//   dtfcn schema
+//
+// Exit codes (client/cli/exit_code.h): 0 done, 1 inputs or work failed,
+// 2 usage error, 3 a service unavailable.
 //
 // Flags live here (and the training ones in client/lib/train_flags.cc); the
 // commands are functions in the other files of this folder, over model/'s
@@ -15,11 +19,14 @@
 
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/flags/commandlineflag.h"
 #include "absl/flags/flag.h"
+#include "absl/flags/internal/parse.h"
+#include "absl/flags/internal/usage.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/reflection.h"
 #include "absl/flags/usage.h"
@@ -30,10 +37,12 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "client/cli/data_commands.h"
+#include "client/cli/exit_code.h"
 #include "client/cli/ingest_command.h"
-#include "client/cli/render_command.h"
-#include "client/cli/segment_command.h"
 #include "client/cli/moved_commands.h"
+#include "client/cli/render_command.h"
+#include "client/cli/schema_command.h"
+#include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
 #include "client/cli/stream_command.h"
 #include "client/lib/train_flags.h"
@@ -41,7 +50,7 @@
 #include "model/util/status_macros.h"
 
 ABSL_FLAG(std::string, out, "",
-          "synth: output dataset folder; ingest: JSON-lines file");
+          "synth: output dataset folder; ingest: JSON-lines file, or SQLite (.sqlite, .sqlite3, .db)");
 ABSL_FLAG(int, sequences, 70, "synth: number of sequences");
 ABSL_FLAG(double, fps, 60.0, "synth: frame rate of the generated recordings");
 ABSL_FLAG(int64_t, min_frames, 600, "synth: shortest sequence, in frames");
@@ -53,7 +62,9 @@ ABSL_FLAG(std::string, data, "", "train submit: dataset name on the trainer");
 ABSL_FLAG(std::string, model, "", "segment, stream, ingest, render: model name; train submit: the model to publish");
 ABSL_FLAG(std::string, server, "127.0.0.1:8500", "segment: dtfcn-server address");
 ABSL_FLAG(int64_t, version, 0, "segment: model version (0 = the latest)");
-ABSL_FLAG(std::string, format, "table", "segment: table, json or csv");
+ABSL_FLAG(std::string, format, "table",
+          "segment, models, health, train list: table, json or csv; models NAME, train submit|watch|cancel: "
+          "table or json (JSON records: `dtfcn schema`)");
 ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
 ABSL_FLAG(std::string, labels, "",
           "render: .segments or .frames file of the take's true labels, or \"events\": a C3D's heel-strike events "
@@ -92,6 +103,10 @@ std::string& CommandLine() {
 }
 
 absl::StatusOr<dtfcn::client::ConnectOptions> ConnectOptionsFor(const std::string& target) {
+  if (target.empty()) return dtfcn::cli::UsageError("an empty service address (--server, --trainer)");
+  if (!absl::GetFlag(FLAGS_tls_cert).empty() && absl::GetFlag(FLAGS_tls_ca).empty()) {
+    return dtfcn::cli::UsageError("--tls_cert needs --tls_ca too");
+  }
   dtfcn::client::ConnectOptions o;
   o.target = target;
   o.tls_ca = absl::GetFlag(FLAGS_tls_ca);
@@ -117,7 +132,7 @@ absl::Status SetServer(Options* options) {
 // A command of one operand against dtfcn-server: run(operand, options, std::cout).
 template <typename Options, typename Run>
 absl::Status RunOnOne(const Operands& operands, const char* usage, Options options, Run run) {
-  if (operands.size() != 1) return absl::InvalidArgumentError(usage);
+  if (operands.size() != 1) return dtfcn::cli::UsageError(usage);
   if (absl::Status s = SetServer(&options); !s.ok()) return s;
   return run(operands[0], options, std::cout);
 }
@@ -144,13 +159,13 @@ absl::StatusOr<std::string> SkeletonMapFlag() {
 
 absl::Status Segment(const Operands& operands) {
   dtfcn::cli::SegmentCommandOptions options;
-  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
-  options.model = absl::GetFlag(FLAGS_model);
-  options.version = absl::GetFlag(FLAGS_version);
+  ASSIGN_OR_RETURN(options.take.skeleton_map, SkeletonMapFlag());
+  options.take.model = absl::GetFlag(FLAGS_model);
+  options.take.version = absl::GetFlag(FLAGS_version);
+  options.take.probabilities = absl::GetFlag(FLAGS_probabilities);
   options.format = absl::GetFlag(FLAGS_format);
-  options.probabilities = absl::GetFlag(FLAGS_probabilities);
   RETURN_IF_ERROR(SetServer(&options));
-  return dtfcn::cli::RunSegment(operands, options, std::cout);
+  return dtfcn::cli::RunSegment(operands, options, std::cout, std::cerr);
 }
 
 absl::Status Ingest(const Operands& operands) {
@@ -161,7 +176,7 @@ absl::Status Ingest(const Operands& operands) {
   options.jobs = absl::GetFlag(FLAGS_jobs);
   options.progress_bar = ::isatty(STDOUT_FILENO);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
-  return RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl [--jobs N] [--server HOST:PORT]", options,
+  return RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl|FILE.sqlite [--jobs N] [--server HOST:PORT]", options,
                   dtfcn::cli::RunIngest);
 }
 
@@ -187,6 +202,11 @@ absl::Status Stream(const Operands& operands) {
                   dtfcn::cli::RunStream);
 }
 
+absl::Status Schema(const Operands& operands) {
+  if (!operands.empty()) return dtfcn::cli::UsageError("usage: dtfcn schema");
+  return dtfcn::cli::RunSchema(std::cout);
+}
+
 absl::Status Maps(const Operands& operands) { return dtfcn::cli::RunMaps(operands, std::cout); }
 
 absl::Status Inspect(const Operands& operands) {
@@ -194,19 +214,19 @@ absl::Status Inspect(const Operands& operands) {
 }
 
 absl::Status DatasetSummary(const Operands& operands) {
-  if (operands.size() != 1) return absl::InvalidArgumentError("usage: dtfcn dataset DIR");
+  if (operands.size() != 1) return dtfcn::cli::UsageError("usage: dtfcn dataset DIR");
   return dtfcn::cli::RunDatasetSummary(operands[0], std::cout);
 }
 
 absl::Status Models(const Operands& operands) {
   ASSIGN_OR_RETURN(const dtfcn::client::ConnectOptions server, ConnectOptionsFor(absl::GetFlag(FLAGS_server)));
-  return dtfcn::cli::RunModels(server, operands, std::cout);
+  return dtfcn::cli::RunModels(server, operands, absl::GetFlag(FLAGS_format), std::cout);
 }
 
 absl::Status Health(const Operands&) {
   ASSIGN_OR_RETURN(const dtfcn::client::ConnectOptions server, ConnectOptionsFor(absl::GetFlag(FLAGS_server)));
   ASSIGN_OR_RETURN(const dtfcn::client::ConnectOptions trainer, ConnectOptionsFor(absl::GetFlag(FLAGS_trainer)));
-  return dtfcn::cli::RunHealth(server, trainer, std::cout);
+  return dtfcn::cli::RunHealth(server, trainer, absl::GetFlag(FLAGS_format), std::cout);
 }
 
 absl::Status Train(const Operands& operands) {
@@ -219,13 +239,14 @@ absl::Status Train(const Operands& operands) {
   options.spec.set_body(dtfcn::BodyFromFlags());
   dtfcn::v1::PublishPolicy::Mode mode;
   if (!dtfcn::v1::PublishPolicy::Mode_Parse(absl::AsciiStrToUpper(absl::GetFlag(FLAGS_publish)), &mode)) {
-    return absl::InvalidArgumentError("--publish must be never, always or if_better");
+    return dtfcn::cli::UsageError("--publish must be never, always or if_better");
   }
   options.spec.mutable_publish()->set_mode(mode);
   options.spec.mutable_publish()->set_min_accuracy(absl::GetFlag(FLAGS_min_accuracy));
   options.spec.mutable_publish()->set_min_improvement(absl::GetFlag(FLAGS_min_improvement));
   options.watch = absl::GetFlag(FLAGS_watch);
   options.state = absl::GetFlag(FLAGS_state);
+  options.format = absl::GetFlag(FLAGS_format);
   return dtfcn::cli::RunRemoteTrain(trainer, operands, options, std::cout);
 }
 
@@ -249,7 +270,7 @@ const std::vector<Command>& Commands() {
        "generate a synthetic labelled dataset (BVH + segments + manifest.json)",
        {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh"}, Synth},
       {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
-       "segment recordings through a running dtfcn-server",
+       "segment recordings through a running dtfcn-server; a file that fails is reported and the others go on",
        WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map"}), Segment},
       {"inspect", "FILE.bvh|FILE.c3d... [--allow_truncated]",
        "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files",
@@ -260,7 +281,7 @@ const std::vector<Command>& Commands() {
       {"train", "submit|watch JOB|list|cancel JOB [--trainer HOST:PORT] ...",
        "cross-validation jobs on a running dtfcn-trainer: submit --data NAME --model NAME [--arch A] [--folds 7] "
        "[--epochs 100] [--body canonical] [--lookahead_seconds S] [--publish P] [--watch]; list [--state S]",
-       WithConnectFlags({"trainer", "data", "model", "arch", "body", "channels", "kernel_width", "layers", "dropout",
+       WithConnectFlags({"trainer", "format", "data", "model", "arch", "body", "channels", "kernel_width", "layers", "dropout",
                          "bidirectional", "lookahead_seconds", "lookahead_frames", "folds", "epochs", "batch_size",
                          "lr", "weight_decay", "seed", "label_noise", "smoothing", "max_grad_norm",
                          "provisional_delays", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
@@ -269,16 +290,18 @@ const std::vector<Command>& Commands() {
        "replay a recording as a live capture session; segments as they close, label delay",
        WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map"}),
        Stream},
-      {"ingest", "DIR --out FILE.jsonl [--jobs 4] [--server HOST:PORT]",
-       "segment every BVH and C3D file under DIR into JSON lines; resumable, failures listed at the end",
+      {"ingest", "DIR --out FILE.jsonl|FILE.sqlite [--jobs 4] [--server HOST:PORT]",
+       "segment every BVH and C3D file under DIR into JSON lines or SQLite; resumable, failures listed at the end",
        WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map"}), Ingest},
       {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},
-      {"models", "[NAME] [--server HOST:PORT]", "models and versions, or one model card",
-       WithConnectFlags({"server"}), Models},
-      {"health", "[--server HOST:PORT] [--trainer HOST:PORT]", "health of both services",
-       WithConnectFlags({"server", "trainer"}), Health},
+      {"models", "[NAME] [--server HOST:PORT] [--format table|json|csv]", "models and versions, or one model card",
+       WithConnectFlags({"server", "format"}), Models},
+      {"health", "[--server HOST:PORT] [--trainer HOST:PORT] [--format table|json|csv]",
+       "health of both services; exit 3 unless both are SERVING", WithConnectFlags({"server", "trainer", "format"}),
+       Health},
+      {"schema", "", "the JSON Schema of every --format json record (and of ingest's lines)", {}, Schema},
   };
   return *commands;
 }
@@ -294,7 +317,8 @@ std::string Usage() {
   std::string out = "dtfcn: motion-capture segmentation tool.\n\nCommands:\n";
   for (const Command& c : Commands()) absl::StrAppend(&out, "  ", c.name, " ", c.synopsis, "\n        ", c.summary, "\n");
   absl::StrAppend(&out, "\nLocal training and evaluation: dtfcn-trainer train|eval (dtfcn-trainer --help).\n",
-                  "'dtfcn COMMAND --help' prints a command's flags; 'dtfcn --help' every flag.");
+                  "'dtfcn COMMAND --help' prints a command's flags; 'dtfcn --help' every flag.\n\n",
+                  dtfcn::cli::kExitCodesHelp);
   return out;
 }
 
@@ -324,7 +348,50 @@ const Command* HelpRequested(int argc, char** argv) {
 
 int Fail(const absl::Status& status) {
   std::cerr << "dtfcn: " << status.message() << "\n";
-  return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
+  return dtfcn::cli::ExitCodeOf(status);
+}
+
+// absl::ParseCommandLine exits with 1 on a flag it does not know or cannot
+// parse; dtfcn promises 2 for a usage error, so the flags are checked first.
+std::optional<std::string> FlagError(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    absl::string_view arg = argv[i];
+    if (arg == "--") break;  // operands only from here
+    if (arg.size() < 2 || arg[0] != '-') continue;
+    if (!absl::ConsumePrefix(&arg, "--")) arg.remove_prefix(1);
+    absl::string_view name = arg, value;
+    const size_t eq = arg.find('=');
+    const bool has_value = eq != absl::string_view::npos;
+    if (has_value) name = arg.substr(0, eq), value = arg.substr(eq + 1);
+    // absl's own flags, handled by ParseCommandLine.
+    if (name == "help" || name == "helpfull" || name == "helpshort" || name == "helppackage" || name == "version" ||
+        name == "only_check_args") {
+      continue;
+    }
+    if (name == "helpon" || name == "helpmatch" || name == "flagfile" || name == "fromenv" || name == "tryfromenv" ||
+        name == "undefok") {
+      i += has_value ? 0 : 1;
+      continue;
+    }
+    absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
+    if (flag == nullptr && !has_value && absl::ConsumePrefix(&name, "no")) {  // --noflag of a bool
+      if (const absl::CommandLineFlag* negated = absl::FindCommandLineFlag(name); negated && negated->IsOfType<bool>()) {
+        continue;
+      }
+    }
+    if (flag == nullptr) return absl::StrCat("unknown flag --", arg.substr(0, has_value ? eq : arg.size()));
+    if (flag->IsOfType<bool>() && !has_value) continue;
+    if (!has_value) {
+      if (i + 1 >= argc) return absl::StrCat("--", name, " needs a value");
+      value = argv[++i];
+    }
+    // Sets the flag; ParseCommandLine sets it again to the same value.
+    std::string error;
+    if (!flag->ParseFrom(value, &error)) {
+      return absl::StrCat("--", name, "=", value, ": ", error);
+    }
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -342,16 +409,26 @@ int main(int argc, char** argv) {
   }});
   const std::string usage = Usage();
   absl::SetProgramUsageMessage(usage);
+  if (const std::optional<std::string> error = FlagError(argc, argv)) {
+    std::cerr << "dtfcn: " << *error << " (dtfcn --help lists the flags)\n";
+    return dtfcn::cli::kExitUsage;
+  }
   CommandLine() = absl::StrJoin(argv, argv + argc, " ");
-  std::vector<char*> args = absl::ParseCommandLine(argc, argv);
+  // absl::ParseCommandLine, except that --help and the other usage flags exit
+  // with 0 (absl's own exit code for them is 1, which dtfcn keeps for failures).
+  namespace fi = absl::flags_internal;
+  std::vector<char*> args = fi::ParseCommandLineImpl(argc, argv, fi::ArgvListAction::kRemoveParsedArgs,
+                                                     fi::UsageFlagsAction::kIgnoreUsage,
+                                                     fi::OnUndefinedFlag::kAbortIfUndefined);
+  if (fi::HandleUsageFlags(std::cout, usage) >= 0) return dtfcn::cli::kExitOk;
   if (args.size() < 2) {
     std::cerr << usage << "\n";
-    return 2;
+    return dtfcn::cli::kExitUsage;
   }
   const Command* command = FindCommand(args[1]);
   if (command == nullptr) {
     std::cerr << "dtfcn: unknown command '" << args[1] << "'\n\n" << usage << "\n";
-    return 2;
+    return dtfcn::cli::kExitUsage;
   }
   const absl::Status status = command->run(Operands(args.begin() + 2, args.end()));
   return status.ok() ? 0 : Fail(status);

@@ -9,10 +9,11 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "model/io/motion_file.h"
-#include "model/io/motion_proto.h"
+#include "client/cli/exit_code.h"
 #include "model/io/dataset.h"
 #include "model/io/labels.h"
+#include "model/io/motion_file.h"
+#include "model/io/motion_proto.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -157,7 +158,7 @@ void DrawLegend(cairo_t* cr, const LabelSet& label_set, double top, int width) {
 }  // namespace
 
 absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
-  if (options.out_path.empty()) return absl::InvalidArgumentError("render needs -o FILE.png (or --out)");
+  if (options.out_path.empty()) return UsageError("render needs -o FILE.png (or --out)");
   ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
   if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
   const int J = motion.num_joints();

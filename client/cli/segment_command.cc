@@ -2,64 +2,61 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "google/protobuf/util/json_util.h"
-#include "model/io/motion_file.h"
-#include "model/io/motion_proto.h"
-#include "model/util/file_util.h"
+#include "client/cli/exit_code.h"
+#include "client/cli/output_format.h"
+#include "client/cli/proto_json.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {
+namespace {
+
+void PrintTable(const v1::TakeRecord& r, std::ostream& out) {
+  const std::string map = r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map());
+  out << absl::StreamFormat("%s: %d frames at %g Hz, model %s version %d%s, %d segments\n", r.file(), r.num_frames(),
+                            r.frame_rate(), r.model(), r.version(), map, r.segments_size());
+  out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label", "confidence");
+  for (const v1::TakeSegment& s : r.segments()) {
+    out << absl::StreamFormat("  %8d %8d %9.2f %9.2f  %-18s %.2f\n", s.start_frame(), s.end_frame(), s.start_s(),
+                              s.end_s(), s.label(), s.confidence());
+  }
+}
+
+void PrintCsv(const v1::TakeRecord& r, std::ostream& out) {
+  for (const v1::TakeSegment& s : r.segments()) {
+    out << absl::StreamFormat("%s,%d,%d,%.3f,%.3f,%s,%.4f\n", CsvField(r.file()), s.start_frame(), s.end_frame(),
+                              s.start_s(), s.end_s(), CsvField(s.label()), s.confidence());
+  }
+}
+
+}  // namespace
 
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
-                        std::ostream& out) {
-  if (files.empty()) return absl::InvalidArgumentError("usage: dtfcn segment FILE.bvh|FILE.c3d... [--server HOST:PORT]");
-  if (options.format != "table" && options.format != "json" && options.format != "csv") {
-    return absl::InvalidArgumentError("--format must be table, json or csv");
-  }
+                        std::ostream& out, std::ostream& err) {
+  if (files.empty()) return UsageError("usage: dtfcn segment FILE.bvh|FILE.c3d... [--server HOST:PORT]");
+  RETURN_IF_ERROR(CheckFormat(options.format, /*csv=*/true, "segment"));
+  if (options.take.probabilities && options.format != "json") return UsageError("--probabilities needs --format json");
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
   if (options.format == "csv") out << "file,start_frame,end_frame,start_s,end_s,label,confidence\n";
+  int failed = 0;
   for (const std::string& file : files) {
-    ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
-    ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(file));
-    // Rate of the file, to print times; the server parses the file itself.
-    double rate = 0;
-    if (auto motion = ParseMotion(bytes, format, file); motion.ok()) rate = motion->frame_rate;
-    v1::SegmentRequest request;
-    request.set_model(options.model);
-    request.set_version(options.version);
-    request.set_include_probabilities(options.probabilities);
-    request.set_skeleton_map(options.skeleton_map);
-    RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
-    absl::StatusOr<v1::SegmentResponse> response = segmenter.Segment(request);
-    if (!response.ok()) return absl::Status(response.status().code(), absl::StrCat(file, ": ", response.status().message()));
-    auto seconds = [&](int64_t frame) { return rate > 0 ? static_cast<double>(frame) / rate : 0.0; };
+    absl::StatusOr<v1::TakeRecord> record = SegmentTake(segmenter, options.take, file);
+    if (!record.ok()) {
+      const absl::Status status(record.status().code(), absl::StrCat(file, ": ", record.status().message()));
+      if (files.size() == 1 || absl::IsUnavailable(status)) return status;  // no server: the others would fail too
+      err << "dtfcn: " << status.message() << std::endl;
+      ++failed;
+      continue;
+    }
     if (options.format == "json") {
-      v1::SegmentResponse brief = *response;
-      brief.clear_frame_labels();
-      std::string json;
-      google::protobuf::util::JsonPrintOptions print;
-      print.preserve_proto_field_names = true;
-      (void)google::protobuf::util::MessageToJsonString(brief, &json, print);
-      out << "{\"file\":\"" << file << "\",\"result\":" << json << "}\n";
-      continue;
+      out << ToJson(*record) << "\n";
+    } else if (options.format == "csv") {
+      PrintCsv(*record, out);
+    } else {
+      PrintTable(*record, out);
     }
-    if (options.format == "csv") {
-      for (const v1::Segment& s : response->segments()) {
-        out << absl::StreamFormat("%s,%d,%d,%.3f,%.3f,%s,%.4f\n", file, s.start_frame(), s.end_frame(),
-                                  seconds(s.start_frame()), seconds(s.end_frame()), s.label(), s.confidence());
-      }
-      continue;
-    }
-    const std::string map = response->skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", response->skeleton_map());
-    out << absl::StreamFormat("%s: %d frames, model %s version %d%s, %d segments\n", file, response->num_frames(),
-                              response->model(), response->version(), map, response->segments_size());
-    out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label",
-                              "confidence");
-    for (const v1::Segment& s : response->segments()) {
-      out << absl::StreamFormat("  %8d %8d %9.2f %9.2f  %-18s %.2f\n", s.start_frame(), s.end_frame(),
-                                seconds(s.start_frame()), seconds(s.end_frame()), s.label(), s.confidence());
-    }
+    out.flush();
   }
+  if (failed > 0) return absl::DataLossError(absl::StrCat(failed, " of ", files.size(), " files could not be segmented"));
   return absl::OkStatus();
 }
 

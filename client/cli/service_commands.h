@@ -13,17 +13,24 @@
 
 namespace dtfcn::cli {
 
-// `dtfcn models [NAME]`: every model and its versions, or one model's card.
-absl::Status RunModels(const client::ConnectOptions& server, const std::vector<std::string>& operands,
-                       std::ostream& out);
+// `format` is table, json (output_format.h) or, where a table fits, csv.
 
-// `dtfcn health`: both services; fails unless both are SERVING.
-absl::Status RunHealth(const client::ConnectOptions& server, const client::ConnectOptions& trainer, std::ostream& out);
+// `dtfcn models [NAME]`: every model and its versions (json: a
+// ListModelsResponse), or one model's card (json: the ModelCard; no csv).
+absl::Status RunModels(const client::ConnectOptions& server, const std::vector<std::string>& operands,
+                       const std::string& format, std::ostream& out);
+
+// `dtfcn health`: both services (json: a HealthReport); UNAVAILABLE unless both are SERVING.
+absl::Status RunHealth(const client::ConnectOptions& server, const client::ConnectOptions& trainer,
+                       const std::string& format, std::ostream& out);
 
 struct RemoteTrainOptions {
   v1::JobSpec spec;  // dataset, architecture, training, model name, publish policy
   bool watch = false;  // submit: then watch the job to its end
   std::string state;   // list: only jobs in this state
+  // json: submit and cancel print the Job, watch one JobEvent per line as
+  // it comes, list a ListJobsResponse; csv: list only.
+  std::string format = "table";
 };
 
 // `dtfcn train submit|watch ID|list|cancel ID`.

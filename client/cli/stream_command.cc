@@ -5,9 +5,10 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "client/cli/exit_code.h"
 #include "client/lib/resumable_session.h"
-#include "model/io/motion_file.h"
 #include "model/io/labels.h"
+#include "model/io/motion_file.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {
@@ -46,7 +47,7 @@ class SegmentPrinter {
 }  // namespace
 
 absl::Status RunStream(const std::string& file, const StreamCommandOptions& options, std::ostream& out) {
-  if (options.chunk_frames < 1) return absl::InvalidArgumentError("--chunk_frames must be at least 1");
+  if (options.chunk_frames < 1) return UsageError("--chunk_frames must be at least 1");
   ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
   const double rate = options.rate < 0 ? motion.frame_rate : options.rate;
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));

@@ -16,3 +16,9 @@ endif()
 add_library(dtfcn_version version.cc)
 target_include_directories(dtfcn_version PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(dtfcn_version PRIVATE DTFCN_VERSION="${DTFCN_VERSION}")
+
+# SQLite helpers (the trainer's job store, `dtfcn ingest --out FILE.sqlite`).
+find_package(SQLite3 REQUIRED)
+add_library(dtfcn_sqlite sqlite.cc)
+target_include_directories(dtfcn_sqlite PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dtfcn_sqlite PUBLIC SQLite::SQLite3 absl::status absl::strings)

@@ -59,6 +59,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   response->set_model(served->name);
   response->set_version(served->version);
   response->set_num_frames(motion.num_frames);
+  response->set_frame_rate(motion.frame_rate);
   response->set_model_frames(out.model_frames);
   response->set_skeleton_map(out.skeleton_map);
   for (int label : out.labels) response->add_frame_labels(card.label_names(label));
@@ -71,6 +72,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   }
   if (request.include_probabilities()) {
     response->mutable_probabilities()->set_num_labels(card.label_names_size());
+    *response->mutable_probabilities()->mutable_label_names() = card.label_names();
     response->mutable_probabilities()->mutable_values()->Assign(out.probabilities.begin(), out.probabilities.end());
   }
   metrics_->AddFramesSegmented(served->name, motion.num_frames);

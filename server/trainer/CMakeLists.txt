@@ -1,9 +1,8 @@
 # dtfcn-trainer: cross-validation jobs over gRPC, publishing into the model repository.
-find_package(SQLite3 REQUIRED)
 # The job store alone (SQLite + messages), so that its test links no LibTorch.
 add_library(dtfcn_job_store job_store.cc)
 target_include_directories(dtfcn_job_store PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dtfcn_job_store PUBLIC dtfcn_proto SQLite::SQLite3 absl::status absl::statusor
+target_link_libraries(dtfcn_job_store PUBLIC dtfcn_proto dtfcn_sqlite absl::status absl::statusor
                                              absl::synchronization absl::time)
 
 add_library(dtfcn_trainer dataset_upload.cc job_runner.cc job_manager.cc job_folder.cc local_commands.cc

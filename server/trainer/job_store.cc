@@ -1,63 +1,16 @@
 #include "server/trainer/job_store.h"
 
-#include <sqlite3.h>
-
 #include "absl/strings/str_cat.h"
+#include "model/util/sqlite.h"
 
 namespace dtfcn::server {
 namespace {
 
-// By SQLite's primary result code, so that a caller can tell a full disk
-// (RESOURCE_EXHAUSTED) and a database another process holds (UNAVAILABLE,
-// after the busy timeout's retries) from a bug (INTERNAL).
-absl::Status SqliteStatus(int rc, absl::string_view what, absl::string_view detail) {
-  const std::string message = absl::StrCat("job store: ", what, ": ", detail);
-  switch (rc & 0xff) {
-    case SQLITE_FULL:
-      return absl::ResourceExhaustedError(absl::StrCat(message, " (the disk or the database is full)"));
-    case SQLITE_BUSY:
-    case SQLITE_LOCKED:
-      return absl::UnavailableError(
-          absl::StrCat(message, " (another connection held the database through every retry of the busy timeout)"));
-    case SQLITE_IOERR:
-      return absl::UnavailableError(absl::StrCat(message, " (an I/O error of the disk)"));
-    case SQLITE_READONLY:
-    case SQLITE_PERM:
-    case SQLITE_CANTOPEN:
-      return absl::FailedPreconditionError(absl::StrCat(message, " (the database cannot be written)"));
-    case SQLITE_CORRUPT:
-    case SQLITE_NOTADB:
-      return absl::DataLossError(absl::StrCat(message, " (the database file is damaged)"));
-    default:
-      return absl::InternalError(message);
-  }
-}
+constexpr absl::string_view kSubject = "job store";
 
-absl::Status SqliteError(sqlite3* db, absl::string_view what) {
-  return SqliteStatus(sqlite3_extended_errcode(db), what, sqlite3_errmsg(db));
-}
+absl::Status SqliteError(sqlite3* db, absl::string_view what) { return sqlite::LastError(db, kSubject, what); }
 
-// A prepared statement that finalizes itself.
-class Statement {
- public:
-  Statement(sqlite3* db, const char* sql) : db_(db) { ok_ = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) == SQLITE_OK; }
-  ~Statement() { sqlite3_finalize(stmt_); }
-  bool ok() const { return ok_; }
-  sqlite3_stmt* get() { return stmt_; }
-  void BindText(int i, const std::string& s) { sqlite3_bind_text(stmt_, i, s.data(), static_cast<int>(s.size()), SQLITE_TRANSIENT); }
-  void BindBlob(int i, const std::string& s) { sqlite3_bind_blob(stmt_, i, s.data(), static_cast<int>(s.size()), SQLITE_TRANSIENT); }
-  void BindInt(int i, int64_t v) { sqlite3_bind_int64(stmt_, i, v); }
-  int Step() { return sqlite3_step(stmt_); }
-  std::string ColumnBytes(int i) {
-    const void* data = sqlite3_column_blob(stmt_, i);
-    return std::string(static_cast<const char*>(data), static_cast<size_t>(sqlite3_column_bytes(stmt_, i)));
-  }
-
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
-  bool ok_ = false;
-};
+using sqlite::Statement;
 
 }  // namespace
 
@@ -91,15 +44,7 @@ JobStore::~JobStore() {
   sqlite3_close(db_);
 }
 
-absl::Status JobStore::Exec(const char* sql) {
-  char* error = nullptr;
-  if (const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &error); rc != SQLITE_OK) {
-    absl::Status s = SqliteStatus(rc, sql, error != nullptr ? error : sqlite3_errstr(rc));
-    sqlite3_free(error);
-    return s;
-  }
-  return absl::OkStatus();
-}
+absl::Status JobStore::Exec(const char* sql) { return sqlite::Exec(db_, kSubject, sql); }
 
 absl::Status JobStore::Insert(const v1::Job& job) {
   absl::MutexLock lock(&mu_);
