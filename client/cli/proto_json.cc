@@ -262,50 +262,59 @@ class SchemaDefs {
   std::map<std::string, std::string> defs_;
 };
 
-// Compact JSON indented by two spaces per level; an array of scalars stays on one line.
+// Compact JSON indented by two spaces per level. An array of scalars, and
+// a short object of scalars and such arrays, stay on one line.
 std::string Indented(absl::string_view json) {
-  std::string out;
-  int depth = 0;
-  auto newline = [&] { absl::StrAppend(&out, "\n", std::string(2 * depth, ' ')); };
-  // The end of the string literal that starts at json[i] (one past its closing quote).
+  // One past the end of the string literal that starts at json[i].
   auto string_end = [&](size_t i) {
     for (++i; json[i] != '"'; ++i) {
       if (json[i] == '\\') ++i;
     }
     return i + 1;
   };
-  // Whether the array that opens at json[i] holds no object or array.
-  auto flat_array = [&](size_t i) {
-    for (++i; json[i] != ']'; ++i) {
+  // One past the bracket that closes the one at json[i], and whether an object opens inside.
+  auto container_end = [&](size_t i, bool* holds_object) {
+    int depth = 0;
+    *holds_object = false;
+    for (;; ++i) {
       if (json[i] == '"') i = string_end(i) - 1;
-      if (json[i] == '{' || json[i] == '[') return false;
+      if (json[i] == '{' || json[i] == '[') {
+        *holds_object = *holds_object || (depth > 0 && json[i] == '{');
+        ++depth;
+      }
+      if ((json[i] == '}' || json[i] == ']') && --depth == 0) return i + 1;
     }
-    return true;
   };
+  std::string out;
+  int depth = 0;
+  auto newline = [&] { absl::StrAppend(&out, "\n", std::string(2 * depth, ' ')); };
   for (size_t i = 0; i < json.size(); ++i) {
     const char c = json[i];
     if (c == '"') {
       const size_t end = string_end(i);
       out.append(json.data() + i, end - i);
       i = end - 1;
-    } else if (c == '[' && flat_array(i)) {
-      out.push_back('[');
-      for (++i; json[i] != ']'; ++i) {
-        if (json[i] == '"') {
-          const size_t end = string_end(i);
-          out.append(json.data() + i, end - i);
-          i = end - 1;
-        } else {
-          out.append(json[i] == ',' ? ", " : std::string(1, json[i]));
+      continue;
+    }
+    if (c == '{' || c == '[') {
+      bool holds_object;
+      const size_t end = container_end(i, &holds_object);
+      const bool nested = absl::string_view(json.data() + i + 1, end - i - 2).find('[') != absl::string_view::npos;
+      if (!holds_object && (c == '[' ? !nested : end - i <= 100)) {
+        for (size_t k = i; k < end; ++k) {  // on one line, with a space after ',' and ':'
+          if (json[k] == '"') {
+            const size_t e = string_end(k);
+            out.append(json.data() + k, e - k);
+            k = e - 1;
+          } else {
+            out.push_back(json[k]);
+            if (json[k] == ',' || json[k] == ':') out.push_back(' ');
+          }
         }
-      }
-      out.push_back(']');
-    } else if (c == '{' || c == '[') {
-      out.push_back(c);
-      if (json[i + 1] == (c == '{' ? '}' : ']')) {
-        out.push_back(json[++i]);
+        i = end - 1;
         continue;
       }
+      out.push_back(c);
       ++depth;
       newline();
     } else if (c == '}' || c == ']') {

@@ -171,6 +171,11 @@ absl::StatusOr<int64_t> PublishPackage(const std::string& model_dir, ModelBundle
     const int64_t version = latest + 1;
     bundle.card.set_version(version);
     bundle.card.set_parent_version(latest);
+    // The repository serves the model under its folder's name; a card published without one takes it.
+    if (bundle.card.model_name().empty()) {
+      const fs::path dir = fs::path(model_dir).lexically_normal();
+      bundle.card.set_model_name((dir.has_filename() ? dir : dir.parent_path()).filename().string());
+    }
     // Non-numeric, so the repository never takes it for a version.
     const std::string tmp = (fs::path(model_dir) / absl::StrCat(".publish-", ::getpid(), "-", counter++)).string();
     fs::remove_all(tmp, ec);

@@ -148,7 +148,10 @@ grpc::ServerUnaryReactor* SegmenterService::GetModel(grpc::CallbackServerContext
                                                      v1::GetModelResponse* response) {
   auto served = repository_->Get(request->model(), request->version());
   grpc::Status status = ToGrpcStatus(served.status());
-  if (served.ok()) *response->mutable_card() = (*served)->servable->card();
+  if (served.ok()) {
+    *response->mutable_card() = (*served)->servable->card();
+    response->mutable_card()->set_model_name((*served)->name);  // the repository's name, whatever the card says
+  }
   metrics_->RecordRequest("GetModel", served.ok() ? (*served)->name : "", served.ok() ? (*served)->version : 0,
                           CodeName(status.error_code()), 0);
   return FinishNow(context, status);

@@ -11,6 +11,7 @@
 #include <set>
 #include <thread>
 
+#include "dtfcn/v1/records.pb.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "grpcpp/grpcpp.h"
@@ -306,7 +307,7 @@ TEST_F(SegmenterFaultsTest, IngestCarriesOnAcrossAServerRestartAndLosesNoFile) {
   std::ifstream in(out);
   std::multiset<std::string> files;
   for (std::string line; std::getline(in, line);) {
-    v1::IngestRecord record;
+    v1::TakeRecord record;
     ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(line, &record).ok()) << line;
     EXPECT_GT(record.segments_size(), 0) << line;
     files.insert(fs::path(record.file()).filename().string());

@@ -58,10 +58,10 @@ S="--server 127.0.0.1:$server_port"
 
 # No per-file options: each rig finds its map.
 "$dtfcn" segment "$qualisys" $S >"$work/c3d.txt" || fail "segment C3D: $(cat "$work/c3d.txt")"
-grep -q "Qualisys.c3d: 340 frames, model anybody version 1, skeleton map qualisys" "$work/c3d.txt" \
+grep -q "Qualisys.c3d: 340 frames at [0-9.]* Hz, model anybody version 1, skeleton map qualisys" "$work/c3d.txt" \
   || fail "segment C3D: $(head -2 "$work/c3d.txt")"
 "$dtfcn" segment "$boxing" $S >"$work/boxing.txt" || fail "segment Boxing_Toes: $(cat "$work/boxing.txt")"
-grep -q "Boxing_Toes.bvh: 3070 frames, model anybody version 1, skeleton map boxing" "$work/boxing.txt" \
+grep -q "Boxing_Toes.bvh: 3070 frames at [0-9.]* Hz, model anybody version 1, skeleton map boxing" "$work/boxing.txt" \
   || fail "segment Boxing_Toes: $(head -2 "$work/boxing.txt")"
 # A C3D streamed marker by marker gives Segment's segments.
 "$dtfcn" stream "$qualisys" $S --rate 0 --chunk_frames 5 >"$work/stream.txt" || fail "stream: $(tail -3 "$work/stream.txt")"
@@ -82,4 +82,13 @@ cp "$boxing" "$work/takes/boxing.bvh"
 "$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" $S >"$work/ingest.txt" || fail "ingest: $(cat "$work/ingest.txt")"
 grep -q "2 motion files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
 [[ $(wc -l <"$work/ingest.jsonl") == 2 ]] || fail "expected 2 records: $(head -c 300 "$work/ingest.jsonl")"
+/usr/bin/python3 "$(dirname "$0")/check_output.py" "$(dirname "$0")/../../client/output.schema.json" take \
+  "$work/ingest.jsonl" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"
+/usr/bin/python3 -c "
+import json, sys
+r = {x['format']: x for x in map(json.loads, open(sys.argv[1]))}
+c3d, bvh = r['c3d'], r['bvh']
+assert (c3d['frame_rate'], c3d['num_frames'], c3d['skeleton_map']) == (200, 340, 'qualisys'), c3d
+assert (bvh['num_frames'], bvh['skeleton_map']) == (3070, 'boxing'), bvh
+" "$work/ingest.jsonl" || fail "ingest records: $(head -c 400 "$work/ingest.jsonl")"
 echo "PASS"

@@ -12,6 +12,9 @@ work=$(mktemp -d)
 source "$(dirname "$0")/services.sh"
 trap 'stop_services; rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
+schema="$(dirname "$0")/../../client/output.schema.json"
+check() { /usr/bin/python3 "$(dirname "$0")/check_output.py" "$schema" "$1" "$2" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"; }
+code() { local rc=0; "$@" >"$work/out.txt" 2>"$work/err.txt" || rc=$?; echo $rc; }
 
 mkdir -p "$work/data" "$work/repo"
 "$dtfcn" synth --out "$work/data/small" --sequences 4 --min_frames 200 --max_frames 260 --seed 3 >/dev/null
@@ -42,12 +45,29 @@ grep -q "trained by job $job" "$work/card.txt" || fail "card: $(cat "$work/card.
 grep -q "^mean " "$work/card.txt" || fail "card has no CV table"
 "$dtfcn" health $S $T >"$work/health1.txt" || fail "health: $(cat "$work/health1.txt")"
 [[ $(grep -c " SERVING" "$work/health1.txt") == 2 ]] || fail "health: $(cat "$work/health1.txt")"
+"$dtfcn" health $S $T --format json >"$work/health1.json" || fail "health json: $(cat "$work/health1.json")"
+check health "$work/health1.json"
+grep -q '"name":"dtfcn-server","target":"127.0.0.1:[0-9]*","status":"SERVING","error":""' "$work/health1.json" \
+  || fail "health json: $(cat "$work/health1.json")"
 
 # A variant with a lookahead budget, served beside the first: 0.25 s at the
 # data's 60 Hz is 15 frames; a stream of it says so and its labels come sooner.
+# Submitted and followed as JSON lines: the job, then one event per line, the last one the job's end.
 "$dtfcn" train submit $T --data small --model walker-fast --lookahead_seconds 0.25 --folds 2 --epochs 2 --channels 8 \
-  --watch >"$work/fast.txt" || fail "submit walker-fast: $(cat "$work/fast.txt")"
-grep -q "published walker-fast version 1" "$work/fast.txt" || fail "walker-fast not published: $(tail -3 "$work/fast.txt")"
+  --watch --format json >"$work/fast.jsonl" || fail "submit walker-fast: $(tail -c 300 "$work/fast.jsonl")"
+head -1 "$work/fast.jsonl" >"$work/fast_job.json" && tail -n +2 "$work/fast.jsonl" >"$work/fast_events.jsonl"
+check job "$work/fast_job.json"
+check job_event "$work/fast_events.jsonl"
+/usr/bin/python3 -c "
+import json, sys
+events = [json.loads(l) for l in open(sys.argv[1])]
+assert len(events) >= 5, len(events)  # 2 folds x 2 epochs, the final fit, the publication
+last = events[-1]['job']
+assert (last['state'], last['published'], last['published_version']) == ('SUCCEEDED', True, 1), last['state']
+assert last['spec']['architecture']['max_lookahead_seconds'] == 0.25, last['spec']['architecture']
+assert last['cross_validation']['mean_test']['frame_accuracy'] >= 0
+assert any(e['job']['progress']['epoch'] == 2 for e in events)
+" "$work/fast_events.jsonl" || fail "walker-fast events: $(tail -c 400 "$work/fast.jsonl")"
 for _ in $(seq 1 50); do "$dtfcn" models $S 2>/dev/null | grep -q "^walker-fast" && break; sleep 0.2; done
 "$dtfcn" models walker-fast $S >"$work/fast_card.txt"
 grep -q "receptive field 243 frames, lookahead 15 frames (0.250 s, budget 15 frames)" "$work/fast_card.txt" \
@@ -74,10 +94,29 @@ grep -q "was cancelled" "$work/watch.txt" || fail "watch: $(cat "$work/watch.txt
 "$dtfcn" train list $T >"$work/list.txt"
 grep -q "$job .*SUCCEEDED .*published version 1" "$work/list.txt" || fail "list: $(cat "$work/list.txt")"
 grep -q "$long .*CANCELLED" "$work/list.txt" || fail "list: $(cat "$work/list.txt")"
+[[ $(code "$dtfcn" train watch "$long" $T --format json) == 1 ]] || fail "watch of a cancelled job is not exit 1"
+tail -1 "$work/out.txt" | grep -q '"state":"CANCELLED"' || fail "watch json: $(tail -c 300 "$work/out.txt")"
+"$dtfcn" train list $T --format json >"$work/list.json"
+check jobs "$work/list.json"
+"$dtfcn" train list $T --format csv >"$work/list.csv"
+/usr/bin/python3 -c "
+import csv, json, sys
+jobs = json.load(open(sys.argv[1]))['jobs']
+rows = list(csv.DictReader(open(sys.argv[2])))
+assert [(j['id'], j['state']) for j in jobs] == [(r['job'], r['state']) for r in rows], (jobs, rows)
+states = {j['id']: j['state'] for j in jobs}
+assert states[sys.argv[3]] == 'SUCCEEDED' and states[sys.argv[4]] == 'CANCELLED', states
+by_id = {r['job']: r for r in rows}
+assert by_id[sys.argv[3]]['published_version'] == '1' and float(by_id[sys.argv[3]]['test_frame_accuracy']) >= 0
+" "$work/list.json" "$work/list.csv" "$job" "$long" || fail "list json/csv: $(cat "$work/list.csv")"
 
 # Errors name the problem and the way out.
 if "$dtfcn" train submit $T --data nothing --model walker 2>"$work/err1.txt"; then fail "unknown dataset accepted"; fi
 grep -q "no dataset 'nothing'" "$work/err1.txt" || fail "err1: $(cat "$work/err1.txt")"
+[[ $(code "$dtfcn" train submit $T --data small --model walker --arch transformer) == 2 ]] \
+  || fail "a spec the trainer refuses is not a usage error: $(cat "$work/err.txt")"
+grep -q "unknown architecture 'transformer'" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+[[ $(code "$dtfcn" models --server 127.0.0.1:1) == 3 ]] || fail "no server is not exit 3"
 if "$dtfcn" models --server 127.0.0.1:1 2>"$work/err2.txt"; then fail "no server, yet success"; fi
 grep -q "is dtfcn-server running at 127.0.0.1:1" "$work/err2.txt" || fail "err2: $(cat "$work/err2.txt")"
 echo "cli_services_test: OK"

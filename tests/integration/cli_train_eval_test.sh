@@ -59,11 +59,49 @@ port=$server_port
 [[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"
 cmu=/usr/share/assimp/models/BVH/01_01.bvh
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" >"$work/segment.txt"
-grep -q "01_01.bvh: 2752 frames, model walker version 2" "$work/segment.txt" || fail "segment: $(head -3 "$work/segment.txt")"
+grep -q "01_01.bvh: 2752 frames at 120.* Hz, model walker version 2" "$work/segment.txt" || fail "segment: $(head -3 "$work/segment.txt")"
 grep -q "confidence" "$work/segment.txt" || fail "no segment table"
+# --format json: a take record per file, every field present, integers as
+# numbers, checked against the schema in the repo (client/output.schema.json).
+schema="$(dirname "$0")/../../client/output.schema.json"
+check() { /usr/bin/python3 "$(dirname "$0")/check_output.py" "$schema" "$1" "$2" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"; }
+diff <("$dtfcn" schema) "$schema" >"$work/schema.diff" || fail "client/output.schema.json is not what 'dtfcn schema' prints: $(head "$work/schema.diff")"
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json >"$work/segment.json"
-/usr/bin/python3 -c "import json,sys; r=json.load(open(sys.argv[1]))['result']; assert r['segments'][-1]['end_frame']=='2752', r['segments'][-1]" \
-  "$work/segment.json" || fail "json output: $(head -c 300 "$work/segment.json")"
+check take "$work/segment.json"
+/usr/bin/python3 - "$work/segment.json" "$cmu" "$(sha256sum "$cmu" | cut -d' ' -f1)" "$(stat -c %s "$cmu")" <<'PY' \
+  || fail "json output: $(head -c 400 "$work/segment.json")"
+import json, sys
+r = json.loads(open(sys.argv[1]).readline())
+assert (r['file'], r['sha256'], r['file_size'], r['format']) == (sys.argv[2], sys.argv[3], int(sys.argv[4]), 'bvh'), r
+assert (r['model'], r['version'], r['num_frames']) == ('walker', 2, 2752), r
+rate = r['frame_rate']
+assert abs(rate - 120) < 0.01 and abs(r['duration_s'] - 2752 / rate) < 1e-9, (rate, r['duration_s'])
+s = r['segments']
+assert s[0]['start_frame'] == 0 and s[-1]['end_frame'] == 2752, (s[0], s[-1])
+assert all(a['end_frame'] == b['start_frame'] for a, b in zip(s, s[1:]))
+assert all(abs(x['start_s'] - x['start_frame'] / rate) < 1e-9 and abs(x['end_s'] - x['end_frame'] / rate) < 1e-9 for x in s)
+assert r['probabilities'] is None
+PY
+# Exit codes: 1 for an input that fails (the others still printed), 2 for a
+# usage error, 3 for a server that is not there.
+head -c 5000 "$cmu" >"$work/broken.bvh"
+code() { local rc=0; "$@" >"$work/out.txt" 2>"$work/err.txt" || rc=$?; echo $rc; }
+rc=$(code "$dtfcn" segment "$cmu" "$work/broken.bvh" /usr/share/assimp/models/BVH/01_03.bvh --server "127.0.0.1:$port" \
+  --format json)
+[[ $rc == 1 ]] || fail "one failed file of three: exit $rc, not 1 ($(cat "$work/err.txt"))"
+[[ $(wc -l <"$work/out.txt") == 2 ]] || fail "the good files' records: $(head -c 300 "$work/out.txt")"
+grep -q "broken.bvh: " "$work/err.txt" && grep -q "1 of 3 files could not be segmented" "$work/err.txt" \
+  || fail "failure not listed: $(cat "$work/err.txt")"
+[[ $(code "$dtfcn" segment "$work/broken.bvh" --server "127.0.0.1:$port") == 1 ]] || fail "a malformed file is not exit 1"
+[[ $(code "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format xml) == 2 ]] || fail "--format xml is not exit 2"
+grep -q "must be table, json or csv, not 'xml'" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+[[ $(code "$dtfcn" segment --server "127.0.0.1:$port") == 2 ]] || fail "no file is not exit 2"
+[[ $(code "$dtfcn" segment "$cmu" --no_such_flag) == 2 ]] || fail "an unknown flag is not exit 2"
+grep -q "unknown flag --no_such_flag" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
+[[ $(code "$dtfcn" ingest "$work" --out x.jsonl --jobs=many) == 2 ]] || fail "a bad flag value is not exit 2"
+[[ $(code "$dtfcn" segment "$cmu" --server 127.0.0.1:1) == 3 ]] || fail "no server is not exit 3"
+[[ $(code "$dtfcn" --help) == 0 ]] && grep -q "Exit codes: 0 all done; 1 some inputs failed" "$work/out.txt" \
+  || fail "--help lacks the exit codes"
 # stream: the take replayed as a live session gives the segments Segment gives.
 "$dtfcn" stream "$cmu" --server "127.0.0.1:$port" --rate 0 --chunk_frames 7 >"$work/stream.txt" \
   || fail "stream: $(tail -3 "$work/stream.txt")"
@@ -95,13 +133,84 @@ records = [json.loads(l) for l in open(sys.argv[1])]
 by_name = {r['file'].split('/')[-1]: r for r in records}
 assert set(by_name) == {'first.bvh', 'second.BVH', 'third.bvh'}, by_name.keys()
 assert by_name['first.bvh']['segments'] == by_name['second.BVH']['segments']
-assert by_name['third.bvh']['num_frames'] == '4511' and by_name['third.bvh']['segments'][-1]['end_frame'] == '4511'
-" "$work/ingest.jsonl" || fail "ingest records"
+assert by_name['third.bvh']['num_frames'] == 4511 and by_name['third.bvh']['segments'][-1]['end_frame'] == 4511
+# The same record as segment's, but for the file's name.
+segment = json.loads(open(sys.argv[2]).readline())
+assert {**by_name['first.bvh'], 'file': ''} == {**segment, 'file': ''}, 'ingest and segment records differ'
+" "$work/ingest.jsonl" "$work/segment.json" || fail "ingest records"
+check take "$work/ingest.jsonl"
 cp "$cmu" "$work/takes/c/broken.bvh"
 "$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" --server "127.0.0.1:$port" >"$work/ingest2.txt" \
   || fail "rerun: $(cat "$work/ingest2.txt")"
 grep -q "3 done by an earlier run, 1 to segment" "$work/ingest2.txt" || fail "not resumed: $(head -2 "$work/ingest2.txt")"
 [[ $(wc -l <"$work/ingest.jsonl") == 4 ]] || fail "expected 4 records after the rerun"
+# A run killed inside a write leaves half a line: the next run drops it and segments that file again.
+truncate -s -40 "$work/ingest.jsonl"
+"$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" --server "127.0.0.1:$port" >"$work/ingest3.txt" \
+  || fail "rerun after a torn line: $(cat "$work/ingest3.txt")"
+grep -q "dropped an unfinished last line" "$work/ingest3.txt" && grep -q "3 done by an earlier run, 1 to segment" "$work/ingest3.txt" \
+  || fail "torn line not repaired: $(head -3 "$work/ingest3.txt")"
+check take "$work/ingest.jsonl"
+[[ $(wc -l <"$work/ingest.jsonl") == 4 ]] || fail "expected 4 records after the repair"
+
+# ingest into SQLite: the same records as tables, queried with sqlite3; resumable.
+db="$work/takes.sqlite"
+"$dtfcn" ingest "$work/takes" --out "$db" --jobs 2 --server "127.0.0.1:$port" >"$work/ingest_db.txt" \
+  || fail "ingest into SQLite: $(cat "$work/ingest_db.txt")"
+[[ $(sqlite3 "$db" "SELECT COUNT(*) FROM takes") == 4 ]] || fail "takes: $(sqlite3 "$db" "SELECT file FROM takes")"
+sqlite3 "$db" "SELECT name FROM sqlite_master WHERE type = 'index' AND tbl_name = 'segments'" | grep -q segments_by_label \
+  || fail "no index on segments.label"
+sqlite3 -json "$db" "SELECT * FROM takes ORDER BY file" >"$work/takes.json"
+sqlite3 -json "$db" "SELECT * FROM segments ORDER BY file, segment" >"$work/segments.json"
+sqlite3 -json "$db" "SELECT label, SUM(end_s - start_s) AS seconds FROM segments GROUP BY label" >"$work/labels.json"
+/usr/bin/python3 - "$work/ingest.jsonl" "$work/takes.json" "$work/segments.json" "$work/labels.json" "$schema" <<'PY' \
+  || fail "SQLite tables differ from the JSON lines"
+import collections, json, sys
+records = sorted((json.loads(l) for l in open(sys.argv[1])), key=lambda r: r['file'])
+takes, segments, labels = (json.load(open(p)) for p in sys.argv[2:5])
+take_def = json.load(open(sys.argv[5]))['$defs']['dtfcn.v1.TakeRecord']['properties']
+scalars = [k for k in take_def if k not in ('segments', 'probabilities')]
+assert list(takes[0]) == scalars, (list(takes[0]), scalars)  # the columns are the record's fields
+for r, t in zip(records, takes):
+    assert {k: r[k] for k in scalars} == t, (r['file'], t)
+rows = [{'file': r['file'], 'segment': i, **s} for r in records for i, s in enumerate(r['segments'])]
+assert len(rows) == len(segments), (len(rows), len(segments))
+for a, b in zip(rows, segments):
+    assert a.keys() == b.keys() and all(a[k] == b[k] for k in a), (a, b)
+seconds = collections.Counter()
+for s in rows: seconds[s['label']] += s['end_s'] - s['start_s']
+assert {l['label']: round(l['seconds'], 6) for l in labels} == {k: round(v, 6) for k, v in seconds.items()}
+PY
+"$dtfcn" ingest "$work/takes" --out "$db" --server "127.0.0.1:$port" >"$work/ingest_db2.txt" || fail "SQLite rerun"
+grep -q "4 done by an earlier run, 0 to segment" "$work/ingest_db2.txt" || fail "SQLite not resumed: $(head -2 "$work/ingest_db2.txt")"
+[[ $(sqlite3 "$db" "SELECT COUNT(*) FROM takes") == 4 ]] || fail "takes after the rerun"
+
+# models and health as JSON and CSV.
+"$dtfcn" models --server "127.0.0.1:$port" --format json >"$work/models.json"
+check models "$work/models.json"
+"$dtfcn" models walker --server "127.0.0.1:$port" --format json >"$work/card.json"
+check model_card "$work/card.json"
+/usr/bin/python3 -c "
+import json, sys
+m = json.load(open(sys.argv[1]))['models']
+assert [(x['name'], [(v['version'], v['state']) for v in x['versions']]) for x in m] == [('walker', [(2, 'READY')])], m
+c = json.load(open(sys.argv[2]))
+assert (c['model_name'], c['version'], c['parent_version']) == ('walker', 2, 1), c
+assert c['architecture']['max_lookahead_frames'] is None and c['architecture']['lookahead_frames'] > 0
+" "$work/models.json" "$work/card.json" || fail "models json: $(head -c 300 "$work/models.json")"
+"$dtfcn" models --server "127.0.0.1:$port" --format csv >"$work/models.csv"
+[[ "$(cat "$work/models.csv")" == "$(printf 'model,version,state,reason\nwalker,2,READY,')" ]] \
+  || fail "models csv: $(cat "$work/models.csv")"
+[[ $(code "$dtfcn" models walker --server "127.0.0.1:$port" --format csv) == 2 ]] || fail "a card as CSV is not exit 2"
+[[ $(code "$dtfcn" health --server "127.0.0.1:$port" --trainer 127.0.0.1:1 --format json) == 3 ]] \
+  || fail "health without a trainer is not exit 3"
+check health "$work/out.txt"
+/usr/bin/python3 -c "
+import json, sys
+s = json.load(open(sys.argv[1]))['services']
+assert [(x['name'], x['status']) for x in s] == [('dtfcn-server', 'SERVING'), ('dtfcn-trainer', 'UNREACHABLE')], s
+assert s[0]['error'] == '' and 'running at 127.0.0.1:1' in s[1]['error'], s
+" "$work/out.txt" || fail "health json: $(cat "$work/out.txt")"
 
 # render: Fig. 4 of a synthetic take, with its true labels and the model's; the PNG decodes.
 "$dtfcn" render "$work/data/seq_000.bvh" -o "$work/take.png" --labels "$work/data/seq_000.segments" \
@@ -140,8 +249,12 @@ assert rows and rows[0]['start_frame'] == '0' and rows[-1]['end_frame'] == '2752
 assert all(a['end_frame'] == b['start_frame'] for a, b in zip(rows, rows[1:]))
 " "$work/segment.csv" || fail "csv output: $(head -3 "$work/segment.csv")"
 "$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json --probabilities >"$work/probs.json"
-/usr/bin/python3 -c "import json,sys; p=json.load(open(sys.argv[1]))['result']['probabilities']; assert len(p['values']) == 2752 * p['num_labels'], len(p['values'])" \
-  "$work/probs.json" || fail "probabilities: $(head -c 300 "$work/probs.json")"
+check take "$work/probs.json"
+/usr/bin/python3 -c "
+import json, sys
+p = json.load(open(sys.argv[1]))['probabilities']
+assert len(p['values']) == 2752 * p['num_labels'] and len(p['label_names']) == p['num_labels'], (len(p['values']), p['label_names'])
+" "$work/probs.json" || fail "probabilities: $(head -c 300 "$work/probs.json")"
 if "$dtfcn" segment /usr/share/assimp/models/BVH/Boxing_Toes.bvh --server "127.0.0.1:$port" 2>"$work/err.txt"; then
   fail "a take with another skeleton was accepted"
 fi
