@@ -162,8 +162,12 @@ sqlite3 "$db" "SELECT name FROM sqlite_master WHERE type = 'index' AND tbl_name 
   || fail "no index on segments.label"
 sqlite3 -json "$db" "SELECT * FROM takes ORDER BY file" >"$work/takes.json"
 sqlite3 -json "$db" "SELECT * FROM segments ORDER BY file, segment" >"$work/segments.json"
+# The README's queries: seconds per label with sqlite3, and with jq over the JSON lines.
 sqlite3 -json "$db" "SELECT label, SUM(end_s - start_s) AS seconds FROM segments GROUP BY label" >"$work/labels.json"
-/usr/bin/python3 - "$work/ingest.jsonl" "$work/takes.json" "$work/segments.json" "$work/labels.json" "$schema" <<'PY' \
+jq -s '[.[].segments[]] | group_by(.label) | map({label: .[0].label, seconds: (map(.end_s - .start_s) | add)})' \
+  "$work/ingest.jsonl" >"$work/labels_jq.json"
+/usr/bin/python3 - "$work/ingest.jsonl" "$work/takes.json" "$work/segments.json" "$work/labels.json" "$schema" \
+  "$work/labels_jq.json" <<'PY' \
   || fail "SQLite tables differ from the JSON lines"
 import collections, json, sys
 records = sorted((json.loads(l) for l in open(sys.argv[1])), key=lambda r: r['file'])
@@ -179,7 +183,9 @@ for a, b in zip(rows, segments):
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a), (a, b)
 seconds = collections.Counter()
 for s in rows: seconds[s['label']] += s['end_s'] - s['start_s']
-assert {l['label']: round(l['seconds'], 6) for l in labels} == {k: round(v, 6) for k, v in seconds.items()}
+expected = {k: round(v, 6) for k, v in seconds.items()}
+assert {l['label']: round(l['seconds'], 6) for l in labels} == expected, labels
+assert {l['label']: round(l['seconds'], 6) for l in json.load(open(sys.argv[6]))} == expected
 PY
 "$dtfcn" ingest "$work/takes" --out "$db" --server "127.0.0.1:$port" >"$work/ingest_db2.txt" || fail "SQLite rerun"
 grep -q "4 done by an earlier run, 0 to segment" "$work/ingest_db2.txt" || fail "SQLite not resumed: $(head -2 "$work/ingest_db2.txt")"
