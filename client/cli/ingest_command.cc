@@ -43,18 +43,17 @@ class IngestProgress {
 
   void Finished(const std::string& file, const absl::StatusOr<v1::TakeRecord>& record) {
     std::lock_guard lock(mu_);
-    absl::Status status = record.status();
-    if (record.ok()) status = sink_.Write(*record);
+    const absl::Status status = record.ok() ? sink_.Write(*record) : record.status();
     if (!status.ok()) {
       failures_.push_back(absl::StrCat(file, ": ", status.message()));
-      unavailable_ = unavailable_ || absl::IsUnavailable(status);
+      unavailable_ = unavailable_ || absl::IsUnavailable(status);  // outputs are never UNAVAILABLE (take_sink.h)
     }
     ++finished_;
     Report();
   }
   // After the workers have ended.
   const std::vector<std::string>& failures() const { return failures_; }
-  // Whether a file failed because the server (or the output) was unavailable.
+  // Whether a file failed because the server was unavailable.
   bool unavailable() const { return unavailable_; }
 
  private:

@@ -363,23 +363,29 @@ std::optional<std::string> FlagError(int argc, char** argv) {
     const size_t eq = arg.find('=');
     const bool has_value = eq != absl::string_view::npos;
     if (has_value) name = arg.substr(0, eq), value = arg.substr(eq + 1);
-    // absl's own flags, handled by ParseCommandLine.
-    if (name == "help" || name == "helpfull" || name == "helpshort" || name == "helppackage" || name == "version" ||
-        name == "only_check_args") {
-      continue;
-    }
-    if (name == "helpon" || name == "helpmatch" || name == "flagfile" || name == "fromenv" || name == "tryfromenv" ||
-        name == "undefok") {
+    // absl's flags that read files or the environment: ParseCommandLine handles them.
+    if (name == "flagfile" || name == "fromenv" || name == "tryfromenv" || name == "undefok") {
       i += has_value ? 0 : 1;
       continue;
     }
     absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
-    if (flag == nullptr && !has_value && absl::ConsumePrefix(&name, "no")) {  // --noflag of a bool
-      if (const absl::CommandLineFlag* negated = absl::FindCommandLineFlag(name); negated && negated->IsOfType<bool>()) {
+    if (flag == nullptr) {
+      // absl's usage flags, when not ours (dtfcn's --version is the model version).
+      if (name == "help" || name == "helpfull" || name == "helpshort" || name == "helppackage" ||
+          name == "version" || name == "only_check_args") {
         continue;
       }
+      if (name == "helpon" || name == "helpmatch") {
+        i += has_value ? 0 : 1;
+        continue;
+      }
+      absl::string_view negated = name;  // --noflag of a bool
+      if (!has_value && absl::ConsumePrefix(&negated, "no")) {
+        const absl::CommandLineFlag* bool_flag = absl::FindCommandLineFlag(negated);
+        if (bool_flag != nullptr && bool_flag->IsOfType<bool>()) continue;
+      }
+      return absl::StrCat("unknown flag --", name);
     }
-    if (flag == nullptr) return absl::StrCat("unknown flag --", arg.substr(0, has_value ? eq : arg.size()));
     if (flag->IsOfType<bool>() && !has_value) continue;
     if (!has_value) {
       if (i + 1 >= argc) return absl::StrCat("--", name, " needs a value");

@@ -20,6 +20,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// An error of the output file, never UNAVAILABLE: `dtfcn` keeps that (exit 3) for a service that is away.
+absl::Status OutputError(absl::Status s) {
+  return absl::IsUnavailable(s) ? absl::AbortedError(s.message()) : s;
+}
+
 // The double of the float's shortest decimal (0.93f is 0.93, not 0.9300000071525574), as the JSON prints it.
 double AsPrinted(float value) {
   char buffer[32];
@@ -39,7 +44,7 @@ class JsonLinesSink : public TakeSink {
       const size_t keep = text.empty() || text.back() == '\n' ? text.size() : text.rfind('\n') + 1;
       if (keep < text.size()) {
         fs::resize_file(path, keep, ec);
-        if (ec) return absl::UnavailableError(absl::StrCat("cannot repair ", path, ": ", ec.message()));
+        if (ec) return absl::FailedPreconditionError(absl::StrCat("cannot repair ", path, ": ", ec.message()));
         sink->repaired_ = absl::StrCat("dropped an unfinished last line (", text.size() - keep, " bytes) of ", path);
       }
       google::protobuf::util::JsonParseOptions lenient;
@@ -52,7 +57,7 @@ class JsonLinesSink : public TakeSink {
       }
     }
     sink->out_.open(path, std::ios::app);
-    if (!sink->out_) return absl::UnavailableError(absl::StrCat("cannot append to ", path));
+    if (!sink->out_) return absl::FailedPreconditionError(absl::StrCat("cannot append to ", path));
     return sink;
   }
 
@@ -62,7 +67,7 @@ class JsonLinesSink : public TakeSink {
   absl::Status Write(const v1::TakeRecord& record) override {
     out_ << ToJson(record) << "\n";
     out_.flush();  // a killed run keeps every finished file
-    if (!out_) return absl::UnavailableError("cannot write the output file (disk full?)");
+    if (!out_) return absl::ResourceExhaustedError("cannot write the output file (disk full?)");
     return absl::OkStatus();
   }
 
@@ -77,19 +82,19 @@ class SqliteSink : public TakeSink {
   static absl::StatusOr<std::unique_ptr<TakeSink>> Open(const std::string& path) {
     sqlite3* db = nullptr;
     if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr) != SQLITE_OK) {
-      absl::Status s = absl::UnavailableError(
+      absl::Status s = absl::FailedPreconditionError(
           absl::StrCat("cannot open ", path, ": ", db != nullptr ? sqlite3_errmsg(db) : "out of memory"));
       sqlite3_close(db);
       return s;
     }
     auto sink = std::unique_ptr<SqliteSink>(new SqliteSink(db, path));
     sqlite3_busy_timeout(db, 5000);
-    RETURN_IF_ERROR(sqlite::Exec(db, path, kTakeTablesSql));
+    RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, kTakeTablesSql)));
     sqlite::Statement files(db, "SELECT file FROM takes");
-    if (!files.ok()) return sqlite::LastError(db, path, "reading the takes done");
+    if (!files.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes done"));
     int rc;
     while ((rc = files.Step()) == SQLITE_ROW) sink->done_.insert(files.ColumnBytes(0));
-    if (rc != SQLITE_DONE) return sqlite::LastError(db, path, "reading the takes done");
+    if (rc != SQLITE_DONE) return OutputError(sqlite::LastError(db, path, "reading the takes done"));
     return sink;
   }
   ~SqliteSink() override { sqlite3_close(db_); }
@@ -97,11 +102,11 @@ class SqliteSink : public TakeSink {
   const std::set<std::string>& done() const override { return done_; }
 
   absl::Status Write(const v1::TakeRecord& record) override {
-    RETURN_IF_ERROR(sqlite::Exec(db_, path_, "BEGIN IMMEDIATE"));
+    RETURN_IF_ERROR(OutputError(sqlite::Exec(db_, path_, "BEGIN IMMEDIATE")));
     absl::Status s = Insert(record);
     if (s.ok()) s = sqlite::Exec(db_, path_, "COMMIT");
     if (!s.ok()) (void)sqlite::Exec(db_, path_, "ROLLBACK");
-    return s;
+    return OutputError(s);
   }
 
  private:

@@ -41,7 +41,8 @@ class TakeSink {
 
 bool IsSqlitePath(const std::string& path);
 
-// Creates the file if it is missing; UNAVAILABLE if it cannot be written.
+// Creates the file if it is missing; FAILED_PRECONDITION if it cannot be written. No error
+// of the output is UNAVAILABLE (that is a service away, exit 3).
 absl::StatusOr<std::unique_ptr<TakeSink>> OpenTakeSink(const std::string& path);
 
 }  // namespace dtfcn::cli
