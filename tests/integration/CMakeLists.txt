@@ -68,6 +68,6 @@ set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 30
 
 # The README's main job, on this build tree (serial: it re-runs cmake on it).
 add_test(NAME quickstart_test
-         COMMAND bash -c "out=$(EPOCHS=1 BUILD_DIR='${CMAKE_BINARY_DIR}' WORK_DIR=\"$0\" bash '${PROJECT_SOURCE_DIR}/deploy/quickstart.sh' 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | tail -12; echo \"$out\" | grep -q '01_01.bvh: 2752 frames, model walker version 1' && echo \"$out\" | grep -q 'Metrics:'"
+         COMMAND bash -c "out=$(EPOCHS=1 BUILD_DIR='${CMAKE_BINARY_DIR}' WORK_DIR=\"$0\" bash '${PROJECT_SOURCE_DIR}/deploy/quickstart.sh' 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | tail -12; echo \"$out\" | grep -q '01_01.bvh: 2752 frames at 120 Hz, model walker version 1' && echo \"$out\" | grep -q 'Metrics:'"
                  ${CMAKE_CURRENT_BINARY_DIR}/quickstart_work)
 set_tests_properties(quickstart_test PROPERTIES LABELS integration TIMEOUT 900 RUN_SERIAL TRUE)

@@ -92,7 +92,7 @@ TEST(PackageTest, PublishNumbersVersionsAndHidesPartialOnes) {
   auto loaded = LoadPackage((dir / "2").string());
   ASSERT_OK(loaded);
   EXPECT_EQ(loaded->card.version(), 2);
-  EXPECT_EQ(loaded->card.model_name(), "publish") << "a card without a name takes its folder's";
+  EXPECT_EQ(loaded->card.model_name(), dir.filename().string()) << "a card without a name takes its folder's";
   // A half-written package under a non-numeric name is not a version.
   fs::create_directories(dir / ".publish-123-0");
   fs::create_directories(dir / "tmp");
