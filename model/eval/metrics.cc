@@ -178,6 +178,13 @@ std::string FormatCrossValidation(const v1::CrossValidation& cv) {
   absl::StrAppendFormat(&out, "%-6s %8.2f%% %8.2f%% %7.2f %7.2f %7.2f %7.2f\n", "std", cv.std_train().frame_accuracy(),
                         cv.std_test().frame_accuracy(), cv.std_test().edit_score(), cv.std_test().f1_at_10(),
                         cv.std_test().f1_at_25(), cv.std_test().f1_at_50());
+  if (const v1::Calibration& c = cv.calibration(); c.temperature() > 0) {
+    absl::StrAppendFormat(&out,
+                          "calibration: temperature %.3f on %d held-out frames; expected calibration error %.2f%% -> "
+                          "%.2f%% (%d bins), NLL %.4f -> %.4f\n",
+                          c.temperature(), c.frames(), c.ece_before(), c.ece_after(), c.bins(), c.nll_before(),
+                          c.nll_after());
+  }
   if (cv.mean_provisional_size() > 0) {
     absl::StrAppendFormat(&out, "\nprovisional labels, mean over the test folds:\n%-8s %7s %9s %7s %7s\n", "delay",
                           "frames", "test acc", "edit", "F1@50");

@@ -40,7 +40,8 @@ absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& im
     // from_blob does not copy; the image outlives the forward pass.
     torch::Tensor x = torch::from_blob(const_cast<float*>(image.data.data()),
                                        {1, 3, image.joints, image.frames}, torch::kFloat32);
-    torch::Tensor probs = torch::softmax(bundle_.network->Forward(x, torch::Tensor()), /*dim=*/1)[0]
+    // Logits over the card's temperature: calibrated probabilities (model/eval/calibration.h).
+    torch::Tensor probs = torch::softmax(bundle_.network->Forward(x, torch::Tensor()) / temperature_, /*dim=*/1)[0]
                               .transpose(0, 1)
                               .contiguous();  // [T, K]
     return std::vector<float>(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "model/eval/calibration.h"
 #include "model/io/motion.h"
 #include "model/package/package.h"
 
@@ -49,8 +50,10 @@ class Servable {
                                      std::string* map_used = nullptr) const;
 
  private:
-  explicit Servable(ModelBundle bundle) : bundle_(std::move(bundle)) {}
+  explicit Servable(ModelBundle bundle)
+      : bundle_(std::move(bundle)), temperature_(SoftmaxTemperature(bundle_.card)) {}
   ModelBundle bundle_;
+  const double temperature_;  // of the card's calibration
 };
 
 // Picks the label with the highest probability per frame from [T, K] rows.

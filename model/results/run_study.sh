@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Reproduction study on the synthetic benchmark: the paper's Table 1, Fig. 3
-# and Fig. 5, and the label-latency study (lookahead budgets). Every run
+# and Fig. 5, the label-latency study (lookahead budgets) and the
+# calibration of confidences (temperature scaling). Every run
 # keeps per-fold checkpoints, so rerunning this script after an interruption
 # resumes where it stopped; finished runs (their JSON exists) are skipped.
 # Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|lstm|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
@@ -87,6 +88,12 @@ if [[ $what == latency || $what == all ]]; then
   run latency_wavenet --arch wavenet --folds 3 --epochs 50
   # The causal DTFCN with Table 1's recipe, against Table 1's WaveNet row.
   run latency_L0_table1 --arch dtfcn --lookahead_seconds 0 --folds 7 --epochs 100
+fi
+
+if [[ $what == calibration || $what == all ]]; then
+  # Temperature scaling on the held-out folds (CrossValidation.calibration):
+  # Table 1's DTFCN recipe, whose JSON then holds ECE and NLL before and after.
+  run calibration_dtfcn --arch dtfcn --folds 7 --epochs 100
 fi
 
 if [[ $what == lstm || $what == all ]]; then

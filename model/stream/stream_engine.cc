@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "model/eval/calibration.h"
 #include "model/io/labels.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
@@ -44,6 +45,7 @@ absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(con
   std::shared_ptr<StreamingModel> model(new StreamingModel);
   model->card_ = bundle.card;
   model->stats_ = bundle.stats;
+  model->temperature_ = SoftmaxTemperature(bundle.card);
   try {
     torch::NoGradGuard no_grad;
     for (const StreamingLayer& layer : layers) {
@@ -235,7 +237,7 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
           case StreamingLayer::Activation::kNormalizedRelu: y = NormalizedRelu(y); break;
           case StreamingLayer::Activation::kNone: break;
         }
-        if (l + 1 == layers.size()) y = torch::softmax(y, 1);
+        if (l + 1 == layers.size()) y = torch::softmax(y / model.temperature(), 1);  // as Servable
         y = y.contiguous();
         const float* out = y.data_ptr<float>();
         for (int64_t r = 0; r < rows; ++r) {

@@ -45,10 +45,13 @@ class StreamingModel {
   struct Layer;
   const std::vector<Layer>& layers() const { return layers_; }
   const NormalizationStats& stats() const { return stats_; }
+  // The logits' divisor before the softmax (the card's calibration).
+  double temperature() const { return temperature_; }
 
  private:
   StreamingModel() = default;
   v1::ModelCard card_;
+  double temperature_ = 1;
   NormalizationStats stats_;
   std::vector<Layer> layers_;
 };

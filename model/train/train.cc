@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <mutex>
+#include <span>
 #include <sstream>
 #include <thread>
 
@@ -16,6 +17,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/encode/body.h"
+#include "model/eval/calibration.h"
 #include "model/stream/stream_engine.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
@@ -224,7 +226,9 @@ absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& s
 }
 
 // Per-sequence evaluation, each sequence alone (no padding), in eval mode.
-MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, int num_classes, double* loss) {
+// Metrics (and the mean loss, and calibration statistics, where asked) of `net` on `examples`.
+MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, int num_classes, double* loss,
+                            v1::CalibrationStats* calibration = nullptr) {
   torch::NoGradGuard no_grad;
   net.module()->eval();
   MetricsAccumulator metrics(num_classes);
@@ -240,6 +244,13 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
     Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
     std::vector<int> p(pred.data_ptr<int>(), pred.data_ptr<int>() + pred.numel());
     metrics.Add(p, e.labels);
+    if (calibration != nullptr) {
+      const Tensor rows = logits[0].transpose(0, 1).contiguous();  // [T, K]
+      const float* z = rows.data_ptr<float>();
+      for (size_t t = 0; t < e.labels.size(); ++t) {
+        AddCalibrationFrame(std::span<const float>(z + t * num_classes, num_classes), e.labels[t], calibration);
+      }
+    }
   }
   if (loss != nullptr) *loss = frames > 0 ? loss_sum / static_cast<double>(frames) : 0;
   return metrics;
@@ -496,7 +507,9 @@ absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& da
     const MetricsAccumulator train_metrics = Evaluate(net, d.train_set, num_classes, &train_loss);
     *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
     if (!d.test_set.empty()) {
-      const MetricsAccumulator test_metrics = Evaluate(net, d.test_set, num_classes, &test_loss);
+      *result.mutable_calibration_stats() = NewCalibrationStats();
+      const MetricsAccumulator test_metrics =
+          Evaluate(net, d.test_set, num_classes, &test_loss, result.mutable_calibration_stats());
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
       RETURN_IF_ERROR(EvaluateProvisional(d, dataset, trained, &result));
     }
@@ -626,6 +639,16 @@ void AggregateFolds(v1::CrossValidation* cv) {
             cv->mutable_std_train());
   aggregate([](const v1::FoldResult& f) -> const v1::Metrics& { return f.test(); }, cv->mutable_mean_test(),
             cv->mutable_std_test());
+  // Temperature scaling on every fold's held-out frames; not fitted if a
+  // fold with test takes has no statistics (a result of an older release).
+  cv->clear_calibration();
+  v1::CalibrationStats pooled;
+  bool complete = true;
+  for (const v1::FoldResult& f : cv->folds()) {
+    complete = complete && (f.test_sequences().empty() || f.calibration_stats().frames() > 0);
+    complete = complete && AddCalibrationStats(f.calibration_stats(), &pooled).ok();
+  }
+  if (complete) *cv->mutable_calibration() = FitTemperature(pooled);
   // Provisional labels: the same delays in every fold (one TrainingParams).
   cv->clear_mean_provisional();
   int delays = cv->folds_size() > 0 ? cv->folds(0).provisional_size() : 0;
@@ -654,6 +677,7 @@ absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset
     ModelBundle bundle;
     RETURN_IF_ERROR(RunFold(dataset, options, -1, progress, &bundle).status());
     *bundle.card.mutable_cross_validation() = outcome.cross_validation;
+    ClearCalibrationStats(bundle.card.mutable_cross_validation());
     outcome.final_model = std::move(bundle);
   }
   return outcome;

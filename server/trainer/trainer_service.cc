@@ -3,6 +3,7 @@
 #include <deque>
 
 #include "absl/strings/str_cat.h"
+#include "model/eval/calibration.h"
 #include "server/common/status_util.h"
 #include "server/common/tsan_handoff.h"
 #include "server/trainer/dataset_upload.h"
@@ -16,6 +17,13 @@ absl::Status Draining() { return absl::UnavailableError("the trainer is shutting
 absl::Status QueueFull() { return absl::ResourceExhaustedError("the trainer's work queue is full; retry later"); }
 
 double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// A job as clients see it: without the folds' calibration statistics (the
+// trainer's own, to fit the temperature; ~15 KB a fold), with the fit.
+v1::Job ForClients(v1::Job job) {
+  ClearCalibrationStats(job.mutable_cross_validation());
+  return job;
+}
 
 // One WatchJob call: the job's events in order, then OK once it has ended,
 // or UNAVAILABLE when the trainer stops first. Subscribing reads the job
@@ -69,11 +77,14 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
     if (cancelled_) FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
   }
   void OnEvent(const v1::JobEvent& event) {
+    v1::JobEvent sent;
+    *sent.mutable_job() = ForClients(event.job());
+    sent.set_message(event.message());
     absl::MutexLock lock(&mu_);
     if (finished_ || ending_) return;
     if (queue_.size() >= kMaxQueued) queue_.erase(queue_.begin() + 1);  // keep the one being written
-    queue_.push_back(event);
-    if (JobManager::Finished(event.job().state())) End(grpc::Status::OK);
+    queue_.push_back(std::move(sent));
+    if (JobManager::Finished(queue_.back().job().state())) End(grpc::Status::OK);
     WriteNext();
   }
   // The trainer stops: what is queued goes out, then UNAVAILABLE.
@@ -245,7 +256,7 @@ grpc::ServerUnaryReactor* TrainerService::SubmitJob(grpc::CallbackServerContext*
   // Validation loads and hashes the whole dataset: seconds for a large one.
   return HandOver(context, "SubmitJob", /*mutating=*/true, pools_.datasets, [this, request, response] {
     auto job = jobs_->Submit(request->spec());
-    if (job.ok()) *response = *std::move(job);
+    if (job.ok()) *response = ForClients(*std::move(job));
     return job.status();
   });
 }
@@ -254,7 +265,7 @@ grpc::ServerUnaryReactor* TrainerService::GetJob(grpc::CallbackServerContext* co
                                                  v1::Job* response) {
   return HandOver(context, "GetJob", /*mutating=*/false, pools_.jobs, [this, request, response] {
     auto job = jobs_->Get(request->id());
-    if (job.ok()) *response = *std::move(job);
+    if (job.ok()) *response = ForClients(*std::move(job));
     return job.status();
   });
 }
@@ -264,7 +275,7 @@ grpc::ServerUnaryReactor* TrainerService::ListJobs(grpc::CallbackServerContext* 
   return HandOver(context, "ListJobs", /*mutating=*/false, pools_.jobs, [this, request, response] {
     auto jobs = jobs_->List(request->state());
     if (jobs.ok()) {
-      for (v1::Job& job : *jobs) *response->add_jobs() = std::move(job);
+      for (v1::Job& job : *jobs) *response->add_jobs() = ForClients(std::move(job));
     }
     return jobs.status();
   });
@@ -294,7 +305,7 @@ grpc::ServerUnaryReactor* TrainerService::CancelJob(grpc::CallbackServerContext*
                                                     const v1::CancelJobRequest* request, v1::Job* response) {
   return HandOver(context, "CancelJob", /*mutating=*/true, pools_.jobs, [this, request, response] {
     auto job = jobs_->Cancel(request->id());
-    if (job.ok()) *response = *std::move(job);
+    if (job.ok()) *response = ForClients(*std::move(job));
     return job.status();
   });
 }

@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
 #include <filesystem>
 #include <thread>
 
@@ -134,6 +135,31 @@ TEST(ServableTest, SegmentsARealRecordingAtItsOwnRate) {
     EXPECT_NEAR(p[0] + p[1] + p[2], 1.0f, 1e-5);
     EXPECT_FLOAT_EQ(out->confidence[t], p[out->labels[t]]);
   }
+}
+
+TEST(ServableTest, TheCardsTemperatureDividesTheLogits) {
+  ModelBundle hot = RandomBundle();  // the same weights (seeded) with a fitted temperature of 2
+  hot.card.mutable_cross_validation()->mutable_calibration()->set_temperature(2);
+  auto plain = Servable::Create(RandomBundle());
+  auto calibrated = Servable::Create(std::move(hot));
+  ASSERT_OK(plain);
+  ASSERT_OK(calibrated);
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(motion);
+  auto a = (*plain)->Segment(*motion, true), b = (*calibrated)->Segment(*motion, true);
+  ASSERT_OK(a);
+  ASSERT_OK(b);
+  EXPECT_EQ(a->labels, b->labels) << "a temperature never changes the most likely label";
+  bool differs = false;
+  for (size_t t = 0; t < a->labels.size(); t += 37) {
+    const float* p = &a->probabilities[t * 3];
+    const float* q = &b->probabilities[t * 3];
+    // softmax(z / 2): log-probability differences halve.
+    EXPECT_NEAR(std::log(q[0] / q[1]), std::log(p[0] / p[1]) / 2, 1e-4) << "frame " << t;
+    EXPECT_NEAR(std::log(q[2] / q[1]), std::log(p[2] / p[1]) / 2, 1e-4) << "frame " << t;
+    differs = differs || std::abs(p[0] - q[0]) > 1e-3;
+  }
+  EXPECT_TRUE(differs);
 }
 
 TEST(ServableTest, MissingJointsAndBadValuesAreInvalidArgument) {

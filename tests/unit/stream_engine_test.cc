@@ -113,6 +113,22 @@ TEST(StreamEngineTest, EqualsOfflineAtTheModelRate) {
   ExpectEqualsOffline(bundle, *model, Take(900), 1);
 }
 
+TEST(StreamEngineTest, ACalibratedModelStreamsTheCalibratedProbabilitiesOfSegment) {
+  ModelBundle bundle = Bundle(3, 120);
+  bundle.card.mutable_cross_validation()->mutable_calibration()->set_temperature(0.5);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  EXPECT_EQ((*model)->temperature(), 0.5);
+  ExpectEqualsOffline(bundle, *model, Take(600), 4);  // both sides divide by 0.5, or they differ
+  ModelBundle plain = Bundle(3, 120);
+  const Streamed a = Stream(*model, Take(600), 4), b = Stream(*StreamingModel::Create(plain), Take(600), 4);
+  double largest = 0;
+  for (size_t i = 0; i < a.probabilities.size(); ++i) {
+    largest = std::max(largest, std::abs(double{a.probabilities[i]} - b.probabilities[i]));
+  }
+  EXPECT_GT(largest, 1e-3) << "the temperature is not applied";
+}
+
 TEST(StreamEngineTest, EqualsOfflineWhenResampling) {
   ModelBundle bundle = Bundle(3, 60);  // 120 Hz in, 60 Hz model
   auto model = StreamingModel::Create(bundle);

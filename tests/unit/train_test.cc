@@ -9,6 +9,7 @@
 
 #include "gtest/gtest.h"
 #include "model/encode/body.h"
+#include "model/eval/calibration.h"
 #include "model/eval/metrics.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
@@ -185,6 +186,17 @@ TEST(TrainTest, CrossValidationPublishesACompleteCard) {
   std::vector<int> tested;
   for (const auto& f : outcome->cross_validation.folds()) tested.insert(tested.end(), f.test_sequences().begin(), f.test_sequences().end());
   EXPECT_EQ(tested, (std::vector<int>{0, 1, 2, 3, 4, 5}));
+  // A temperature fitted on every held-out frame, never worse in NLL than none, in the card.
+  int64_t frames = 0;
+  for (const LabeledSequence& s : TinyDataset().sequences) frames += static_cast<int64_t>(s.labels.size());
+  const v1::Calibration& calibration = card.cross_validation().calibration();
+  EXPECT_EQ(calibration.frames(), frames);
+  EXPECT_GT(calibration.temperature(), 0);
+  EXPECT_LE(calibration.nll_after(), calibration.nll_before());
+  EXPECT_NEAR(calibration.nll_before(), outcome->cross_validation.mean_test().loss(), 0.05)
+      << "NLL at T = 1 is the test loss (over pooled frames rather than a mean of folds)";
+  EXPECT_EQ(SoftmaxTemperature(card), calibration.temperature());
+  EXPECT_NE(FormatCrossValidation(card.cross_validation()).find("calibration: temperature"), std::string::npos);
   auto metrics = EvaluateBundle(*outcome->final_model, TinyDataset(), {});
   ASSERT_OK(metrics);
   EXPECT_EQ(metrics->Summary().sequences, 6);
