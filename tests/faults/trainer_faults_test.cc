@@ -177,6 +177,13 @@ TEST_F(TrainerFaultsTest, TwentyKillsAcrossAJobPublishExactlyOneCompleteVersion)
   auto card = LoadPackage((repo / "walker" / "1").string());
   ASSERT_OK(card);
   EXPECT_EQ(card->card.job_id(), id);
+  // Every fold's calibration statistics survived the kills: the temperature
+  // is fitted on all held-out frames, as in the uninterrupted run.
+  const v1::Calibration& calibration = card->card.cross_validation().calibration();
+  EXPECT_GT(calibration.temperature(), 0);
+  EXPECT_EQ(calibration.temperature(), reference.cross_validation().calibration().temperature());
+  EXPECT_EQ(calibration.frames(), reference.cross_validation().calibration().frames());
+  EXPECT_EQ(done.cross_validation().folds(0).calibration_stats().frames(), 0) << "clients get the fit alone";
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }

@@ -43,6 +43,7 @@ grep -q "^walker" "$work/models.txt" && grep -q "version 1 .*READY" "$work/model
 "$dtfcn" models walker $S >"$work/card.txt"
 grep -q "trained by job $job" "$work/card.txt" || fail "card: $(cat "$work/card.txt")"
 grep -q "^mean " "$work/card.txt" || fail "card has no CV table"
+grep -q "^calibration: temperature [0-9.]* on [0-9]* held-out frames" "$work/card.txt" || fail "card has no calibration"
 "$dtfcn" health $S $T >"$work/health1.txt" || fail "health: $(cat "$work/health1.txt")"
 [[ $(grep -c " SERVING" "$work/health1.txt") == 2 ]] || fail "health: $(cat "$work/health1.txt")"
 "$dtfcn" health $S $T --format json >"$work/health1.json" || fail "health json: $(cat "$work/health1.json")"
@@ -106,6 +107,10 @@ rows = list(csv.DictReader(open(sys.argv[2])))
 assert [(j['id'], j['state']) for j in jobs] == [(r['job'], r['state']) for r in rows], (jobs, rows)
 states = {j['id']: j['state'] for j in jobs}
 assert states[sys.argv[3]] == 'SUCCEEDED' and states[sys.argv[4]] == 'CANCELLED', states
+# The temperature fitted on the held-out folds; the folds' statistics stay on the trainer.
+cv = next(j for j in jobs if j['id'] == sys.argv[3])['cross_validation']
+assert cv['calibration']['temperature'] > 0 and cv['calibration']['frames'] > 0, cv['calibration']
+assert all(f['calibration_stats'] is None for f in cv['folds']), 'calibration statistics sent to a client'
 by_id = {r['job']: r for r in rows}
 assert by_id[sys.argv[3]]['published_version'] == '1' and float(by_id[sys.argv[3]]['test_frame_accuracy']) >= 0
 " "$work/list.json" "$work/list.csv" "$job" "$long" || fail "list json/csv: $(cat "$work/list.csv")"

@@ -203,6 +203,8 @@ assert [(x['name'], [(v['version'], v['state']) for v in x['versions']]) for x i
 c = json.load(open(sys.argv[2]))
 assert (c['model_name'], c['version'], c['parent_version']) == ('walker', 2, 1), c
 assert c['architecture']['max_lookahead_frames'] is None and c['architecture']['lookahead_frames'] > 0
+assert c['cross_validation']['calibration']['temperature'] > 0, c['cross_validation']['calibration']
+assert all(f['calibration_stats'] is None for f in c['cross_validation']['folds'])
 " "$work/models.json" "$work/card.json" || fail "models json: $(head -c 300 "$work/models.json")"
 "$dtfcn" models --server "127.0.0.1:$port" --format csv >"$work/models.csv"
 [[ "$(cat "$work/models.csv")" == "$(printf 'model,version,state,reason\nwalker,2,READY,')" ]] \
