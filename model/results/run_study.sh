@@ -94,6 +94,8 @@ if [[ $what == calibration || $what == all ]]; then
   # Temperature scaling on the held-out folds (CrossValidation.calibration):
   # Table 1's DTFCN recipe, whose JSON then holds ECE and NLL before and after.
   run calibration_dtfcn --arch dtfcn --folds 7 --epochs 100
+  # A model trained on noisy labels (20 % of frames flipped, Fig. 5), at Fig. 5's reduced budget.
+  run calibration_noise20 --arch dtfcn --folds 3 --epochs 50 --label_noise 0.2
 fi
 
 if [[ $what == lstm || $what == all ]]; then
