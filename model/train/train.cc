@@ -225,8 +225,8 @@ absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& s
   }
 }
 
-// Per-sequence evaluation, each sequence alone (no padding), in eval mode.
-// Metrics (and the mean loss, and calibration statistics, where asked) of `net` on `examples`.
+// Per-sequence evaluation, each sequence alone (no padding), in eval mode;
+// also the mean loss and the calibration statistics, where asked.
 MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, int num_classes, double* loss,
                             v1::CalibrationStats* calibration = nullptr) {
   torch::NoGradGuard no_grad;
