@@ -24,6 +24,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "model/nets/networks.h"
 #include "model/repository/repository.h"
+#include "model/util/log_line.h"
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
@@ -84,8 +85,8 @@ absl::Status Run(const Options& o) {
   repo_options.on_load = [m = metrics.get()](const std::string& name, int64_t version, const absl::Status& s,
                                                  double seconds) {
     m->RecordModelLoad(name, s.ok(), seconds);
-    std::cerr << (s.ok() ? "loaded " : "failed to load ") << name << "/" << version << " in " << seconds << " s"
-              << (s.ok() ? std::string() : absl::StrCat(": ", s.message())) << std::endl;
+    LogLine(std::cerr, absl::StrCat(s.ok() ? "loaded " : "failed to load ", name, "/", version, " in ", seconds, " s",
+                                    s.ok() ? "" : ": ", s.message()));
   };
   ASSIGN_OR_RETURN(std::unique_ptr<ModelRepository> repository, ModelRepository::Create(repo_options));
 
@@ -117,8 +118,8 @@ absl::Status Run(const Options& o) {
   health->SetServingStatus(true);
   auto set_ready = [&](bool ready) { health->SetServingStatus(kReadyService, ready); };
   set_ready(repository->AnyReady());
-  std::cout << "dtfcn-server listening on " << o.host << ":" << port << ", metrics on " << o.host << ":"
-            << metrics->port() << "/metrics, models from " << o.model_repository << std::endl;
+  LogLine(std::cout, absl::StrCat("dtfcn-server listening on ", o.host, ":", port, ", metrics on ", o.host, ":",
+                                  metrics->port(), "/metrics, models from ", o.model_repository));
 
   // Readiness follows the repository; SIGTERM or SIGINT ends the loop.
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
@@ -131,7 +132,7 @@ absl::Status Run(const Options& o) {
   }
   set_ready(false);
   service.StartDraining();
-  std::cout << "dtfcn-server: draining for up to " << o.drain_seconds << " s" << std::endl;
+  LogLine(std::cout, absl::StrCat("dtfcn-server: draining for up to ", o.drain_seconds, " s"));
   // Shutdown() refuses new calls and waits for running ones; streams still
   // open when the grace period ends get UNAVAILABLE (not a bare cancellation),
   // and a second later whatever remains is cancelled.
@@ -145,12 +146,12 @@ absl::Status Run(const Options& o) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   if (service.live_streams() > 0) {
-    std::cout << "dtfcn-server: ending " << service.live_streams() << " open stream(s) with UNAVAILABLE" << std::endl;
+    LogLine(std::cout, absl::StrCat("dtfcn-server: ending ", service.live_streams(), " open stream(s) with UNAVAILABLE"));
     service.StopStreams();
   }
   shutdown.join();
   server->Wait();
-  std::cout << "dtfcn-server: stopped" << std::endl;
+  LogLine(std::cout, "dtfcn-server: stopped");
   return absl::OkStatus();
 }
 
@@ -193,7 +194,7 @@ int main(int argc, char** argv) {
   o.max_streams_per_peer = absl::GetFlag(FLAGS_max_streams_per_peer);
   o.tls = dtfcn::server::TlsFilesFromFlags();
   const absl::Status status = dtfcn::server::Run(o);
-  if (!status.ok()) std::cerr << "dtfcn-server: " << status.message() << std::endl;
+  if (!status.ok()) dtfcn::LogLine(std::cerr, absl::StrCat("dtfcn-server: ", status.message()));
   // Run() has drained and stopped everything; the static teardown exit()
   // would run next (gRPC and LibTorch thread pools) has nothing left to save.
   std::cout.flush();

@@ -11,6 +11,7 @@
 #include "absl/time/time.h"
 #include "model/io/dataset.h"
 #include "model/util/file_util.h"
+#include "model/util/log_line.h"
 #include "model/util/status_macros.h"
 #include "server/trainer/job_runner.h"
 
@@ -223,7 +224,8 @@ std::vector<v1::Dataset> JobManager::ListDatasets() {
   for (const fs::path& dir : dirs) {
     auto dataset = LoadDatasetUnderRoot(options_.data_root, dir.filename().string());
     if (!dataset.ok()) {
-      std::cerr << "dtfcn-trainer: skipping dataset " << dir.filename() << ": " << dataset.status().message() << "\n";
+      LogLine(std::cerr, absl::StrCat("dtfcn-trainer: skipping dataset ", dir.filename().string(), ": ",
+                                      dataset.status().message()));
       continue;
     }
     out.push_back(DatasetSummary(dir.filename().string(), *dataset));
@@ -297,12 +299,12 @@ void JobManager::Publish() {
       }
     }
     if (change.persist) {
-      if (absl::Status s = store_->Update(change.job); !s.ok()) std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+      if (absl::Status s = store_->Update(change.job); !s.ok()) LogLine(std::cerr, absl::StrCat("dtfcn-trainer: ", s.message()));
       if (!change.message.empty()) {
         if (absl::Status s = store_->AppendLog(change.job.id(), change.message); !s.ok()) {
-          std::cerr << "dtfcn-trainer: " << s.message() << "\n";
+          LogLine(std::cerr, absl::StrCat("dtfcn-trainer: ", s.message()));
         }
-        std::cout << change.job.id() << ": " << change.message << std::endl;  // the service log
+        LogLine(std::cout, absl::StrCat(change.job.id(), ": ", change.message));  // the service log
       }
     }
     {

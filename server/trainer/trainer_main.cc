@@ -39,6 +39,7 @@
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "model/util/file_util.h"
+#include "model/util/log_line.h"
 #include "model/util/status_macros.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
@@ -99,7 +100,7 @@ absl::Status Run() {
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(host, ":", absl::GetFlag(FLAGS_metrics_port)), "dtfcn-trainer"));
   if (const int stale = RemoveStaleUploads(options.data_root); stale > 0) {
-    std::cout << "dtfcn-trainer: removed " << stale << " unfinished upload(s) of an earlier run" << std::endl;
+    LogLine(std::cout, absl::StrCat("dtfcn-trainer: removed ", stale, " unfinished upload(s) of an earlier run"));
   }
   ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
   // Job-store reads and writes, dataset checks and upload writes: never on a gRPC thread.
@@ -123,9 +124,9 @@ absl::Status Run() {
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(kReadyService, true);
-  std::cout << "dtfcn-trainer listening on " << host << ":" << port << ", metrics on " << host << ":"
-            << metrics->port() << "/metrics, datasets from " << options.data_root << ", publishing to "
-            << options.model_repository << std::endl;
+  LogLine(std::cout, absl::StrCat("dtfcn-trainer listening on ", host, ":", port, ", metrics on ", host, ":",
+                                  metrics->port(), "/metrics, datasets from ", options.data_root, ", publishing to ",
+                                  options.model_repository));
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
   }
   // Stop accepting, interrupt the running job (it resumes at the next start)
@@ -135,7 +136,7 @@ absl::Status Run() {
   const double drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
   health->SetServingStatus(kReadyService, false);
   service.StartDraining();
-  std::cout << "dtfcn-trainer: stopping (calls get up to " << drain_seconds << " s)" << std::endl;
+  LogLine(std::cout, absl::StrCat("dtfcn-trainer: stopping (calls get up to ", drain_seconds, " s)"));
   jobs->Stop();
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(drain_seconds * 1000)));
@@ -143,7 +144,7 @@ absl::Status Run() {
   job_pool.reset();  // every call has ended, so nothing of theirs is queued
   dataset_pool.reset();
   jobs.reset();
-  std::cout << "dtfcn-trainer: stopped" << std::endl;
+  LogLine(std::cout, "dtfcn-trainer: stopped");
   return absl::OkStatus();
 }
 
@@ -215,7 +216,7 @@ int main(int argc, char** argv) {
     dtfcn::server::InstallStopSignalHandlers();
     status = dtfcn::server::Run();
   }
-  if (!status.ok()) std::cerr << "dtfcn-trainer: " << status.message() << std::endl;
+  if (!status.ok()) dtfcn::LogLine(std::cerr, absl::StrCat("dtfcn-trainer: ", status.message()));
   std::cout.flush();
   std::cerr.flush();
   std::_Exit(status.ok() ? 0 : 1);

@@ -58,10 +58,14 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
     int token;
     {
       absl::MutexLock lock(&mu_);
+      done_ = true;
+      // The call can end inside Subscribe(): its first event (a job that has
+      // already ended) is written and the call finished before Subscribe()
+      // returns the token. Then Subscribe() releases the reactor.
+      if (subscribing_) return;
       token = token_;
     }
-    if (token > 0) jobs_->Unsubscribe(token);  // after it returns, no event reaches this reactor
-    delete this;
+    Release(token);
   }
 
  private:
@@ -70,11 +74,22 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   void Subscribe(const std::string& id) {
     auto token = jobs_->Subscribe(
         id, [this](const v1::JobEvent& e) { OnEvent(e); }, [this] { OnStop(); });
-    absl::MutexLock lock(&mu_);
-    subscribing_ = false;
-    if (!token.ok()) return FinishOnce(ToGrpcStatus(token.status()));
-    token_ = *token;
-    if (cancelled_) FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
+    {
+      absl::MutexLock lock(&mu_);
+      subscribing_ = false;
+      if (!done_) {
+        if (!token.ok()) return FinishOnce(ToGrpcStatus(token.status()));
+        token_ = *token;
+        if (cancelled_) FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled"));
+        return;
+      }
+    }
+    Release(token.ok() ? *token : 0);
+  }
+  // Once the call is done and Subscribe() has returned: the last use of the reactor.
+  void Release(int token) {
+    if (token > 0) jobs_->Unsubscribe(token);  // after it returns, no event reaches this reactor
+    delete this;
   }
   void OnEvent(const v1::JobEvent& event) {
     v1::JobEvent sent;
@@ -129,6 +144,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   bool ending_ ABSL_GUARDED_BY(mu_) = false;  // end_status_ goes out once the queue is empty
   grpc::Status end_status_ ABSL_GUARDED_BY(mu_);
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  bool done_ ABSL_GUARDED_BY(mu_) = false;  // OnDone() has run
 };
 
 class RefuseUpload final : public grpc::ServerReadReactor<v1::UploadDatasetRequest> {

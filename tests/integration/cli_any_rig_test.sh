@@ -51,7 +51,7 @@ grep -q "step boundaries: 4 true" "$work/gait.txt" || fail "eval: $(cat "$work/g
 grep -q "^frame accuracy" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
 
 source "$(dirname "$0")/services.sh"
-trap 'stop_services; rm -rf "$work"' EXIT
+trap 'finish $? "$work"' EXIT
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 [[ -n "$server_port" ]] || fail "server did not start: $(cat "$work/server.log")"
 S="--server 127.0.0.1:$server_port"

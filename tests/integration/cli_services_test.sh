@@ -10,7 +10,7 @@ server_bin=$2
 trainer_bin=$3
 work=$(mktemp -d)
 source "$(dirname "$0")/services.sh"
-trap 'stop_services; rm -rf "$work"' EXIT
+trap 'finish $? "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 schema="$(dirname "$0")/../../client/output.schema.json"
 check() { /usr/bin/python3 "$(dirname "$0")/check_output.py" "$schema" "$1" "$2" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"; }
@@ -87,7 +87,7 @@ awk -v slow="$(p50 "$work/stream_walker.txt")" -v fast="$(p50 "$work/stream_walk
   'BEGIN { exit !(fast < slow) }' || fail "walker-fast labels are not sooner: $(tail -1 "$work/stream_walker-fast.txt")"
 
 # A long job, cancelled while it runs; watch then reports the cancellation.
-long=$("$dtfcn" train submit $T --data small --model walker --folds 2 --epochs 2000 --channels 8)
+long=$("$dtfcn" train submit $T --data small --model walker --folds 2 --epochs 2000 --channels 8) || fail "submit of the long job"
 for _ in $(seq 1 100); do "$dtfcn" train list $T --state running | grep -q "$long" && break; sleep 0.1; done
 "$dtfcn" train cancel "$long" $T | grep -q "$long" || fail "cancel"
 if "$dtfcn" train watch "$long" $T >"$work/watch.txt" 2>&1; then fail "watch of a cancelled job succeeded"; fi

@@ -53,7 +53,7 @@ if "$trainer" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "ne
 grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 # segment through a real server on a free port.
 source "$(dirname "$0")/services.sh"
-trap 'stop_services; rm -rf "$work"' EXIT
+trap 'finish $? "$work"' EXIT
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 port=$server_port
 [[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"

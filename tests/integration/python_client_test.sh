@@ -9,7 +9,7 @@ proto=$3
 trainer=$4
 work=$(mktemp -d)
 source "$(dirname "$0")/services.sh"
-trap 'stop_services; rm -rf "$work"' EXIT
+trap 'finish $? "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 mkdir -p "$work/py" "$work/health_proto/health_check"

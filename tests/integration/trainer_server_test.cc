@@ -164,8 +164,22 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
   // Cancelling a job that has ended is refused, except repeating a cancel.
   grpc::ClientContext again;
   EXPECT_TRUE(stub_->CancelJob(&again, cancel, &answer).ok());
+  // Watches of the ended job, many at once: each gets the job's end and OK.
+  // (A watch of an ended job can finish before its subscription returns;
+  // the reactor was once freed under it, and the trainer died.)
+  constexpr int kWatchers = 48;
+  std::vector<std::vector<v1::JobEvent>> events(kWatchers);
+  std::vector<grpc::Status> statuses(kWatchers);
+  std::vector<std::thread> watchers;
+  for (int i = 0; i < kWatchers; ++i) watchers.emplace_back([&, i] { events[i] = Watch(job.id(), &statuses[i]); });
+  for (std::thread& t : watchers) t.join();
+  for (int i = 0; i < kWatchers; ++i) {
+    EXPECT_TRUE(statuses[i].ok()) << statuses[i].error_message();
+    ASSERT_EQ(events[i].size(), 1u) << "watcher " << i;
+    EXPECT_EQ(events[i][0].job().state(), v1::Job::CANCELLED);
+  }
   stub_.reset();
-  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0) << trainer->output();
 }
 
 // Epochs per fold of the jobs that are killed part-way and resumed.
