@@ -18,6 +18,9 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
   if (options.out_dir.empty()) return UsageError("--out DIR is required");
   if (options.synth.num_sequences < 1) return UsageError("--sequences must be >= 1");
   SynthOptions synth = options.synth;
+  if (absl::StatusOr<std::vector<std::string>> labels = SynthLabelNames(synth); !labels.ok()) {
+    return UsageError(std::string(labels.status().message()));
+  }
   if (!options.template_bvh.empty()) {
     ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(options.template_bvh));
     synth.skeleton = std::move(clip.skeleton);

@@ -57,6 +57,11 @@ ABSL_FLAG(int64_t, min_frames, 600, "synth: shortest sequence, in frames");
 ABSL_FLAG(int64_t, max_frames, 1500, "synth: longest sequence, in frames");
 ABSL_FLAG(std::string, template_bvh, "",
           "synth: animate the hierarchy of this BVH file instead of the CMU skeleton");
+ABSL_FLAG(std::vector<std::string>, motions, {},
+          "synth: extra motions, labelled after the paper's ten: jump, run, sit_down (comma-separated; none by "
+          "default)");
+ABSL_FLAG(std::vector<std::string>, without, {},
+          "synth: paper motions left out (turn; reach = reach and retrieve), for a model that never saw them");
 
 ABSL_FLAG(std::string, data, "", "train submit: dataset name on the trainer");
 ABSL_FLAG(std::string, model, "", "segment, stream, ingest, render: model name; train submit: the model to publish");
@@ -146,6 +151,8 @@ absl::Status Synth(const Operands&) {
   options.synth.min_frames = absl::GetFlag(FLAGS_min_frames);
   options.synth.max_frames = absl::GetFlag(FLAGS_max_frames);
   options.template_bvh = absl::GetFlag(FLAGS_template_bvh);
+  options.synth.extra_motions = absl::GetFlag(FLAGS_motions);
+  options.synth.without = absl::GetFlag(FLAGS_without);
   options.command_line = CommandLine();
   return dtfcn::cli::RunSynth(options, std::cout);
 }

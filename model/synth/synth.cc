@@ -1,5 +1,6 @@
 #include "model/synth/synth.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -166,18 +167,124 @@ Pose Neutral(const Style& st) {
   return p;
 }
 
-enum class Kind { kStand, kBeginStep, kStep, kEndStep, kTurn, kReach, kRetrieve };
+enum class Kind { kStand, kBeginStep, kStep, kEndStep, kTurn, kReach, kRetrieve, kJump, kRun, kSitDown };
 
 struct Activity {
   Kind kind;
   int label;
   int64_t frames;
   int side = 0;          // swing leg / reaching arm: 0 left, 1 right
-  double amount = 0;     // turn: degrees; reach: shoulder flexion
-  double amount2 = 0;    // reach: elbow target
-  double amount3 = 0;    // reach: trunk lean
+  double amount = 0;     // turn: degrees; reach: shoulder flexion; jump: crouch knee angle;
+                         // run: amplitude at the start (0..1)
+  double amount2 = 0;    // reach: elbow target; jump: height / leg; run: amplitude at the end
+  double amount3 = 0;    // reach: trunk lean; jump: distance / leg; run: stride / leg
   double phase = 0;      // standing: idle phase
 };
+
+// Both legs bent by `knee` degrees with the thighs at half that angle and
+// the feet flat: the pelvis sinks straight down over the feet (thigh and
+// shank each about 0.45 of the hip height).
+void Crouch(const Style& st, double knee, Pose* p) {
+  for (int i = 0; i < 2; ++i) {
+    p->knee[i] += knee;
+    p->hip_flex[i] += 0.5 * knee;
+    p->ankle[i] += 0.5 * knee;
+  }
+  p->shift[1] -= 0.9 * st.leg_length * (1 - std::cos(Radians(0.5 * knee)));
+  p->trunk_lean += 0.25 * knee;
+}
+
+// A standing jump: crouch with the arms back, push off swinging them up,
+// a flight of `amount2` leg lengths up and `amount3` forward, land in a
+// crouch and stand.
+void Jump(const Activity& a, const Style& st, double s, Pose* p, double* forward) {
+  const double k = a.amount;
+  double crouch = 0, arms = 0, lift = 0;
+  if (s < 0.3) {
+    const double c = Ease(s / 0.3);
+    crouch = k * c;
+    arms = -40 * c;
+  } else if (s < 0.42) {
+    const double c = Ease((s - 0.3) / 0.12);
+    crouch = k * (1 - c);
+    arms = Lerp(-40, 130, c);
+    for (int i = 0; i < 2; ++i) p->ankle[i] -= 25 * c;  // toes push off
+  } else if (s < 0.68) {
+    const double f = (s - 0.42) / 0.26;
+    lift = std::sin(std::numbers::pi * f);
+    arms = Lerp(130, 60, f);
+    for (int i = 0; i < 2; ++i) {
+      p->knee[i] += 30 * lift;
+      p->hip_flex[i] += 25 * lift;
+      p->ankle[i] -= 15 * lift;
+    }
+  } else {
+    const double f = (s - 0.68) / 0.32;
+    crouch = 0.8 * k * std::sin(std::numbers::pi * f);
+    arms = 60 * (1 - Ease(f));
+  }
+  Crouch(st, crouch, p);
+  p->shift[1] += a.amount2 * st.leg_length * lift;
+  for (int i = 0; i < 2; ++i) {
+    p->arm_flex[i] = arms;
+    p->elbow[i] += 15 * std::abs(arms) / 130;
+  }
+  p->head_pitch = -0.1 * arms;
+  *forward = a.amount3 * st.leg_length * Ease(std::clamp((s - 0.36) / 0.34, 0.0, 1.0));
+}
+
+// One running stride, leg `side` swinging: long fast swings, the swing
+// knee high, elbows bent, trunk forward, the pelvis highest in the flight
+// phase. The amplitude ramps from `amount` to `amount2` over the stride.
+void RunStride(const Activity& a, const Style& st, double s, Pose* p, double* forward) {
+  const double pi = std::numbers::pi;
+  const int sw = a.side, sn = 1 - sw;
+  const double amp = Lerp(a.amount, a.amount2, s);
+  const double hip = 40 * amp * std::sqrt(st.speed);
+  const double u = Ease(s), bell = std::sin(pi * s);
+  p->hip_flex[sw] = -hip + 2 * hip * u;
+  p->hip_flex[sn] = hip - 2 * hip * u;
+  p->knee[sw] += 100 * amp * std::pow(bell, 1.2);
+  p->knee[sn] += 25 * amp * std::sin(pi * std::min(1.0, s / 0.6));
+  p->ankle[sw] = 15 * bell;
+  p->ankle[sn] = -20 * amp * u;
+  p->arm_flex[sn] = -0.8 * hip + 1.6 * hip * u;
+  p->arm_flex[sw] = 0.8 * hip - 1.6 * hip * u;
+  for (int i = 0; i < 2; ++i) p->elbow[i] = Lerp(st.elbow_rest, 90, amp);
+  p->trunk_lean += 10 * amp;
+  // The stance foot stays on the floor (thigh and shank each ~0.45 of the hip
+  // height), then leaves it: a flight phase over the last 30 % of the stride.
+  const double thigh = Radians(p->hip_flex[sn]), shank = Radians(p->hip_flex[sn] - (p->knee[sn] - st.knee_rest));
+  const double flight = s > 0.7 ? std::sin(pi * (s - 0.7) / 0.3) : 0.0;
+  p->shift[1] = -0.45 * st.leg_length * (2 - std::cos(thigh) - std::cos(shank)) + 0.05 * st.leg_length * amp * flight;
+  p->pelvis_yaw = -0.15 * (p->hip_flex[0] - p->hip_flex[1]);
+  p->trunk_twist = -0.8 * p->pelvis_yaw;
+  *forward = a.amount3 * st.leg_length * 0.5 * (a.amount + a.amount2) * s;
+}
+
+// Sits down on a seat at knee height (thighs level, shanks upright, the
+// pelvis back over the seat, leaning forward on the way), stays, stands up.
+void SitDown(const Style& st, double s, Pose* p) {
+  double c = 1, lean = 0;
+  if (s < 0.35) {
+    c = Ease(s / 0.35);
+    lean = std::sin(std::numbers::pi * s / 0.35);
+  } else if (s > 0.65) {
+    c = 1 - Ease((s - 0.65) / 0.35);
+    lean = std::sin(std::numbers::pi * (s - 0.65) / 0.35);
+  }
+  const double a = 90 * c;
+  for (int i = 0; i < 2; ++i) {
+    p->hip_flex[i] = a;
+    p->knee[i] += a;
+    p->arm_flex[i] = 25 * lean + 10 * c;
+    p->elbow[i] += 20 * c;
+  }
+  p->shift[1] = -0.45 * st.leg_length * (1 - std::cos(Radians(a)));
+  p->shift[2] = -0.45 * st.leg_length * std::sin(Radians(a));
+  p->trunk_lean += 20 * lean + 5 * c;
+  p->head_pitch = -10 * lean;
+}
 
 // Pose at phase s in [0, 1) of an activity, and the forward travel of the
 // pelvis since the activity began (body frame of its start heading).
@@ -276,6 +383,15 @@ Pose Evaluate(const Activity& a, const Style& st, double s, double* forward) {
       p.arm_flex[1 - arm] = 6 * (1 - u);
       break;
     }
+    case Kind::kJump:
+      Jump(a, st, s, &p, forward);
+      break;
+    case Kind::kRun:
+      RunStride(a, st, s, &p, forward);
+      break;
+    case Kind::kSitDown:
+      SitDown(st, s, &p);
+      break;
   }
   return p;
 }
@@ -316,7 +432,46 @@ std::vector<Activity> WalkBout(Rng& rng, const Style& st, double fps) {
   return bout;
 }
 
-std::vector<Activity> Plan(Rng& rng, const Style& st, double fps, int64_t total_frames) {
+// What a take may contain beyond walking and standing: the paper's
+// omittable motions, and the label of each extra motion (-1: off).
+struct Repertoire {
+  bool turn = true, reach = true;
+  std::vector<std::pair<Kind, int>> extras;  // kind, label
+};
+
+std::vector<Activity> RunBout(Rng& rng, const Style& st, double fps, int label) {
+  std::vector<Activity> bout;
+  const int strides = rng.UniformInt(4, 10);
+  const double stride = rng.Uniform(1.1, 1.5);
+  int leg = rng.UniformInt(0, 1);
+  for (int i = 0; i < strides; ++i, leg = 1 - leg) {
+    bout.push_back({.kind = Kind::kRun, .label = label,
+                    .frames = Frames(rng.Uniform(0.30, 0.38) / std::sqrt(st.speed), fps), .side = leg,
+                    .amount = i == 0 ? 0.3 : 1.0, .amount2 = i + 1 == strides ? 0.3 : 1.0, .amount3 = stride});
+  }
+  return bout;
+}
+
+std::vector<Activity> Extra(Rng& rng, const Style& st, double fps, Kind kind, int label) {
+  switch (kind) {
+    case Kind::kJump: {
+      std::vector<Activity> jumps;
+      const int n = rng.UniformInt(1, 3);
+      for (int i = 0; i < n; ++i) {
+        jumps.push_back({.kind = Kind::kJump, .label = label, .frames = Frames(rng.Uniform(0.9, 1.4) / st.speed, fps),
+                         .amount = rng.Uniform(60, 100), .amount2 = rng.Uniform(0.1, 0.3),
+                         .amount3 = rng.Chance(0.3) ? 0.0 : rng.Uniform(0.3, 1.2)});
+      }
+      return jumps;
+    }
+    case Kind::kRun:
+      return RunBout(rng, st, fps, label);
+    default:
+      return {{.kind = Kind::kSitDown, .label = label, .frames = Frames(rng.Uniform(2.5, 4.0) / st.speed, fps)}};
+  }
+}
+
+std::vector<Activity> Plan(Rng& rng, const Style& st, double fps, int64_t total_frames, const Repertoire& repertoire) {
   std::vector<Activity> plan;
   int64_t used = 0;
   auto push_all = [&](const std::vector<Activity>& acts) {
@@ -329,10 +484,20 @@ std::vector<Activity> Plan(Rng& rng, const Style& st, double fps, int64_t total_
   };
   push_all({Standing(rng, st, fps, 0.5, 2.0)});
   for (int attempt = 0; attempt < 64; ++attempt) {
-    const double r = rng.Uniform(0, 1);
     std::vector<Activity> next;
+    // Extra motions draw first, and only when asked for: the default takes stay as they were.
+    if (!repertoire.extras.empty() && rng.Chance(0.35)) {
+      const auto& [kind, label] = repertoire.extras[rng.UniformInt(0, static_cast<int>(repertoire.extras.size()) - 1)];
+      next = Extra(rng, st, fps, kind, label);
+      if (rng.Chance(0.5)) next.push_back(Standing(rng, st, fps, 0.3, 1.5));
+      if (!push_all(next)) break;
+      continue;
+    }
+    const double r = rng.Uniform(0, 1);
     if (r < 0.45) {
       next = WalkBout(rng, st, fps);
+    } else if ((r < 0.65 && !repertoire.turn) || (r >= 0.65 && r < 0.9 && !repertoire.reach)) {
+      next.push_back(Standing(rng, st, fps, 0.5, 2.5));  // an omitted motion
     } else if (r < 0.65) {
       const double degrees = rng.Uniform(60, 180) * (rng.Chance(0.5) ? 1 : -1);
       next.push_back({.kind = Kind::kTurn, .label = kTurnLabel,
@@ -595,6 +760,59 @@ BvhSkeleton CmuSkeleton() {
   return sk;
 }
 
+namespace {
+
+absl::StatusOr<Repertoire> RepertoireOf(const SynthOptions& options) {
+  Repertoire r;
+  for (const std::string& name : options.without) {
+    if (name == "turn") {
+      r.turn = false;
+    } else if (name == "reach") {
+      r.reach = false;
+    } else {
+      return absl::InvalidArgumentError(absl::StrCat("cannot leave out '", name, "' (known: turn, reach)"));
+    }
+  }
+  const std::vector<std::string>& extras = ExtraMotionNames();
+  for (const std::string& name : options.extra_motions) {
+    if (std::find(extras.begin(), extras.end(), name) == extras.end()) {
+      return absl::InvalidArgumentError(absl::StrCat("unknown extra motion '", name, "' (known: jump, run, sit_down)"));
+    }
+  }
+  // Labels after the paper's ten, in ExtraMotionNames() order.
+  int label = static_cast<int>(PaperLabelNames().size());
+  constexpr Kind kKinds[] = {Kind::kJump, Kind::kRun, Kind::kSitDown};
+  for (size_t i = 0; i < extras.size(); ++i) {
+    if (std::find(options.extra_motions.begin(), options.extra_motions.end(), extras[i]) != options.extra_motions.end()) {
+      r.extras.push_back({kKinds[i], label++});
+    }
+  }
+  return r;
+}
+
+}  // namespace
+
+const std::vector<std::string>& ExtraMotionNames() {
+  static const auto* names = new std::vector<std::string>{"jump", "run", "sit_down"};
+  return *names;
+}
+
+const std::vector<std::string>& OmittableMotionNames() {
+  static const auto* names = new std::vector<std::string>{"turn", "reach"};
+  return *names;
+}
+
+absl::StatusOr<std::vector<std::string>> SynthLabelNames(const SynthOptions& options) {
+  ASSIGN_OR_RETURN(const Repertoire repertoire, RepertoireOf(options));
+  std::vector<std::string> names = PaperLabelNames();
+  for (const std::string& extra : ExtraMotionNames()) {
+    if (std::find(options.extra_motions.begin(), options.extra_motions.end(), extra) != options.extra_motions.end()) {
+      names.push_back(extra);
+    }
+  }
+  return names;
+}
+
 absl::StatusOr<SynthSequence> SynthesizeSequence(const SynthOptions& options, int index) {
   if (!(options.frame_rate > 0)) return absl::InvalidArgumentError("frame rate must be positive");
   if (options.min_frames < 2 || options.max_frames < options.min_frames) {
@@ -629,7 +847,8 @@ absl::StatusOr<SynthSequence> SynthesizeSequence(const SynthOptions& options, in
 
   const int64_t total = rng.UniformInt(static_cast<int>(options.min_frames),
                                        static_cast<int>(options.max_frames));
-  const std::vector<Activity> plan = Plan(rng, st, options.frame_rate, total);
+  ASSIGN_OR_RETURN(const Repertoire repertoire, RepertoireOf(options));
+  const std::vector<Activity> plan = Plan(rng, st, options.frame_rate, total, repertoire);
 
   SynthSequence seq;
   seq.clip.skeleton = rig.skeleton;
@@ -680,7 +899,8 @@ absl::Status WriteSynthDataset(const std::string& dir, const SynthOptions& optio
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return absl::InternalError(absl::StrCat("cannot create ", dir, ": ", ec.message()));
-  ASSIGN_OR_RETURN(LabelSet labels, LabelSet::Create(PaperLabelNames()));
+  ASSIGN_OR_RETURN(const std::vector<std::string> names, SynthLabelNames(options));
+  ASSIGN_OR_RETURN(LabelSet labels, LabelSet::Create(names));
   dtfcn::v1::DatasetManifest manifest;
   manifest.set_name(std::filesystem::path(dir).filename().string());
   for (const std::string& name : labels.names()) manifest.add_label_names(name);

@@ -1,6 +1,6 @@
 // Synthetic labelled motion capture: a humanoid that stands, walks (with
 // begin/end steps), turns in place and reaches/retrieves, with the paper's ten
-// labels. Deterministic by seed. The default skeleton is the CMU 31-joint one
+// labels; on request also jumps, runs and sits down (labelled beyond the ten). Deterministic by seed. The default skeleton is the CMU 31-joint one
 // (same names, hierarchy and offsets as the CMU BVH conversions); any BVH
 // hierarchy with recognisable leg and arm joint names can be animated instead.
 #ifndef DTFCN_MODEL_SYNTH_SYNTH_H_
@@ -30,7 +30,25 @@ struct SynthOptions {
   double position_noise = 0.05;
   // Skeleton to animate; empty = CmuSkeleton().
   std::optional<BvhSkeleton> skeleton;
+  // Motions beyond the paper's, off by default (ExtraMotionNames()): each
+  // named one is planned beside the others and labelled with its own name,
+  // after the paper's ten labels. For motion a model has never seen.
+  std::vector<std::string> extra_motions;
+  // Paper motions left out (OmittableMotionNames(): "turn", or "reach" for
+  // reach and retrieve): never planned, their labels stay in the label set.
+  // For training a model that has not seen them.
+  std::vector<std::string> without;
 };
+
+// "jump" (a standing jump, forward or on the spot), "run" (a bout of
+// running strides), "sit_down" (sits on an unseen seat, stays, stands up).
+const std::vector<std::string>& ExtraMotionNames();
+// "turn", "reach".
+const std::vector<std::string>& OmittableMotionNames();
+// The label set of a dataset made with `options`: the paper's ten, then the
+// extra motions in ExtraMotionNames() order. INVALID_ARGUMENT names an
+// unknown motion.
+absl::StatusOr<std::vector<std::string>> SynthLabelNames(const SynthOptions& options);
 
 struct SynthSequence {
   BvhClip clip;

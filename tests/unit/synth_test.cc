@@ -132,6 +132,93 @@ TEST(SynthTest, KinematicsArePlausible) {
   EXPECT_GT(reaches, 2);
 }
 
+TEST(SynthTest, ExtraMotionsAreOffByDefaultAndLabelledAfterTheTen) {
+  auto plain = SynthLabelNames(SynthOptions());
+  ASSERT_OK(plain);
+  EXPECT_EQ(*plain, PaperLabelNames());
+  SynthOptions options;
+  options.extra_motions = {"sit_down", "jump"};
+  auto names = SynthLabelNames(options);
+  ASSERT_OK(names);
+  ASSERT_EQ(names->size(), 12u);
+  EXPECT_EQ((*names)[10], "jump");  // ExtraMotionNames() order, whatever the order asked
+  EXPECT_EQ((*names)[11], "sit_down");
+  options.extra_motions = {"cartwheel"};
+  EXPECT_EQ(SynthLabelNames(options).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(SynthesizeSequence(options, 0).status().message().find("'cartwheel'"), std::string::npos);
+  options.extra_motions.clear();
+  options.without = {"walk"};
+  EXPECT_NE(SynthesizeSequence(options, 0).status().message().find("cannot leave out 'walk'"), std::string::npos);
+}
+
+TEST(SynthTest, LeftOutMotionsNeverAppear) {
+  for (const auto& [without, labels] : std::vector<std::pair<std::string, std::set<int>>>{{"turn", {9}}, {"reach", {7, 8}}}) {
+    SynthOptions options = Small(4);
+    options.without = {without};
+    std::set<int> seen;
+    for (int i = 0; i < 20; ++i) {
+      auto seq = SynthesizeSequence(options, i);
+      ASSERT_OK(seq);
+      seen.insert(seq->labels.begin(), seq->labels.end());
+    }
+    for (int label : labels) EXPECT_EQ(seen.count(label), 0u) << without;
+    EXPECT_GE(seen.size(), 10u - labels.size()) << "the other motions are all still there, without " << without;
+  }
+}
+
+// Jumps leave the floor with both feet and rise; runs have flight phases and
+// cover ground faster than walking; sitting down lowers the hips by a third
+// of the leg or more. Feet stay near the floor otherwise.
+TEST(SynthTest, ExtraMotionsArePlausible) {
+  SynthOptions options = Small(5);
+  options.extra_motions = {"jump", "run", "sit_down"};
+  int jumps = 0, runs = 0, sits = 0;
+  for (int i = 0; i < 12; ++i) {
+    auto seq = SynthesizeSequence(options, i);
+    ASSERT_OK(seq);
+    auto motion = ForwardKinematics(seq->clip);
+    ASSERT_OK(motion);
+    const Motion& m = *motion;
+    const int hips = m.FindJoint("Hips"), head = m.FindJoint("Head");
+    const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
+    const double leg = m.at(0, hips, 1);
+    double lowest = 1e9;
+    for (int64_t t = 0; t < m.num_frames; ++t) {
+      lowest = std::min<double>({lowest, m.at(t, ltoe, 1), m.at(t, rtoe, 1)});
+      EXPECT_GT(m.at(t, head, 1), m.at(t, hips, 1) + 0.3 * leg) << "head above hips, frame " << t;
+    }
+    EXPECT_NEAR(lowest, 0.0, 0.12 * leg);
+    for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
+      const int64_t a = s.start, b = s.end - 1;
+      double both_off = -1e9, top = -1e9, bottom = 1e9;
+      for (int64_t t = a; t <= b; ++t) {
+        both_off = std::max<double>(both_off, std::min(m.at(t, ltoe, 1), m.at(t, rtoe, 1)) - lowest);
+        top = std::max<double>(top, m.at(t, hips, 1));
+        bottom = std::min<double>(bottom, m.at(t, hips, 1));
+      }
+      const double travel = std::hypot(m.at(b, hips, 0) - m.at(a, hips, 0), m.at(b, hips, 2) - m.at(a, hips, 2));
+      if (s.label == 10) {  // jump
+        ++jumps;
+        EXPECT_GT(both_off, 0.05 * leg) << "both feet leave the floor, sequence " << i << " frame " << a;
+        EXPECT_GT(top, leg + 0.05 * leg) << "the hips rise above standing, sequence " << i;
+        EXPECT_LT(bottom, leg - 0.1 * leg) << "a crouch before the jump";
+      } else if (s.label == 11) {  // run
+        ++runs;
+        EXPECT_GT(both_off, 0.01 * leg) << "flight phases, sequence " << i << " frame " << a;
+        const double seconds = static_cast<double>(s.end - s.start) / options.frame_rate;
+        EXPECT_GT(travel / seconds, 2.0 * leg) << "faster than walking, sequence " << i;
+      } else if (s.label == 12) {  // sit_down
+        ++sits;
+        EXPECT_LT(bottom, leg - 0.3 * leg) << "the hips go down to a seat, sequence " << i;
+        EXPECT_LT(travel, 0.2 * leg) << "and come back up where they were";
+      }
+    }
+  }
+  EXPECT_GT(jumps, 2);
+  EXPECT_GT(runs, 2);
+  EXPECT_GT(sits, 2);
+}
+
 TEST(SynthTest, AnimatesAnotherSkeleton) {
   auto boxing = ReadBvhFile(DTFCN_CMU_BVH("Boxing_Toes.bvh"));
   ASSERT_OK(boxing);
