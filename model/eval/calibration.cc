@@ -98,8 +98,11 @@ v1::Calibration FitTemperature(const v1::CalibrationStats& stats) {
   return fit;
 }
 
-void ClearCalibrationStats(v1::CrossValidation* cv) {
-  for (v1::FoldResult& fold : *cv->mutable_folds()) fold.clear_calibration_stats();
+void ClearFoldStatistics(v1::CrossValidation* cv) {
+  for (v1::FoldResult& fold : *cv->mutable_folds()) {
+    fold.clear_calibration_stats();
+    fold.clear_novelty_stats();
+  }
 }
 
 double SoftmaxTemperature(const v1::ModelCard& card) {

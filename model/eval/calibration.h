@@ -36,9 +36,10 @@ double ExpectedCalibrationError(const v1::CalibrationStats& stats, int t);
 // Calibration with temperature 0 when there are no frames.
 v1::Calibration FitTemperature(const v1::CalibrationStats& stats);
 
-// Drops every fold's statistics (some 15 KB each), keeping the fit: they are
-// needed only until the last fold is aggregated, not in a card or by clients.
-void ClearCalibrationStats(v1::CrossValidation* cv);
+// Drops every fold's held-out statistics (calibration_stats, novelty_stats:
+// some 20 KB a fold), keeping the fits: they are needed only until the last
+// fold is aggregated, not in a card or by clients.
+void ClearFoldStatistics(v1::CrossValidation* cv);
 
 // What the server divides logits by: the card's fitted temperature, or 1.
 double SoftmaxTemperature(const v1::ModelCard& card);

@@ -139,7 +139,8 @@ class DtfcnImpl : public torch::nn::Module {
                                   torch::nn::Conv1d(torch::nn::Conv1dOptions(o.channels(), o.num_classes(), 1)));
   }
 
-  Tensor forward(const Tensor& x, const Tensor& mask) {
+  // The last hidden layer [N, C, T]: the classifier's input.
+  Tensor features(const Tensor& x, const Tensor& mask) {
     const ConvGeometry& first = geometry_.front();
     Tensor h = spatial_(first_symmetric_ ? x : PadTime(x, {first.before, first.after}));
     h = ApplyMask(torch::relu(h.squeeze(2)), mask);
@@ -149,8 +150,9 @@ class DtfcnImpl : public torch::nn::Module {
       h = l + 1 == temporal_.size() ? NormalizedRelu(h) : torch::relu(h);
       h = ApplyMask(h, mask);
     }
-    return classifier_(h);
+    return h;
   }
+  Tensor classify(const Tensor& h) { return classifier_(h); }
 
   // The same layers as forward(), for the frame-by-frame engine.
   std::vector<StreamingLayer> streaming_layers() const {
@@ -210,7 +212,7 @@ class EdTcnImpl : public torch::nn::Module {
     dropout_ = c.dropout();
   }
 
-  Tensor forward(const Tensor& x, Tensor mask) {
+  Tensor features(const Tensor& x, Tensor mask) {
     const int64_t n = x.size(0), t = x.size(3);
     Tensor h = x.reshape({n, -1, t});
     // Pooling twice needs a length divisible by 4: pad with masked zeros.
@@ -231,8 +233,9 @@ class EdTcnImpl : public torch::nn::Module {
     h = drop(NormalizedRelu(dec1_(h)) * mask2);
     h = h.repeat_interleave(2, /*dim=*/2);
     h = NormalizedRelu(dec2_(h)) * mask;
-    return out_(h).narrow(2, 0, t);
+    return h.narrow(2, 0, t);
   }
+  Tensor classify(const Tensor& h) { return out_(h); }
 
  private:
   SameConv1d enc1_{nullptr}, enc2_{nullptr}, dec1_{nullptr}, dec2_{nullptr};
@@ -278,7 +281,7 @@ class WaveNetImpl : public torch::nn::Module {
     out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(ch, c.num_classes(), 1)));
   }
 
-  Tensor forward(const Tensor& x, const Tensor& mask) {
+  Tensor features(const Tensor& x, const Tensor& mask) {
     const int64_t n = x.size(0), t = x.size(3);
     Tensor h = ApplyMask(input_(x.reshape({n, -1, t})), mask);
     Tensor skip = torch::zeros_like(h);
@@ -290,8 +293,9 @@ class WaveNetImpl : public torch::nn::Module {
       h = ApplyMask(h + residuals_[l](z), mask);
       skip = skip + skips_[l](z);
     }
-    return out_(torch::relu(head_(torch::relu(ApplyMask(skip, mask)))));
+    return torch::relu(head_(torch::relu(ApplyMask(skip, mask))));
   }
+  Tensor classify(const Tensor& h) { return out_(h); }
 
  private:
   int64_t w_;
@@ -334,15 +338,16 @@ class TdnnImpl : public torch::nn::Module {
     out_ = register_module("classifier", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.num_classes(), 1)));
   }
 
-  Tensor forward(const Tensor& x, const Tensor& mask) {
+  Tensor features(const Tensor& x, const Tensor& mask) {
     const int64_t n = x.size(0), t = x.size(3);
     Tensor h = x.reshape({n, -1, t});
     for (auto& layer : layers_) {
       h = ApplyMask(torch::relu(layer(h)), mask);
       h = Dropout(h, dropout_, is_training());
     }
-    return out_(h);
+    return h;
   }
+  Tensor classify(const Tensor& h) { return out_(h); }
 
  private:
   double dropout_;
@@ -403,7 +408,7 @@ class LstmNetImpl : public torch::nn::Module {
                            torch::nn::Linear(c.channels() * (c.bidirectional() ? 2 : 1), c.num_classes()));
   }
 
-  Tensor forward(const Tensor& x, const Tensor& mask) {
+  Tensor features(const Tensor& x, const Tensor& mask) {
     const int64_t n = x.size(0), t = x.size(3);
     Tensor seq = x.reshape({n, -1, t}).transpose(1, 2);  // [N, T, 3J]
     Tensor lengths = mask.defined() ? mask.sum({1, 2}).to(torch::kInt64)
@@ -419,8 +424,9 @@ class LstmNetImpl : public torch::nn::Module {
     section.reset();
     Tensor h = std::get<0>(torch::nn::utils::rnn::pad_packed_sequence(output, /*batch_first=*/true,
                                                                       /*padding_value=*/0.0, t));
-    return out_(h).transpose(1, 2);  // [N, K, T]
+    return h.transpose(1, 2);  // [N, C, T]
   }
+  Tensor classify(const Tensor& h) { return out_(h.transpose(1, 2)).transpose(1, 2); }  // [N, K, T]
 
  private:
   torch::nn::LSTM lstm_{nullptr};
@@ -447,7 +453,13 @@ class TorchNetwork : public Network {
  public:
   template <typename Options>
   TorchNetwork(v1::ArchitectureConfig config, const Options& options) : Network(std::move(config)), net_(options) {}
-  at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) override { return net_->forward(x, mask); }
+  at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) override {
+    return net_->classify(net_->features(x, mask));
+  }
+  at::Tensor ForwardWithHidden(const at::Tensor& x, const at::Tensor& mask, at::Tensor* hidden) override {
+    *hidden = net_->features(x, mask);
+    return net_->classify(*hidden);
+  }
   std::shared_ptr<torch::nn::Module> module() override { return net_.ptr(); }
   std::vector<StreamingLayer> StreamingLayers() override {
     if constexpr (requires { net_->streaming_layers(); }) {

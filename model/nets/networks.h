@@ -105,6 +105,9 @@ class Network {
   // are zeroed after every layer, so a padded sequence's outputs on its real
   // frames equal those it gets alone. Returns logits [N, K, T].
   virtual at::Tensor Forward(const at::Tensor& x, const at::Tensor& mask) = 0;
+  // The same, and the last hidden layer (the classifier's input) [N, C, T]
+  // in `hidden`, where novelty scores look (model/eval/novelty.h).
+  virtual at::Tensor ForwardWithHidden(const at::Tensor& x, const at::Tensor& mask, at::Tensor* hidden) = 0;
   // The module tree, for optimisers and (de)serialisation.
   virtual std::shared_ptr<torch::nn::Module> module() = 0;
   // The layers in order, if the architecture streams; empty otherwise.

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Reproduction study on the synthetic benchmark: the paper's Table 1, Fig. 3
 # and Fig. 5, the label-latency study (lookahead budgets) and the
-# calibration of confidences (temperature scaling). Every run
+# calibration of confidences (temperature scaling), unknown motion (novelty
+# scores on classes a model never saw). Every run
 # keeps per-fold checkpoints, so rerunning this script after an interruption
 # resumes where it stopped; finished runs (their JSON exists) are skipped.
 # Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|lstm|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|novelty|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
@@ -96,6 +97,36 @@ if [[ $what == calibration || $what == all ]]; then
   run calibration_dtfcn --arch dtfcn --folds 7 --epochs 100
   # A model trained on noisy labels (20 % of frames flipped, Fig. 5), at Fig. 5's reduced budget.
   run calibration_noise20 --arch dtfcn --folds 3 --epochs 50 --label_noise 0.2
+fi
+
+if [[ $what == novelty || $what == all ]]; then
+  # Unknown motion: models that never saw turns, or reach/retrieve, and one
+  # that saw all ten labels, at Fig. 5's budget (3 folds x 50 epochs); each
+  # is published, then `eval --novelty` scores held-out takes that contain
+  # the missing motions (or jump/run/sit_down, which no model saw).
+  study=$(dirname "$data")
+  for v in turn reach; do
+    [[ -f "$study/synth70_no_$v/manifest.json" ]] ||
+      "$dtfcn" synth --out "$study/synth70_no_$v" --sequences 70 --seed 1 --without $v >/dev/null
+  done
+  [[ -f "$study/novel_test/manifest.json" ]] || "$dtfcn" synth --out "$study/novel_test" --sequences 20 --seed 2 >/dev/null
+  [[ -f "$study/extra_test/manifest.json" ]] ||
+    "$dtfcn" synth --out "$study/extra_test" --sequences 20 --seed 3 --motions jump,run,sit_down >/dev/null
+  latest() { ls -v "$ckpt/repo/$1" | tail -1; }
+  for v in turn reach; do
+    run novelty_no_$v --arch dtfcn --folds 3 --epochs 50 --data "$study/synth70_no_$v" --out "$ckpt/repo/no_$v"
+  done
+  run novelty_all --arch dtfcn --folds 3 --epochs 50 --out "$ckpt/repo/all"
+  for n in 1 8; do
+    (cd "$out" && "$trainer" eval --model "$ckpt/repo/no_turn/$(latest no_turn)" --data "$study/novel_test" \
+      --novel_labels turn --min_unknown_frames $n >"novelty_no_turn_min$n.txt")
+    (cd "$out" && "$trainer" eval --model "$ckpt/repo/no_reach/$(latest no_reach)" --data "$study/novel_test" \
+      --novel_labels reach,retrieve --min_unknown_frames $n >"novelty_no_reach_min$n.txt")
+    (cd "$out" && "$trainer" eval --model "$ckpt/repo/all/$(latest all)" --data "$study/extra_test" \
+      --novelty --min_unknown_frames $n >"novelty_extra_min$n.txt")
+    (cd "$out" && "$trainer" eval --model "$ckpt/repo/all/$(latest all)" --data "$study/novel_test" \
+      --novelty --min_unknown_frames $n >"novelty_known_min$n.txt")
+  done
 fi
 
 if [[ $what == lstm || $what == all ]]; then

@@ -18,6 +18,7 @@
 #include "absl/time/time.h"
 #include "model/encode/body.h"
 #include "model/eval/calibration.h"
+#include "model/eval/novelty.h"
 #include "model/stream/stream_engine.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
@@ -225,17 +226,50 @@ absl::StatusOr<int> LoadCheckpoint(const std::string& path, const std::string& s
   }
 }
 
+// What Evaluate also gathers, where asked.
+struct EvaluationExtras {
+  v1::CalibrationStats* calibration = nullptr;
+  // The last hidden layer's vectors by class, under these labels (one vector per example).
+  GaussianFit* gaussian = nullptr;
+  const std::vector<std::vector<int>>* gaussian_labels = nullptr;
+  // Every frame's novelty scores, [score][frame] (NoveltyScoreNames() order).
+  const MahalanobisScorer* scorer = nullptr;
+  std::vector<std::vector<float>>* novelty_scores = nullptr;
+};
+
+// Every novelty score of every frame of one take.
+void AddNoveltyScores(const Example& e, const Tensor& logits, const Tensor& hidden, const MahalanobisScorer& scorer,
+                      std::vector<std::vector<float>>* scores) {
+  scores->resize(kNumNoveltyScores);
+  const Tensor h = hidden[0].transpose(0, 1).contiguous();           // [T, C]
+  const Tensor z = logits[0].transpose(0, 1).contiguous();           // [T, K]
+  const Tensor x = e.image.reshape({-1, e.image.size(2)}).transpose(0, 1).contiguous();  // [T, 3J]
+  const int64_t c = h.size(1), k = z.size(1), f = x.size(1);
+  std::vector<float> scratch(c);
+  for (int64_t t = 0; t < h.size(0); ++t) {
+    const std::span<const float> frame_logits(z.data_ptr<float>() + t * k, k);
+    (*scores)[kMahalanobisScore].push_back(scorer.Score(h.data_ptr<float>() + t * c, scratch.data()));
+    (*scores)[kEnergyScore].push_back(EnergyScore(frame_logits, 1.0));
+    (*scores)[kInputRangeScore].push_back(InputRangeScore({x.data_ptr<float>() + t * f, static_cast<size_t>(f)}));
+    (*scores)[kMaxSoftmaxScore].push_back(MaxSoftmaxScore(frame_logits, 1.0));
+  }
+}
+
 // Per-sequence evaluation, each sequence alone (no padding), in eval mode;
-// also the mean loss and the calibration statistics, where asked.
+// also the mean loss and the extras, where asked.
 MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, int num_classes, double* loss,
-                            v1::CalibrationStats* calibration = nullptr) {
+                            const EvaluationExtras& extras = {}) {
   torch::NoGradGuard no_grad;
   net.module()->eval();
   MetricsAccumulator metrics(num_classes);
   double loss_sum = 0;
   int64_t frames = 0;
-  for (const Example& e : examples) {
-    Tensor logits = net.Forward(e.image.unsqueeze(0), Tensor());
+  for (size_t i = 0; i < examples.size(); ++i) {
+    const Example& e = examples[i];
+    Tensor hidden;
+    const bool wants_hidden = extras.gaussian != nullptr || extras.novelty_scores != nullptr;
+    Tensor logits = wants_hidden ? net.ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden)
+                                 : net.Forward(e.image.unsqueeze(0), Tensor());
     Tensor y = torch::tensor(std::vector<int64_t>(e.labels.begin(), e.labels.end()), torch::kLong).unsqueeze(0);
     loss_sum += torch::nn::functional::cross_entropy(logits, y,
                                                      torch::nn::functional::CrossEntropyFuncOptions().reduction(torch::kSum))
@@ -244,13 +278,22 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
     Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
     std::vector<int> p(pred.data_ptr<int>(), pred.data_ptr<int>() + pred.numel());
     metrics.Add(p, e.labels);
-    if (calibration != nullptr) {
+    if (extras.calibration != nullptr) {
       const Tensor rows = logits[0].transpose(0, 1).contiguous();  // [T, K]
       const float* z = rows.data_ptr<float>();
       for (size_t t = 0; t < e.labels.size(); ++t) {
-        AddCalibrationFrame(std::span<const float>(z + t * num_classes, num_classes), e.labels[t], calibration);
+        AddCalibrationFrame(std::span<const float>(z + t * num_classes, num_classes), e.labels[t], extras.calibration);
       }
     }
+    if (extras.gaussian != nullptr) {
+      const Tensor rows = hidden[0].transpose(0, 1).contiguous();  // [T, C]
+      const std::vector<int>& labels = (*extras.gaussian_labels)[i];
+      const int64_t c = rows.size(1);
+      for (size_t t = 0; t < labels.size(); ++t) {
+        extras.gaussian->Add({rows.data_ptr<float>() + t * c, static_cast<size_t>(c)}, labels[t]);
+      }
+    }
+    if (extras.novelty_scores != nullptr) AddNoveltyScores(e, logits, hidden, *extras.scorer, extras.novelty_scores);
   }
   if (loss != nullptr) *loss = frames > 0 ? loss_sum / static_cast<double>(frames) : 0;
   return metrics;
@@ -495,23 +538,34 @@ absl::Status EvaluateProvisional(const FoldData& d, const Dataset& dataset, cons
 }
 
 // Metrics of the trained model on its training and test takes.
-absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& dataset, const ModelBundle& trained,
+// Metrics of the trained model on its training and test takes; the novelty
+// model fitted on its training frames goes into its card.
+absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& dataset, ModelBundle* trained,
                                             const History& history) {
   v1::FoldResult result;
   result.set_fold(d.fold);
-  Network& net = *trained.network;
+  Network& net = *trained->network;
   const int num_classes = dataset.labels.size();
   try {
     ThrowPoint("fold.evaluate");
     double train_loss = 0, test_loss = 0;
-    const MetricsAccumulator train_metrics = Evaluate(net, d.train_set, num_classes, &train_loss);
+    // The Gaussian is fitted under the labels the network was trained with.
+    GaussianFit gaussian(num_classes);
+    const MetricsAccumulator train_metrics = Evaluate(
+        net, d.train_set, num_classes, &train_loss, {.gaussian = &gaussian, .gaussian_labels = &d.train_labels});
     *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
+    ASSIGN_OR_RETURN(*trained->card.mutable_novelty(), gaussian.Fit());
     if (!d.test_set.empty()) {
+      ASSIGN_OR_RETURN(const MahalanobisScorer scorer,
+                       MahalanobisScorer::Create(trained->card.novelty(), trained->card.novelty().hidden_channels()));
+      std::vector<std::vector<float>> scores;
       *result.mutable_calibration_stats() = NewCalibrationStats();
       const MetricsAccumulator test_metrics =
-          Evaluate(net, d.test_set, num_classes, &test_loss, result.mutable_calibration_stats());
+          Evaluate(net, d.test_set, num_classes, &test_loss,
+                   {.calibration = result.mutable_calibration_stats(), .scorer = &scorer, .novelty_scores = &scores});
+      *result.mutable_novelty_stats() = SummarizeNoveltyScores(scores);
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
-      RETURN_IF_ERROR(EvaluateProvisional(d, dataset, trained, &result));
+      RETURN_IF_ERROR(EvaluateProvisional(d, dataset, *trained, &result));
     }
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
@@ -588,7 +642,7 @@ absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const Trai
   RETURN_IF_ERROR(TrainEpochs(d, dataset, *net, rng, progress, &history));
   ModelBundle trained;
   FillBundle(d, dataset, std::move(net), &trained);
-  ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset, trained, history));
+  ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset, &trained, history));
   if (bundle != nullptr) *bundle = std::move(trained);
   return result;
 }
@@ -649,6 +703,20 @@ void AggregateFolds(v1::CrossValidation* cv) {
     complete = complete && AddCalibrationStats(f.calibration_stats(), &pooled).ok();
   }
   if (complete) *cv->mutable_calibration() = FitTemperature(pooled);
+  // Novelty thresholds likewise, over every fold's held-out scores.
+  cv->clear_novelty();
+  std::vector<const v1::NoveltyStats*> novelty;
+  bool scored = true;
+  for (const v1::FoldResult& f : cv->folds()) {
+    if (f.test_sequences().empty()) continue;
+    scored = scored && f.novelty_stats().frames() > 0;
+    novelty.push_back(&f.novelty_stats());
+  }
+  if (scored && !novelty.empty()) {
+    if (auto thresholds = FitNoveltyThresholds(novelty, kKnownFraction); thresholds.ok()) {
+      *cv->mutable_novelty() = *std::move(thresholds);
+    }
+  }
   // Provisional labels: the same delays in every fold (one TrainingParams).
   cv->clear_mean_provisional();
   int delays = cv->folds_size() > 0 ? cv->folds(0).provisional_size() : 0;
@@ -677,21 +745,21 @@ absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset
     ModelBundle bundle;
     RETURN_IF_ERROR(RunFold(dataset, options, -1, progress, &bundle).status());
     *bundle.card.mutable_cross_validation() = outcome.cross_validation;
-    ClearCalibrationStats(bundle.card.mutable_cross_validation());
+    ClearFoldStatistics(bundle.card.mutable_cross_validation());
     outcome.final_model = std::move(bundle);
   }
   return outcome;
 }
 
-absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
-                                                  const std::vector<int>& indices) {
+namespace {
+
+// The sequences `indices` (all when empty) on the bundle's body, at its rate,
+// encoded with its normalisation; labels stay the dataset's.
+absl::StatusOr<std::vector<Example>> BundleExamples(const ModelBundle& bundle, const Dataset& dataset,
+                                                    const std::vector<int>& indices) {
   std::vector<int> chosen = indices;
   if (chosen.empty()) {
     for (size_t i = 0; i < dataset.sequences.size(); ++i) chosen.push_back(static_cast<int>(i));
-  }
-  if (dataset.labels.names() !=
-      std::vector<std::string>(bundle.card.label_names().begin(), bundle.card.label_names().end())) {
-    return absl::InvalidArgumentError("the dataset's label names differ from the model's");
   }
   const std::vector<std::string> joints(bundle.card.joint_names().begin(), bundle.card.joint_names().end());
   Dataset mapped;
@@ -708,7 +776,18 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
   if (absl::Status s = CheckResampling(dataset.frame_rate, rate); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
   }
-  const std::vector<Example> examples = Encode(mapped, positions, Resampled(mapped, positions, rate), bundle.stats, rate);
+  return Encode(mapped, positions, Resampled(mapped, positions, rate), bundle.stats, rate);
+}
+
+}  // namespace
+
+absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
+                                                  const std::vector<int>& indices) {
+  if (dataset.labels.names() !=
+      std::vector<std::string>(bundle.card.label_names().begin(), bundle.card.label_names().end())) {
+    return absl::InvalidArgumentError("the dataset's label names differ from the model's");
+  }
+  ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, indices));
   try {
     return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);
   } catch (const c10::Error& e) {
@@ -716,6 +795,87 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("evaluation failed: ", e.what()));
   }
+}
+
+absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
+                                              const std::vector<std::string>& novel_labels, int min_unknown_frames) {
+  // Dataset class -> model class, or -1 for a novel one (unknown to the model, or named).
+  const std::vector<std::string> model_labels(bundle.card.label_names().begin(), bundle.card.label_names().end());
+  NoveltyReport report;
+  report.scores = NoveltyScoreNames();
+  std::vector<int> to_model(dataset.labels.size(), -1), to_novel(dataset.labels.size(), -1);
+  for (int c = 0; c < dataset.labels.size(); ++c) {
+    const std::string& name = dataset.labels.names()[c];
+    const auto known = std::find(model_labels.begin(), model_labels.end(), name);
+    const bool named = std::find(novel_labels.begin(), novel_labels.end(), name) != novel_labels.end();
+    if (known != model_labels.end() && !named) {
+      to_model[c] = static_cast<int>(known - model_labels.begin());
+    } else {
+      to_novel[c] = static_cast<int>(report.novel_classes.size());
+      report.novel_classes.push_back(name);
+    }
+  }
+  for (const std::string& name : novel_labels) {
+    if (std::find(dataset.labels.names().begin(), dataset.labels.names().end(), name) == dataset.labels.names().end()) {
+      return absl::InvalidArgumentError(absl::StrCat("the dataset has no label '", name, "'"));
+    }
+  }
+  ASSIGN_OR_RETURN(const MahalanobisScorer scorer,
+                   MahalanobisScorer::Create(bundle.card.novelty(), bundle.card.novelty().hidden_channels()));
+  float threshold = 0;
+  if (!ServedThreshold(bundle.card.cross_validation().novelty(), &threshold)) {
+    return absl::FailedPreconditionError("the model has no novelty threshold (trained without held-out folds)");
+  }
+  ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, {}));
+  std::vector<std::vector<float>> known(kNumNoveltyScores);
+  std::vector<std::vector<std::vector<float>>> novel(report.novel_classes.size(),
+                                                     std::vector<std::vector<float>>(kNumNoveltyScores));
+  report.novel_frames.assign(report.novel_classes.size(), 0);
+  report.novel_flagged.assign(report.novel_classes.size(), 0);
+  const int served = static_cast<int>(std::find(report.scores.begin(), report.scores.end(), kServedNoveltyScore) -
+                                      report.scores.begin());
+  int64_t known_right = 0, known_right_flagged = 0;
+  try {
+    torch::NoGradGuard no_grad;
+    for (const Example& e : examples) {
+      Tensor hidden;
+      const Tensor logits = bundle.network->ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden);
+      std::vector<std::vector<float>> scores;
+      AddNoveltyScores(e, logits, hidden, scorer, &scores);
+      const Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
+      UnknownRun run(threshold, min_unknown_frames);
+      for (size_t t = 0; t < e.labels.size(); ++t) {
+        const bool unknown = run.Next(scores[served][t]);
+        const int c = e.labels[t];
+        if (to_model[c] >= 0) {
+          ++report.known_frames;
+          report.known_flagged += unknown;
+          const bool right = pred.data_ptr<int>()[t] == to_model[c];
+          known_right += right;
+          known_right_flagged += right && !unknown;
+          for (int s = 0; s < kNumNoveltyScores; ++s) known[s].push_back(scores[s][t]);
+        } else {
+          ++report.novel_frames[to_novel[c]];
+          report.novel_flagged[to_novel[c]] += unknown;
+          for (int s = 0; s < kNumNoveltyScores; ++s) novel[to_novel[c]][s].push_back(scores[s][t]);
+        }
+      }
+    }
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("evaluation failed: ", e.what_without_backtrace()));
+  }
+  if (report.known_frames == 0) return absl::InvalidArgumentError("the dataset has no frames of a known class");
+  report.known_accuracy = 100.0 * known_right / report.known_frames;
+  report.known_accuracy_flagged = 100.0 * known_right_flagged / report.known_frames;
+  for (size_t n = 0; n < report.novel_classes.size(); ++n) {
+    report.auroc.emplace_back();
+    report.fpr_at_95.emplace_back();
+    for (int s = 0; s < kNumNoveltyScores; ++s) {
+      report.auroc.back().push_back(Auroc(known[s], novel[n][s]));
+      report.fpr_at_95.back().push_back(FalsePositiveRateAt(known[s], novel[n][s], 0.95));
+    }
+  }
+  return report;
 }
 
 }  // namespace dtfcn

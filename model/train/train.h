@@ -100,6 +100,24 @@ absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset
 absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
                                                   const std::vector<int>& indices);
 
+// How well a bundle's novelty scores tell frames of classes it never saw
+// from those it knows, on a labelled dataset: a class is novel if the model
+// has no label of its name or it is in `novel_labels`. Per novel class and
+// score (NoveltyScoreNames()): AUROC and the false-positive rate at 95 %
+// true positives. With the served score, its threshold and runs of
+// `min_unknown_frames` (UnknownRun): the frames flagged `unknown`, and the
+// accuracy on known frames without and with flagging (a flagged frame
+// counts as wrong).
+struct NoveltyReport {
+  std::vector<std::string> scores, novel_classes;
+  std::vector<std::vector<double>> auroc, fpr_at_95;  // [novel class][score]
+  int64_t known_frames = 0, known_flagged = 0;
+  std::vector<int64_t> novel_frames, novel_flagged;  // [novel class]
+  double known_accuracy = 0, known_accuracy_flagged = 0;  // percent
+};
+absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
+                                              const std::vector<std::string>& novel_labels, int min_unknown_frames);
+
 // Converts evaluation results to the proto form used in cards and reports.
 v1::Metrics ToProto(const SplitMetrics& metrics, double loss);
 

@@ -196,7 +196,7 @@ absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Jo
   if (!decision.publish) return absl::OkStatus();
   bundle.card.set_model_name(spec.model_name());
   *bundle.card.mutable_cross_validation() = *cv;
-  ClearCalibrationStats(bundle.card.mutable_cross_validation());  // the fit is kept
+  ClearFoldStatistics(bundle.card.mutable_cross_validation());  // the fit is kept
   bundle.card.set_dataset_fingerprint(dataset.fingerprint);
   bundle.card.set_job_id(job->id());
   ASSIGN_OR_RETURN(const int64_t version, PublishPackage(model_dir, bundle));

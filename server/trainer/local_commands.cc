@@ -1,12 +1,14 @@
 #include "server/trainer/local_commands.h"
 
 #include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/lib/train_flags.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/eval/novelty.h"
 #include "model/io/dataset.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
@@ -26,6 +28,12 @@ ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
 ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
 ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
+ABSL_FLAG(bool, novelty, false,
+          "eval: score novelty instead: labels of the dataset the model lacks (and --novel_labels) are motion it "
+          "never saw; prints AUROC and FPR at 95% TPR per score and novel class, the frames flagged unknown and "
+          "the accuracy on known frames with and without flagging");
+ABSL_FLAG(std::vector<std::string>, novel_labels, {}, "eval: labels the model has but never saw (implies --novelty)");
+ABSL_FLAG(int, min_unknown_frames, 1, "eval: frames above the novelty threshold in a row before they are unknown");
 
 namespace dtfcn::server {
 namespace {
@@ -154,6 +162,34 @@ absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& packag
   return absl::OkStatus();
 }
 
+namespace {
+
+// The novelty benchmark's table for one model and dataset.
+absl::Status EvalNovelty(const ModelBundle& bundle, const Dataset& dataset, const std::vector<std::string>& novel,
+                         int min_unknown_frames, std::ostream& out) {
+  ASSIGN_OR_RETURN(const NoveltyReport r, EvaluateNovelty(bundle, dataset, novel, min_unknown_frames));
+  float threshold = 0;
+  ServedThreshold(bundle.card.cross_validation().novelty(), &threshold);
+  out << absl::StreamFormat("novelty on %s: %d known frames; served score %s, threshold %.4g, runs of %d frame(s)\n",
+                            dataset.name, r.known_frames, kServedNoveltyScore, threshold, min_unknown_frames);
+  out << absl::StreamFormat("%-12s %8s", "novel class", "frames");
+  for (const std::string& score : r.scores) out << absl::StreamFormat("  %-19s", score + " AUROC/FPR95");
+  out << "  flagged\n";
+  for (size_t n = 0; n < r.novel_classes.size(); ++n) {
+    if (r.novel_frames[n] == 0) continue;
+    out << absl::StreamFormat("%-12s %8d", r.novel_classes[n], r.novel_frames[n]);
+    for (size_t s = 0; s < r.scores.size(); ++s) {
+      out << absl::StreamFormat("  %6.3f / %-10.3f", r.auroc[n][s], r.fpr_at_95[n][s]);
+    }
+    out << absl::StreamFormat("  %6.2f%%\n", 100.0 * r.novel_flagged[n] / r.novel_frames[n]);
+  }
+  out << absl::StreamFormat("known frames flagged unknown: %.2f%%; accuracy on known frames %.2f%%, with flagging %.2f%%\n",
+                            100.0 * r.known_flagged / r.known_frames, r.known_accuracy, r.known_accuracy_flagged);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::Status RunLocalEval(int threads, std::ostream& out) {
   const std::string package_dir = absl::GetFlag(FLAGS_model), data_dir = absl::GetFlag(FLAGS_data);
   if (package_dir.empty() || data_dir.empty()) {
@@ -165,6 +201,8 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
     return EvalAgainstGaitEvents(std::move(bundle), package_dir, data_dir, out);
   }
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
+  const std::vector<std::string> novel = absl::GetFlag(FLAGS_novel_labels);
+  if (absl::GetFlag(FLAGS_novelty) || !novel.empty()) return EvalNovelty(bundle, dataset, novel, absl::GetFlag(FLAGS_min_unknown_frames), out);
   ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
   const SplitMetrics s = metrics.Summary();
   out << absl::StreamFormat("%s on %s (%d sequences, %d frames)\n", package_dir, dataset.name, s.sequences, s.frames);

@@ -18,10 +18,11 @@ absl::Status QueueFull() { return absl::ResourceExhaustedError("the trainer's wo
 
 double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
-// A job as clients see it: without the folds' calibration statistics (the
-// trainer's own, to fit the temperature; ~15 KB a fold), with the fit.
+// A job as clients see it: without the folds' held-out statistics (the
+// trainer's own, to fit the temperature and the novelty thresholds; ~20 KB a
+// fold), with the fits.
 v1::Job ForClients(v1::Job job) {
-  ClearCalibrationStats(job.mutable_cross_validation());
+  ClearFoldStatistics(job.mutable_cross_validation());
   return job;
 }
 

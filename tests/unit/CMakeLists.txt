@@ -33,6 +33,7 @@ dtfcn_unit_test(encode_test dtfcn_encode dtfcn_synth)
 dtfcn_unit_test(body_test dtfcn_encode dtfcn_synth)
 dtfcn_unit_test(metrics_test dtfcn_eval)
 dtfcn_unit_test(calibration_test dtfcn_eval)
+dtfcn_unit_test(novelty_test dtfcn_eval)
 dtfcn_unit_test(proto_json_test dtfcn_cli_commands)
 
 # Tests that use LibTorch directly.

@@ -1,0 +1,112 @@
+// Per-frame novelty: how unlike the training data a frame is, by signals
+// other than how low the classifier's top probability is (a confident wrong
+// answer is the failure to catch). Higher scores are more novel.
+//
+//   mahalanobis   min over classes of the Mahalanobis distance of the last
+//                 hidden layer to the class mean, one covariance shared by
+//                 the classes, fitted on the training frames (Lee et al. 2018)
+//   energy        -T log sum exp(logits / T) (Liu et al. 2020)
+//   input_range   how far the frame's encoded input lies outside the [0, 1]
+//                 box its training normalisation maps the training data to
+//   max_softmax   1 - the top probability: the baseline the others must beat
+//
+// Thresholds come from held-out folds (NoveltyStats quantiles); a run of
+// frames above the threshold becomes `unknown` (UnknownRun).
+#ifndef DTFCN_MODEL_EVAL_NOVELTY_H_
+#define DTFCN_MODEL_EVAL_NOVELTY_H_
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "dtfcn/v1/model.pb.h"
+
+namespace dtfcn {
+
+// The scores above, in that order (the index of a score in NoveltyStats).
+const std::vector<std::string>& NoveltyScoreNames();
+enum NoveltyScoreIndex { kMahalanobisScore = 0, kEnergyScore, kInputRangeScore, kMaxSoftmaxScore, kNumNoveltyScores };
+// The one the server flags `unknown` frames with, chosen on the benchmark in
+// model/README.md ("Unknown motion").
+inline constexpr char kServedNoveltyScore[] = "mahalanobis";
+// Held-out frames the threshold lets pass as known.
+inline constexpr double kKnownFraction = 0.95;
+
+// Accumulates hidden vectors by class, then fits the shared-covariance
+// Gaussian. Sums in double; a small ridge keeps the covariance invertible.
+class GaussianFit {
+ public:
+  explicit GaussianFit(int num_classes) : num_classes_(num_classes), counts_(num_classes, 0) {}
+  // The first vector sets the width; labels outside [0, num_classes) are skipped.
+  void Add(std::span<const float> hidden, int label);
+  int64_t frames() const { return frames_; }
+  // INVALID_ARGUMENT without frames.
+  absl::StatusOr<v1::NoveltyModel> Fit() const;
+
+ private:
+  int num_classes_, channels_ = 0;
+  int64_t frames_ = 0;
+  std::vector<int64_t> counts_;   // [K]
+  std::vector<double> sums_;      // [K][C]
+  std::vector<double> scatter_;   // [C][C], sum of h h^T
+};
+
+// The Mahalanobis score of a fitted model, frame by frame.
+class MahalanobisScorer {
+ public:
+  // INVALID_ARGUMENT if the model's sizes do not fit `channels`.
+  static absl::StatusOr<MahalanobisScorer> Create(const v1::NoveltyModel& model, int channels);
+  int channels() const { return channels_; }
+  // `hidden`: `channels` floats of one frame. Uses no allocation.
+  float Score(const float* hidden, float* scratch) const;  // scratch: `channels` floats
+
+ private:
+  int channels_ = 0;
+  std::vector<float> whitening_;  // [C][C] lower triangular
+  std::vector<float> means_;      // [classes][C]
+};
+
+// Scores of logits of one frame at temperature `temperature` (> 0).
+float EnergyScore(std::span<const float> logits, double temperature);
+float MaxSoftmaxScore(std::span<const float> logits, double temperature);
+// Summed distance of the encoded features outside [0, 1].
+float InputRangeScore(std::span<const float> column);
+
+// Quantiles of each score's frame values (scores[i] for NoveltyScoreNames()[i]).
+v1::NoveltyStats SummarizeNoveltyScores(const std::vector<std::vector<float>>& scores);
+// Every score's threshold at `known_fraction` over the folds' pooled
+// frames (each fold's quantiles weighted by its frames). INVALID_ARGUMENT if
+// the folds disagree on the scores or have no frames.
+absl::StatusOr<v1::NoveltyThresholds> FitNoveltyThresholds(std::span<const v1::NoveltyStats* const> folds,
+                                                            double known_fraction);
+// The served score's threshold; false if the thresholds do not name it.
+bool ServedThreshold(const v1::NoveltyThresholds& thresholds, float* threshold);
+
+// Area under the ROC curve of telling novel frames from known ones by score
+// (ties count half), and the fraction of known frames flagged at the
+// threshold that flags `tpr` of the novel ones.
+double Auroc(std::span<const float> known, std::span<const float> novel);
+double FalsePositiveRateAt(std::span<const float> known, std::span<const float> novel, double tpr);
+
+// Frame t is unknown once the score has been above the threshold for
+// `min_frames` frames in a row, t included: causal, so a stream decides
+// each frame the moment its score is known, exactly as Segment does.
+class UnknownRun {
+ public:
+  UnknownRun(float threshold, int min_frames) : threshold_(threshold), min_frames_(min_frames < 1 ? 1 : min_frames) {}
+  bool Next(float score) {
+    run_ = score > threshold_ ? run_ + 1 : 0;
+    return run_ >= min_frames_;
+  }
+
+ private:
+  float threshold_;
+  int min_frames_;
+  int64_t run_ = 0;
+};
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_EVAL_NOVELTY_H_

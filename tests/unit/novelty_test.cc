@@ -1,0 +1,137 @@
+#include "model/eval/novelty.h"
+
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "gtest/gtest.h"
+#include "model/util/random.h"
+#include "tests/unit/status_testing.h"
+
+namespace dtfcn {
+namespace {
+
+// Two classes in 3 channels around (0,0,0) and (10,0,0), standard deviations
+// 2, 1, 0.5 per channel: the fitted score of a point is its squared
+// distance to the nearer mean in units of those deviations.
+TEST(NoveltyTest, MahalanobisOfAFittedGaussianIsTheWhitenedDistanceToTheNearestMean) {
+  GaussianFit fit(3);  // class 2 never seen: no mean of its own
+  Rng rng(5);
+  const double sd[3] = {2, 1, 0.5};
+  for (int i = 0; i < 40000; ++i) {
+    const int label = i % 2;
+    float h[3];
+    for (int c = 0; c < 3; ++c) h[c] = static_cast<float>((c == 0 ? 10.0 * label : 0.0) + sd[c] * rng.Normal());
+    fit.Add(h, label);
+  }
+  auto model_or = fit.Fit();
+  ASSERT_OK(model_or);
+  const v1::NoveltyModel& model = *model_or;
+  EXPECT_EQ(model.hidden_channels(), 3);
+  EXPECT_EQ(model.frames(), 40000);
+  ASSERT_EQ(model.classes_size(), 2);
+  auto scorer_or = MahalanobisScorer::Create(model, 3);
+  ASSERT_OK(scorer_or);
+  const MahalanobisScorer& scorer = *scorer_or;
+  float scratch[3];
+  const float at_mean[3] = {10, 0, 0}, along_x[3] = {4, 0, 0}, along_z[3] = {0, 0, 1.5f}, between[3] = {5, 0, 0};
+  EXPECT_NEAR(scorer.Score(at_mean, scratch), 0, 0.05);
+  EXPECT_NEAR(scorer.Score(along_x, scratch), 4.0, 0.15);   // (4 / 2)^2
+  EXPECT_NEAR(scorer.Score(along_z, scratch), 9.0, 0.4);    // (1.5 / 0.5)^2
+  EXPECT_NEAR(scorer.Score(between, scratch), 6.25, 0.25);  // (5 / 2)^2 from either mean
+  EXPECT_FALSE(MahalanobisScorer::Create(model, 4).ok());
+  EXPECT_FALSE(GaussianFit(2).Fit().ok());
+}
+
+TEST(NoveltyTest, AChannelThatNeverFiresStillFits) {
+  GaussianFit fit(1);
+  Rng rng(2);
+  for (int i = 0; i < 100; ++i) {
+    const float h[2] = {static_cast<float>(rng.Normal()), 0.0f};
+    fit.Add(h, 0);
+  }
+  auto model_or = fit.Fit();
+  ASSERT_OK(model_or);
+  const v1::NoveltyModel& model = *model_or;
+  auto scorer_or = MahalanobisScorer::Create(model, 2);
+  ASSERT_OK(scorer_or);
+  const MahalanobisScorer& scorer = *scorer_or;
+  float scratch[2];
+  const float quiet[2] = {0, 0}, firing[2] = {0, 1};
+  EXPECT_LT(scorer.Score(quiet, scratch), 1);
+  EXPECT_GT(scorer.Score(firing, scratch), 100) << "a dead channel firing is very unlike the training data";
+}
+
+TEST(NoveltyTest, LogitAndInputScores) {
+  const float even[2] = {0, 0};
+  EXPECT_NEAR(EnergyScore(even, 1.0), -std::log(2.0), 1e-6);
+  EXPECT_NEAR(EnergyScore(even, 2.0), -2 * std::log(2.0), 1e-6);
+  EXPECT_NEAR(MaxSoftmaxScore(even, 1.0), 0.5, 1e-6);
+  const float confident[3] = {20, 0, 0};
+  EXPECT_LT(MaxSoftmaxScore(confident, 1.0), 1e-6);
+  EXPECT_LT(EnergyScore(confident, 1.0), EnergyScore(even, 1.0)) << "confident logits score as less novel";
+  const float column[4] = {-0.5f, 0.5f, 1.25f, 1.0f};
+  EXPECT_FLOAT_EQ(InputRangeScore(column), 0.75f);
+}
+
+TEST(NoveltyTest, AurocAndFalsePositivesAtATruePositiveRate) {
+  std::vector<float> known(100), novel(100);
+  std::iota(known.begin(), known.end(), 0.0f);
+  std::iota(novel.begin(), novel.end(), 50.0f);
+  // Novel beats known in every pair but those among the 50 shared values (half of them ties).
+  EXPECT_NEAR(Auroc(known, novel), 1.0 - (50.0 * 50 / 2) / (100.0 * 100), 1e-9);
+  EXPECT_DOUBLE_EQ(Auroc(known, known), 0.5);
+  std::vector<float> high(100);
+  std::iota(high.begin(), high.end(), 1000.0f);
+  EXPECT_DOUBLE_EQ(Auroc(known, high), 1.0);
+  EXPECT_DOUBLE_EQ(Auroc(high, known), 0.0);
+  // Flagging 95 % of the novel frames takes a threshold of 55: known 55..99 pass it.
+  EXPECT_DOUBLE_EQ(FalsePositiveRateAt(known, novel, 0.95), 0.45);
+  EXPECT_DOUBLE_EQ(FalsePositiveRateAt(known, high, 0.95), 0.0);
+}
+
+TEST(NoveltyTest, ThresholdPoolsTheFoldsByTheirFrames) {
+  // Fold A: 0..999; fold B: 1000..2999 (twice the frames). Pooled, 95 % of
+  // the 3000 frames lie at or below ~2850.
+  std::vector<std::vector<float>> a(kNumNoveltyScores), b(kNumNoveltyScores);
+  for (int i = 0; i < 1000; ++i) {
+    for (auto& s : a) s.push_back(static_cast<float>(i));
+  }
+  for (int i = 1000; i < 3000; ++i) {
+    for (auto& s : b) s.push_back(static_cast<float>(i));
+  }
+  const v1::NoveltyStats sa = SummarizeNoveltyScores(a), sb = SummarizeNoveltyScores(b);
+  EXPECT_EQ(sa.frames(), 1000);
+  EXPECT_EQ(sa.scores_size(), kNumNoveltyScores);
+  EXPECT_FLOAT_EQ(sa.quantiles(0), 0);
+  EXPECT_FLOAT_EQ(sa.quantiles(sa.quantiles_per_score() - 1), 999);
+  const v1::NoveltyStats* folds[] = {&sa, &sb};
+  auto t_or = FitNoveltyThresholds(folds, 0.95);
+  ASSERT_OK(t_or);
+  const v1::NoveltyThresholds& t = *t_or;
+  EXPECT_EQ(t.frames(), 3000);
+  EXPECT_EQ(t.served_score(), kServedNoveltyScore);
+  ASSERT_EQ(t.thresholds_size(), kNumNoveltyScores);
+  EXPECT_NEAR(t.thresholds(0), 2850, 5);
+  float served = 0;
+  ASSERT_TRUE(ServedThreshold(t, &served));
+  EXPECT_EQ(served, t.thresholds(kMahalanobisScore));
+  v1::NoveltyStats other = sb;
+  other.set_quantiles_per_score(11);
+  const v1::NoveltyStats* mixed[] = {&sa, &other};
+  EXPECT_FALSE(FitNoveltyThresholds(mixed, 0.95).ok());
+}
+
+TEST(NoveltyTest, UnknownAfterARunOfFramesAboveTheThreshold) {
+  const float scores[] = {0, 0, 5, 5, 5, 5, 0, 5, 5, 0};
+  UnknownRun run(1.0f, 3);
+  std::vector<int> unknown;
+  for (float s : scores) unknown.push_back(run.Next(s));
+  EXPECT_EQ(unknown, (std::vector<int>{0, 0, 0, 0, 1, 1, 0, 0, 0, 0}));
+  UnknownRun single(1.0f, 1);
+  EXPECT_TRUE(single.Next(1.5f));
+  EXPECT_FALSE(single.Next(1.0f)) << "at the threshold passes as known";
+}
+
+}  // namespace
+}  // namespace dtfcn
