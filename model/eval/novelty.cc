@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/status_macros.h"
 
 namespace dtfcn {
 namespace {
@@ -246,6 +247,24 @@ bool ServedThreshold(const v1::NoveltyThresholds& thresholds, float* threshold) 
     }
   }
   return false;
+}
+
+int MinUnknownFrames(double model_rate) {
+  return std::max(1, static_cast<int>(std::floor(kMinUnknownSeconds * model_rate + 1e-9)));
+}
+
+absl::StatusOr<std::optional<ServedNovelty>> ServedNoveltyOf(const v1::ModelCard& card) {
+  float threshold = 0;
+  if (card.novelty().hidden_channels() == 0 || !ServedThreshold(card.cross_validation().novelty(), &threshold)) {
+    return std::nullopt;
+  }
+  if (card.cross_validation().novelty().served_score() != kServedNoveltyScore) {
+    return absl::InvalidArgumentError(absl::StrCat("the card serves novelty score '",
+                                                   card.cross_validation().novelty().served_score(),
+                                                   "', this build only ", kServedNoveltyScore));
+  }
+  ASSIGN_OR_RETURN(MahalanobisScorer scorer, MahalanobisScorer::Create(card.novelty(), card.novelty().hidden_channels()));
+  return ServedNovelty{.scorer = std::move(scorer), .threshold = threshold, .min_frames = MinUnknownFrames(card.frame_rate())};
 }
 
 double Auroc(std::span<const float> known, std::span<const float> novel) {

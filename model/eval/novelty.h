@@ -16,6 +16,7 @@
 #define DTFCN_MODEL_EVAL_NOVELTY_H_
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -106,6 +107,24 @@ class UnknownRun {
   int min_frames_;
   int64_t run_ = 0;
 };
+
+// The label of segments of unknown frames (after the model's own labels).
+inline constexpr char kUnknownLabel[] = "unknown";
+// How long the served score must stay above its threshold before frames are
+// unknown, and that in frames at a model rate (at least 1).
+inline constexpr double kMinUnknownSeconds = 0.1;
+int MinUnknownFrames(double model_rate);
+
+// How a version flags unknown frames: its served score, threshold and run length.
+struct ServedNovelty {
+  MahalanobisScorer scorer;
+  float threshold = 0;
+  int min_frames = 1;
+};
+// nullopt for a card without a novelty model or thresholds (trained before
+// novelty scores, or without held-out folds); INVALID_ARGUMENT if they do
+// not fit together.
+absl::StatusOr<std::optional<ServedNovelty>> ServedNoveltyOf(const v1::ModelCard& card);
 
 }  // namespace dtfcn
 

@@ -14,7 +14,8 @@ absl::StatusOr<std::unique_ptr<Servable>> Servable::Create(ModelBundle bundle) {
   if (bundle.network == nullptr) return absl::InvalidArgumentError("bundle has no network");
   RETURN_IF_ERROR(ValidateCard(bundle.card));
   bundle.network->module()->eval();
-  return std::unique_ptr<Servable>(new Servable(std::move(bundle)));
+  ASSIGN_OR_RETURN(std::optional<ServedNovelty> novelty, ServedNoveltyOf(bundle.card));
+  return std::unique_ptr<Servable>(new Servable(std::move(bundle), std::move(novelty)));
 }
 
 Servable::~Servable() = default;
@@ -29,7 +30,8 @@ absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const Skeleto
   return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);
 }
 
-absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& image) const {
+absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& image,
+                                                           std::vector<float>* novelty) const {
   if (image.joints != bundle_.card.joint_names_size()) {
     return absl::InvalidArgumentError(absl::StrCat("image has ", image.joints, " joints, the model ",
                                                    bundle_.card.joint_names_size()));
@@ -40,16 +42,36 @@ absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& im
     // from_blob does not copy; the image outlives the forward pass.
     torch::Tensor x = torch::from_blob(const_cast<float*>(image.data.data()),
                                        {1, 3, image.joints, image.frames}, torch::kFloat32);
+    const bool scored = novelty != nullptr && novelty_.has_value();
+    torch::Tensor hidden;
+    const torch::Tensor logits = scored ? bundle_.network->ForwardWithHidden(x, torch::Tensor(), &hidden)
+                                        : bundle_.network->Forward(x, torch::Tensor());
     // Logits over the card's temperature: calibrated probabilities (model/eval/calibration.h).
-    torch::Tensor probs = torch::softmax(bundle_.network->Forward(x, torch::Tensor()) / temperature_, /*dim=*/1)[0]
-                              .transpose(0, 1)
-                              .contiguous();  // [T, K]
+    torch::Tensor probs = torch::softmax(logits / temperature_, /*dim=*/1)[0].transpose(0, 1).contiguous();  // [T, K]
+    if (scored) {
+      const torch::Tensor rows = hidden[0].transpose(0, 1).contiguous();  // [T, C]
+      const int64_t c = rows.size(1);
+      if (c != novelty_->scorer.channels()) {
+        return absl::InternalError(absl::StrCat("the network's last hidden layer has ", c,
+                                                " channels, its novelty model ", novelty_->scorer.channels()));
+      }
+      std::vector<float> scratch(c);
+      novelty->resize(rows.size(0));
+      for (int64_t t = 0; t < rows.size(0); ++t) {
+        (*novelty)[t] = novelty_->scorer.Score(rows.data_ptr<float>() + t * c, scratch.data());
+      }
+    }
     return std::vector<float>(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("forward pass failed: ", e.what_without_backtrace()));
   } catch (const std::exception& e) {  // bad_alloc and the like: this call fails, the server goes on
     return absl::InternalError(absl::StrCat("forward pass failed: ", e.what()));
   }
+}
+
+const std::string& SegmentLabelName(const v1::ModelCard& card, int label) {
+  static const std::string* unknown = new std::string(kUnknownLabel);
+  return label < card.label_names_size() ? card.label_names(label) : *unknown;
 }
 
 void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,
@@ -65,10 +87,19 @@ void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::ve
 }
 
 absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities,
-                                               const SkeletonMap* map) const {
+                                               const SkeletonMap* map, bool flag_unknown) const {
   FrameOutputs out;
   ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &out.skeleton_map));
-  ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image));
+  const bool flagging = flag_unknown && novelty_.has_value();
+  std::vector<float> model_novelty;
+  ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image, flagging ? &model_novelty : nullptr));
+  // Runs are counted at the model's rate, frame by frame, as a stream does.
+  std::vector<char> model_unknown;
+  if (flagging) {
+    UnknownRun run(novelty_->threshold, novelty_->min_frames);
+    for (float score : model_novelty) model_unknown.push_back(run.Next(score));
+    out.novelty_threshold = novelty_->threshold;
+  }
   const int k = num_labels();
   out.model_frames = image.frames;
   // Back to the caller's rate: each input frame takes the nearest model frame.
@@ -82,9 +113,17 @@ absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_p
   out.labels.resize(source.size());
   out.confidence.resize(source.size());
   if (want_probabilities) out.probabilities.resize(source.size() * k);
+  if (flagging) {
+    out.novelty.resize(source.size());
+    out.unknown.resize(source.size());
+  }
   for (size_t t = 0; t < source.size(); ++t) {
     out.labels[t] = model_labels[source[t]];
     out.confidence[t] = model_confidence[source[t]];
+    if (flagging) {
+      out.novelty[t] = model_novelty[source[t]];
+      out.unknown[t] = model_unknown[source[t]];
+    }
     if (want_probabilities) {
       std::copy_n(probs.begin() + static_cast<int64_t>(source[t]) * k, k, out.probabilities.begin() + t * k);
     }

@@ -5,11 +5,13 @@
 #define DTFCN_MODEL_PACKAGE_SERVABLE_H_
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "model/eval/calibration.h"
+#include "model/eval/novelty.h"
 #include "model/io/motion.h"
 #include "model/package/package.h"
 
@@ -25,6 +27,11 @@ struct FrameOutputs {
   std::vector<float> probabilities;
   int64_t model_frames = 0;  // frames after resampling to the model's rate
   std::string skeleton_map;  // the map used, for a model of the canonical body
+  // With novelty flagging: per input frame, the served novelty score and
+  // whether the frame is unknown (model/eval/novelty.h); else both empty.
+  std::vector<float> novelty;
+  std::vector<char> unknown;
+  float novelty_threshold = 0;
 };
 
 class Servable {
@@ -35,14 +42,20 @@ class Servable {
   const v1::ModelCard& card() const { return bundle_.card; }
   int num_labels() const { return bundle_.card.label_names_size(); }
 
-  // Per-frame probabilities [T, K] at the model's rate for a motion image.
-  absl::StatusOr<std::vector<float>> Probabilities(const MotionImage& image) const;
+  // Whether this version flags unknown frames (its card has a novelty model).
+  bool flags_unknown() const { return novelty_.has_value(); }
+
+  // Per-frame probabilities [T, K] at the model's rate for a motion image;
+  // with `novelty` (and flags_unknown()), also each frame's served novelty score.
+  absl::StatusOr<std::vector<float>> Probabilities(const MotionImage& image,
+                                                   std::vector<float>* novelty = nullptr) const;
 
   // The whole pipeline. INVALID_ARGUMENT for missing joints or bad values.
   // `map`: for a model of the canonical body, the skeleton map to use
-  // (nullptr = the built-in map that fits the motion best).
+  // (nullptr = the built-in map that fits the motion best). `flag_unknown`:
+  // score novelty and mark unknown frames, if the version can.
   absl::StatusOr<FrameOutputs> Segment(const Motion& motion, bool want_probabilities,
-                                       const SkeletonMap* map = nullptr) const;
+                                       const SkeletonMap* map = nullptr, bool flag_unknown = true) const;
 
   // Brings the motion to the model's skeleton and rate and encodes it;
   // `map_used` receives the skeleton map's name (canonical-body models).
@@ -50,11 +63,17 @@ class Servable {
                                      std::string* map_used = nullptr) const;
 
  private:
-  explicit Servable(ModelBundle bundle)
-      : bundle_(std::move(bundle)), temperature_(SoftmaxTemperature(bundle_.card)) {}
+  Servable(ModelBundle bundle, std::optional<ServedNovelty> novelty)
+      : bundle_(std::move(bundle)), temperature_(SoftmaxTemperature(bundle_.card)), novelty_(std::move(novelty)) {}
   ModelBundle bundle_;
   const double temperature_;  // of the card's calibration
+  const std::optional<ServedNovelty> novelty_;
 };
+
+// Segments carry label indices 0..K-1 for the card's labels and K for
+// `unknown`: the label of a frame's segment, and the name of such an index.
+inline int SegmentLabel(int label, bool unknown, int num_labels) { return unknown ? num_labels : label; }
+const std::string& SegmentLabelName(const v1::ModelCard& card, int label);
 
 // Picks the label with the highest probability per frame from [T, K] rows.
 void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,

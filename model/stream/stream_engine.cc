@@ -46,6 +46,7 @@ absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(con
   model->card_ = bundle.card;
   model->stats_ = bundle.stats;
   model->temperature_ = SoftmaxTemperature(bundle.card);
+  ASSIGN_OR_RETURN(model->novelty_, ServedNoveltyOf(bundle.card));
   try {
     torch::NoGradGuard no_grad;
     for (const StreamingLayer& layer : layers) {
@@ -59,11 +60,22 @@ absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(con
   } catch (const c10::Error& e) {
     return absl::InvalidArgumentError(absl::StrCat("model weights do not fit streaming: ", e.what_without_backtrace()));
   }
+  const Layer& classifier = model->layers_.back();
+  if (model->novelty_ && (classifier.geometry.width != 1 || classifier.in_dim != model->novelty_->scorer.channels())) {
+    return absl::InvalidArgumentError(absl::StrCat("the novelty model (", model->novelty_->scorer.channels(),
+                                                   " channels) does not fit the classifier's input (",
+                                                   classifier.in_dim, ")"));
+  }
   return std::shared_ptr<const StreamingModel>(std::move(model));
 }
 
-StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate)
-    : model_(std::move(model)), input_rate_(input_rate), layers_(model_->layers().size()) {}
+StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown)
+    : model_(std::move(model)),
+      input_rate_(input_rate),
+      flag_unknown_(flag_unknown && model_->novelty() != nullptr),
+      layers_(model_->layers().size()) {
+  if (flag_unknown_) run_.emplace(model_->novelty()->threshold, model_->novelty()->min_frames);
+}
 
 StreamSession::~StreamSession() = default;
 
@@ -140,6 +152,10 @@ void StreamSession::EmitCallerFrames() {
     out_labels_.push_back(best);
     out_confidence_.push_back(row[best]);
     out_probs_.insert(out_probs_.end(), row, row + k);
+    if (flag_unknown_) {
+      out_novelty_.push_back(novelty_[m - probs_base_]);
+      out_unknown_.push_back(unknown_[m - probs_base_]);
+    }
     ++caller_final_;
   }
   // Keep model probabilities only from the one the next caller frame needs.
@@ -147,44 +163,59 @@ void StreamSession::EmitCallerFrames() {
   const int64_t drop = std::min(next_m, model_final_) - probs_base_;
   if (drop > 0 && drop * 2 >= model_final_ - probs_base_) {
     probs_.erase(probs_.begin(), probs_.begin() + drop * k);
+    if (flag_unknown_) {
+      novelty_.erase(novelty_.begin(), novelty_.begin() + drop);
+      unknown_.erase(unknown_.begin(), unknown_.begin() + drop);
+    }
     probs_base_ += drop;
   }
 }
 
 int64_t StreamSession::TakeFinal(std::vector<int>* labels, std::vector<float>* confidence,
-                                 std::vector<float>* probabilities) {
+                                 std::vector<float>* probabilities, std::vector<float>* novelty,
+                                 std::vector<char>* unknown) {
   const int64_t first = out_labels_.empty() ? caller_final_ : out_first_;
   labels->swap(out_labels_);
   confidence->swap(out_confidence_);
   if (probabilities != nullptr) probabilities->swap(out_probs_);
+  if (novelty != nullptr) novelty->swap(out_novelty_);
+  if (unknown != nullptr) unknown->swap(out_unknown_);
   out_labels_.clear();
   out_confidence_.clear();
   out_probs_.clear();
+  out_novelty_.clear();
+  out_unknown_.clear();
   return first;
 }
 
-absl::StatusOr<int64_t> StreamSession::Provisional(std::vector<int>* labels, std::vector<float>* confidence) const {
+absl::StatusOr<int64_t> StreamSession::Provisional(std::vector<int>* labels, std::vector<float>* confidence,
+                                                   std::vector<float>* novelty, std::vector<char>* unknown) const {
   labels->clear();
   confidence->clear();
+  if (novelty != nullptr) novelty->clear();
+  if (unknown != nullptr) unknown->clear();
   if (finished_ || caller_final_ == input_frames_) return caller_final_;
   StreamSession ended(*this);
   ended.Finish();
   StreamSession* one[] = {&ended};
   RETURN_IF_ERROR(AdvanceSessions(one));
   std::vector<int> all_labels;
-  std::vector<float> all_confidence;
-  const int64_t first = ended.TakeFinal(&all_labels, &all_confidence);
+  std::vector<float> all_confidence, all_novelty;
+  std::vector<char> all_unknown;
+  const int64_t first = ended.TakeFinal(&all_labels, &all_confidence, nullptr, &all_novelty, &all_unknown);
   // `ended` also returns this session's final frames not yet taken; skip them.
   const int64_t skip = caller_final_ - first;
   labels->assign(all_labels.begin() + skip, all_labels.end());
   confidence->assign(all_confidence.begin() + skip, all_confidence.end());
+  if (flag_unknown_ && novelty != nullptr) novelty->assign(all_novelty.begin() + skip, all_novelty.end());
+  if (flag_unknown_ && unknown != nullptr) unknown->assign(all_unknown.begin() + skip, all_unknown.end());
   return caller_final_;
 }
 
 bool StreamSession::done() const { return finished_ && caller_final_ == input_frames_ && out_labels_.empty(); }
 
 int64_t StreamSession::buffered_floats() const {
-  int64_t n = static_cast<int64_t>(input_.size() + probs_.size());
+  int64_t n = static_cast<int64_t>(input_.size() + probs_.size() + novelty_.size());
   for (const LayerState& l : layers_) n += static_cast<int64_t>(l.inputs.size());
   return n;
 }
@@ -203,6 +234,7 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
     };
     std::vector<Job> jobs;
     std::vector<float> gathered;
+    std::vector<float> scratch(model.novelty() != nullptr ? model.novelty()->scorer.channels() : 0);
     for (size_t l = 0; l < layers.size(); ++l) {
       const StreamingModel::Layer& layer = layers[l];
       const ConvGeometry& g = layer.geometry;
@@ -249,6 +281,13 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
             ++next.received;
           } else {
             s->probs_.insert(s->probs_.end(), row, row + layer.out_dim);
+            if (s->flag_unknown_) {
+              // The classifier's input column is the last hidden layer's
+              // vector of this frame (width 1): scored as Servable scores it.
+              const float score = model.novelty()->scorer.Score(gathered.data() + r * in_dim, scratch.data());
+              s->novelty_.push_back(score);
+              s->unknown_.push_back(s->run_->Next(score));
+            }
             ++s->model_final_;
           }
         }

@@ -19,10 +19,12 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "model/eval/novelty.h"
 #include "model/package/package.h"
 
 namespace dtfcn {
@@ -47,11 +49,14 @@ class StreamingModel {
   const NormalizationStats& stats() const { return stats_; }
   // The logits' divisor before the softmax (the card's calibration).
   double temperature() const { return temperature_; }
+  // How the version flags unknown frames; nullptr if it has no novelty model.
+  const ServedNovelty* novelty() const { return novelty_ ? &*novelty_ : nullptr; }
 
  private:
   StreamingModel() = default;
   v1::ModelCard card_;
   double temperature_ = 1;
+  std::optional<ServedNovelty> novelty_;
   NormalizationStats stats_;
   std::vector<Layer> layers_;
 };
@@ -59,7 +64,9 @@ class StreamingModel {
 // One live session: frames in at the caller's rate, final labels out.
 class StreamSession {
  public:
-  StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate);
+  // `flag_unknown`: score novelty and mark unknown frames, if the model can
+  // (as Servable::Segment: the same scores, the same runs).
+  StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown = true);
   ~StreamSession();
   StreamSession& operator=(const StreamSession&) = delete;
 
@@ -70,10 +77,14 @@ class StreamSession {
   void Finish();
 
   // Moves newly final caller-rate frames out: per frame, the label index and
-  // its probability, and (if `probabilities` is not null) all K probabilities.
+  // its probability, and (if `probabilities` is not null) all K probabilities;
+  // when flags_unknown(), with `novelty` and `unknown` (if not null) each
+  // frame's novelty score and whether it is unknown.
   // Returns the index of the first frame returned.
   int64_t TakeFinal(std::vector<int>* labels, std::vector<float>* confidence,
-                    std::vector<float>* probabilities = nullptr);
+                    std::vector<float>* probabilities = nullptr, std::vector<float>* novelty = nullptr,
+                    std::vector<char>* unknown = nullptr);
+  bool flags_unknown() const { return flag_unknown_; }
 
   // Labels of the frames received but not final yet (from frames_final() on,
   // after TakeFinal): what offline segmentation of the take so far gives
@@ -81,7 +92,8 @@ class StreamSession {
   // copy of the session (about a receptive-field window of work), so callers
   // should ask at a bounded rate. Returns the index of the first frame, or
   // INTERNAL as AdvanceSessions.
-  absl::StatusOr<int64_t> Provisional(std::vector<int>* labels, std::vector<float>* confidence) const;
+  absl::StatusOr<int64_t> Provisional(std::vector<int>* labels, std::vector<float>* confidence,
+                                      std::vector<float>* novelty = nullptr, std::vector<char>* unknown = nullptr) const;
 
   int64_t frames_received() const { return input_frames_; }
   int64_t frames_final() const { return caller_final_; }
@@ -102,6 +114,7 @@ class StreamSession {
 
   std::shared_ptr<const StreamingModel> model_;
   double input_rate_;
+  bool flag_unknown_;
   bool finished_ = false;
   // Caller-rate input, kept only as far back as resampling needs.
   std::vector<float> input_;  // [frames, J, 3] starting at input_base_
@@ -110,13 +123,18 @@ class StreamSession {
   int64_t model_frames_emitted_ = 0;  // model-rate frames encoded so far
   BodyFeatureState features_;
   std::vector<LayerState> layers_;
-  // Final model-rate probabilities [frames, K] starting at probs_base_.
+  // Final model-rate probabilities [frames, K] starting at probs_base_, and
+  // (flagging) each frame's novelty score and unknown mark, and the run so far.
   std::vector<float> probs_;
+  std::vector<float> novelty_;
+  std::vector<char> unknown_;
+  std::optional<UnknownRun> run_;
   int64_t probs_base_ = 0;
   int64_t model_final_ = 0;   // model frames whose probabilities are final
   int64_t caller_final_ = 0;  // caller frames handed out or ready
   std::vector<int> out_labels_;
-  std::vector<float> out_confidence_, out_probs_;
+  std::vector<float> out_confidence_, out_probs_, out_novelty_;
+  std::vector<char> out_unknown_;
   int64_t out_first_ = 0;
 };
 

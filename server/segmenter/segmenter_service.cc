@@ -54,7 +54,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
     ASSIGN_OR_RETURN(map, SkeletonMapFromSpec(request.skeleton_map(), "skeleton_map"));
   }
   ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities(),
-                                                               map ? &*map : nullptr));
+                                                               map ? &*map : nullptr, !request.disable_unknown()));
   const v1::ModelCard& card = served->servable->card();
   response->set_model(served->name);
   response->set_version(served->version);
@@ -63,9 +63,18 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   response->set_model_frames(out.model_frames);
   response->set_skeleton_map(out.skeleton_map);
   for (int label : out.labels) response->add_frame_labels(card.label_names(label));
-  for (const ScoredSegment& s : ScoredSegments(out.labels, out.confidence)) {
+  std::vector<int> segment_labels = out.labels;
+  if (!out.unknown.empty()) {
+    for (size_t t = 0; t < segment_labels.size(); ++t) {
+      segment_labels[t] = SegmentLabel(out.labels[t], out.unknown[t], card.label_names_size());
+    }
+    response->mutable_frame_novelty()->Assign(out.novelty.begin(), out.novelty.end());
+    response->mutable_frame_unknown()->Assign(out.unknown.begin(), out.unknown.end());
+    response->set_novelty_threshold(out.novelty_threshold);
+  }
+  for (const ScoredSegment& s : ScoredSegments(segment_labels, out.confidence)) {
     v1::Segment* seg = response->add_segments();
-    seg->set_label(card.label_names(s.span.label));
+    seg->set_label(SegmentLabelName(card, s.span.label));
     seg->set_start_frame(s.span.start);
     seg->set_end_frame(s.span.end);
     seg->set_confidence(static_cast<float>(s.confidence));

@@ -70,11 +70,13 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
                                                card.frame_rate(), limits_.max_chunk_frames, card.body()));
   served_ = *served;
   want_provisional_ = config.provisional_labels();
+  flag_unknown_ = !config.disable_unknown() && served_->streaming->novelty() != nullptr;
   v1::StreamSegmentResponse ready;
   v1::StreamReady* r = ready.mutable_ready();
   r->set_model(served_->name);
   r->set_version(served_->version);
   for (const std::string& label : card.label_names()) r->add_label_names(label);
+  if (flag_unknown_) r->add_label_names(kUnknownLabel);
   // The model's context at the stream's rate, plus a frame of resampling
   // (and, before, the previous frame the encoding takes velocities from).
   const double to_stream_rate = config.frame_rate() / card.frame_rate();
@@ -119,7 +121,7 @@ void StreamReactor::OnReadDone(bool ok) {
         FinishOnce(ToGrpcStatus(s));
         return;
       }
-      new_session = std::make_unique<StreamSession>(served_->streaming, request_.config().frame_rate());
+      new_session = std::make_unique<StreamSession>(served_->streaming, request_.config().frame_rate(), flag_unknown_);
     } else if (request_.has_frames()) {
       absl::Status s = AcceptFrames(request_.frames());
       if (!s.ok()) {
@@ -178,18 +180,20 @@ void StreamReactor::Fail(const absl::Status& status) {
 
 void StreamReactor::SendFinal(StreamSession& session) {
   std::vector<int> labels;
-  std::vector<float> confidence;
-  const int64_t first = session.TakeFinal(&labels, &confidence);
+  std::vector<float> confidence, novelty;
+  std::vector<char> unknown;
+  const int64_t first = session.TakeFinal(&labels, &confidence, nullptr, &novelty, &unknown);
   if (labels.empty()) return;
   const v1::ModelCard& card = served_->servable->card();
-  EnqueueLabels(first, labels, confidence, /*final=*/true);
+  EnqueueLabels(first, labels, confidence, novelty, unknown, /*final=*/true);
   for (size_t i = 0; i < labels.size(); ++i) {
     const int64_t frame = first + static_cast<int64_t>(i);
-    if (std::optional<ScoredSegment> closed = runs_.Add(frame, labels[i], confidence[i])) SendClose(*closed);
+    const int label = SegmentLabel(labels[i], !unknown.empty() && unknown[i], card.label_names_size());
+    if (std::optional<ScoredSegment> closed = runs_.Add(frame, label, confidence[i])) SendClose(*closed);
     if (runs_.opened()) {
       v1::StreamSegmentResponse open;
       open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
-      open.mutable_event()->mutable_segment()->set_label(card.label_names(labels[i]));
+      open.mutable_event()->mutable_segment()->set_label(SegmentLabelName(card, label));
       open.mutable_event()->mutable_segment()->set_start_frame(frame);
       Enqueue(std::move(open));
     }
@@ -207,20 +211,23 @@ void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
   if (now - last_provisional_ < limits_.provisional_interval) return;
   last_provisional_ = now;
   std::vector<int> labels;
-  std::vector<float> confidence;
-  const absl::StatusOr<int64_t> first = session.Provisional(&labels, &confidence);
+  std::vector<float> confidence, novelty;
+  std::vector<char> unknown;
+  const absl::StatusOr<int64_t> first = session.Provisional(&labels, &confidence, &novelty, &unknown);
   if (!first.ok()) return FinishOnce(ToGrpcStatus(first.status()));
-  EnqueueLabels(*first, labels, confidence, /*final=*/false);
+  EnqueueLabels(*first, labels, confidence, novelty, unknown, /*final=*/false);
 }
 
 void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
-                                  bool final) {
+                                  const std::vector<float>& novelty, const std::vector<char>& unknown, bool final) {
   const v1::ModelCard& card = served_->servable->card();
   auto append = [&](v1::LabelUpdate* u) {
     for (size_t i = 0; i < labels.size(); ++i) {
       u->add_labels(card.label_names(labels[i]));
       u->add_confidences(confidence[i]);
     }
+    u->mutable_novelty()->Add(novelty.begin(), novelty.end());
+    for (char flagged : unknown) u->add_unknown(flagged != 0);
   };
   // Final labels that directly follow the last update still queued (not the
   // one being written) join it: a client that reads slower than steps come
@@ -260,7 +267,7 @@ void StreamReactor::SendClose(const ScoredSegment& segment) {
   v1::StreamSegmentResponse close;
   v1::Segment* s = close.mutable_event()->mutable_segment();
   close.mutable_event()->set_kind(v1::SegmentEvent::CLOSE);
-  s->set_label(served_->servable->card().label_names(segment.span.label));
+  s->set_label(SegmentLabelName(served_->servable->card(), segment.span.label));
   s->set_start_frame(segment.span.start);
   s->set_end_frame(segment.span.end);
   s->set_confidence(static_cast<float>(segment.confidence));

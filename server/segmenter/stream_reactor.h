@@ -72,7 +72,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void SendFinal(StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeSendProvisional(const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // One LabelUpdate of consecutive frames from `first`.
-  void EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence, bool final)
+  // `novelty` and `unknown` are empty, or one per label.
+  void EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
+                     const std::vector<float>& novelty, const std::vector<char>& unknown, bool final)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   grpc::CallbackServerContext* context_;
@@ -104,6 +106,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written
   bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
+  bool flag_unknown_ ABSL_GUARDED_BY(mu_) = false;  // the session labels unknown frames
   absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
   // The open run of one label, for segment events.
   SegmentTracker runs_ ABSL_GUARDED_BY(mu_);

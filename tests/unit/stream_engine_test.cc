@@ -36,7 +36,8 @@ Motion Take(int64_t frames) {
 
 struct Streamed {
   std::vector<int> labels;
-  std::vector<float> probabilities;
+  std::vector<float> probabilities, novelty;
+  std::vector<char> unknown;
 };
 
 // Feeds the take in random chunk sizes, advancing after each chunk.
@@ -48,11 +49,14 @@ Streamed Stream(const std::shared_ptr<const StreamingModel>& model, const Motion
   int64_t sent = 0;
   auto drain = [&] {
     std::vector<int> labels;
-    std::vector<float> conf, probs;
-    const int64_t first = session.TakeFinal(&labels, &conf, &probs);
+    std::vector<float> conf, probs, novelty;
+    std::vector<char> unknown;
+    const int64_t first = session.TakeFinal(&labels, &conf, &probs, &novelty, &unknown);
     EXPECT_EQ(first, static_cast<int64_t>(out.labels.size())) << "final frames arrive in order, once";
     out.labels.insert(out.labels.end(), labels.begin(), labels.end());
     out.probabilities.insert(out.probabilities.end(), probs.begin(), probs.end());
+    out.novelty.insert(out.novelty.end(), novelty.begin(), novelty.end());
+    out.unknown.insert(out.unknown.end(), unknown.begin(), unknown.end());
   };
   while (sent < m.num_frames) {
     const int64_t n = std::min<int64_t>(rng.UniformInt(1, 97), m.num_frames - sent);
@@ -103,6 +107,12 @@ void ExpectEqualsOffline(const ModelBundle& bundle_for_servable, const std::shar
   int differing = 0;
   for (size_t t = 0; t < streamed.labels.size(); ++t) differing += streamed.labels[t] != offline->labels[t];
   EXPECT_EQ(differing, 0);
+  // Novelty: the same scores (to float rounding) and exactly the same unknown frames.
+  ASSERT_EQ(streamed.novelty.size(), offline->novelty.size());
+  ASSERT_EQ(streamed.unknown, offline->unknown);
+  for (size_t t = 0; t < streamed.novelty.size(); ++t) {
+    ASSERT_NEAR(streamed.novelty[t], offline->novelty[t], 1e-3 * (1 + std::abs(offline->novelty[t]))) << "frame " << t;
+  }
 }
 
 TEST(StreamEngineTest, EqualsOfflineAtTheModelRate) {
@@ -127,6 +137,41 @@ TEST(StreamEngineTest, ACalibratedModelStreamsTheCalibratedProbabilitiesOfSegmen
     largest = std::max(largest, std::abs(double{a.probabilities[i]} - b.probabilities[i]));
   }
   EXPECT_GT(largest, 1e-3) << "the temperature is not applied";
+}
+
+// A version with a novelty model: streams score and flag frames exactly as
+// Segment does, at the model's rate and through the resampler; either side
+// can be told not to.
+TEST(StreamEngineTest, UnknownFramesAndNoveltyScoresEqualSegment) {
+  for (const double rate : {120.0, 60.0}) {
+    ModelBundle bundle = Bundle(3, rate);
+    testing::AddNoveltyModel(&bundle, 0.5);
+    auto model = StreamingModel::Create(bundle);
+    ASSERT_OK(model);
+    ASSERT_NE((*model)->novelty(), nullptr);
+    EXPECT_EQ((*model)->novelty()->min_frames, MinUnknownFrames(rate));
+    const Motion m = Take(900);
+    ExpectEqualsOffline(bundle, *model, m, 5);
+    std::unique_ptr<Servable> servable = OfflineServable(bundle);
+    ASSERT_TRUE(servable->flags_unknown());
+    auto flagged = servable->Segment(m, false);
+    ASSERT_OK(flagged);
+    const int64_t unknown = std::count(flagged->unknown.begin(), flagged->unknown.end(), 1);
+    EXPECT_GT(unknown, 50) << "half of the frames score above the threshold: long runs of them are unknown";
+    EXPECT_LT(unknown, m.num_frames - 50);
+    EXPECT_FLOAT_EQ(flagged->novelty_threshold, (*model)->novelty()->threshold);
+    auto off = servable->Segment(m, false, nullptr, /*flag_unknown=*/false);
+    ASSERT_OK(off);
+    EXPECT_TRUE(off->novelty.empty() && off->unknown.empty());
+    EXPECT_EQ(off->labels, flagged->labels) << "flagging leaves the model's own labels alone";
+    StreamSession unflagged(*model, m.frame_rate, /*flag_unknown=*/false);
+    EXPECT_FALSE(unflagged.flags_unknown());
+  }
+  ModelBundle plain = Bundle(3, 120);
+  auto model = StreamingModel::Create(plain);
+  ASSERT_OK(model);
+  EXPECT_EQ((*model)->novelty(), nullptr) << "a card without a novelty model flags nothing";
+  EXPECT_FALSE(StreamSession(*model, 120).flags_unknown());
 }
 
 TEST(StreamEngineTest, EqualsOfflineWhenResampling) {
@@ -201,6 +246,7 @@ TEST(StreamEngineTest, LabelsAreFinalAfterTheLookaheadAndMemoryStaysBounded) {
 
 TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   ModelBundle bundle = Bundle(3, 60);  // 120 Hz in, 60 Hz model: resampling at the cut too
+  testing::AddNoveltyModel(&bundle, 0.5);  // and unknown frames
   auto model = StreamingModel::Create(bundle);
   ASSERT_OK(model);
   std::unique_ptr<Servable> servable = OfflineServable(bundle);
@@ -219,17 +265,21 @@ TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
     session.TakeFinal(&labels, &conf);
     final_labels.insert(final_labels.end(), labels.begin(), labels.end());
     if (sent == m.num_frames) break;
-    std::vector<float> provisional_conf;
-    const absl::StatusOr<int64_t> provisional_first = session.Provisional(&labels, &provisional_conf);
+    std::vector<float> provisional_conf, provisional_novelty;
+    std::vector<char> provisional_unknown;
+    const absl::StatusOr<int64_t> provisional_first =
+        session.Provisional(&labels, &provisional_conf, &provisional_novelty, &provisional_unknown);
     ASSERT_OK(provisional_first);
     const int64_t first = *provisional_first;
     ASSERT_EQ(first, session.frames_final());
     ASSERT_EQ(first + static_cast<int64_t>(labels.size()), sent) << "every frame not final yet has a label";
     auto offline = servable->Segment(Take(sent), false);
     ASSERT_OK(offline);
+    ASSERT_EQ(provisional_unknown.size(), labels.size());
     for (size_t i = 0; i < labels.size(); ++i) {
       ASSERT_EQ(labels[i], offline->labels[first + i]) << "frame " << first + i << " after " << sent << " frames";
       ASSERT_NEAR(provisional_conf[i], offline->confidence[first + i], 1e-4);
+      ASSERT_EQ(provisional_unknown[i], offline->unknown[first + i]) << "frame " << first + i;
     }
     ++checked;
   }

@@ -6,11 +6,15 @@
 #include <iostream>
 
 #include "model/encode/body.h"
+#include "model/encode/encode.h"
+#include "model/eval/novelty.h"
 #include "model/io/kinematics.h"
 
 namespace dtfcn::testing {
 
-ModelBundle TinyCmuModel(const TinyModelOptions& o) {
+namespace {
+
+const Motion& Cmu0101() {
   static const Motion* cmu = [] {
     auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
     if (!motion.ok()) {
@@ -19,6 +23,40 @@ ModelBundle TinyCmuModel(const TinyModelOptions& o) {
     }
     return new Motion(*std::move(motion));
   }();
+  return *cmu;
+}
+
+}  // namespace
+
+void AddNoveltyModel(ModelBundle* b, double known_fraction) {
+  Motion take = Cmu0101();
+  if (b->card.body() == kCanonicalBody) take = *MapToCanonicalBody(take, nullptr);
+  const MotionImage image = EncodeMotion(ResampleMotion(take, b->card.frame_rate()), b->stats);
+  torch::NoGradGuard no_grad;
+  torch::Tensor x = torch::from_blob(const_cast<float*>(image.data.data()), {1, 3, image.joints, image.frames});
+  torch::Tensor hidden;
+  const torch::Tensor labels = b->network->ForwardWithHidden(x, torch::Tensor(), &hidden).argmax(1)[0].contiguous();
+  const torch::Tensor rows = hidden[0].transpose(0, 1).contiguous();  // [T, C]
+  const int64_t c = rows.size(1), t = rows.size(0);
+  GaussianFit fit(b->card.label_names_size());
+  for (int64_t i = 0; i < t; ++i) {
+    fit.Add({rows.data_ptr<float>() + i * c, static_cast<size_t>(c)}, static_cast<int>(labels.data_ptr<int64_t>()[i]));
+  }
+  *b->card.mutable_novelty() = *fit.Fit();
+  const MahalanobisScorer scorer = *MahalanobisScorer::Create(b->card.novelty(), static_cast<int>(c));
+  std::vector<std::vector<float>> scores(kNumNoveltyScores);
+  std::vector<float> scratch(c);
+  for (int64_t i = 0; i < t; ++i) {
+    const float s = scorer.Score(rows.data_ptr<float>() + i * c, scratch.data());
+    for (auto& column : scores) column.push_back(s);  // every score the same: only the served one matters here
+  }
+  const v1::NoveltyStats stats = SummarizeNoveltyScores(scores);
+  const v1::NoveltyStats* folds[] = {&stats};
+  *b->card.mutable_cross_validation()->mutable_novelty() = *FitNoveltyThresholds(folds, known_fraction);
+}
+
+ModelBundle TinyCmuModel(const TinyModelOptions& o) {
+  const Motion* cmu = &Cmu0101();
   ModelBundle b;
   Motion take = *cmu;
   if (o.body == kCanonicalBody) {

@@ -28,6 +28,12 @@ struct TinyModelOptions {
 // on that take at the model's rate.
 ModelBundle TinyCmuModel(const TinyModelOptions& options = {});
 
+// Gives the bundle a novelty model (model/eval/novelty.h) fitted on its own
+// hidden layer over 01_01 (each frame under its argmax label), and a served
+// threshold that `known_fraction` of those frames' scores stay at or below:
+// with 0.5, about half of 01_01's frames are above it.
+void AddNoveltyModel(ModelBundle* bundle, double known_fraction);
+
 }  // namespace dtfcn::testing
 
 #endif  // DTFCN_TESTS_UNIT_TEST_MODELS_H_
