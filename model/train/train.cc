@@ -798,7 +798,8 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
 }
 
 absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
-                                              const std::vector<std::string>& novel_labels, int min_unknown_frames) {
+                                              const std::vector<std::string>& novel_labels, int min_unknown_frames,
+                                              int window) {
   // Dataset class -> model class, or -1 for a novel one (unknown to the model, or named).
   const std::vector<std::string> model_labels(bundle.card.label_names().begin(), bundle.card.label_names().end());
   NoveltyReport report;
@@ -842,6 +843,19 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
       const Tensor logits = bundle.network->ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden);
       std::vector<std::vector<float>> scores;
       AddNoveltyScores(e, logits, hidden, scorer, &scores);
+      if (window > 1) {
+        for (std::vector<float>& s : scores) {
+          // Trailing mean over `window` frames (experiment).
+          std::vector<float> out(s.size());
+          double sum = 0;
+          for (size_t t = 0; t < s.size(); ++t) {
+            sum += s[t];
+            if (t >= static_cast<size_t>(window)) sum -= s[t - window];
+            out[t] = static_cast<float>(sum / std::min<size_t>(t + 1, window));
+          }
+          s = std::move(out);
+        }
+      }
       const Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
       UnknownRun run(threshold, min_unknown_frames);
       for (size_t t = 0; t < e.labels.size(); ++t) {

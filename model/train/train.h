@@ -116,7 +116,8 @@ struct NoveltyReport {
   double known_accuracy = 0, known_accuracy_flagged = 0;  // percent
 };
 absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
-                                              const std::vector<std::string>& novel_labels, int min_unknown_frames);
+                                              const std::vector<std::string>& novel_labels, int min_unknown_frames,
+                                              int window = 1);
 
 // Converts evaluation results to the proto form used in cards and reports.
 v1::Metrics ToProto(const SplitMetrics& metrics, double loss);

@@ -34,6 +34,7 @@ ABSL_FLAG(bool, novelty, false,
           "the accuracy on known frames with and without flagging");
 ABSL_FLAG(std::vector<std::string>, novel_labels, {}, "eval: labels the model has but never saw (implies --novelty)");
 ABSL_FLAG(int, min_unknown_frames, 1, "eval: frames above the novelty threshold in a row before they are unknown");
+ABSL_FLAG(int, novelty_window, 1, "eval: trailing mean of the novelty scores over this many frames");
 
 namespace dtfcn::server {
 namespace {
@@ -167,7 +168,8 @@ namespace {
 // The novelty benchmark's table for one model and dataset.
 absl::Status EvalNovelty(const ModelBundle& bundle, const Dataset& dataset, const std::vector<std::string>& novel,
                          int min_unknown_frames, std::ostream& out) {
-  ASSIGN_OR_RETURN(const NoveltyReport r, EvaluateNovelty(bundle, dataset, novel, min_unknown_frames));
+  ASSIGN_OR_RETURN(const NoveltyReport r,
+                   EvaluateNovelty(bundle, dataset, novel, min_unknown_frames, absl::GetFlag(FLAGS_novelty_window)));
   float threshold = 0;
   ServedThreshold(bundle.card.cross_validation().novelty(), &threshold);
   out << absl::StreamFormat("novelty on %s: %d known frames; served score %s, threshold %.4g, runs of %d frame(s)\n",

@@ -38,6 +38,10 @@ class SegmenterServerTest : public ::testing::Test {
     PublishModel(*repo_ / "walker", 1);
     ModelBundle anybody = testing::TinyCmuModel({.body = kCanonicalBody});
     EXPECT_OK(PublishPackage((*repo_ / "anybody").string(), anybody));
+    // A version with a novelty model whose threshold half of 01_01's frames exceed.
+    ModelBundle novel = testing::TinyCmuModel({.seed = 3});
+    testing::AddNoveltyModel(&novel, 0.5);
+    EXPECT_OK(PublishPackage((*repo_ / "novel").string(), novel));
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", repo_->string(), "--port", "0",
                                           "--metrics_port", "0", "--repository_poll_seconds", "0.2",
                                           "--max_frames", "4000", "--deadlock_detection"});
@@ -171,10 +175,11 @@ TEST_F(SegmenterServerTest, ListAndGetModel) {
   grpc::ClientContext ctx;
   v1::ListModelsResponse list;
   ASSERT_TRUE(stub_->ListModels(&ctx, v1::ListModelsRequest(), &list).ok());
-  ASSERT_EQ(list.models_size(), 2);  // sorted by name
+  ASSERT_EQ(list.models_size(), 3);  // sorted by name
   EXPECT_EQ(list.models(0).name(), "anybody");
-  EXPECT_EQ(list.models(1).name(), "walker");
-  EXPECT_EQ(list.models(1).versions(0).state(), v1::ModelVersionStatus::READY);
+  EXPECT_EQ(list.models(1).name(), "novel");
+  EXPECT_EQ(list.models(2).name(), "walker");
+  EXPECT_EQ(list.models(2).versions(0).state(), v1::ModelVersionStatus::READY);
   grpc::ClientContext ctx2;
   v1::GetModelRequest req;
   req.set_model("walker");
@@ -261,6 +266,9 @@ struct StreamResult {
   int64_t lookahead = 0;
   int provisional_updates = 0;
   std::string skeleton_map;  // StreamReady's
+  std::vector<std::string> label_names;  // StreamReady's
+  std::vector<bool> unknown;  // final, by frame (empty if the session flags nothing)
+  std::vector<float> novelty;
 };
 
 struct StreamOptions {
@@ -268,6 +276,7 @@ struct StreamOptions {
   bool skip_config = false;
   bool provisional = false;  // also paces the chunks, as a live capture would
   std::string model = "walker";
+  bool disable_unknown = false;
 };
 
 // Streams `motion` in chunks of random size while another thread reads.
@@ -279,10 +288,16 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
   std::thread reader([&] {
     v1::StreamSegmentResponse r;
     while (stream->Read(&r)) {
-      if (r.has_ready()) result.lookahead = r.ready().lookahead_frames(), result.skeleton_map = r.ready().skeleton_map();
+      if (r.has_ready()) {
+        result.lookahead = r.ready().lookahead_frames();
+        result.skeleton_map = r.ready().skeleton_map();
+        result.label_names.assign(r.ready().label_names().begin(), r.ready().label_names().end());
+      }
       if (r.has_labels() && r.labels().final()) {
         EXPECT_EQ(r.labels().first_frame(), static_cast<int64_t>(result.labels.size()));
         for (const std::string& l : r.labels().labels()) result.labels.push_back(l);
+        result.unknown.insert(result.unknown.end(), r.labels().unknown().begin(), r.labels().unknown().end());
+        result.novelty.insert(result.novelty.end(), r.labels().novelty().begin(), r.labels().novelty().end());
       } else if (r.has_labels()) {
         // Provisional labels cover the frames after the last final one.
         EXPECT_TRUE(options.provisional);
@@ -300,6 +315,7 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
     for (const std::string& j : motion.joint_names) config.mutable_config()->add_joint_names(j);
     config.mutable_config()->set_frame_rate(motion.frame_rate);
     config.mutable_config()->set_provisional_labels(options.provisional);
+    config.mutable_config()->set_disable_unknown(options.disable_unknown);
     stream->Write(config);
   }
   const int64_t per_frame = int64_t{motion.num_joints()} * 3;
@@ -361,6 +377,74 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
   EXPECT_GT(count("dtfcn_stream_step_sessions_count"), 0) << page;
   EXPECT_GT(count("dtfcn_stream_final_label_delay_seconds_count"), 0) << page;
   EXPECT_EQ(count("dtfcn_active_streams"), 0) << "both sessions have ended";
+}
+
+// A version with a novelty model: runs of frames unlike its training data
+// come back as `unknown` segments, from Segment and, identically, from a
+// stream; the per-frame labels stay the model's own; either call can turn it off.
+TEST_F(SegmenterServerTest, UnknownMotionComesBackAsUnknownSegmentsFromSegmentAndStream) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_03.bvh"));
+  ASSERT_OK(motion);
+  motion->num_frames = 3000;
+  motion->positions.resize(3000 * 31 * 3);
+  v1::SegmentRequest request;
+  request.set_model("novel");
+  request.mutable_motion()->mutable_positions()->Assign(motion->positions.begin(), motion->positions.end());
+  for (const std::string& j : motion->joint_names) request.mutable_motion()->add_joint_names(j);
+  request.mutable_motion()->set_frame_rate(motion->frame_rate);
+  v1::SegmentResponse offline;
+  ASSERT_TRUE(Segment(request, &offline).ok());
+  ASSERT_EQ(offline.frame_novelty_size(), 3000);
+  ASSERT_EQ(offline.frame_unknown_size(), 3000);
+  EXPECT_GT(offline.novelty_threshold(), 0);
+  int64_t unknown_frames = 0, in_unknown_segments = 0;
+  for (int t = 0; t < 3000; ++t) {
+    unknown_frames += offline.frame_unknown(t);
+    EXPECT_NE(offline.frame_labels(t), "unknown") << "frame labels are the model's own";
+    // A frame is unknown only after the score has been above the threshold (and so is it now).
+    if (offline.frame_unknown(t)) EXPECT_GT(offline.frame_novelty(t), offline.novelty_threshold()) << "frame " << t;
+  }
+  for (const v1::Segment& s : offline.segments()) {
+    if (s.label() != "unknown") continue;
+    in_unknown_segments += s.end_frame() - s.start_frame();
+    for (int64_t t = s.start_frame(); t < s.end_frame(); ++t) ASSERT_TRUE(offline.frame_unknown(t)) << "frame " << t;
+  }
+  EXPECT_GT(unknown_frames, 100);
+  EXPECT_EQ(in_unknown_segments, unknown_frames) << "every unknown frame is in an unknown segment";
+  auto segments_of = [](const auto& list) {
+    std::vector<std::tuple<int64_t, int64_t, std::string>> out;
+    for (const auto& s : list) out.emplace_back(s.start_frame(), s.end_frame(), s.label());
+    return out;
+  };
+  StreamResult streamed = StreamTake(stub_.get(), *motion, 3, {.model = "novel"});
+  ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
+  ASSERT_FALSE(streamed.label_names.empty());
+  EXPECT_EQ(streamed.label_names.back(), "unknown");
+  EXPECT_EQ(streamed.labels, std::vector<std::string>(offline.frame_labels().begin(), offline.frame_labels().end()));
+  EXPECT_EQ(streamed.unknown, std::vector<bool>(offline.frame_unknown().begin(), offline.frame_unknown().end()));
+  ASSERT_EQ(streamed.novelty.size(), 3000u);
+  std::vector<v1::Segment> closes;
+  for (const auto& e : streamed.events) {
+    if (e.kind() == v1::SegmentEvent::CLOSE) closes.push_back(e.segment());
+  }
+  EXPECT_EQ(segments_of(closes), segments_of(offline.segments()));
+  // Turned off: the model's own segments, no scores.
+  request.set_disable_unknown(true);
+  v1::SegmentResponse plain;
+  ASSERT_TRUE(Segment(request, &plain).ok());
+  EXPECT_EQ(plain.frame_novelty_size(), 0);
+  EXPECT_EQ(plain.frame_unknown_size(), 0);
+  for (const v1::Segment& s : plain.segments()) EXPECT_NE(s.label(), "unknown");
+  EXPECT_EQ(plain.frame_labels_size(), 3000);
+  StreamResult unflagged = StreamTake(stub_.get(), *motion, 4, {.model = "novel", .disable_unknown = true});
+  ASSERT_TRUE(unflagged.status.ok());
+  EXPECT_NE(unflagged.label_names.back(), "unknown");
+  EXPECT_TRUE(unflagged.unknown.empty());
+  closes.clear();
+  for (const auto& e : unflagged.events) {
+    if (e.kind() == v1::SegmentEvent::CLOSE) closes.push_back(e.segment());
+  }
+  EXPECT_EQ(segments_of(closes), segments_of(plain.segments()));
 }
 
 TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {
