@@ -47,12 +47,23 @@ class IngestProgress {
     if (!status.ok()) {
       failures_.push_back(absl::StrCat(file, ": ", status.message()));
       unavailable_ = unavailable_ || absl::IsUnavailable(status);  // outputs are never UNAVAILABLE (take_sink.h)
+    } else if (record->has_unknown_fraction()) {
+      unlike_.emplace_back(record->unknown_fraction(), file);
     }
     ++finished_;
     Report();
   }
   // After the workers have ended.
   const std::vector<std::string>& failures() const { return failures_; }
+  // The files of this run with the most frames unknown to the model, most first.
+  std::vector<std::pair<double, std::string>> MostUnlike(size_t n) const {
+    std::vector<std::pair<double, std::string>> sorted = unlike_;
+    std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) {
+      return a.first != b.first ? a.first > b.first : a.second < b.second;
+    });
+    if (sorted.size() > n) sorted.resize(n);
+    return sorted;
+  }
   // Whether a file failed because the server was unavailable.
   bool unavailable() const { return unavailable_; }
 
@@ -73,6 +84,7 @@ class IngestProgress {
   }
 
   std::mutex mu_;
+  std::vector<std::pair<double, std::string>> unlike_;  // unknown fraction, file
   TakeSink& sink_;
   std::ostream& out_;
   const size_t total_;
@@ -102,7 +114,7 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   client::ConnectOptions connect = options.server;
   connect.retry_for = absl::Seconds(options.reconnect_seconds);
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(connect));
-  const TakeRequest request{.model = options.model, .skeleton_map = options.skeleton_map};
+  const TakeRequest request{.model = options.model, .skeleton_map = options.skeleton_map, .no_unknown = options.no_unknown};
 
   IngestProgress progress(*output, out, todo.size(), options.progress_bar);
   std::atomic<size_t> next{0};
@@ -117,6 +129,13 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   for (std::thread& w : workers) w.join();
   if (options.progress_bar) out << "\n";
   if (todo.empty()) out << "ingest: nothing to do\n";
+  // Where the input has drifted from the training data, the files to look at first.
+  if (const auto unlike = progress.MostUnlike(5); !unlike.empty() && unlike.front().first > 0) {
+    out << "ingest: most unlike the model's training data (fraction of frames unknown):\n";
+    for (const auto& [fraction, file] : unlike) {
+      if (fraction > 0) out << absl::StreamFormat("  %5.1f%%  %s\n", 100 * fraction, file);
+    }
+  }
   if (const std::vector<std::string>& failures = progress.failures(); !failures.empty()) {
     out << absl::StreamFormat("ingest: %d file(s) failed (rerun the same command to retry just these):\n", failures.size());
     for (const std::string& f : failures) out << "  " << f << "\n";

@@ -22,6 +22,7 @@ struct IngestCommandOptions {
   // For a model of the canonical body: a built-in skeleton map's name or a
   // map file's text; empty = the built-in map that fits the take best.
   std::string skeleton_map;
+  bool no_unknown = false;  // SegmentRequest.disable_unknown
 };
 
 // Segments every .bvh and .c3d under `dir` (recursively, in path order), skipping files

@@ -86,6 +86,9 @@ ABSL_FLAG(std::string, skeleton_map, "",
 ABSL_FLAG(bool, allow_truncated, false,
           "inspect: read the frames a truncated C3D file holds (with a warning) instead of refusing it");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
+ABSL_FLAG(bool, no_unknown, false,
+          "segment, ingest, stream: never label motion unlike the model's training data `unknown` (the server "
+          "flags it by default, for versions with a novelty model)");
 ABSL_FLAG(std::string, trainer, "127.0.0.1:8501", "train submit|watch|list|cancel, health: dtfcn-trainer address");
 ABSL_FLAG(std::string, token_file, "", "train submit|cancel: file with the trainer's bearer token");
 ABSL_FLAG(std::string, tls_ca, "", "PEM CA of the services' certificates (enables TLS)");
@@ -170,6 +173,7 @@ absl::Status Segment(const Operands& operands) {
   options.take.model = absl::GetFlag(FLAGS_model);
   options.take.version = absl::GetFlag(FLAGS_version);
   options.take.probabilities = absl::GetFlag(FLAGS_probabilities);
+  options.take.no_unknown = absl::GetFlag(FLAGS_no_unknown);
   options.format = absl::GetFlag(FLAGS_format);
   RETURN_IF_ERROR(SetServer(&options));
   return dtfcn::cli::RunSegment(operands, options, std::cout, std::cerr);
@@ -183,6 +187,7 @@ absl::Status Ingest(const Operands& operands) {
   options.jobs = absl::GetFlag(FLAGS_jobs);
   options.progress_bar = ::isatty(STDOUT_FILENO);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
+  options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
   return RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl|FILE.sqlite [--jobs N] [--server HOST:PORT]", options,
                   dtfcn::cli::RunIngest);
 }
@@ -205,6 +210,7 @@ absl::Status Stream(const Operands& operands) {
   options.rate = absl::GetFlag(FLAGS_rate);
   options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
+  options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
   return RunOnOne(operands, "usage: dtfcn stream FILE.bvh|FILE.c3d [--rate HZ] [--server HOST:PORT]", options,
                   dtfcn::cli::RunStream);
 }
@@ -275,10 +281,11 @@ const std::vector<Command>& Commands() {
   static const auto* commands = new std::vector<Command>{
       {"synth", "--out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]",
        "generate a synthetic labelled dataset (BVH + segments + manifest.json)",
-       {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh"}, Synth},
+       {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh", "motions", "without"}, Synth},
       {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
        "segment recordings through a running dtfcn-server; a file that fails is reported and the others go on",
-       WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map"}), Segment},
+       WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map", "no_unknown"}),
+       Segment},
       {"inspect", "FILE.bvh|FILE.c3d... [--allow_truncated]",
        "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files",
        {"allow_truncated"}, Inspect},
@@ -295,11 +302,12 @@ const std::vector<Command>& Commands() {
        Train},
       {"stream", "FILE.bvh|FILE.c3d [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
        "replay a recording as a live capture session; segments as they close, label delay",
-       WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map"}),
+       WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map",
+                         "no_unknown"}),
        Stream},
       {"ingest", "DIR --out FILE.jsonl|FILE.sqlite [--jobs 4] [--server HOST:PORT]",
        "segment every BVH and C3D file under DIR into JSON lines or SQLite; resumable, failures listed at the end",
-       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map"}), Ingest},
+       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map", "no_unknown"}), Ingest},
       {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},

@@ -12,8 +12,11 @@ namespace {
 
 void PrintTable(const v1::TakeRecord& r, std::ostream& out) {
   const std::string map = r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map());
-  out << absl::StreamFormat("%s: %d frames at %g Hz, model %s version %d%s, %d segments\n", r.file(), r.num_frames(),
-                            r.frame_rate(), r.model(), r.version(), map, r.segments_size());
+  const std::string unknown = r.has_unknown_fraction()
+                                  ? absl::StrFormat(", %.1f%% unknown to the model", 100 * r.unknown_fraction())
+                                  : "";
+  out << absl::StreamFormat("%s: %d frames at %g Hz, model %s version %d%s, %d segments%s\n", r.file(), r.num_frames(),
+                            r.frame_rate(), r.model(), r.version(), map, r.segments_size(), unknown);
   out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label", "confidence");
   for (const v1::TakeSegment& s : r.segments()) {
     out << absl::StreamFormat("  %8d %8d %9.2f %9.2f  %-18s %.2f\n", s.start_frame(), s.end_frame(), s.start_s(),

@@ -56,6 +56,7 @@ absl::Status RunStream(const std::string& file, const StreamCommandOptions& opti
   config.set_version(options.version);
   config.set_frame_rate(motion.frame_rate);
   config.set_skeleton_map(options.skeleton_map);
+  config.set_disable_unknown(options.no_unknown);
   for (const std::string& j : motion.joint_names) config.add_joint_names(j);
 
   // Touched by the session's reader thread only, one callback at a time; read here after it ends.

@@ -22,6 +22,7 @@ struct StreamCommandOptions {
   // For a model of the canonical body: a built-in skeleton map's name or a
   // map file's text; empty = the built-in map that fits the take best.
   std::string skeleton_map;
+  bool no_unknown = false;  // StreamConfig.disable_unknown
 };
 
 // Prints each segment as it closes, then the delay from a frame's sending

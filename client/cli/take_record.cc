@@ -23,6 +23,7 @@ absl::StatusOr<v1::TakeRecord> SegmentTake(const client::SegmenterClient& segmen
   request.set_version(take.version);
   request.set_include_probabilities(take.probabilities);
   request.set_skeleton_map(take.skeleton_map);
+  request.set_disable_unknown(take.no_unknown);
   RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));  // retried while UNAVAILABLE
   const double rate = response.frame_rate();
@@ -44,6 +45,11 @@ absl::StatusOr<v1::TakeRecord> SegmentTake(const client::SegmenterClient& segmen
     segment->set_confidence(s.confidence());
   }
   if (response.has_probabilities()) *record.mutable_probabilities() = std::move(*response.mutable_probabilities());
+  if (response.frame_unknown_size() > 0) {
+    int64_t unknown = 0;
+    for (bool u : response.frame_unknown()) unknown += u;
+    record.set_unknown_fraction(static_cast<double>(unknown) / static_cast<double>(response.frame_unknown_size()));
+  }
   return record;
 }
 

@@ -17,6 +17,7 @@ struct TakeRequest {
   int64_t version = 0;  // 0 = the latest
   std::string skeleton_map;
   bool probabilities = false;
+  bool no_unknown = false;  // SegmentRequest.disable_unknown
 };
 
 // Reads `file`, has the server segment it, and fills every field of its

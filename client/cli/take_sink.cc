@@ -90,6 +90,12 @@ class SqliteSink : public TakeSink {
     auto sink = std::unique_ptr<SqliteSink>(new SqliteSink(db, path));
     sqlite3_busy_timeout(db, 5000);
     RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, kTakeTablesSql)));
+    // A file of a release before unknown_fraction gains the column (NULL for its takes).
+    sqlite::Statement columns(db, "SELECT 1 FROM pragma_table_info('takes') WHERE name = 'unknown_fraction'");
+    if (!columns.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes table's columns"));
+    if (columns.Step() != SQLITE_ROW) {
+      RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, "ALTER TABLE takes ADD COLUMN unknown_fraction REAL")));
+    }
     sqlite::Statement files(db, "SELECT file FROM takes");
     if (!files.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes done"));
     int rc;
@@ -115,7 +121,7 @@ class SqliteSink : public TakeSink {
   absl::Status Insert(const v1::TakeRecord& r) {
     sqlite::Statement take(db_,
                            "INSERT INTO takes (file, file_size, sha256, format, frame_rate, num_frames, duration_s, "
-                           "model, version, skeleton_map) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+                           "model, version, skeleton_map, unknown_fraction) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     if (!take.ok()) return sqlite::LastError(db_, path_, "insert into takes");
     take.BindText(1, r.file());
     take.BindInt(2, r.file_size());
@@ -127,6 +133,7 @@ class SqliteSink : public TakeSink {
     take.BindText(8, r.model());
     take.BindInt(9, r.version());
     take.BindText(10, r.skeleton_map());
+    if (r.has_unknown_fraction()) take.BindDouble(11, r.unknown_fraction());  // else NULL, as the JSON's null
     if (take.Step() != SQLITE_DONE) return sqlite::LastError(db_, path_, absl::StrCat("insert ", r.file()));
     sqlite::Statement segment(db_,
                               "INSERT INTO segments (file, segment, label, start_frame, end_frame, start_s, end_s, "

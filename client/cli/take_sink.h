@@ -19,7 +19,7 @@ namespace dtfcn::cli {
 inline constexpr const char* kTakeTablesSql =
     "CREATE TABLE IF NOT EXISTS takes (file TEXT PRIMARY KEY, file_size INTEGER NOT NULL, sha256 TEXT NOT NULL, "
     "format TEXT NOT NULL, frame_rate REAL NOT NULL, num_frames INTEGER NOT NULL, duration_s REAL NOT NULL, "
-    "model TEXT NOT NULL, version INTEGER NOT NULL, skeleton_map TEXT NOT NULL);"
+    "model TEXT NOT NULL, version INTEGER NOT NULL, skeleton_map TEXT NOT NULL, unknown_fraction REAL);"
     "CREATE INDEX IF NOT EXISTS takes_by_sha256 ON takes (sha256);"
     "CREATE TABLE IF NOT EXISTS segments (file TEXT NOT NULL REFERENCES takes (file), segment INTEGER NOT NULL, "
     "label TEXT NOT NULL, start_frame INTEGER NOT NULL, end_frame INTEGER NOT NULL, start_s REAL NOT NULL, "

@@ -267,6 +267,19 @@ absl::StatusOr<std::optional<ServedNovelty>> ServedNoveltyOf(const v1::ModelCard
   return ServedNovelty{.scorer = std::move(scorer), .threshold = threshold, .min_frames = MinUnknownFrames(card.frame_rate())};
 }
 
+void TrailingMean(int window, std::vector<float>* values) {
+  if (window <= 1) return;
+  std::vector<float>& v = *values;
+  std::vector<float> out(v.size());
+  double sum = 0;
+  for (size_t t = 0; t < v.size(); ++t) {
+    sum += v[t];
+    if (t >= static_cast<size_t>(window)) sum -= v[t - window];
+    out[t] = static_cast<float>(sum / static_cast<double>(std::min<size_t>(t + 1, window)));
+  }
+  v = std::move(out);
+}
+
 double Auroc(std::span<const float> known, std::span<const float> novel) {
   if (known.empty() || novel.empty()) return 0;
   std::vector<float> sorted(known.begin(), known.end());

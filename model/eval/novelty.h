@@ -85,6 +85,10 @@ absl::StatusOr<v1::NoveltyThresholds> FitNoveltyThresholds(std::span<const v1::N
 // The served score's threshold; false if the thresholds do not name it.
 bool ServedThreshold(const v1::NoveltyThresholds& thresholds, float* threshold);
 
+// Replaces each value by the mean of it and the `window` - 1 before it (fewer
+// at the start): a causal smoothing of a take's scores. window <= 1: no change.
+void TrailingMean(int window, std::vector<float>* values);
+
 // Area under the ROC curve of telling novel frames from known ones by score
 // (ties count half), and the fraction of known frames flagged at the
 // threshold that flags `tpr` of the novel ones.

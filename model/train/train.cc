@@ -843,19 +843,7 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
       const Tensor logits = bundle.network->ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden);
       std::vector<std::vector<float>> scores;
       AddNoveltyScores(e, logits, hidden, scorer, &scores);
-      if (window > 1) {
-        for (std::vector<float>& s : scores) {
-          // Trailing mean over `window` frames (experiment).
-          std::vector<float> out(s.size());
-          double sum = 0;
-          for (size_t t = 0; t < s.size(); ++t) {
-            sum += s[t];
-            if (t >= static_cast<size_t>(window)) sum -= s[t - window];
-            out[t] = static_cast<float>(sum / std::min<size_t>(t + 1, window));
-          }
-          s = std::move(out);
-        }
-      }
+      for (std::vector<float>& s : scores) TrailingMean(window, &s);
       const Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
       UnknownRun run(threshold, min_unknown_frames);
       for (size_t t = 0; t < e.labels.size(); ++t) {

@@ -29,6 +29,14 @@ grep -q "^mean " "$work/train.txt" || fail "no CV table"
 grep -q "published $work/repo/walker/1" "$work/train.txt" || fail "not published: $(tail -3 "$work/train.txt")"
 [[ -f "$work/repo/walker/1/model_card.json" && -f "$work/repo/walker/1/weights.pt" ]] || fail "package files missing"
 grep -q '"dataset_fingerprint"' "$work/repo/walker/1/model_card.json" || fail "card lacks the fingerprint"
+/usr/bin/python3 -c "
+import json, sys
+card = json.load(open(sys.argv[1]))
+n, t = card['novelty'], card['cross_validation']['novelty']
+assert n['hidden_channels'] == 8 and len(n['whitening']) == 64 and n['classes'], n.keys()
+assert t['served_score'] == 'mahalanobis' and len(t['thresholds']) == 4 and t['known_fraction'] == 0.95, t
+assert all('novelty_stats' not in f for f in card['cross_validation']['folds']), 'fold statistics in the card'
+" "$work/repo/walker/1/model_card.json" || fail "card's novelty model: $(grep -c novelty "$work/repo/walker/1/model_card.json")"
 
 # A second publish, through the old spelling, is version 2 with version 1 as its parent.
 "$dtfcn" train --data "$work/data" --folds 2 --epochs 1 --channels 8 --out "$work/repo/walker" --quiet \
@@ -36,6 +44,9 @@ grep -q '"dataset_fingerprint"' "$work/repo/walker/1/model_card.json" || fail "c
 grep -q "'dtfcn train' is now 'dtfcn-trainer train'" "$work/moved.txt" || fail "no note: $(cat "$work/moved.txt")"
 grep -q '"parent_version": "1"' "$work/repo/walker/2/model_card.json" || fail "version 2 lacks its parent"
 
+"$trainer" eval --model "$work/repo/walker/2" --data "$work/data" --novelty >"$work/novelty.txt"
+grep -q "novelty on data: [0-9]* known frames; served score mahalanobis" "$work/novelty.txt" \
+  && grep -q "^known frames flagged unknown: " "$work/novelty.txt" || fail "eval --novelty: $(cat "$work/novelty.txt")"
 "$trainer" eval --model "$work/repo/walker/2" --data "$work/data" >"$work/eval.txt"
 grep -q "frame accuracy" "$work/eval.txt" || fail "eval output: $(cat "$work/eval.txt")"
 grep -q "truth" "$work/eval.txt" || fail "no confusion matrix"
@@ -81,7 +92,21 @@ assert s[0]['start_frame'] == 0 and s[-1]['end_frame'] == 2752, (s[0], s[-1])
 assert all(a['end_frame'] == b['start_frame'] for a, b in zip(s, s[1:]))
 assert all(abs(x['start_s'] - x['start_frame'] / rate) < 1e-9 and abs(x['end_s'] - x['end_frame'] / rate) < 1e-9 for x in s)
 assert r['probabilities'] is None
+# The trainer fitted a novelty model and a threshold on the held-out folds, so
+# the server flags motion unlike the training data: unknown_fraction is the
+# share of frames in `unknown` segments.
+u = r['unknown_fraction']
+assert u is not None and 0 <= u <= 1, u
+unknown = sum(x['end_frame'] - x['start_frame'] for x in s if x['label'] == 'unknown')
+assert abs(unknown / 2752 - u) < 1e-9, (unknown, u)
 PY
+"$dtfcn" segment "$cmu" --server "127.0.0.1:$port" --format json --no_unknown >"$work/no_unknown.json"
+check take "$work/no_unknown.json"
+/usr/bin/python3 -c "
+import json, sys
+r = json.loads(open(sys.argv[1]).readline())
+assert r['unknown_fraction'] is None and all(s['label'] != 'unknown' for s in r['segments']), r['unknown_fraction']
+" "$work/no_unknown.json" || fail "--no_unknown: $(head -c 300 "$work/no_unknown.json")"
 # Exit codes: 1 for an input that fails (the others still printed), 2 for a
 # usage error, 3 for a server that is not there.
 head -c 5000 "$cmu" >"$work/broken.bvh"

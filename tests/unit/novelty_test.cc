@@ -122,6 +122,15 @@ TEST(NoveltyTest, ThresholdPoolsTheFoldsByTheirFrames) {
   EXPECT_FALSE(FitNoveltyThresholds(mixed, 0.95).ok());
 }
 
+TEST(NoveltyTest, TrailingMeanLooksOnlyBack) {
+  std::vector<float> v = {3, 0, 6, 0, 0};
+  TrailingMean(2, &v);
+  EXPECT_EQ(v, (std::vector<float>{3, 1.5f, 3, 3, 0}));
+  std::vector<float> same = {1, 2};
+  TrailingMean(1, &same);
+  EXPECT_EQ(same, (std::vector<float>{1, 2}));
+}
+
 TEST(NoveltyTest, UnknownAfterARunOfFramesAboveTheThreshold) {
   const float scores[] = {0, 0, 5, 5, 5, 5, 0, 5, 5, 0};
   UnknownRun run(1.0f, 3);
