@@ -36,26 +36,32 @@ struct ContextDeleter {
   void operator()(cairo_t* c) const { cairo_destroy(c); }
 };
 
-void SetColor(cairo_t* cr, int label) {
+// The server's label of motion unlike the model's training data.
+constexpr char kUnknownLabel[] = "unknown";
+
+void SetColor(cairo_t* cr, int label, const LabelSet& label_set) {
+  if (label_set.name(label) == kUnknownLabel) return cairo_set_source_rgb(cr, 0.25, 0.25, 0.25);
   const auto& c = kPalette[static_cast<size_t>(label) % kPalette.size()];
   cairo_set_source_rgb(cr, c[0], c[1], c[2]);
 }
 
 // One bar of per-frame labels, `columns` wide, frames binned like the image.
-void DrawBar(cairo_t* cr, const std::vector<int>& labels, int columns, int64_t frames, double y, const char* title) {
+void DrawBar(cairo_t* cr, const std::vector<int>& labels, const LabelSet& label_set, int columns, int64_t frames,
+             double y, const char* title) {
   cairo_set_source_rgb(cr, 0, 0, 0);
   cairo_move_to(cr, 6, y + kBarHeight - 7);
   cairo_show_text(cr, title);
   for (int x = 0; x < columns; ++x) {
     const int64_t f = std::min<int64_t>(frames - 1, static_cast<int64_t>(x) * frames / columns);
-    SetColor(cr, labels[static_cast<size_t>(f)]);
+    SetColor(cr, labels[static_cast<size_t>(f)], label_set);
     cairo_rectangle(cr, kMargin + x, y, 1, kBarHeight);
     cairo_fill(cr);
   }
 }
 
 
-// The model's per-frame labels of the take, and its label names (into `names`).
+// The model's per-frame labels of the take, and its label names (into
+// `names`); frames the server flags unknown are `unknown`, a name added last.
 absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const RenderCommandOptions& options,
                                                  std::vector<std::string>* names) {
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
@@ -70,6 +76,14 @@ absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const 
   std::vector<int> predicted;
   for (const std::string& l : response.frame_labels()) {
     predicted.push_back(static_cast<int>(std::find(names->begin(), names->end(), l) - names->begin()));
+  }
+  if (std::find(response.frame_unknown().begin(), response.frame_unknown().end(), true) != response.frame_unknown().end()) {
+    auto at = std::find(names->begin(), names->end(), kUnknownLabel);
+    if (at == names->end()) at = names->insert(names->end(), kUnknownLabel);
+    const int unknown = static_cast<int>(at - names->begin());
+    for (int t = 0; t < response.frame_unknown_size(); ++t) {
+      if (response.frame_unknown(t)) predicted[t] = unknown;
+    }
   }
   return predicted;
 }
@@ -145,7 +159,7 @@ void DrawLegend(cairo_t* cr, const LabelSet& label_set, double top, int width) {
       x = kMargin;
       y += kLegendRow;
     }
-    SetColor(cr, k);
+    SetColor(cr, k, label_set);
     cairo_rectangle(cr, x, y + 4, 12, 12);
     cairo_fill(cr);
     cairo_set_source_rgb(cr, 0, 0, 0);
@@ -195,10 +209,10 @@ absl::Status RunRender(const std::string& file, const RenderCommandOptions& opti
   cairo_show_text(cr.get(), absl::StrCat(J, " joints").c_str());
   double y = kGap + J * kJointRows + kGap;
   if (!truth.empty()) {
-    DrawBar(cr.get(), truth, columns, T, y, "true labels");
+    DrawBar(cr.get(), truth, label_set, columns, T, y, "true labels");
     y += kBarHeight + kGap;
   }
-  if (!predicted.empty()) DrawBar(cr.get(), predicted, columns, T, y, "predicted");
+  if (!predicted.empty()) DrawBar(cr.get(), predicted, label_set, columns, T, y, "predicted");
   DrawLegend(cr.get(), label_set, legend_y, width);
 
   cairo_surface_flush(surface.get());

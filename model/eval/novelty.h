@@ -116,7 +116,7 @@ class UnknownRun {
 inline constexpr char kUnknownLabel[] = "unknown";
 // How long the served score must stay above its threshold before frames are
 // unknown, and that in frames at a model rate (at least 1).
-inline constexpr double kMinUnknownSeconds = 0.1;
+inline constexpr double kMinUnknownSeconds = 0.5;
 int MinUnknownFrames(double model_rate);
 
 // How a version flags unknown frames: its served score, threshold and run length.

@@ -42,6 +42,7 @@ run() {
   (cd "$out" && "$trainer" train --data "$data" --quiet --checkpoint_dir "$ckpt/$name" --results "$name.json.tmp" "$@" \
     >"$name.log" 2>&1)
   mv "$out/$name.json.tmp" "$out/$name.json"
+  sed -i "s|$src/||g" "$out/$name.log"  # paths given absolute (--data, --out) as the repo's own
   echo "study: $name finished in $((SECONDS - start)) s"
 }
 
@@ -117,7 +118,8 @@ if [[ $what == novelty || $what == all ]]; then
     run novelty_no_$v --arch dtfcn --folds 3 --epochs 50 --data "$study/synth70_no_$v" --out "$ckpt/repo/no_$v"
   done
   run novelty_all --arch dtfcn --folds 3 --epochs 50 --out "$ckpt/repo/all"
-  for n in 1 8; do
+  # Runs of 1 frame (every frame above the threshold), 0.25 s, 0.5 s (as served) and 1 s at 60 Hz.
+  for n in 1 15 30 60; do
     (cd "$out" && "$trainer" eval --model "$ckpt/repo/no_turn/$(latest no_turn)" --data "$study/novel_test" \
       --novel_labels turn --min_unknown_frames $n >"novelty_no_turn_min$n.txt")
     (cd "$out" && "$trainer" eval --model "$ckpt/repo/no_reach/$(latest no_reach)" --data "$study/novel_test" \

@@ -33,7 +33,9 @@ ABSL_FLAG(bool, novelty, false,
           "never saw; prints AUROC and FPR at 95% TPR per score and novel class, the frames flagged unknown and "
           "the accuracy on known frames with and without flagging");
 ABSL_FLAG(std::vector<std::string>, novel_labels, {}, "eval: labels the model has but never saw (implies --novelty)");
-ABSL_FLAG(int, min_unknown_frames, 1, "eval: frames above the novelty threshold in a row before they are unknown");
+ABSL_FLAG(int, min_unknown_frames, 0,
+          "eval: frames above the novelty threshold in a row before they are unknown (0 = as the server does: 0.5 s "
+          "at the model's rate)");
 ABSL_FLAG(int, novelty_window, 1, "eval: trailing mean of the novelty scores over this many frames");
 
 namespace dtfcn::server {
@@ -204,7 +206,10 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
   }
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
   const std::vector<std::string> novel = absl::GetFlag(FLAGS_novel_labels);
-  if (absl::GetFlag(FLAGS_novelty) || !novel.empty()) return EvalNovelty(bundle, dataset, novel, absl::GetFlag(FLAGS_min_unknown_frames), out);
+  if (absl::GetFlag(FLAGS_novelty) || !novel.empty()) {
+    const int runs = absl::GetFlag(FLAGS_min_unknown_frames);
+    return EvalNovelty(bundle, dataset, novel, runs > 0 ? runs : MinUnknownFrames(bundle.card.frame_rate()), out);
+  }
   ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
   const SplitMetrics s = metrics.Summary();
   out << absl::StreamFormat("%s on %s (%d sequences, %d frames)\n", package_dir, dataset.name, s.sequences, s.frames);

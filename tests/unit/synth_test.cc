@@ -17,6 +17,20 @@ SynthOptions Small(uint64_t seed) {
   return options;
 }
 
+// Every frame keeps the head above the hips, and the feet reach the floor
+// without sinking far below it; returns the lowest toe height.
+double ExpectUprightOnTheFloor(const Motion& m, double leg) {
+  const int hips = m.FindJoint("Hips"), head = m.FindJoint("Head");
+  const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
+  double lowest = 1e9;
+  for (int64_t t = 0; t < m.num_frames; ++t) {
+    lowest = std::min<double>({lowest, m.at(t, ltoe, 1), m.at(t, rtoe, 1)});
+    EXPECT_GT(m.at(t, head, 1), m.at(t, hips, 1) + 0.3 * leg) << "head above hips, frame " << t;
+  }
+  EXPECT_NEAR(lowest, 0.0, 0.12 * leg) << "feet reach the floor and do not sink far below it";
+  return lowest;
+}
+
 TEST(SynthTest, DeterministicBySeed) {
   auto a = SynthesizeSequence(Small(7), 3);
   auto b = SynthesizeSequence(Small(7), 3);
@@ -84,18 +98,13 @@ TEST(SynthTest, KinematicsArePlausible) {
     auto motion = ForwardKinematics(seq->clip);
     ASSERT_OK(motion);
     const Motion& m = *motion;
-    const int hips = m.FindJoint("Hips"), head = m.FindJoint("Head");
+    const int hips = m.FindJoint("Hips");
     const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
     const int lfoot = m.FindJoint("LeftFoot");
     const double leg = m.at(0, hips, 1);  // standing at frame 0: hip height ~ leg length
     EXPECT_GT(leg, 12);
     EXPECT_LT(leg, 22);
-    double lowest = 1e9;
-    for (int64_t t = 0; t < m.num_frames; ++t) {
-      lowest = std::min<double>({lowest, m.at(t, ltoe, 1), m.at(t, rtoe, 1)});
-      EXPECT_GT(m.at(t, head, 1), m.at(t, hips, 1) + 0.3 * leg) << "head above hips, frame " << t;
-    }
-    EXPECT_NEAR(lowest, 0.0, 0.12 * leg) << "feet reach the floor and do not sink far below it";
+    ExpectUprightOnTheFloor(m, leg);
 
     for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
       const int64_t a = s.start, b = s.end - 1;
@@ -179,15 +188,10 @@ TEST(SynthTest, ExtraMotionsArePlausible) {
     auto motion = ForwardKinematics(seq->clip);
     ASSERT_OK(motion);
     const Motion& m = *motion;
-    const int hips = m.FindJoint("Hips"), head = m.FindJoint("Head");
+    const int hips = m.FindJoint("Hips");
     const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
     const double leg = m.at(0, hips, 1);
-    double lowest = 1e9;
-    for (int64_t t = 0; t < m.num_frames; ++t) {
-      lowest = std::min<double>({lowest, m.at(t, ltoe, 1), m.at(t, rtoe, 1)});
-      EXPECT_GT(m.at(t, head, 1), m.at(t, hips, 1) + 0.3 * leg) << "head above hips, frame " << t;
-    }
-    EXPECT_NEAR(lowest, 0.0, 0.12 * leg);
+    const double lowest = ExpectUprightOnTheFloor(m, leg);
     for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
       const int64_t a = s.start, b = s.end - 1;
       double both_off = -1e9, top = -1e9, bottom = 1e9;
