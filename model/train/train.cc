@@ -821,12 +821,13 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
       return absl::InvalidArgumentError(absl::StrCat("the dataset has no label '", name, "'"));
     }
   }
-  ASSIGN_OR_RETURN(const MahalanobisScorer scorer,
-                   MahalanobisScorer::Create(bundle.card.novelty(), bundle.card.novelty().hidden_channels()));
-  float threshold = 0;
-  if (!ServedThreshold(bundle.card.cross_validation().novelty(), &threshold)) {
-    return absl::FailedPreconditionError("the model has no novelty threshold (trained without held-out folds)");
+  ASSIGN_OR_RETURN(const std::optional<ServedNovelty> served_novelty, ServedNoveltyOf(bundle.card));
+  if (!served_novelty) {
+    return absl::FailedPreconditionError(
+        "the model has no novelty model or threshold (trained before novelty scores, or without held-out folds)");
   }
+  report.threshold = served_novelty->threshold;
+  report.min_unknown_frames = min_unknown_frames > 0 ? min_unknown_frames : served_novelty->min_frames;
   ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, {}));
   std::vector<std::vector<float>> known(kNumNoveltyScores);
   std::vector<std::vector<std::vector<float>>> novel(report.novel_classes.size(),
@@ -842,10 +843,10 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
       Tensor hidden;
       const Tensor logits = bundle.network->ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden);
       std::vector<std::vector<float>> scores;
-      AddNoveltyScores(e, logits, hidden, scorer, &scores);
+      AddNoveltyScores(e, logits, hidden, served_novelty->scorer, &scores);
       for (std::vector<float>& s : scores) TrailingMean(window, &s);
       const Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
-      UnknownRun run(threshold, min_unknown_frames);
+      UnknownRun run(report.threshold, report.min_unknown_frames);
       for (size_t t = 0; t < e.labels.size(); ++t) {
         const bool unknown = run.Next(scores[served][t]);
         const int c = e.labels[t];

@@ -105,10 +105,12 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
 // has no label of its name or it is in `novel_labels`. Per novel class and
 // score (NoveltyScoreNames()): AUROC and the false-positive rate at 95 %
 // true positives. With the served score, its threshold and runs of
-// `min_unknown_frames` (UnknownRun): the frames flagged `unknown`, and the
-// accuracy on known frames without and with flagging (a flagged frame
-// counts as wrong).
+// `min_unknown_frames` (UnknownRun; 0 = the server's run length): the frames
+// flagged `unknown`, and the accuracy on known frames without and with
+// flagging (a flagged frame counts as wrong).
 struct NoveltyReport {
+  float threshold = 0;
+  int min_unknown_frames = 0;
   std::vector<std::string> scores, novel_classes;
   std::vector<std::vector<double>> auroc, fpr_at_95;  // [novel class][score]
   int64_t known_frames = 0, known_flagged = 0;

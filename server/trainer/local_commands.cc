@@ -172,10 +172,8 @@ absl::Status EvalNovelty(const ModelBundle& bundle, const Dataset& dataset, cons
                          int min_unknown_frames, std::ostream& out) {
   ASSIGN_OR_RETURN(const NoveltyReport r,
                    EvaluateNovelty(bundle, dataset, novel, min_unknown_frames, absl::GetFlag(FLAGS_novelty_window)));
-  float threshold = 0;
-  ServedThreshold(bundle.card.cross_validation().novelty(), &threshold);
   out << absl::StreamFormat("novelty on %s: %d known frames; served score %s, threshold %.4g, runs of %d frame(s)\n",
-                            dataset.name, r.known_frames, kServedNoveltyScore, threshold, min_unknown_frames);
+                            dataset.name, r.known_frames, kServedNoveltyScore, r.threshold, r.min_unknown_frames);
   out << absl::StreamFormat("%-12s %8s", "novel class", "frames");
   for (const std::string& score : r.scores) out << absl::StreamFormat("  %-19s", score + " AUROC/FPR95");
   out << "  flagged\n";
@@ -207,8 +205,7 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
   const std::vector<std::string> novel = absl::GetFlag(FLAGS_novel_labels);
   if (absl::GetFlag(FLAGS_novelty) || !novel.empty()) {
-    const int runs = absl::GetFlag(FLAGS_min_unknown_frames);
-    return EvalNovelty(bundle, dataset, novel, runs > 0 ? runs : MinUnknownFrames(bundle.card.frame_rate()), out);
+    return EvalNovelty(bundle, dataset, novel, absl::GetFlag(FLAGS_min_unknown_frames), out);
   }
   ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
   const SplitMetrics s = metrics.Summary();
