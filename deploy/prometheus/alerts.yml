@@ -40,6 +40,25 @@ groups:
         labels: {severity: page}
         annotations:
           summary: "final stream labels on {{ $labels.instance }} arrive more than 50 ms late (p99)"
+      - alert: DtfcnUnknownMotionHigh
+        # The input has drifted from the training data: over 30 min, 3x the share
+        # of frames labelled unknown that the version flagged on its own held-out
+        # folds (its card's cross_validation.novelty.unknown_fraction), and at
+        # least 1 %; only with 10000 frames or more in the window (83 s at 120 Hz).
+        # Calls with disable_unknown count frames but flag none, so they dilute it.
+        expr: |
+          (
+            sum by (instance, model, version) (increase(dtfcn_unknown_frames_total[30m]))
+              / sum by (instance, model, version) (increase(dtfcn_frames_segmented_total[30m]))
+          )
+            > on (instance, model, version)
+          clamp_min(3 * max by (instance, model, version) (dtfcn_model_heldout_unknown_fraction), 0.01)
+            and on (instance, model, version)
+          sum by (instance, model, version) (increase(dtfcn_frames_segmented_total[30m])) >= 10000
+        for: 10m
+        labels: {severity: ticket}
+        annotations:
+          summary: "{{ $value | humanizePercentage }} of the frames {{ $labels.model }} version {{ $labels.version }} labelled on {{ $labels.instance }} in 30 min are unknown motion, over 3x its held-out share"
       - alert: DtfcnModelLoadFailures
         expr: increase(dtfcn_model_loads_total{result="failure"}[15m]) > 0
         labels: {severity: ticket}

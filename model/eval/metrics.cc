@@ -185,6 +185,12 @@ std::string FormatCrossValidation(const v1::CrossValidation& cv) {
                           c.temperature(), c.frames(), c.ece_before(), c.ece_after(), c.bins(), c.nll_before(),
                           c.nll_after());
   }
+  if (const v1::NoveltyThresholds& n = cv.novelty(); n.frames() > 0 && n.has_unknown_fraction()) {
+    absl::StrAppendFormat(&out,
+                          "unknown motion: %s threshold at %.0f%% known on %d held-out frames; %.2f%% of them in "
+                          "unknown runs (the unknown-motion alert's baseline)\n",
+                          n.served_score(), 100 * n.known_fraction(), n.frames(), 100 * n.unknown_fraction());
+  }
   if (cv.mean_provisional_size() > 0) {
     absl::StrAppendFormat(&out, "\nprovisional labels, mean over the test folds:\n%-8s %7s %9s %7s %7s\n", "delay",
                           "frames", "test acc", "edit", "F1@50");

@@ -55,6 +55,26 @@ double QuantileCdf(const float* q, int n, double v) {
   return (k + within) / (n - 1);
 }
 
+// The `fraction` quantile of ascending `sorted`, linear between its values; 0 if empty.
+float SortedQuantile(const std::vector<float>& sorted, double fraction) {
+  if (sorted.empty()) return 0;
+  const double at = std::clamp(fraction, 0.0, 1.0) * static_cast<double>(sorted.size() - 1);
+  const size_t lo = static_cast<size_t>(at);
+  const size_t hi = std::min(lo + 1, sorted.size() - 1);
+  return static_cast<float>(sorted[lo] + (at - lo) * (sorted[hi] - sorted[lo]));
+}
+
+// A fold's served_unknown_fraction (one value per quantile threshold q[k])
+// at threshold `v`, linear between the quantiles; 0 above the largest score.
+double UnknownFractionAt(const float* q, const float* fraction, int n, double v) {
+  if (v < q[0]) return fraction[0];
+  if (v >= q[n - 1]) return 0;
+  const int k = static_cast<int>(std::upper_bound(q, q + n, static_cast<float>(v)) - q) - 1;
+  const double span = static_cast<double>(q[k + 1]) - q[k];
+  const double within = span > 0 ? (v - q[k]) / span : 1.0;
+  return fraction[k] + within * (static_cast<double>(fraction[k + 1]) - fraction[k]);
+}
+
 }  // namespace
 
 const std::vector<std::string>& NoveltyScoreNames() {
@@ -185,14 +205,7 @@ v1::NoveltyStats SummarizeNoveltyScores(const std::vector<std::vector<float>>& s
     std::sort(sorted.begin(), sorted.end());
     stats.set_frames(static_cast<int64_t>(sorted.size()));
     for (int k = 0; k < kQuantiles; ++k) {
-      if (sorted.empty()) {
-        stats.add_quantiles(0);
-        continue;
-      }
-      const double at = static_cast<double>(k) / (kQuantiles - 1) * static_cast<double>(sorted.size() - 1);
-      const size_t lo = static_cast<size_t>(at);
-      const size_t hi = std::min(lo + 1, sorted.size() - 1);
-      stats.add_quantiles(static_cast<float>(sorted[lo] + (at - lo) * (sorted[hi] - sorted[lo])));
+      stats.add_quantiles(SortedQuantile(sorted, static_cast<double>(k) / (kQuantiles - 1)));
     }
   }
   return stats;
@@ -236,7 +249,68 @@ absl::StatusOr<v1::NoveltyThresholds> FitNoveltyThresholds(std::span<const v1::N
     }
     out.add_thresholds(static_cast<float>(hi));
   }
+  const int served = static_cast<int>(std::find(first.scores().begin(), first.scores().end(), kServedNoveltyScore) -
+                                      first.scores().begin());
+  if (served == first.scores_size()) return out;
+  // The scale, where every fold with frames knows its training quantile.
+  double train_quantiles = 0;
+  bool scaled = true;
+  for (const v1::NoveltyStats* f : folds) {
+    if (f->frames() == 0) continue;
+    scaled = scaled && f->served_train_quantile() > 0;
+    train_quantiles += f->frames() * static_cast<double>(f->served_train_quantile());
+  }
+  if (scaled && train_quantiles > 0) out.set_served_scale(out.thresholds(served) / (train_quantiles / frames));
+  // The held-out unknown fraction, where every fold with frames measured it.
+  double unknown = 0;
+  for (const v1::NoveltyStats* f : folds) {
+    if (f->frames() == 0) continue;
+    if (f->served_unknown_fraction_size() != q) return out;
+    const float threshold = ScaledThreshold(out, out.thresholds(served), f->served_train_quantile());
+    unknown += f->frames() *
+               UnknownFractionAt(f->quantiles().data() + served * q, f->served_unknown_fraction().data(), q, threshold);
+  }
+  out.set_unknown_fraction(unknown / frames);
   return out;
+}
+
+float ScoreQuantile(std::vector<float> values, double fraction) {
+  std::sort(values.begin(), values.end());
+  return SortedQuantile(values, fraction);
+}
+
+float ServedTrainQuantile(const std::vector<std::vector<float>>& scores) {
+  const auto& names = NoveltyScoreNames();
+  const size_t s = static_cast<size_t>(std::find(names.begin(), names.end(), kServedNoveltyScore) - names.begin());
+  return s < scores.size() ? ScoreQuantile(scores[s], kKnownFraction) : 0.0f;
+}
+
+float ScaledThreshold(const v1::NoveltyThresholds& thresholds, float pooled, float train_quantile) {
+  if (thresholds.served_scale() <= 0 || train_quantile <= 0) return pooled;
+  return static_cast<float>(thresholds.served_scale() * train_quantile);
+}
+
+void AddServedUnknownFractions(const std::vector<std::vector<float>>& scores, std::span<const size_t> take_ends,
+                               int min_frames, v1::NoveltyStats* stats) {
+  stats->clear_served_unknown_fraction();
+  const int q = stats->quantiles_per_score();
+  const int s = static_cast<int>(std::find(stats->scores().begin(), stats->scores().end(), kServedNoveltyScore) -
+                                 stats->scores().begin());
+  if (s == stats->scores_size() || stats->quantiles_size() < (s + 1) * q || scores.size() <= static_cast<size_t>(s)) {
+    return;
+  }
+  const std::vector<float>& served = scores[s];
+  for (int k = 0; k < q; ++k) {
+    int64_t flagged = 0;
+    size_t begin = 0;
+    for (size_t end : take_ends) {
+      UnknownRun run(stats->quantiles(s * q + k), min_frames);
+      for (size_t t = begin; t < end && t < served.size(); ++t) flagged += run.Next(served[t]);
+      begin = end;
+    }
+    stats->add_served_unknown_fraction(served.empty() ? 0.0f
+                                                      : static_cast<float>(static_cast<double>(flagged) / served.size()));
+  }
 }
 
 bool ServedThreshold(const v1::NoveltyThresholds& thresholds, float* threshold) {
@@ -264,7 +338,11 @@ absl::StatusOr<std::optional<ServedNovelty>> ServedNoveltyOf(const v1::ModelCard
                                                    "', this build only ", kServedNoveltyScore));
   }
   ASSIGN_OR_RETURN(MahalanobisScorer scorer, MahalanobisScorer::Create(card.novelty(), card.novelty().hidden_channels()));
-  return ServedNovelty{.scorer = std::move(scorer), .threshold = threshold, .min_frames = MinUnknownFrames(card.frame_rate())};
+  return ServedNovelty{
+      .scorer = std::move(scorer),
+      .threshold = ScaledThreshold(card.cross_validation().novelty(), threshold, card.novelty().train_quantile()),
+      .pooled_threshold = threshold,
+      .min_frames = MinUnknownFrames(card.frame_rate())};
 }
 
 void TrailingMean(int window, std::vector<float>* values) {

@@ -78,12 +78,31 @@ float InputRangeScore(std::span<const float> column);
 // Quantiles of each score's frame values (scores[i] for NoveltyScoreNames()[i]).
 v1::NoveltyStats SummarizeNoveltyScores(const std::vector<std::vector<float>>& scores);
 // Every score's threshold at `known_fraction` over the folds' pooled
-// frames (each fold's quantiles weighted by its frames). INVALID_ARGUMENT if
+// frames (each fold's quantiles weighted by its frames); where every fold
+// has its served_train_quantile, the served score's served_scale; where
+// every fold has its served_unknown_fraction, the held-out unknown fraction,
+// each fold at the threshold its own model would serve. INVALID_ARGUMENT if
 // the folds disagree on the scores or have no frames.
 absl::StatusOr<v1::NoveltyThresholds> FitNoveltyThresholds(std::span<const v1::NoveltyStats* const> folds,
                                                             double known_fraction);
-// The served score's threshold; false if the thresholds do not name it.
+// The `fraction` quantile of `values` (linear between order statistics); 0 if empty.
+float ScoreQuantile(std::vector<float> values, double fraction);
+// The served score's kKnownFraction quantile over a model's own training
+// frames (`scores` as for SummarizeNoveltyScores): NoveltyModel.train_quantile
+// and NoveltyStats.served_train_quantile.
+float ServedTrainQuantile(const std::vector<std::vector<float>>& scores);
+
+// Fills stats->served_unknown_fraction: with each quantile of the served
+// score as the threshold, the fraction of the frames that UnknownRun with
+// `min_frames` flags. `scores` and `stats` as for SummarizeNoveltyScores;
+// the frames are takes one after another, take i ending before take_ends[i].
+void AddServedUnknownFractions(const std::vector<std::vector<float>>& scores, std::span<const size_t> take_ends,
+                               int min_frames, v1::NoveltyStats* stats);
+// The served score's pooled threshold; false if the thresholds do not name it.
 bool ServedThreshold(const v1::NoveltyThresholds& thresholds, float* threshold);
+// The threshold a model with this training-frame quantile serves:
+// served_scale x train_quantile, or the pooled threshold where either is 0.
+float ScaledThreshold(const v1::NoveltyThresholds& thresholds, float pooled, float train_quantile);
 
 // Replaces each value by the mean of it and the `window` - 1 before it (fewer
 // at the start): a causal smoothing of a take's scores. window <= 1: no change.
@@ -119,10 +138,13 @@ inline constexpr char kUnknownLabel[] = "unknown";
 inline constexpr double kMinUnknownSeconds = 0.5;
 int MinUnknownFrames(double model_rate);
 
-// How a version flags unknown frames: its served score, threshold and run length.
+// How a version flags unknown frames: its served score, threshold (scaled
+// to the model, ScaledThreshold) and run length; `pooled_threshold` is the
+// folds' own, for comparison.
 struct ServedNovelty {
   MahalanobisScorer scorer;
   float threshold = 0;
+  float pooled_threshold = 0;
   int min_frames = 1;
 };
 // nullopt for a card without a novelty model or thresholds (trained before

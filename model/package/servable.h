@@ -74,6 +74,12 @@ class Servable {
 // `unknown`: the label of a frame's segment, and the name of such an index.
 inline int SegmentLabel(int label, bool unknown, int num_labels) { return unknown ? num_labels : label; }
 const std::string& SegmentLabelName(const v1::ModelCard& card, int label);
+// The fraction of held-out frames the card's version flagged unknown in
+// cross-validation; -1 if the card has none.
+inline double HeldOutUnknownFraction(const v1::ModelCard& card) {
+  const v1::NoveltyThresholds& t = card.cross_validation().novelty();
+  return t.has_unknown_fraction() ? t.unknown_fraction() : -1;
+}
 
 // Picks the label with the highest probability per frame from [T, K] rows.
 void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,

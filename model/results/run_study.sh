@@ -2,19 +2,20 @@
 # Reproduction study on the synthetic benchmark: the paper's Table 1, Fig. 3
 # and Fig. 5, the label-latency study (lookahead budgets) and the
 # calibration of confidences (temperature scaling), unknown motion (novelty
-# scores on classes a model never saw). Every run
+# scores on classes a model never saw) and its drift alert's baseline. Every run
 # keeps per-fold checkpoints, so rerunning this script after an interruption
 # resumes where it stopped; finished runs (their JSON exists) are skipped.
 # Raw results: model/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|novelty|lstm|all]   (default all)
+#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|novelty|drift|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
 # can also run on its own, beside the others ("lstm").
 #
-# Environment: DTFCN and DTFCN_TRAINER (binaries, default build/client/cli/dtfcn
-# and build/server/trainer/dtfcn-trainer), DATA (default build/study/synth70,
+# Environment: DTFCN, DTFCN_TRAINER and DTFCN_SERVER (binaries, default
+# build/client/cli/dtfcn, build/server/trainer/dtfcn-trainer and
+# build/server/segmenter/dtfcn-server), DATA (default build/study/synth70,
 # generated if missing), CKPT (default build/study/ckpt).
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
@@ -129,6 +130,39 @@ if [[ $what == novelty || $what == all ]]; then
     (cd "$out" && "$trainer" eval --model "$ckpt/repo/all/$(latest all)" --data "$study/novel_test" \
       --novelty --min_unknown_frames $n >"novelty_known_min$n.txt")
   done
+fi
+
+if [[ $what == drift || $what == all ]]; then
+  # Drift for operators: the unknown-motion alert compares the share of frames
+  # labelled unknown with the share the version flagged on its own held-out
+  # folds (its card's cross_validation.novelty.unknown_fraction). novelty_all's
+  # recipe again (its run predates that share), then the share on fresh takes
+  # of known motion, on motion no model saw, and on CMU 01_01 and 01_03
+  # segmented by a real dtfcn-server, as its /metrics page counts them.
+  study=$(dirname "$data")
+  [[ -f "$study/novel_test/manifest.json" ]] || "$dtfcn" synth --out "$study/novel_test" --sequences 20 --seed 2 >/dev/null
+  [[ -f "$study/extra_test/manifest.json" ]] ||
+    "$dtfcn" synth --out "$study/extra_test" --sequences 20 --seed 3 --motions jump,run,sit_down >/dev/null
+  run drift_all --arch dtfcn --folds 3 --epochs 50 --out "$ckpt/drift_repo/drift"
+  version=$(ls -v "$ckpt/drift_repo/drift" | tail -1)
+  (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/novel_test" --novelty \
+    >drift_known.txt)
+  (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/extra_test" --novelty \
+    >drift_extra.txt)
+  source "$src/tests/integration/services.sh"
+  logs_dir=$(mktemp -d)
+  trap 'finish $? "$logs_dir"' EXIT
+  start server "$logs_dir/server.log" "${DTFCN_SERVER:-$src/build/server/segmenter/dtfcn-server}" \
+    --model_repository "$ckpt/drift_repo" --repository_poll_seconds 0
+  [[ -n "$server_port" ]] || { echo "study: dtfcn-server did not start" >&2; exit 1; }
+  metrics_port=$(grep -o 'metrics on [0-9.]*:[0-9]*' "$logs_dir/server.log" | grep -o '[0-9]*$')
+  cmu=/usr/share/assimp/models/BVH
+  (cd "$cmu" && "$dtfcn" segment 01_01.bvh 01_03.bvh --server "127.0.0.1:$server_port" --model drift --format json) |
+    jq -r '"\(.file)  \(.num_frames) frames  unknown_fraction \(.unknown_fraction)"' >"$out/drift_cmu.txt"
+  curl -s "http://127.0.0.1:$metrics_port/metrics" |
+    grep -E '^dtfcn_(unknown_frames_total|frames_segmented_total|model_heldout_unknown_fraction|take_unknown_fraction_(sum|count))' \
+    >>"$out/drift_cmu.txt"
+  stop_services
 fi
 
 if [[ $what == lstm || $what == all ]]; then

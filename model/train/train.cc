@@ -235,6 +235,8 @@ struct EvaluationExtras {
   // Every frame's novelty scores, [score][frame] (NoveltyScoreNames() order).
   const MahalanobisScorer* scorer = nullptr;
   std::vector<std::vector<float>>* novelty_scores = nullptr;
+  // Where each example's frames end in novelty_scores.
+  std::vector<size_t>* take_ends = nullptr;
 };
 
 // Every novelty score of every frame of one take.
@@ -293,7 +295,10 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
         extras.gaussian->Add({rows.data_ptr<float>() + t * c, static_cast<size_t>(c)}, labels[t]);
       }
     }
-    if (extras.novelty_scores != nullptr) AddNoveltyScores(e, logits, hidden, *extras.scorer, extras.novelty_scores);
+    if (extras.novelty_scores != nullptr) {
+      AddNoveltyScores(e, logits, hidden, *extras.scorer, extras.novelty_scores);
+      if (extras.take_ends != nullptr) extras.take_ends->push_back(extras.novelty_scores->front().size());
+    }
   }
   if (loss != nullptr) *loss = frames > 0 ? loss_sum / static_cast<double>(frames) : 0;
   return metrics;
@@ -537,7 +542,6 @@ absl::Status EvaluateProvisional(const FoldData& d, const Dataset& dataset, cons
   return absl::OkStatus();
 }
 
-// Metrics of the trained model on its training and test takes.
 // Metrics of the trained model on its training and test takes; the novelty
 // model fitted on its training frames goes into its card.
 absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& dataset, ModelBundle* trained,
@@ -555,15 +559,24 @@ absl::StatusOr<v1::FoldResult> EvaluateFold(const FoldData& d, const Dataset& da
         net, d.train_set, num_classes, &train_loss, {.gaussian = &gaussian, .gaussian_labels = &d.train_labels});
     *result.mutable_train() = ToProto(train_metrics.Summary(), train_loss);
     ASSIGN_OR_RETURN(*trained->card.mutable_novelty(), gaussian.Fit());
+    ASSIGN_OR_RETURN(const MahalanobisScorer scorer,
+                     MahalanobisScorer::Create(trained->card.novelty(), trained->card.novelty().hidden_channels()));
+    // How the model's own training frames score: the scale its threshold is set on.
+    std::vector<std::vector<float>> train_scores;
+    Evaluate(net, d.train_set, num_classes, nullptr, {.scorer = &scorer, .novelty_scores = &train_scores});
+    trained->card.mutable_novelty()->set_train_quantile(ServedTrainQuantile(train_scores));
     if (!d.test_set.empty()) {
-      ASSIGN_OR_RETURN(const MahalanobisScorer scorer,
-                       MahalanobisScorer::Create(trained->card.novelty(), trained->card.novelty().hidden_channels()));
       std::vector<std::vector<float>> scores;
+      std::vector<size_t> take_ends;
       *result.mutable_calibration_stats() = NewCalibrationStats();
-      const MetricsAccumulator test_metrics =
-          Evaluate(net, d.test_set, num_classes, &test_loss,
-                   {.calibration = result.mutable_calibration_stats(), .scorer = &scorer, .novelty_scores = &scores});
+      const MetricsAccumulator test_metrics = Evaluate(net, d.test_set, num_classes, &test_loss,
+                                                       {.calibration = result.mutable_calibration_stats(),
+                                                        .scorer = &scorer,
+                                                        .novelty_scores = &scores,
+                                                        .take_ends = &take_ends});
       *result.mutable_novelty_stats() = SummarizeNoveltyScores(scores);
+      AddServedUnknownFractions(scores, take_ends, MinUnknownFrames(d.rate), result.mutable_novelty_stats());
+      result.mutable_novelty_stats()->set_served_train_quantile(trained->card.novelty().train_quantile());
       *result.mutable_test() = ToProto(test_metrics.Summary(), test_loss);
       RETURN_IF_ERROR(EvaluateProvisional(d, dataset, *trained, &result));
     }
@@ -798,8 +811,8 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
 }
 
 absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
-                                              const std::vector<std::string>& novel_labels, int min_unknown_frames,
-                                              int window) {
+                                              const std::vector<std::string>& novel_labels,
+                                              const NoveltyEvalOptions& options) {
   // Dataset class -> model class, or -1 for a novel one (unknown to the model, or named).
   const std::vector<std::string> model_labels(bundle.card.label_names().begin(), bundle.card.label_names().end());
   NoveltyReport report;
@@ -826,8 +839,9 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
     return absl::FailedPreconditionError(
         "the model has no novelty model or threshold (trained before novelty scores, or without held-out folds)");
   }
-  report.threshold = served_novelty->threshold;
-  report.min_unknown_frames = min_unknown_frames > 0 ? min_unknown_frames : served_novelty->min_frames;
+  report.pooled_threshold = served_novelty->pooled_threshold;
+  report.threshold = options.pooled_threshold ? served_novelty->pooled_threshold : served_novelty->threshold;
+  report.min_unknown_frames = options.min_unknown_frames > 0 ? options.min_unknown_frames : served_novelty->min_frames;
   ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, {}));
   std::vector<std::vector<float>> known(kNumNoveltyScores);
   std::vector<std::vector<std::vector<float>>> novel(report.novel_classes.size(),
@@ -844,7 +858,7 @@ absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const D
       const Tensor logits = bundle.network->ForwardWithHidden(e.image.unsqueeze(0), Tensor(), &hidden);
       std::vector<std::vector<float>> scores;
       AddNoveltyScores(e, logits, hidden, served_novelty->scorer, &scores);
-      for (std::vector<float>& s : scores) TrailingMean(window, &s);
+      for (std::vector<float>& s : scores) TrailingMean(options.window, &s);
       const Tensor pred = logits.argmax(1)[0].to(torch::kInt32).contiguous();
       UnknownRun run(report.threshold, report.min_unknown_frames);
       for (size_t t = 0; t < e.labels.size(); ++t) {

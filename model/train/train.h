@@ -105,11 +105,12 @@ absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, con
 // has no label of its name or it is in `novel_labels`. Per novel class and
 // score (NoveltyScoreNames()): AUROC and the false-positive rate at 95 %
 // true positives. With the served score, its threshold and runs of
-// `min_unknown_frames` (UnknownRun; 0 = the server's run length): the frames
+// options.min_unknown_frames (UnknownRun; 0 = the server's run length): the frames
 // flagged `unknown`, and the accuracy on known frames without and with
 // flagging (a flagged frame counts as wrong).
 struct NoveltyReport {
-  float threshold = 0;
+  float threshold = 0;         // the one flagged with
+  float pooled_threshold = 0;  // the folds' own (the served one is scaled to the model)
   int min_unknown_frames = 0;
   std::vector<std::string> scores, novel_classes;
   std::vector<std::vector<double>> auroc, fpr_at_95;  // [novel class][score]
@@ -117,9 +118,14 @@ struct NoveltyReport {
   std::vector<int64_t> novel_frames, novel_flagged;  // [novel class]
   double known_accuracy = 0, known_accuracy_flagged = 0;  // percent
 };
+struct NoveltyEvalOptions {
+  int min_unknown_frames = 0;     // frames above the threshold before unknown; 0: as served
+  int window = 1;                 // trailing mean of the scores over this many frames
+  bool pooled_threshold = false;  // flag with the folds' pooled threshold, not the served one
+};
 absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
-                                              const std::vector<std::string>& novel_labels, int min_unknown_frames,
-                                              int window = 1);
+                                              const std::vector<std::string>& novel_labels,
+                                              const NoveltyEvalOptions& options = {});
 
 // Converts evaluation results to the proto form used in cards and reports.
 v1::Metrics ToProto(const SplitMetrics& metrics, double loss);

@@ -50,6 +50,18 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                      .Help("RPC latency from arrival to the final status.")
                      .Register(r);
   m->frames_ = &prometheus::BuildCounter().Name("dtfcn_frames_segmented_total").Help("Input frames labelled.").Register(r);
+  m->unknown_frames_ = &prometheus::BuildCounter()
+                            .Name("dtfcn_unknown_frames_total")
+                            .Help("Input frames labelled unknown: unlike the version's training data.")
+                            .Register(r);
+  m->heldout_unknown_ = &prometheus::BuildGauge()
+                             .Name("dtfcn_model_heldout_unknown_fraction")
+                             .Help("The fraction of held-out frames the version flagged unknown in cross-validation.")
+                             .Register(r);
+  m->take_unknown_ = &prometheus::BuildHistogram()
+                          .Name("dtfcn_take_unknown_fraction")
+                          .Help("Per take (a Segment call or a whole stream): its frames labelled unknown over its frames.")
+                          .Register(r);
   m->loads_ = &prometheus::BuildCounter().Name("dtfcn_model_loads_total").Help("Model version load attempts.").Register(r);
   m->load_seconds_ = &prometheus::BuildHistogram()
                           .Name("dtfcn_model_load_duration_seconds")
@@ -134,8 +146,20 @@ void ServerMetrics::RecordRequest(const std::string& method, const std::string& 
   latency_->Add({{"method", method}}, kBuckets).Observe(seconds);
 }
 
-void ServerMetrics::AddFramesSegmented(const std::string& model, int64_t frames) {
-  frames_->Add({{"model", model}}).Increment(static_cast<double>(frames));
+void ServerMetrics::AddFramesSegmented(const std::string& model, int64_t version, int64_t frames) {
+  frames_->Add({{"model", model}, {"version", absl::StrCat(version)}}).Increment(static_cast<double>(frames));
+}
+
+void ServerMetrics::AddUnknownFrames(const std::string& model, int64_t version, int64_t unknown,
+                                     double heldout_fraction) {
+  const prometheus::Labels labels = {{"model", model}, {"version", absl::StrCat(version)}};
+  unknown_frames_->Add(labels).Increment(static_cast<double>(unknown));
+  if (heldout_fraction >= 0) heldout_unknown_->Add(labels).Set(heldout_fraction);
+}
+
+void ServerMetrics::RecordTakeUnknownFraction(const std::string& model, double fraction) {
+  static const prometheus::Histogram::BucketBoundaries kBuckets = {0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1};
+  take_unknown_->Add({{"model", model}}, kBuckets).Observe(fraction);
 }
 
 void ServerMetrics::RecordModelLoad(const std::string& model, bool ok, double seconds) {

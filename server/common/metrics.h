@@ -32,7 +32,15 @@ class ServerMetrics {
   // version="" (version 0), so a client cannot add series.
   void RecordRequest(const std::string& method, const std::string& model, int64_t version,
                      const std::string& code, double seconds);
-  void AddFramesSegmented(const std::string& model, int64_t frames);
+  // Input frames given final labels by a version.
+  void AddFramesSegmented(const std::string& model, int64_t version, int64_t frames);
+  // Of the frames just counted, those a version that flags unknown motion
+  // put in unknown runs, and the fraction its card measured on held-out
+  // folds (the unknown-motion alert's baseline; negative if the card has none).
+  void AddUnknownFrames(const std::string& model, int64_t version, int64_t unknown, double heldout_fraction);
+  // A whole take's unknown frames over its frames: a Segment call, or a
+  // stream that delivered all its labels; only where unknown frames are flagged.
+  void RecordTakeUnknownFraction(const std::string& model, double fraction);
   void RecordModelLoad(const std::string& model, bool ok, double seconds);
   void SetLoadedVersions(const std::string& model, int64_t versions);
   // Sessions advanced together in one streaming step (the batch size).
@@ -58,6 +66,9 @@ class ServerMetrics {
   prometheus::Family<prometheus::Counter>* requests_ = nullptr;
   prometheus::Family<prometheus::Histogram>* latency_ = nullptr;
   prometheus::Family<prometheus::Counter>* frames_ = nullptr;
+  prometheus::Family<prometheus::Counter>* unknown_frames_ = nullptr;
+  prometheus::Family<prometheus::Gauge>* heldout_unknown_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* take_unknown_ = nullptr;
   prometheus::Family<prometheus::Counter>* loads_ = nullptr;
   prometheus::Family<prometheus::Histogram>* load_seconds_ = nullptr;
   prometheus::Family<prometheus::Gauge>* loaded_versions_ = nullptr;

@@ -84,7 +84,13 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
     *response->mutable_probabilities()->mutable_label_names() = card.label_names();
     response->mutable_probabilities()->mutable_values()->Assign(out.probabilities.begin(), out.probabilities.end());
   }
-  metrics_->AddFramesSegmented(served->name, motion.num_frames);
+  metrics_->AddFramesSegmented(served->name, served->version, motion.num_frames);
+  if (!out.unknown.empty()) {
+    int64_t unknown_frames = 0;
+    for (char u : out.unknown) unknown_frames += u != 0;
+    metrics_->AddUnknownFrames(served->name, served->version, unknown_frames, HeldOutUnknownFraction(card));
+    metrics_->RecordTakeUnknownFraction(served->name, static_cast<double>(unknown_frames) / out.unknown.size());
+  }
   return absl::OkStatus();
 }
 

@@ -166,6 +166,9 @@ void StreamReactor::AfterStep(StreamSession& session) {
   SendFinal(session);
   if (session.done() && !all_final_) {
     all_final_ = true;
+    if (flag_unknown_ && final_frames_ > 0) {
+      metrics_->RecordTakeUnknownFraction(served_->name, static_cast<double>(unknown_frames_) / final_frames_);
+    }
     if (std::optional<ScoredSegment> last = runs_.Close(session.frames_final())) SendClose(*last);
     if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
     return;
@@ -198,7 +201,14 @@ void StreamReactor::SendFinal(StreamSession& session) {
       Enqueue(std::move(open));
     }
   }
-  metrics_->AddFramesSegmented(served_->name, static_cast<int64_t>(labels.size()));
+  metrics_->AddFramesSegmented(served_->name, served_->version, static_cast<int64_t>(labels.size()));
+  final_frames_ += static_cast<int64_t>(labels.size());
+  if (flag_unknown_) {
+    int64_t unknown_frames = 0;
+    for (char u : unknown) unknown_frames += u != 0;
+    unknown_frames_ += unknown_frames;
+    metrics_->AddUnknownFrames(served_->name, served_->version, unknown_frames, HeldOutUnknownFraction(card));
+  }
   if (fed_since_ != absl::InfiniteFuture()) metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - fed_since_));
 }
 

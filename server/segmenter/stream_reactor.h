@@ -107,6 +107,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written
   bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
   bool flag_unknown_ ABSL_GUARDED_BY(mu_) = false;  // the session labels unknown frames
+  int64_t final_frames_ ABSL_GUARDED_BY(mu_) = 0;    // input frames given final labels
+  int64_t unknown_frames_ ABSL_GUARDED_BY(mu_) = 0;  // ... of them unknown
   absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
   // The open run of one label, for segment events.
   SegmentTracker runs_ ABSL_GUARDED_BY(mu_);

@@ -37,6 +37,8 @@ ABSL_FLAG(int, min_unknown_frames, 0,
           "eval: frames above the novelty threshold in a row before they are unknown (0 = as the server does: 0.5 s "
           "at the model's rate)");
 ABSL_FLAG(int, novelty_window, 1, "eval: trailing mean of the novelty scores over this many frames");
+ABSL_FLAG(bool, pooled_threshold, false,
+          "eval: flag with the folds' pooled novelty threshold instead of the served one (scaled to the model)");
 
 namespace dtfcn::server {
 namespace {
@@ -171,9 +173,13 @@ namespace {
 absl::Status EvalNovelty(const ModelBundle& bundle, const Dataset& dataset, const std::vector<std::string>& novel,
                          int min_unknown_frames, std::ostream& out) {
   ASSIGN_OR_RETURN(const NoveltyReport r,
-                   EvaluateNovelty(bundle, dataset, novel, min_unknown_frames, absl::GetFlag(FLAGS_novelty_window)));
-  out << absl::StreamFormat("novelty on %s: %d known frames; served score %s, threshold %.4g, runs of %d frame(s)\n",
-                            dataset.name, r.known_frames, kServedNoveltyScore, r.threshold, r.min_unknown_frames);
+                   EvaluateNovelty(bundle, dataset, novel,
+                                   {.min_unknown_frames = min_unknown_frames,
+                                    .window = absl::GetFlag(FLAGS_novelty_window),
+                                    .pooled_threshold = absl::GetFlag(FLAGS_pooled_threshold)}));
+  out << absl::StreamFormat(
+      "novelty on %s: %d known frames; served score %s, threshold %.4g (the folds' pooled %.4g), runs of %d frame(s)\n",
+      dataset.name, r.known_frames, kServedNoveltyScore, r.threshold, r.pooled_threshold, r.min_unknown_frames);
   out << absl::StreamFormat("%-12s %8s", "novel class", "frames");
   for (const std::string& score : r.scores) out << absl::StreamFormat("  %-19s", score + " AUROC/FPR95");
   out << "  flagged\n";
@@ -185,8 +191,13 @@ absl::Status EvalNovelty(const ModelBundle& bundle, const Dataset& dataset, cons
     }
     out << absl::StreamFormat("  %6.2f%%\n", 100.0 * r.novel_flagged[n] / r.novel_frames[n]);
   }
-  out << absl::StreamFormat("known frames flagged unknown: %.2f%%; accuracy on known frames %.2f%%, with flagging %.2f%%\n",
-                            100.0 * r.known_flagged / r.known_frames, r.known_accuracy, r.known_accuracy_flagged);
+  const v1::NoveltyThresholds& heldout = bundle.card.cross_validation().novelty();
+  out << absl::StreamFormat(
+      "known frames flagged unknown: %.2f%% (held-out folds: %s); accuracy on known frames %.2f%%, with flagging "
+      "%.2f%%\n",
+      100.0 * r.known_flagged / r.known_frames,
+      heldout.has_unknown_fraction() ? absl::StrFormat("%.2f%%", 100 * heldout.unknown_fraction()) : "not measured",
+      r.known_accuracy, r.known_accuracy_flagged);
   return absl::OkStatus();
 }
 

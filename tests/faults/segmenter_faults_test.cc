@@ -3,6 +3,7 @@
 // live `stream` and batch `ingest`, and exceptions thrown inside model code.
 #include <signal.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -79,9 +80,7 @@ class SegmenterFaultsTest : public ::testing::Test {
   }
   // The value of a counter line on the server's /metrics page (0 if absent).
   static double Metric(const testing::ServerProcess& server, const std::string& series) {
-    const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
-    const size_t at = page.find(series + " ");
-    return at == std::string::npos ? 0 : std::stod(page.substr(at + series.size() + 1));
+    return std::max(0.0, testing::MetricValue(testing::HttpGet(server.metrics_port(), "/metrics"), series));
   }
   // Runs the CLI with stdout+stderr into `log`; returns its pid.
   pid_t Cli(std::vector<std::string> args, const fs::path& log) {
@@ -249,7 +248,7 @@ TEST_F(SegmenterFaultsTest, StreamResumesAcrossAServerRestartWithTheSameSegments
   // 2752 frames at 800 frames/s: 3.4 s. The server dies once 1000 frames of
   // this stream have final labels (mid-take, however slowly the CLI started)
   // and is back 1 s later.
-  const std::string final_labels = "dtfcn_frames_segmented_total{model=\"walker\"}";
+  const std::string final_labels = "dtfcn_frames_segmented_total{model=\"walker\",version=\"1\"}";
   const double before = Metric(*server, final_labels);
   const fs::path log = dir_ / "stream.log";
   const pid_t cli = Cli({"stream", take, "--rate", "800", "--chunk_frames", "8", "--server", address}, log);

@@ -26,6 +26,8 @@ grep -q "dataset data: 4 sequences" "$work/synth.txt" || fail "synth summary: $(
 "$trainer" train --data "$work/data" --folds 2 --epochs 2 --channels 8 --out "$work/repo/walker" >"$work/train.txt"
 grep -q "fold 1/2 epoch 2/2" "$work/train.txt" || fail "no per-epoch progress"
 grep -q "^mean " "$work/train.txt" || fail "no CV table"
+grep -q "^unknown motion: mahalanobis threshold at 95% known on [0-9]* held-out frames; [0-9.]*% of them" "$work/train.txt" \
+  || fail "no held-out unknown fraction: $(grep -A3 '^std' "$work/train.txt")"
 grep -q "published $work/repo/walker/1" "$work/train.txt" || fail "not published: $(tail -3 "$work/train.txt")"
 [[ -f "$work/repo/walker/1/model_card.json" && -f "$work/repo/walker/1/weights.pt" ]] || fail "package files missing"
 grep -q '"dataset_fingerprint"' "$work/repo/walker/1/model_card.json" || fail "card lacks the fingerprint"
@@ -35,6 +37,9 @@ card = json.load(open(sys.argv[1]))
 n, t = card['novelty'], card['cross_validation']['novelty']
 assert n['hidden_channels'] == 8 and len(n['whitening']) == 64 and n['classes'], n.keys()
 assert t['served_score'] == 'mahalanobis' and len(t['thresholds']) == 4 and t['known_fraction'] == 0.95, t
+assert n['train_quantile'] > 0 and t['served_scale'] > 0, (n['train_quantile'], t)
+# Unknown frames are among the held-out frames above their threshold (about 5 %).
+assert 0 <= t['unknown_fraction'] <= 0.1, t
 assert all('novelty_stats' not in f for f in card['cross_validation']['folds']), 'fold statistics in the card'
 " "$work/repo/walker/1/model_card.json" || fail "card's novelty model: $(grep -c novelty "$work/repo/walker/1/model_card.json")"
 
@@ -46,7 +51,7 @@ grep -q '"parent_version": "1"' "$work/repo/walker/2/model_card.json" || fail "v
 
 "$trainer" eval --model "$work/repo/walker/2" --data "$work/data" --novelty >"$work/novelty.txt"
 grep -q "novelty on data: [0-9]* known frames; served score mahalanobis" "$work/novelty.txt" \
-  && grep -q "^known frames flagged unknown: " "$work/novelty.txt" || fail "eval --novelty: $(cat "$work/novelty.txt")"
+  && grep -q "^known frames flagged unknown: [0-9.]*% (held-out folds: [0-9.]*%)" "$work/novelty.txt" || fail "eval --novelty: $(cat "$work/novelty.txt")"
 "$trainer" eval --model "$work/repo/walker/2" --data "$work/data" >"$work/eval.txt"
 grep -q "frame accuracy" "$work/eval.txt" || fail "eval output: $(cat "$work/eval.txt")"
 grep -q "truth" "$work/eval.txt" || fail "no confusion matrix"

@@ -220,7 +220,13 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   EXPECT_NE(page.find("200 OK"), std::string::npos);
   EXPECT_NE(page.find("dtfcn_requests_total{code=\"OK\",method=\"Segment\",model=\"walker\""), std::string::npos) << page;
   EXPECT_NE(page.find("dtfcn_request_duration_seconds_bucket{method=\"Segment\""), std::string::npos);
-  EXPECT_NE(page.find("dtfcn_frames_segmented_total{model=\"walker\"}"), std::string::npos);
+  // Other tests segment with walker too (and publish versions of it).
+  EXPECT_GE(testing::MetricValue(page, "dtfcn_frames_segmented_total{model=\"walker\",version=\"" +
+                                           std::to_string(r.version()) + "\"}"),
+            r.num_frames())
+      << page;
+  EXPECT_EQ(page.find("dtfcn_unknown_frames_total{model=\"walker\""), std::string::npos)
+      << "a version without a novelty model flags nothing";
   EXPECT_NE(page.find("dtfcn_model_loads_total{model=\"walker\",result=\"success\"}"), std::string::npos);
   // The version is the project's (CMakeLists.txt), with the checkout's `git describe` after it.
   EXPECT_NE(page.find("dtfcn_build_info{service=\"dtfcn-server\",version=\"" DTFCN_PROJECT_VERSION), std::string::npos)
@@ -370,13 +376,9 @@ TEST_F(SegmenterServerTest, StreamingLabelsEqualSegmentOnTheWholeTake) {
   }
   // The streaming series count what just happened.
   const std::string page = testing::HttpGet(server_->metrics_port(), "/metrics");
-  auto count = [&](const std::string& series) {
-    const size_t at = page.find(series + " ");
-    return at == std::string::npos ? -1.0 : std::atof(page.c_str() + at + series.size() + 1);
-  };
-  EXPECT_GT(count("dtfcn_stream_step_sessions_count"), 0) << page;
-  EXPECT_GT(count("dtfcn_stream_final_label_delay_seconds_count"), 0) << page;
-  EXPECT_EQ(count("dtfcn_active_streams"), 0) << "both sessions have ended";
+  EXPECT_GT(testing::MetricValue(page, "dtfcn_stream_step_sessions_count"), 0) << page;
+  EXPECT_GT(testing::MetricValue(page, "dtfcn_stream_final_label_delay_seconds_count"), 0) << page;
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_active_streams"), 0) << "both sessions have ended";
 }
 
 // A version with a novelty model: runs of frames unlike its training data
@@ -445,6 +447,28 @@ TEST_F(SegmenterServerTest, UnknownMotionComesBackAsUnknownSegmentsFromSegmentAn
     if (e.kind() == v1::SegmentEvent::CLOSE) closes.push_back(e.segment());
   }
   EXPECT_EQ(segments_of(closes), segments_of(plain.segments()));
+
+  // The metrics count the unknown frames of the two flagged takes (the
+  // stream's are the same), all four takes' frames, one unknown fraction per
+  // flagged take, and the card's held-out fraction, the alert's baseline.
+  const std::string page = testing::HttpGet(server_->metrics_port(), "/metrics");
+  const std::string version = "version=\"" + std::to_string(offline.version()) + "\"";
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_unknown_frames_total{model=\"novel\"," + version + "}"), 2 * unknown_frames)
+      << page;
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_frames_segmented_total{model=\"novel\"," + version + "}"), 4 * 3000);
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_take_unknown_fraction_count{model=\"novel\"}"), 2);
+  EXPECT_NEAR(testing::MetricValue(page, "dtfcn_take_unknown_fraction_sum{model=\"novel\"}"),
+              2.0 * unknown_frames / 3000, 1e-9);
+  grpc::ClientContext ctx;
+  v1::GetModelRequest get;
+  get.set_model("novel");
+  v1::GetModelResponse card;
+  ASSERT_TRUE(stub_->GetModel(&ctx, get, &card).ok());
+  ASSERT_TRUE(card.card().cross_validation().novelty().has_unknown_fraction());
+  const double heldout = card.card().cross_validation().novelty().unknown_fraction();
+  EXPECT_GT(heldout, 0.1) << "half the frames score above the threshold; most in runs";
+  EXPECT_NEAR(testing::MetricValue(page, "dtfcn_model_heldout_unknown_fraction{model=\"novel\"," + version + "}"),
+              heldout, 1e-9);
 }
 
 TEST_F(SegmenterServerTest, StreamErrorsEndTheStreamWithInvalidArgument) {

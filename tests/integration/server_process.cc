@@ -118,6 +118,13 @@ std::string HttpGet(int port, const std::string& path) {
   return response;
 }
 
+double MetricValue(const std::string& page, const std::string& series) {
+  for (size_t at = page.find(series + " "); at != std::string::npos; at = page.find(series + " ", at + 1)) {
+    if (at == 0 || page[at - 1] == '\n') return std::atof(page.c_str() + at + series.size() + 1);
+  }
+  return -1;
+}
+
 pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path) {
   // Everything that allocates happens before fork(): the tests have other
   // threads, and a child forked while one of them held the allocator's lock

@@ -45,6 +45,10 @@ class ServerProcess {
 
 // GET http://127.0.0.1:port/path; empty on failure.
 std::string HttpGet(int port, const std::string& path);
+// The value of one series (name and labels exactly as printed, e.g.
+// `dtfcn_active_streams` or `x_total{model="a",version="1"}`) on a /metrics
+// page; -1 if the page does not have it.
+double MetricValue(const std::string& page, const std::string& series);
 
 // Starts argv (argv[0] the binary) with stdout and stderr into `log_path`;
 // returns the pid, or -1 if the log cannot be opened or fork fails.

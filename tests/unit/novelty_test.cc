@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numeric>
+#include <string>
 #include <vector>
 
 #include "gtest/gtest.h"
@@ -120,6 +121,115 @@ TEST(NoveltyTest, ThresholdPoolsTheFoldsByTheirFrames) {
   other.set_quantiles_per_score(11);
   const v1::NoveltyStats* mixed[] = {&sa, &other};
   EXPECT_FALSE(FitNoveltyThresholds(mixed, 0.95).ok());
+}
+
+// Two takes of served scores: 100 zeros then a run of 20 tens; then 2 tens
+// and 78 zeros. With 3-frame runs, 18 of the first run's frames are
+// unknown, and none of the second take's: its 2 tens start a new run.
+TEST(NoveltyTest, HeldOutUnknownFractionFollowsTheRunRuleTakeByTake) {
+  std::vector<float> served(100, 0.0f);
+  served.insert(served.end(), 20, 10.0f);
+  served.insert(served.end(), 2, 10.0f);
+  served.insert(served.end(), 78, 0.0f);
+  const std::vector<std::vector<float>> scores(kNumNoveltyScores, served);
+  v1::NoveltyStats stats = SummarizeNoveltyScores(scores);
+  const int q = stats.quantiles_per_score();
+  const size_t two_takes[] = {120, 200};
+  AddServedUnknownFractions(scores, two_takes, 3, &stats);
+  ASSERT_EQ(stats.served_unknown_fraction_size(), q);
+  EXPECT_FLOAT_EQ(stats.served_unknown_fraction(0), 18.0f / 200) << "threshold 0: the tens above it, in runs of 3";
+  EXPECT_FLOAT_EQ(stats.served_unknown_fraction(q - 1), 0) << "nothing is above the largest score";
+  const size_t one_take[] = {200};
+  AddServedUnknownFractions(scores, one_take, 3, &stats);
+  EXPECT_FLOAT_EQ(stats.served_unknown_fraction(0), 20.0f / 200) << "as one take the second take's tens join the run";
+  AddServedUnknownFractions(scores, two_takes, 1, &stats);
+  EXPECT_FLOAT_EQ(stats.served_unknown_fraction(0), 22.0f / 200) << "runs of one frame flag every ten";
+  // 178 zeros and 22 tens: the 95 % quantile lies among the tens.
+  EXPECT_FLOAT_EQ(ServedTrainQuantile(scores), 10.0f);
+  EXPECT_FLOAT_EQ(ScoreQuantile({0, 1, 2, 3, 4}, 0.5), 2.0f);
+  EXPECT_FLOAT_EQ(ScoreQuantile({4, 0}, 0.25), 1.0f) << "unsorted input, linear between values";
+}
+
+// Fold statistics made by hand: three quantiles 0, 1, 2 of every score, so
+// the pooled threshold at 75 % known is 1.5; each fold's unknown fraction is
+// read between its quantiles there and the folds pooled by their frames.
+TEST(NoveltyTest, HeldOutUnknownFractionAtTheServedThreshold) {
+  auto fold = [](int64_t frames, std::vector<float> unknown) {
+    v1::NoveltyStats s;
+    s.set_quantiles_per_score(3);
+    s.set_frames(frames);
+    for (const std::string& name : NoveltyScoreNames()) {
+      s.add_scores(name);
+      for (float v : {0.0f, 1.0f, 2.0f}) s.add_quantiles(v);
+    }
+    for (float u : unknown) s.add_served_unknown_fraction(u);
+    return s;
+  };
+  const v1::NoveltyStats a = fold(100, {0.5f, 0.1f, 0}), b = fold(300, {0.2f, 0.04f, 0});
+  const v1::NoveltyStats* folds[] = {&a, &b};
+  auto t_or = FitNoveltyThresholds(folds, 0.75);
+  ASSERT_OK(t_or);
+  EXPECT_NEAR(t_or->thresholds(kMahalanobisScore), 1.5, 1e-4);
+  ASSERT_TRUE(t_or->has_unknown_fraction());
+  EXPECT_NEAR(t_or->unknown_fraction(), (100 * 0.05 + 300 * 0.02) / 400, 1e-5);
+  EXPECT_EQ(t_or->served_scale(), 0) << "no fold knows its training quantile: the pooled threshold is served";
+  const v1::NoveltyStats older = fold(300, {});
+  const v1::NoveltyStats* mixed[] = {&a, &older};
+  t_or = FitNoveltyThresholds(mixed, 0.75);
+  ASSERT_OK(t_or);
+  EXPECT_FALSE(t_or->has_unknown_fraction()) << "a fold scored without the run rule leaves it unset";
+
+  // With each fold's training quantile (0.5 and 1.0): the scale is the
+  // threshold over their frames-weighted mean, and each fold's unknown
+  // fraction is read at the threshold its own model serves.
+  v1::NoveltyStats a2 = a, b2 = b;
+  a2.set_served_train_quantile(0.5f);
+  b2.set_served_train_quantile(1.0f);
+  const v1::NoveltyStats* scaled_folds[] = {&a2, &b2};
+  t_or = FitNoveltyThresholds(scaled_folds, 0.75);
+  ASSERT_OK(t_or);
+  const double scale = 1.5 / ((100 * 0.5 + 300 * 1.0) / 400);
+  EXPECT_NEAR(t_or->served_scale(), scale, 1e-4);
+  const double at_a = 0.5 * scale, at_b = 1.0 * scale;  // both between the quantiles 0 and 1, 1 and 2
+  const double unknown_a = 0.5 + at_a * (0.1 - 0.5), unknown_b = 0.04 + (at_b - 1) * (0 - 0.04);
+  EXPECT_NEAR(t_or->unknown_fraction(), (100 * unknown_a + 300 * unknown_b) / 400, 1e-5);
+  EXPECT_FLOAT_EQ(ScaledThreshold(*t_or, 1.5f, 2.0f), static_cast<float>(2 * scale));
+  EXPECT_FLOAT_EQ(ScaledThreshold(*t_or, 1.5f, 0.0f), 1.5f) << "a model without a training quantile";
+}
+
+// A card's served threshold: the scale times the model's own training
+// quantile; the pooled one for a card from before the scale.
+TEST(NoveltyTest, ServedThresholdIsScaledToTheModel) {
+  GaussianFit fit(2);
+  Rng rng(3);
+  for (int i = 0; i < 200; ++i) {
+    const float h[2] = {static_cast<float>(rng.Normal()), static_cast<float>(rng.Normal() + 5 * (i % 2))};
+    fit.Add(h, i % 2);
+  }
+  v1::ModelCard card;
+  card.set_frame_rate(60);
+  *card.mutable_novelty() = *fit.Fit();
+  v1::NoveltyThresholds* t = card.mutable_cross_validation()->mutable_novelty();
+  t->set_served_score(kServedNoveltyScore);
+  for (const std::string& name : NoveltyScoreNames()) {
+    t->add_scores(name);
+    t->add_thresholds(name == kServedNoveltyScore ? 4.0f : 100.0f);
+  }
+  auto served_or = ServedNoveltyOf(card);
+  ASSERT_OK(served_or);
+  ASSERT_TRUE(served_or->has_value());
+  EXPECT_EQ((*served_or)->threshold, 4.0f) << "no scale: the pooled threshold";
+  EXPECT_EQ((*served_or)->min_frames, 30) << "0.5 s at 60 Hz";
+  t->set_served_scale(2.5);
+  card.mutable_novelty()->set_train_quantile(3.0f);
+  served_or = ServedNoveltyOf(card);
+  ASSERT_OK(served_or);
+  EXPECT_FLOAT_EQ((*served_or)->threshold, 7.5f);
+  EXPECT_EQ((*served_or)->pooled_threshold, 4.0f);
+  card.clear_novelty();
+  served_or = ServedNoveltyOf(card);
+  ASSERT_OK(served_or);
+  EXPECT_FALSE(served_or->has_value()) << "no novelty model: nothing is flagged";
 }
 
 TEST(NoveltyTest, TrailingMeanLooksOnlyBack) {

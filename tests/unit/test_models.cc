@@ -50,7 +50,13 @@ void AddNoveltyModel(ModelBundle* b, double known_fraction) {
     const float s = scorer.Score(rows.data_ptr<float>() + i * c, scratch.data());
     for (auto& column : scores) column.push_back(s);  // every score the same: only the served one matters here
   }
-  const v1::NoveltyStats stats = SummarizeNoveltyScores(scores);
+  // The same frames stand for the training and the held-out ones, so the
+  // scaled threshold equals the pooled one.
+  v1::NoveltyStats stats = SummarizeNoveltyScores(scores);
+  const size_t take_ends[] = {static_cast<size_t>(t)};
+  AddServedUnknownFractions(scores, take_ends, MinUnknownFrames(b->card.frame_rate()), &stats);
+  b->card.mutable_novelty()->set_train_quantile(ServedTrainQuantile(scores));
+  stats.set_served_train_quantile(b->card.novelty().train_quantile());
   const v1::NoveltyStats* folds[] = {&stats};
   *b->card.mutable_cross_validation()->mutable_novelty() = *FitNoveltyThresholds(folds, known_fraction);
 }
