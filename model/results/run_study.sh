@@ -145,10 +145,14 @@ if [[ $what == drift || $what == all ]]; then
     "$dtfcn" synth --out "$study/extra_test" --sequences 20 --seed 3 --motions jump,run,sit_down >/dev/null
   run drift_all --arch dtfcn --folds 3 --epochs 50 --out "$ckpt/drift_repo/drift"
   version=$(ls -v "$ckpt/drift_repo/drift" | tail -1)
-  (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/novel_test" --novelty \
-    >drift_known.txt)
-  (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/extra_test" --novelty \
-    >drift_extra.txt)
+  # As served, and with the folds' threshold unscaled.
+  for pooled in "" _pooled; do
+    flag=${pooled:+--pooled_threshold}
+    (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/novel_test" --novelty \
+      $flag >"drift_known$pooled.txt")
+    (cd "$out" && "$trainer" eval --model "$ckpt/drift_repo/drift/$version" --data "$study/extra_test" --novelty \
+      $flag >"drift_extra$pooled.txt")
+  done
   source "$src/tests/integration/services.sh"
   logs_dir=$(mktemp -d)
   trap 'finish $? "$logs_dir"' EXIT
