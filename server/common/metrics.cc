@@ -49,7 +49,10 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                      .Name("dtfcn_request_duration_seconds")
                      .Help("RPC latency from arrival to the final status.")
                      .Register(r);
-  m->frames_ = &prometheus::BuildCounter().Name("dtfcn_frames_segmented_total").Help("Input frames labelled.").Register(r);
+  m->frames_ = &prometheus::BuildCounter()
+                    .Name("dtfcn_frames_segmented_total")
+                    .Help("Input frames given final labels, per model version.")
+                    .Register(r);
   m->unknown_frames_ = &prometheus::BuildCounter()
                             .Name("dtfcn_unknown_frames_total")
                             .Help("Input frames labelled unknown: unlike the version's training data.")
