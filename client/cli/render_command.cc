@@ -36,9 +36,7 @@ struct ContextDeleter {
   void operator()(cairo_t* c) const { cairo_destroy(c); }
 };
 
-// The server's label of motion unlike the model's training data.
-constexpr char kUnknownLabel[] = "unknown";
-
+// Frames the server labelled unknown (kUnknownLabel) are dark grey.
 void SetColor(cairo_t* cr, int label, const LabelSet& label_set) {
   if (label_set.name(label) == kUnknownLabel) return cairo_set_source_rgb(cr, 0.25, 0.25, 0.25);
   const auto& c = kPalette[static_cast<size_t>(label) % kPalette.size()];

@@ -23,6 +23,7 @@
 
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/model.pb.h"
+#include "model/io/labels.h"
 
 namespace dtfcn {
 
@@ -131,8 +132,8 @@ class UnknownRun {
   int64_t run_ = 0;
 };
 
-// The label of segments of unknown frames (after the model's own labels).
-inline constexpr char kUnknownLabel[] = "unknown";
+// Unknown frames form segments labelled kUnknownLabel (model/io/labels.h),
+// after the model's own labels.
 // How long the served score must stay above its threshold before frames are
 // unknown, and that in frames at a model rate (at least 1).
 inline constexpr double kMinUnknownSeconds = 0.5;

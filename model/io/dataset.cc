@@ -114,6 +114,11 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
       return absl::InvalidArgumentError(
           absl::StrCat(dir, "/", kManifestFileName, ": ", labels.status().message()));
     }
+    if (labels->Find(kUnknownLabel) >= 0) {
+      return absl::InvalidArgumentError(absl::StrCat(dir, "/", kManifestFileName, ": label '", kUnknownLabel,
+                                                     "' is reserved (the server labels motion unlike the training "
+                                                     "data with it); rename that label"));
+    }
     dataset.labels = *std::move(labels);
   }
   for (const auto& entry : manifest.sequences()) {

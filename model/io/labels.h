@@ -21,6 +21,11 @@
 
 namespace dtfcn {
 
+// The label of segments of motion unlike a model's training data, which
+// the server adds after the model's own labels (model/eval/novelty.h):
+// reserved, so no dataset may use it (LoadDataset refuses it).
+inline constexpr char kUnknownLabel[] = "unknown";
+
 // An ordered set of label names; a label's index is its class number.
 class LabelSet {
  public:

@@ -106,6 +106,11 @@ TEST_F(DatasetTest, ManifestProblems) {
   EXPECT_NE(LoadDataset(dir_.string()).status().message().find("frame rate 60 differs from the manifest's 50"),
             std::string::npos)
       << LoadDataset(dir_.string()).status();
+  Write("manifest.json", "{\"label_names\": [\"walk\", \"unknown\"], \"frame_rate\": 60, \"sequences\": "
+                         "[{\"motion\": \"seq_000.bvh\", \"labels\": \"seq_000.segments\"}]}");
+  const absl::Status reserved = LoadDataset(dir_.string()).status();
+  EXPECT_EQ(reserved.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(reserved.message().find("manifest.json: label 'unknown' is reserved"), std::string::npos) << reserved;
   fs::remove(dir_ / "manifest.json");
   EXPECT_EQ(LoadDataset(dir_.string()).status().code(), absl::StatusCode::kNotFound);
   EXPECT_EQ(LoadDataset(Path("missing")).status().code(), absl::StatusCode::kNotFound);
