@@ -44,17 +44,17 @@ groups:
         # The input has drifted from the training data: over 30 min, 3x the share
         # of frames labelled unknown that the version flagged on its own held-out
         # folds (its card's cross_validation.novelty.unknown_fraction), and at
-        # least 1 %; only with 10000 frames or more in the window (83 s at 120 Hz).
-        # Calls with disable_unknown count frames but flag none, so they dilute it.
+        # least 1 %; only with 10000 checked frames or more in the window (83 s
+        # at 120 Hz). Frames of calls with disable_unknown are not checked.
         expr: |
           (
             sum by (instance, model, version) (increase(dtfcn_unknown_frames_total[30m]))
-              / sum by (instance, model, version) (increase(dtfcn_frames_segmented_total[30m]))
+              / sum by (instance, model, version) (increase(dtfcn_novelty_checked_frames_total[30m]))
           )
             > on (instance, model, version)
           clamp_min(3 * max by (instance, model, version) (dtfcn_model_heldout_unknown_fraction), 0.01)
             and on (instance, model, version)
-          sum by (instance, model, version) (increase(dtfcn_frames_segmented_total[30m])) >= 10000
+          sum by (instance, model, version) (increase(dtfcn_novelty_checked_frames_total[30m])) >= 10000
         for: 10m
         labels: {severity: ticket}
         annotations:

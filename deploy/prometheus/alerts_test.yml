@@ -124,29 +124,33 @@ tests:
   - name: unknown motion 3x the held-out share
     interval: 1m
     input_series:
-      # Version 3 held out 5 % unknown and now labels 30 % unknown: fires.
+      # Version 3 held out 5 % and now labels 30 % of its checked frames unknown
+      # (frames of calls with disable_unknown, counted only as segmented, do not
+      # dilute it): fires.
       - series: 'dtfcn_frames_segmented_total{instance="s1:9090", model="walker", version="3"}'
+        values: '0+12000x60'
+      - series: 'dtfcn_novelty_checked_frames_total{instance="s1:9090", model="walker", version="3"}'
         values: '0+1200x60'
       - series: 'dtfcn_unknown_frames_total{instance="s1:9090", model="walker", version="3"}'
         values: '0+360x60'
       - series: 'dtfcn_model_heldout_unknown_fraction{instance="s1:9090", model="walker", version="3"}'
         values: '0.05x60'
       # Version 2 held out 12 % (3x is 36 %): the same 30 % is quiet.
-      - series: 'dtfcn_frames_segmented_total{instance="s1:9090", model="walker", version="2"}'
+      - series: 'dtfcn_novelty_checked_frames_total{instance="s1:9090", model="walker", version="2"}'
         values: '0+1200x60'
       - series: 'dtfcn_unknown_frames_total{instance="s1:9090", model="walker", version="2"}'
         values: '0+360x60'
       - series: 'dtfcn_model_heldout_unknown_fraction{instance="s1:9090", model="walker", version="2"}'
         values: '0.12x60'
       # Held out 0.1 %, now 0.5 %: five times, but below the 1 % floor.
-      - series: 'dtfcn_frames_segmented_total{instance="s1:9090", model="runner", version="1"}'
+      - series: 'dtfcn_novelty_checked_frames_total{instance="s1:9090", model="runner", version="1"}'
         values: '0+1200x60'
       - series: 'dtfcn_unknown_frames_total{instance="s1:9090", model="runner", version="1"}'
         values: '0+6x60'
       - series: 'dtfcn_model_heldout_unknown_fraction{instance="s1:9090", model="runner", version="1"}'
         values: '0.001x60'
       # Half unknown but only 100 frames a minute (3000 in 30 min): too few to say.
-      - series: 'dtfcn_frames_segmented_total{instance="s2:9090", model="walker", version="3"}'
+      - series: 'dtfcn_novelty_checked_frames_total{instance="s2:9090", model="walker", version="3"}'
         values: '0+100x60'
       - series: 'dtfcn_unknown_frames_total{instance="s2:9090", model="walker", version="3"}'
         values: '0+50x60'

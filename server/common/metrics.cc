@@ -53,6 +53,10 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                     .Name("dtfcn_frames_segmented_total")
                     .Help("Input frames given final labels, per model version.")
                     .Register(r);
+  m->checked_frames_ = &prometheus::BuildCounter()
+                            .Name("dtfcn_novelty_checked_frames_total")
+                            .Help("Input frames checked for motion unlike the version's training data.")
+                            .Register(r);
   m->unknown_frames_ = &prometheus::BuildCounter()
                             .Name("dtfcn_unknown_frames_total")
                             .Help("Input frames labelled unknown: unlike the version's training data.")
@@ -153,9 +157,10 @@ void ServerMetrics::AddFramesSegmented(const std::string& model, int64_t version
   frames_->Add({{"model", model}, {"version", absl::StrCat(version)}}).Increment(static_cast<double>(frames));
 }
 
-void ServerMetrics::AddUnknownFrames(const std::string& model, int64_t version, int64_t unknown,
+void ServerMetrics::AddUnknownFrames(const std::string& model, int64_t version, int64_t checked, int64_t unknown,
                                      double heldout_fraction) {
   const prometheus::Labels labels = {{"model", model}, {"version", absl::StrCat(version)}};
+  checked_frames_->Add(labels).Increment(static_cast<double>(checked));
   unknown_frames_->Add(labels).Increment(static_cast<double>(unknown));
   if (heldout_fraction >= 0) heldout_unknown_->Add(labels).Set(heldout_fraction);
 }

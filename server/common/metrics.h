@@ -34,10 +34,12 @@ class ServerMetrics {
                      const std::string& code, double seconds);
   // Input frames given final labels by a version.
   void AddFramesSegmented(const std::string& model, int64_t version, int64_t frames);
-  // Of the frames just counted, those a version that flags unknown motion
-  // put in unknown runs, and the fraction its card measured on held-out
-  // folds (the unknown-motion alert's baseline; negative if the card has none).
-  void AddUnknownFrames(const std::string& model, int64_t version, int64_t unknown, double heldout_fraction);
+  // Of the frames just counted, `checked` went through a version's
+  // novelty check (not disabled by the call) and `unknown` of those were
+  // in unknown runs; `heldout_fraction` is the share its card measured on
+  // held-out folds (the unknown-motion alert's baseline; negative if none).
+  void AddUnknownFrames(const std::string& model, int64_t version, int64_t checked, int64_t unknown,
+                        double heldout_fraction);
   // A whole take's unknown frames over its frames: a Segment call, or a
   // stream that delivered all its labels; only where unknown frames are flagged.
   void RecordTakeUnknownFraction(const std::string& model, double fraction);
@@ -66,6 +68,7 @@ class ServerMetrics {
   prometheus::Family<prometheus::Counter>* requests_ = nullptr;
   prometheus::Family<prometheus::Histogram>* latency_ = nullptr;
   prometheus::Family<prometheus::Counter>* frames_ = nullptr;
+  prometheus::Family<prometheus::Counter>* checked_frames_ = nullptr;
   prometheus::Family<prometheus::Counter>* unknown_frames_ = nullptr;
   prometheus::Family<prometheus::Gauge>* heldout_unknown_ = nullptr;
   prometheus::Family<prometheus::Histogram>* take_unknown_ = nullptr;

@@ -88,7 +88,8 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   if (!out.unknown.empty()) {
     int64_t unknown_frames = 0;
     for (char u : out.unknown) unknown_frames += u != 0;
-    metrics_->AddUnknownFrames(served->name, served->version, unknown_frames, HeldOutUnknownFraction(card));
+    metrics_->AddUnknownFrames(served->name, served->version, motion.num_frames, unknown_frames,
+                               HeldOutUnknownFraction(card));
     metrics_->RecordTakeUnknownFraction(served->name, static_cast<double>(unknown_frames) / out.unknown.size());
   }
   return absl::OkStatus();

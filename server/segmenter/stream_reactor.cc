@@ -207,7 +207,8 @@ void StreamReactor::SendFinal(StreamSession& session) {
     int64_t unknown_frames = 0;
     for (char u : unknown) unknown_frames += u != 0;
     unknown_frames_ += unknown_frames;
-    metrics_->AddUnknownFrames(served_->name, served_->version, unknown_frames, HeldOutUnknownFraction(card));
+    metrics_->AddUnknownFrames(served_->name, served_->version, static_cast<int64_t>(labels.size()), unknown_frames,
+                               HeldOutUnknownFraction(card));
   }
   if (fed_since_ != absl::InfiniteFuture()) metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - fed_since_));
 }

@@ -449,13 +449,16 @@ TEST_F(SegmenterServerTest, UnknownMotionComesBackAsUnknownSegmentsFromSegmentAn
   EXPECT_EQ(segments_of(closes), segments_of(plain.segments()));
 
   // The metrics count the unknown frames of the two flagged takes (the
-  // stream's are the same), all four takes' frames, one unknown fraction per
-  // flagged take, and the card's held-out fraction, the alert's baseline.
+  // stream's are the same), all four takes' frames, the two checked ones',
+  // one unknown fraction per flagged take, and the card's held-out
+  // fraction, the alert's baseline.
   const std::string page = testing::HttpGet(server_->metrics_port(), "/metrics");
   const std::string version = "version=\"" + std::to_string(offline.version()) + "\"";
   EXPECT_EQ(testing::MetricValue(page, "dtfcn_unknown_frames_total{model=\"novel\"," + version + "}"), 2 * unknown_frames)
       << page;
   EXPECT_EQ(testing::MetricValue(page, "dtfcn_frames_segmented_total{model=\"novel\"," + version + "}"), 4 * 3000);
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_novelty_checked_frames_total{model=\"novel\"," + version + "}"), 2 * 3000)
+      << "the calls with disable_unknown are not checked";
   EXPECT_EQ(testing::MetricValue(page, "dtfcn_take_unknown_fraction_count{model=\"novel\"}"), 2);
   EXPECT_NEAR(testing::MetricValue(page, "dtfcn_take_unknown_fraction_sum{model=\"novel\"}"),
               2.0 * unknown_frames / 3000, 1e-9);
