@@ -21,6 +21,12 @@
 // announced (StreamReady.lookahead_frames); capture time is the ideal
 // 120 Hz schedule, so time a frame waits for its chunk to fill counts too.
 //
+// Transport only: the same sessions against an echo service (this program
+// run again with --serve_echo, on the server's cores) that answers each
+// chunk at once with a final label per frame, as the server's messages look,
+// and computes nothing: what gRPC and the kernel alone sustain for this
+// message pattern, the ceiling of any server built on them.
+//
 // Label delay: the same server also serves the network with a 0.5 s
 // lookahead budget ("bench-fast"); --latency_sessions sessions of each model
 // in turn, and the delay from a frame's capture to its final label
@@ -35,8 +41,10 @@
 #include <barrier>
 #include <chrono>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -64,6 +72,8 @@ ABSL_FLAG(double, seconds, 8, "measured seconds per session count (after the loo
 ABSL_FLAG(int, channels, 8, "gRPC connections the sessions are spread over");
 ABSL_FLAG(bool, pin, false, "load generator on CPU 0, server (and the engine-only run) on CPU 1");
 ABSL_FLAG(int, engine_sessions, 512, "sessions in the engine-only run");
+ABSL_FLAG(bool, transport_only, true, "also measure the echo service's capacity (gRPC alone, no engine)");
+ABSL_FLAG(bool, serve_echo, false, "run as the echo service (what --transport_only starts)");
 ABSL_FLAG(int, latency_sessions, 100,
           "sessions per model in the label-delay comparison of the 2 s and the 0.5 s lookahead model (0 = skip)");
 
@@ -76,17 +86,19 @@ constexpr double kRate = 120;
 struct Result {
   load::Percentiles from_capture, from_send, from_frame;
   size_t labels;
+  double replies_per_chunk;  // messages the server sent per message it received
   int failed;
   double server_cores;
 };
 
+// `warmup_ms`: the first final labels come after the lookahead (about 2 s
+// for the server); measure after that.
 Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take, int sessions,
-           pid_t server_pid, const std::string& model = "bench") {
+           pid_t server_pid, const std::string& model = "bench", int warmup_ms = 4000) {
   load::LiveLoad shared{.take = &take, .model = model, .rate = kRate, .chunk_frames = absl::GetFlag(FLAGS_chunk_frames)};
   const double chunk_seconds = shared.chunk_frames / kRate;
-  // The first final labels come after the lookahead (about 2 s); measure after that.
   const Clock::time_point begin = Clock::now();
-  shared.measure_from = begin + std::chrono::milliseconds(4000);
+  shared.measure_from = begin + std::chrono::milliseconds(warmup_ms);
   shared.measure_until = shared.measure_from + std::chrono::milliseconds(static_cast<int64_t>(absl::GetFlag(FLAGS_seconds) * 1000));
   std::vector<std::unique_ptr<load::LiveSession>> all;
   for (int i = 0; i < sessions; ++i) {
@@ -112,7 +124,10 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
   }
   std::vector<double> delays, send_delays, label_delays;
   int failed = 0;
+  int64_t sent = 0, received = 0;
   for (auto& s : all) {
+    sent += s->messages_sent();
+    received += s->messages_received();
     delays.insert(delays.end(), s->delays_ms().begin(), s->delays_ms().end());
     send_delays.insert(send_delays.end(), s->send_delays_ms().begin(), s->send_delays_ms().end());
     label_delays.insert(label_delays.end(), s->label_delays_ms().begin(), s->label_delays_ms().end());
@@ -120,7 +135,8 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
       if (failed++ == 0) std::fprintf(stderr, "a session failed: %s\n", s->status().error_message().c_str());
     }
   }
-  return {load::Summarize(delays), load::Summarize(send_delays), load::Summarize(label_delays), delays.size(), failed,
+  return {load::Summarize(delays), load::Summarize(send_delays), load::Summarize(label_delays), delays.size(),
+          sent == 0 ? 0 : static_cast<double>(received) / sent, failed,
           (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds)};
 }
 
@@ -129,6 +145,82 @@ void PinTo(int cpu) {
   CPU_ZERO(&set);
   CPU_SET(cpu, &set);
   if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("sched_setaffinity");
+}
+
+// The echo service: one reactor per stream, answering on gRPC's own threads.
+class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
+ public:
+  EchoStream() { StartRead(&request_); }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {
+      std::lock_guard lock(mu_);
+      input_done_ = true;
+      if (!writing_) Finish(grpc::Status::OK);
+      return;
+    }
+    v1::StreamSegmentResponse response;
+    if (request_.has_config()) {
+      joints_ = request_.config().joint_names_size();
+      response.mutable_ready()->set_model(request_.config().model());
+      response.mutable_ready()->add_label_names("walk");
+    } else {
+      const int n = joints_ == 0 ? 0 : request_.frames().positions_size() / (joints_ * 3);
+      v1::LabelUpdate* labels = response.mutable_labels();
+      labels->set_first_frame(request_.frames().first_frame());
+      labels->set_final(true);
+      for (int i = 0; i < n; ++i) {
+        labels->add_labels("walk");
+        labels->add_confidences(1);
+      }
+    }
+    {
+      std::lock_guard lock(mu_);
+      writes_.push_back(std::move(response));
+      if (!writing_) {
+        writing_ = true;
+        StartWrite(&writes_.front());
+      }
+    }
+    StartRead(&request_);
+  }
+  void OnWriteDone(bool ok) override {
+    std::lock_guard lock(mu_);
+    writes_.pop_front();
+    if (ok && !writes_.empty()) return StartWrite(&writes_.front());
+    writing_ = false;
+    if (!ok || input_done_) Finish(ok ? grpc::Status::OK : grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  v1::StreamSegmentRequest request_;  // only the read callbacks touch it, one at a time
+  int joints_ = 0;
+  std::mutex mu_;
+  std::deque<v1::StreamSegmentResponse> writes_;
+  bool writing_ = false, input_done_ = false;
+};
+
+class EchoService final : public v1::Segmenter::CallbackService {
+  grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* StreamSegment(
+      grpc::CallbackServerContext*) override {
+    return new EchoStream;
+  }
+};
+
+// Serves until killed; prints the line ServerProcess reads the port from.
+int ServeEcho() {
+  EchoService service;
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr) return 1;
+  std::printf("echo service listening on 127.0.0.1:%d, metrics on 127.0.0.1:0 (none)\n", port);
+  std::fflush(stdout);
+  server->Wait();
+  return 0;
 }
 
 // Sessions at 120 Hz the streaming engine alone sustains: `sessions`
@@ -174,7 +266,45 @@ double EngineCapacity(const ModelBundle& bundle, const Motion& take, int session
   return static_cast<double>(sessions) * chunk * measured / slowest / kRate;
 }
 
+std::vector<std::unique_ptr<v1::Segmenter::Stub>> Connect(const std::string& address) {
+  std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs;
+  for (int c = 0; c < absl::GetFlag(FLAGS_channels); ++c) {
+    grpc::ChannelArguments args;
+    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // a connection of its own
+    stubs.push_back(
+        v1::Segmenter::NewStub(grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args)));
+  }
+  return stubs;
+}
+
+// One row per session count, in order, until one misses the bound; the
+// largest count within it (0 if none).
+int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take,
+                 const std::vector<int>& counts, pid_t server_pid, const std::string& model, int warmup_ms) {
+  std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99",
+              "cap max", "send p50", "send p99", "send max", "out/in", "failed", "server", "cap p99 <= 50 ms, none failed");
+  int capacity = 0;
+  for (int n : counts) {
+    const Result r = Run(stubs, take, n, server_pid, model, warmup_ms);
+    const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
+    std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc  %s\n", n, r.labels,
+                r.from_capture.p50, r.from_capture.p99, r.from_capture.max, r.from_send.p50, r.from_send.p99,
+                r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores, within ? "yes" : "no");
+    std::fflush(stdout);
+    if (!within) break;
+    capacity = std::max(capacity, n);
+  }
+  return capacity;
+}
+
 int Main() {
+  if (absl::GetFlag(FLAGS_serve_echo)) return ServeEcho();
+  std::vector<int> counts;
+  for (absl::string_view s : absl::StrSplit(absl::GetFlag(FLAGS_sessions), ',')) {
+    int n = 0;
+    if (!absl::SimpleAtoi(s, &n) || n <= 0) return std::fprintf(stderr, "bad --sessions entry '%s'\n", std::string(s).c_str()), 1;
+    counts.push_back(n);
+  }
   auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
   if (!motion.ok()) return std::fprintf(stderr, "%s\n", motion.status().ToString().c_str()), 1;
   const std::filesystem::path repo = std::filesystem::temp_directory_path() / "stream_load_bench_repo";
@@ -206,35 +336,13 @@ int Main() {
   testing::ServerProcess server(argv);
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
   std::this_thread::sleep_for(std::chrono::seconds(1));
-  std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs;
-  for (int c = 0; c < absl::GetFlag(FLAGS_channels); ++c) {
-    grpc::ChannelArguments args;
-    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // a connection of its own
-    stubs.push_back(v1::Segmenter::NewStub(
-        grpc::CreateCustomChannel(server.address(), grpc::InsecureChannelCredentials(), args)));
-  }
+  const std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs = Connect(server.address());
   std::printf("StreamSegment load: 120 Hz sessions, %d frames per message, DTFCN w=3 C=128 at 60 Hz, "
               "lookahead 121 model frames (~2.03 s), %s\n", chunk,
               pin ? "generator on CPU 0, server on CPU 1" : "generator and server on the same cores");
   std::printf("final-label delay beyond the lookahead, ms, from the capture time / from the send time of the frame "
               "that makes the label final\n");
-  std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99", "cap max",
-              "send p50", "send p99", "send max", "failed", "server", "cap p99 <= 50 ms, none failed");
-  int capacity = 0;
-  for (absl::string_view s : absl::StrSplit(absl::GetFlag(FLAGS_sessions), ',')) {
-    int n = 0;
-    if (!absl::SimpleAtoi(s, &n) || n <= 0) return std::fprintf(stderr, "bad --sessions entry '%s'\n", std::string(s).c_str()), 1;
-    const Result r = Run(stubs, *motion, n, server.pid());
-    const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
-    std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7d %6.2fc  %s\n", n, r.labels, r.from_capture.p50,
-                r.from_capture.p99, r.from_capture.max, r.from_send.p50, r.from_send.p99, r.from_send.max, r.failed,
-                r.server_cores, within ? "yes" : "no");
-    std::fflush(stdout);
-    if (!within) break;
-    capacity = std::max(capacity, n);
-  }
-  std::printf("capacity: end to end %d sessions (largest tried within the bound), engine only %.0f: %.0f %%\n",
-              capacity, engine, 100 * capacity / engine);
+  const int capacity = CapacityRuns(stubs, *motion, counts, server.pid(), "bench", 4000);
   if (const int n = absl::GetFlag(FLAGS_latency_sessions); n > 0) {
     // What a client waits for a final label: capture of its frame to arrival.
     std::printf("\nfinal-label delay from the capture of the labelled frame, ms, %d sessions per model:\n", n);
@@ -249,6 +357,25 @@ int Main() {
   }
   server.Stop(SIGTERM);
   std::filesystem::remove_all(repo);
+
+  int transport = 0;
+  if (absl::GetFlag(FLAGS_transport_only)) {
+    std::vector<std::string> echo_argv = {std::filesystem::read_symlink("/proc/self/exe").string(), "--serve_echo"};
+    if (pin) echo_argv.insert(echo_argv.begin(), {"/usr/bin/taskset", "-c", "1"});
+    testing::ServerProcess echo(echo_argv);
+    if (!echo.started()) return std::fprintf(stderr, "echo service did not start:\n%s\n", echo.output().c_str()), 1;
+    std::printf("\ntransport only: the same sessions against an echo service (each chunk answered at once with its "
+                "labels, no engine), delay from the capture time / send time\n");
+    transport = CapacityRuns(Connect(echo.address()), *motion, counts, echo.pid(), "echo", 1000);
+    echo.Stop(SIGKILL);
+  }
+  std::printf("\ncapacity (largest count tried within the bound): end to end %d sessions, engine only %.0f: %.0f %%",
+              capacity, engine, 100 * capacity / engine);
+  if (transport > 0) {
+    std::printf("; transport only %d: %.0f %% of the engine's, the server at %.0f %% of it", transport,
+                100 * transport / engine, 100.0 * capacity / transport);
+  }
+  std::printf("\n");
   return 0;
 }
 

@@ -20,6 +20,7 @@ LiveSession::LiveSession(v1::Segmenter::Stub* stub, const LiveLoad* load, Clock:
   stub->async()->StreamSegment(&context_, this);
   std::lock_guard lock(mu_);
   queue_.push_back(std::move(config));
+  messages_sent_ = 1;
   writing_ = true;
   BeforeGrpcOperation(this);
   StartWrite(&queue_.front());
@@ -44,6 +45,7 @@ void LiveSession::Tick(Clock::time_point now, bool last) {
       positions->Add(load_->take->positions.begin() + f * per_frame, load_->take->positions.begin() + (f + 1) * per_frame);
     }
     sent_ += n;
+    ++messages_sent_;
     queue_.push_back(std::move(chunk));
     chunk_sent_at_.push_back(now);
   }
@@ -64,6 +66,10 @@ void LiveSession::OnReadDone(bool ok) {
   GrpcCallbackScope callback(this);
   if (!ok) return;
   const Clock::time_point now = Clock::now();
+  {
+    std::lock_guard lock(mu_);
+    ++messages_received_;
+  }
   if (response_.has_ready()) lookahead_ = response_.ready().lookahead_frames();
   if (response_.has_labels() && response_.labels().final()) {
     std::lock_guard lock(mu_);
@@ -111,6 +117,16 @@ grpc::Status LiveSession::status() {
 int64_t LiveSession::final_labels() {
   std::lock_guard lock(mu_);
   return final_labels_;
+}
+
+int64_t LiveSession::messages_sent() {
+  std::lock_guard lock(mu_);
+  return messages_sent_;
+}
+
+int64_t LiveSession::messages_received() {
+  std::lock_guard lock(mu_);
+  return messages_received_;
 }
 
 void LiveSession::MaybeWrite() {

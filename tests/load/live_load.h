@@ -42,6 +42,9 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   bool done();
   grpc::Status status();
   int64_t final_labels();
+  // Messages sent (config and chunks) and received so far.
+  int64_t messages_sent();
+  int64_t messages_received();
   // Beyond the lookahead: label arrival - capture time of the frame that made it final.
   const std::vector<double>& delays_ms() const { return delays_ms_; }
   // Label arrival - sending of the chunk with the frame that made it final.
@@ -68,7 +71,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   std::mutex mu_;
   std::deque<v1::StreamSegmentRequest> queue_;  // front() is being written
   bool writing_ = false, closed_ = false, writes_done_ = false, done_ = false;
-  int64_t sent_ = 0, final_labels_ = 0;
+  int64_t sent_ = 0, final_labels_ = 0, messages_sent_ = 0, messages_received_ = 0;
   grpc::Status status_;
 };
 
