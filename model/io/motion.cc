@@ -5,6 +5,7 @@
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "model/io/coordinates.h"
 
 namespace dtfcn {
 
@@ -44,9 +45,8 @@ absl::Status ValidateMotion(const Motion& motion) {
         "positions has ", motion.positions.size(), " values; ", motion.num_frames,
         " frames x ", motion.num_joints(), " joints x 3 needs ", expected));
   }
-  for (size_t i = 0; i < motion.positions.size(); ++i) {
+  if (const size_t i = FirstBadCoordinate(motion.positions); i < motion.positions.size()) {
     const float v = motion.positions[i];
-    if (std::isfinite(v) && std::abs(v) <= kMaxCoordinate) continue;
     const int64_t per_frame = int64_t{motion.num_joints()} * 3;
     const int64_t t = static_cast<int64_t>(i) / per_frame;
     const int j = static_cast<int>((static_cast<int64_t>(i) % per_frame) / 3);

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "model/encode/encode.h"
+#include "model/io/coordinates.h"
 #include "model/io/motion.h"
 
 namespace dtfcn::server {
@@ -66,9 +68,10 @@ absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>
   if (n > max_chunk_frames_) {
     return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ", max_chunk_frames_));
   }
-  for (int i = 0; i < chunk.positions_size(); ++i) {
-    const float v = chunk.positions(i);
-    if (std::isfinite(v) && std::abs(v) <= kMaxCoordinate) continue;
+  const std::span<const float> positions(chunk.positions().data(), static_cast<size_t>(chunk.positions_size()));
+  if (const size_t first_bad = FirstBadCoordinate(positions); first_bad < positions.size()) {
+    const int64_t i = static_cast<int64_t>(first_bad);
+    const float v = positions[first_bad];
     const std::string where = absl::StrCat(" in frame ", frames_in_ + i / per_frame, ", joint ", (i % per_frame) / 3);
     if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("non-finite position", where));
     return absl::InvalidArgumentError(absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate));

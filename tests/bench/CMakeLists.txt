@@ -40,6 +40,7 @@ endfunction()
 
 dtfcn_server_bench(segment_bench --requests 3 --ingest_takes 2)
 target_compile_definitions(segment_bench PRIVATE DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>")
+target_link_libraries(segment_bench PRIVATE dtfcn_load)
 add_dependencies(segment_bench dtfcn)
 dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1 --engine_sessions 4 --latency_sessions 2)
 target_link_libraries(stream_load_bench PRIVATE dtfcn_load dtfcn_stream)

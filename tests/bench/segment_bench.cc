@@ -7,7 +7,14 @@
 // first 1500 frames (31 joints) of 01_01.bvh as packed positions. Prints
 // p50/p99 latency and throughput of (a) Servable::Segment called directly
 // and (b) gRPC Segment against dtfcn-server --inference_threads T
-// --intra_op_threads 1, with T concurrent callers in both, and the ratios.
+// --intra_op_threads 1, with T concurrent callers in both, and the ratios;
+// (b') the same request to an echo service that computes nothing (this
+// program again, with --serve_echo): what gRPC and the kernel alone add.
+//
+// A thread's speed depends on the core it lands on (on the development VM
+// one core runs forwards ~35 % slower than the other), so single-caller
+// ratios are measured with everything on one core: `taskset -c 0
+// segment_bench` (the servers inherit the affinity).
 //
 // With --ingest_takes N: N BVH files of those 1500 frames, segmented (c) in
 // process — read, parsed, forward kinematics and Servable::Segment on J
@@ -39,6 +46,7 @@
 #include "model/util/file_util.h"
 #include "server/common/work_pool.h"
 #include "tests/integration/server_process.h"
+#include "tests/load/echo_service.h"
 #include "tests/unit/test_models.h"
 
 ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY,
@@ -46,6 +54,7 @@ ABSL_FLAG(std::string, server_binary, DTFCN_SERVER_BINARY,
 ABSL_FLAG(int, requests, 200, "requests per caller and path");
 ABSL_FLAG(int, threads, 1, "concurrent callers = server inference threads");
 ABSL_FLAG(int, rounds, 5, "blocks per path, interleaved with the other paths' blocks");
+ABSL_FLAG(bool, serve_echo, false, "run as the echo service (path b')");
 ABSL_FLAG(int, ingest_takes, 0, "also time ingest of this many BVH takes, in process and through dtfcn ingest");
 
 namespace dtfcn {
@@ -158,6 +167,7 @@ int IngestBench(ModelBundle& bundle, const Servable& servable, int takes) {
 }
 
 int Main() {
+  if (absl::GetFlag(FLAGS_serve_echo)) return load::ServeEcho();
   const int requests = absl::GetFlag(FLAGS_requests), threads = absl::GetFlag(FLAGS_threads);
   auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
   if (!motion.ok()) return std::fprintf(stderr, "%s\n", motion.status().ToString().c_str()), 1;
@@ -219,7 +229,20 @@ int Main() {
                        std::abort();
                      }
                    }});
+  testing::ServerProcess echo(load::EchoServiceArgv("--serve_echo"));
+  if (!echo.started()) return std::fprintf(stderr, "echo service did not start:\n%s\n", echo.output().c_str()), 1;
+  auto echo_stub = v1::Segmenter::NewStub(grpc::CreateChannel(echo.address(), grpc::InsecureChannelCredentials()));
+  paths.push_back({.name = "echo service (gRPC)", .call = [&] {
+                     grpc::ClientContext ctx;
+                     v1::SegmentResponse response;
+                     const grpc::Status s = echo_stub->Segment(&ctx, request, &response);
+                     if (!s.ok() || response.frame_labels_size() != 1500) {
+                       std::fprintf(stderr, "echo Segment failed: %s\n", s.error_message().c_str());
+                       std::abort();
+                     }
+                   }});
   Measure(threads, requests, absl::GetFlag(FLAGS_rounds), paths);
+  echo.Stop(SIGKILL);
   const Path& direct = paths[0];
   const Path& served = paths[2];
   // The server's own view: mean time from the call's arrival to its reply.
@@ -240,6 +263,8 @@ int Main() {
   std::printf("inside the server (its latency histogram, warm-up included): mean %.2f ms\n", server_mean_ms);
   std::printf("server / in-process: p50 %.3fx, p99 %.3fx, throughput %.3fx\n", served.p50() / direct.p50(),
               served.p99() / direct.p99(), served.per_second() / direct.per_second());
+  std::printf("transport alone (echo p50) / in-process p50: %.3f; server p50 - in-process p50 - echo p50: %.2f ms\n",
+              paths[3].p50() / direct.p50(), served.p50() - direct.p50() - paths[3].p50());
   std::fflush(stdout);
   if (const int takes = absl::GetFlag(FLAGS_ingest_takes); takes > 0) return IngestBench(bundle, **servable, takes);
   return 0;

@@ -41,10 +41,8 @@
 #include <barrier>
 #include <chrono>
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -60,6 +58,7 @@
 #include "model/package/package.h"
 #include "model/stream/stream_engine.h"
 #include "tests/integration/server_process.h"
+#include "tests/load/echo_service.h"
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
@@ -147,82 +146,6 @@ void PinTo(int cpu) {
   if (sched_setaffinity(0, sizeof set, &set) != 0) std::perror("sched_setaffinity");
 }
 
-// The echo service: one reactor per stream, answering on gRPC's own threads.
-class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
- public:
-  EchoStream() { StartRead(&request_); }
-
-  void OnReadDone(bool ok) override {
-    if (!ok) {
-      std::lock_guard lock(mu_);
-      input_done_ = true;
-      if (!writing_) Finish(grpc::Status::OK);
-      return;
-    }
-    v1::StreamSegmentResponse response;
-    if (request_.has_config()) {
-      joints_ = request_.config().joint_names_size();
-      response.mutable_ready()->set_model(request_.config().model());
-      response.mutable_ready()->add_label_names("walk");
-    } else {
-      const int n = joints_ == 0 ? 0 : request_.frames().positions_size() / (joints_ * 3);
-      v1::LabelUpdate* labels = response.mutable_labels();
-      labels->set_first_frame(request_.frames().first_frame());
-      labels->set_final(true);
-      for (int i = 0; i < n; ++i) {
-        labels->add_labels("walk");
-        labels->add_confidences(1);
-      }
-    }
-    {
-      std::lock_guard lock(mu_);
-      writes_.push_back(std::move(response));
-      if (!writing_) {
-        writing_ = true;
-        StartWrite(&writes_.front());
-      }
-    }
-    StartRead(&request_);
-  }
-  void OnWriteDone(bool ok) override {
-    std::lock_guard lock(mu_);
-    writes_.pop_front();
-    if (ok && !writes_.empty()) return StartWrite(&writes_.front());
-    writing_ = false;
-    if (!ok || input_done_) Finish(ok ? grpc::Status::OK : grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
-  }
-  void OnDone() override { delete this; }
-
- private:
-  v1::StreamSegmentRequest request_;  // only the read callbacks touch it, one at a time
-  int joints_ = 0;
-  std::mutex mu_;
-  std::deque<v1::StreamSegmentResponse> writes_;
-  bool writing_ = false, input_done_ = false;
-};
-
-class EchoService final : public v1::Segmenter::CallbackService {
-  grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* StreamSegment(
-      grpc::CallbackServerContext*) override {
-    return new EchoStream;
-  }
-};
-
-// Serves until killed; prints the line ServerProcess reads the port from.
-int ServeEcho() {
-  EchoService service;
-  grpc::ServerBuilder builder;
-  int port = 0;
-  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-  builder.RegisterService(&service);
-  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-  if (server == nullptr) return 1;
-  std::printf("echo service listening on 127.0.0.1:%d, metrics on 127.0.0.1:0 (none)\n", port);
-  std::fflush(stdout);
-  server->Wait();
-  return 0;
-}
-
 // Sessions at 120 Hz the streaming engine alone sustains: `sessions`
 // sessions, each pushed `chunk` frames of the take per step, split over
 // `threads` threads that each advance their share (as the server splits a
@@ -298,7 +221,7 @@ int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs,
 }
 
 int Main() {
-  if (absl::GetFlag(FLAGS_serve_echo)) return ServeEcho();
+  if (absl::GetFlag(FLAGS_serve_echo)) return load::ServeEcho();
   std::vector<int> counts;
   for (absl::string_view s : absl::StrSplit(absl::GetFlag(FLAGS_sessions), ',')) {
     int n = 0;
@@ -360,9 +283,7 @@ int Main() {
 
   int transport = 0;
   if (absl::GetFlag(FLAGS_transport_only)) {
-    std::vector<std::string> echo_argv = {std::filesystem::read_symlink("/proc/self/exe").string(), "--serve_echo"};
-    if (pin) echo_argv.insert(echo_argv.begin(), {"/usr/bin/taskset", "-c", "1"});
-    testing::ServerProcess echo(echo_argv);
+    testing::ServerProcess echo(load::EchoServiceArgv("--serve_echo", pin ? 1 : -1));
     if (!echo.started()) return std::fprintf(stderr, "echo service did not start:\n%s\n", echo.output().c_str()), 1;
     std::printf("\ntransport only: the same sessions against an echo service (each chunk answered at once with its "
                 "labels, no engine), delay from the capture time / send time\n");

@@ -1,7 +1,7 @@
 # Load programs against a real dtfcn-server: the live-session client they
 # share, and the soak test (a short run is a ctest; the 10-minute acceptance
 # run is a documented command, see tests/README.md).
-add_library(dtfcn_load live_load.cc)
+add_library(dtfcn_load live_load.cc echo_service.cc)
 target_include_directories(dtfcn_load PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_load PUBLIC dtfcn_proto_grpc dtfcn_io)
 

@@ -3,6 +3,7 @@
 #include "absl/strings/str_replace.h"
 #include "gtest/gtest.h"
 #include "model/io/bvh.h"
+#include "model/io/coordinates.h"
 #include "model/io/kinematics.h"
 #include "tests/unit/status_testing.h"
 
@@ -172,6 +173,39 @@ TEST(CmuFilesTest, KnownJointPositionsOf0101AtFrame0) {
   // The subject stands: head above hips, toes near the floor.
   EXPECT_GT(motion->at(0, motion->FindJoint("Head"), 1), motion->at(0, hips, 1) + 5);
   EXPECT_LT(motion->at(0, motion->FindJoint("LeftToeBase"), 1), 2.0f);
+}
+
+// The block-wise check must find the first bad value wherever it is: in the
+// first block, on a block's edge, in the tail after the last whole block.
+TEST(CoordinatesTest, FirstBadCoordinateFindsTheFirstWherever) {
+  const float bad_values[] = {std::nanf(""), INFINITY, -INFINITY, 1.5e7f, -1e8f};
+  for (size_t n : {1, 63, 64, 65, 128, 200}) {
+    std::vector<float> values(n, -3.0f);
+    values[0] = kMaxCoordinate;  // the limits themselves are good
+    values[n - 1] = -kMaxCoordinate;
+    EXPECT_EQ(FirstBadCoordinate(values), n);
+    for (size_t at : {size_t{0}, size_t{1}, size_t{63}, size_t{64}, size_t{100}, n - 1}) {
+      if (at >= n) continue;
+      for (float bad : bad_values) {
+        std::vector<float> v = values;
+        v[at] = bad;
+        if (at + 70 < n) v[at + 70] = bad;  // a later one, in another block, does not hide it
+        EXPECT_EQ(FirstBadCoordinate(v), at) << "n=" << n << " at=" << at << " value=" << bad;
+      }
+    }
+  }
+  EXPECT_EQ(FirstBadCoordinate({}), 0u);
+}
+
+TEST(CoordinatesTest, ValidateMotionNamesABadValueBeyondTheFirstBlock) {
+  auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(motion);
+  const int joint = motion->FindJoint("LeftLeg");
+  motion->positions[(40 * motion->num_joints() + joint) * 3 + 2] = std::nanf("");
+  const absl::Status s = ValidateMotion(*motion);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("non-finite position (nan) at frame 40, joint 'LeftLeg', axis Z"), std::string::npos)
+      << s.message();
 }
 
 }  // namespace
