@@ -3,14 +3,13 @@
 #include <dlfcn.h>
 #include <torch/torch.h>
 
-#include <malloc.h>
-
 #include <cmath>
 #include <mutex>
 #include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "model/util/allocator.h"
 #include "model/util/status_macros.h"
 #include "torch/arg.h"
 
@@ -500,21 +499,6 @@ const std::vector<Architecture>& Registry() {
   return *registry;
 }
 
-// LibTorch allocates and frees buffers of a few megabytes in every forward
-// and backward pass. glibc serves each with a fresh mmap() -- and a page
-// fault per 4 KiB on first touch -- until its dynamic mmap threshold happens
-// to grow past them, which depends on what the process allocated before. A
-// fixed high threshold keeps them on the heap: the reference DTFCN forward
-// went from 19.5 ms to 3.2 ms (2 threads); PyTorch from Python speeds up the
-// same way under the same settings. See tests/bench/README.md.
-void TuneAllocatorOnce() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's maximum on 64-bit
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-  });
-}
-
 }  // namespace
 
 const std::vector<Architecture>& Architectures() { return Registry(); }
@@ -626,7 +610,7 @@ int64_t ForwardFlops(const v1::ArchitectureConfig& c, int64_t t) {
 }
 
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config) {
-  TuneAllocatorOnce();
+  KeepLargeBuffersOnTheHeap();  // see model/util/allocator.h
   ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(config.name()));
   try {
     return arch->create(config);

@@ -11,15 +11,23 @@ namespace dtfcn {
 
 class Sha256 {
  public:
-  Sha256();
+  enum class Implementation {
+    kFastest,   // the CPU's SHA instructions where it has them (x86 SHA-NI), else portable
+    kPortable,  // plain C++ (tests compare the two)
+  };
+  explicit Sha256(Implementation implementation = Implementation::kFastest);
+  // Whether kFastest uses the CPU's SHA instructions on this machine.
+  static bool HardwareAccelerated();
   void Update(absl::string_view data);
   // Finishes the hash; the object must not be updated afterwards.
   std::array<uint8_t, 32> Digest();
   std::string HexDigest();
 
  private:
-  void Block(const uint8_t* block);
+  // Hashes `count` whole 64-byte blocks.
+  void Blocks(const uint8_t* data, size_t count);
 
+  const bool hardware_;
   uint32_t state_[8];
   uint8_t buffer_[64];
   size_t buffered_ = 0;

@@ -26,7 +26,6 @@
 #include "model/repository/repository.h"
 #include "model/util/log_line.h"
 #include "model/util/status_macros.h"
-#include "server/common/heap_tuning.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
 #include "server/common/tls_flags.h"
@@ -166,7 +165,6 @@ int main(int argc, char** argv) {
   }});
   absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
   absl::ParseCommandLine(argc, argv);
-  dtfcn::server::KeepLargeBuffersOnTheHeap();
   dtfcn::server::InstallStopSignalHandlers();
   // Debian's Abseil checks every Mutex acquisition for lock-order cycles, a
   // measurable cost at thousands of stream messages a second, so it is off

@@ -11,6 +11,7 @@
 #include "model/io/kinematics.h"
 #include "model/synth/synth.h"
 #include "model/util/file_util.h"
+#include "model/util/sha256.h"
 
 namespace dtfcn {
 namespace {
@@ -55,6 +56,22 @@ void BM_ParseC3d(benchmark::State& state) {
                          benchmark::Counter::kIs1024);
 }
 BENCHMARK(BM_ParseC3d)->Unit(benchmark::kMillisecond);
+
+// The fingerprint `dtfcn ingest` records for every take: the same BVH file
+// through the portable code (arg 0) and through the CPU's SHA instructions
+// where it has them (arg 1).
+void BM_Sha256(benchmark::State& state) {
+  const std::string& bytes = CmuText();
+  const auto implementation = state.range(0) == 0 ? Sha256::Implementation::kPortable : Sha256::Implementation::kFastest;
+  for (auto _ : state) {
+    Sha256 hash(implementation);
+    hash.Update(bytes);
+    benchmark::DoNotOptimize(hash.Digest());
+  }
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(bytes.size()));
+  state.SetLabel(state.range(0) == 0 ? "portable" : Sha256::HardwareAccelerated() ? "SHA instructions" : "portable (no SHA instructions)");
+}
+BENCHMARK(BM_Sha256)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_ForwardKinematics(benchmark::State& state) {
   auto clip = ParseBvh(CmuText(), "01_01.bvh");

@@ -88,6 +88,7 @@ struct Result {
   double replies_per_chunk;  // messages the server sent per message it received
   int failed;
   double server_cores;
+  double generator_cores;  // this process: the clients' side of the transport
 };
 
 // `warmup_ms`: the first final labels come after the lookahead (about 2 s
@@ -104,11 +105,17 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
     const auto phase = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(chunk_seconds * i / sessions));
     all.push_back(std::make_unique<load::LiveSession>(stubs[i % stubs.size()].get(), &shared, begin + phase));
   }
-  double cpu_from = -1, cpu_until = -1;
+  double cpu_from = -1, cpu_until = -1, own_from = -1, own_until = -1;
   while (Clock::now() < shared.measure_until + std::chrono::milliseconds(500)) {
     const Clock::time_point now = Clock::now();
-    if (cpu_from < 0 && now >= shared.measure_from) cpu_from = load::CpuSeconds(server_pid);
-    if (cpu_until < 0 && now >= shared.measure_until) cpu_until = load::CpuSeconds(server_pid);
+    if (cpu_from < 0 && now >= shared.measure_from) {
+      cpu_from = load::CpuSeconds(server_pid);
+      own_from = load::CpuSeconds(getpid());
+    }
+    if (cpu_until < 0 && now >= shared.measure_until) {
+      cpu_until = load::CpuSeconds(server_pid);
+      own_until = load::CpuSeconds(getpid());
+    }
     for (auto& s : all) s->Tick(now, false);
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
@@ -136,7 +143,7 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
   }
   return {load::Summarize(delays), load::Summarize(send_delays), load::Summarize(label_delays), delays.size(),
           sent == 0 ? 0 : static_cast<double>(received) / sent, failed,
-          (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds)};
+          (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds), (own_until - own_from) / absl::GetFlag(FLAGS_seconds)};
 }
 
 void PinTo(int cpu) {
@@ -204,15 +211,16 @@ std::vector<std::unique_ptr<v1::Segmenter::Stub>> Connect(const std::string& add
 // largest count within it (0 if none).
 int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take,
                  const std::vector<int>& counts, pid_t server_pid, const std::string& model, int warmup_ms) {
-  std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99",
-              "cap max", "send p50", "send p99", "send max", "out/in", "failed", "server", "cap p99 <= 50 ms, none failed");
+  std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99",
+              "cap max", "send p50", "send p99", "send max", "out/in", "failed", "server", "gen", "cap p99 <= 50 ms, none failed");
   int capacity = 0;
   for (int n : counts) {
     const Result r = Run(stubs, take, n, server_pid, model, warmup_ms);
     const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
-    std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc  %s\n", n, r.labels,
+    std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s\n", n, r.labels,
                 r.from_capture.p50, r.from_capture.p99, r.from_capture.max, r.from_send.p50, r.from_send.p99,
-                r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores, within ? "yes" : "no");
+                r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores, r.generator_cores,
+                within ? "yes" : "no");
     std::fflush(stdout);
     if (!within) break;
     capacity = std::max(capacity, n);

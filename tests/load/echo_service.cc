@@ -8,7 +8,7 @@
 
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
-#include "server/common/heap_tuning.h"
+#include "model/util/allocator.h"
 
 namespace dtfcn::load {
 namespace {
@@ -95,7 +95,7 @@ class EchoService final : public v1::Segmenter::CallbackService {
 }  // namespace
 
 int ServeEcho() {
-  server::KeepLargeBuffersOnTheHeap();  // as dtfcn-server
+  KeepLargeBuffersOnTheHeap();  // as dtfcn-server has, once it builds a network
   EchoService service;
   grpc::ServerBuilder builder;
   int port = 0;
