@@ -1,6 +1,8 @@
 // The check every position a client sends goes through (whole takes and
 // stream chunks): finite and within ±kMaxCoordinate. Kept apart from motion.h
 // so that changing it rebuilds two files, not every reader of Motion.
+// (~60 µs for a 1500-frame take of 31 joints, bound by reading the 558 KB:
+// a vectorised block-wise check measured no faster.)
 #ifndef DTFCN_MODEL_IO_COORDINATES_H_
 #define DTFCN_MODEL_IO_COORDINATES_H_
 
@@ -13,21 +15,10 @@
 namespace dtfcn {
 
 // Index of the first value that is not finite or is beyond ±kMaxCoordinate;
-// values.size() if every one is good. Checks blocks without a branch per
-// value (so the compiler vectorises them) and searches only a bad block:
-// a 1500-frame take is ~20 µs instead of ~100 µs.
+// values.size() if every one is good.
 inline size_t FirstBadCoordinate(std::span<const float> values) {
-  // NaN fails the comparison too.
-  auto bad = [](float v) { return !(std::abs(v) <= kMaxCoordinate); };
-  constexpr size_t kBlock = 64;
-  size_t i = 0;
-  for (; i + kBlock <= values.size(); i += kBlock) {
-    bool any = false;
-    for (size_t k = 0; k < kBlock; ++k) any |= bad(values[i + k]);
-    if (any) break;
-  }
-  for (; i < values.size(); ++i) {
-    if (bad(values[i])) return i;
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (!(std::abs(values[i]) <= kMaxCoordinate)) return i;  // NaN fails the comparison too
   }
   return values.size();
 }

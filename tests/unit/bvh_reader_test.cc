@@ -175,8 +175,8 @@ TEST(CmuFilesTest, KnownJointPositionsOf0101AtFrame0) {
   EXPECT_LT(motion->at(0, motion->FindJoint("LeftToeBase"), 1), 2.0f);
 }
 
-// The block-wise check must find the first bad value wherever it is: in the
-// first block, on a block's edge, in the tail after the last whole block.
+// The check finds the first bad value wherever it is, whatever comes after it;
+// the limits themselves pass.
 TEST(CoordinatesTest, FirstBadCoordinateFindsTheFirstWherever) {
   const float bad_values[] = {std::nanf(""), INFINITY, -INFINITY, 1.5e7f, -1e8f};
   for (size_t n : {1, 63, 64, 65, 128, 200}) {
