@@ -220,27 +220,23 @@ int Main() {
     if (stub->Segment(&ctx, request, &response).ok()) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  paths.push_back({.name = "dtfcn-server (gRPC)", .call = [&] {
-                     grpc::ClientContext ctx;
-                     v1::SegmentResponse response;
-                     const grpc::Status s = stub->Segment(&ctx, request, &response);
-                     if (!s.ok() || response.frame_labels_size() != 1500) {
-                       std::fprintf(stderr, "Segment failed: %s\n", s.error_message().c_str());
-                       std::abort();
-                     }
-                   }});
+  // A gRPC Segment of the take; any failure ends the benchmark.
+  auto grpc_path = [&request](std::string name, v1::Segmenter::Stub* to) {
+    return Path{.name = name, .call = [&request, to, name] {
+                  grpc::ClientContext ctx;
+                  v1::SegmentResponse response;
+                  const grpc::Status s = to->Segment(&ctx, request, &response);
+                  if (!s.ok() || response.frame_labels_size() != 1500) {
+                    std::fprintf(stderr, "%s: Segment failed: %s\n", name.c_str(), s.error_message().c_str());
+                    std::abort();
+                  }
+                }};
+  };
+  paths.push_back(grpc_path("dtfcn-server (gRPC)", stub.get()));
   testing::ServerProcess echo(load::EchoServiceArgv("--serve_echo"));
   if (!echo.started()) return std::fprintf(stderr, "echo service did not start:\n%s\n", echo.output().c_str()), 1;
   auto echo_stub = v1::Segmenter::NewStub(grpc::CreateChannel(echo.address(), grpc::InsecureChannelCredentials()));
-  paths.push_back({.name = "echo service (gRPC)", .call = [&] {
-                     grpc::ClientContext ctx;
-                     v1::SegmentResponse response;
-                     const grpc::Status s = echo_stub->Segment(&ctx, request, &response);
-                     if (!s.ok() || response.frame_labels_size() != 1500) {
-                       std::fprintf(stderr, "echo Segment failed: %s\n", s.error_message().c_str());
-                       std::abort();
-                     }
-                   }});
+  paths.push_back(grpc_path("echo service (gRPC)", echo_stub.get()));
   Measure(threads, requests, absl::GetFlag(FLAGS_rounds), paths);
   echo.Stop(SIGKILL);
   const Path& direct = paths[0];
