@@ -241,6 +241,7 @@ int Main() {
   echo.Stop(SIGKILL);
   const Path& direct = paths[0];
   const Path& served = paths[2];
+  const Path& echoed = paths[3];
   // The server's own view: mean time from the call's arrival to its reply.
   const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
   auto value = [&](const std::string& series) {
@@ -260,7 +261,7 @@ int Main() {
   std::printf("server / in-process: p50 %.3fx, p99 %.3fx, throughput %.3fx\n", served.p50() / direct.p50(),
               served.p99() / direct.p99(), served.per_second() / direct.per_second());
   std::printf("transport alone (echo p50) / in-process p50: %.3f; server p50 - in-process p50 - echo p50: %.2f ms\n",
-              paths[3].p50() / direct.p50(), served.p50() - direct.p50() - paths[3].p50());
+              echoed.p50() / direct.p50(), served.p50() - direct.p50() - echoed.p50());
   std::fflush(stdout);
   if (const int takes = absl::GetFlag(FLAGS_ingest_takes); takes > 0) return IngestBench(bundle, **servable, takes);
   return 0;

@@ -23,7 +23,7 @@ class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest
     if (!ok) {
       std::lock_guard lock(mu_);
       input_done_ = true;
-      if (!writing_) Finish(grpc::Status::OK);
+      if (!writing_) FinishOnce(grpc::Status::OK);
       return;
     }
     v1::StreamSegmentResponse response;
@@ -43,6 +43,7 @@ class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest
     }
     {
       std::lock_guard lock(mu_);
+      if (finished_) return;  // a write failed: no more reads or writes
       writes_.push_back(std::move(response));
       if (!writing_) {
         writing_ = true;
@@ -57,17 +58,24 @@ class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest
     writes_.pop_front();
     if (ok && !writes_.empty()) return StartWrite(&writes_.front());
     writing_ = false;
-    if (!ok || input_done_) Finish(ok ? grpc::Status::OK : grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
+    if (!ok) return FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
+    if (input_done_) FinishOnce(grpc::Status::OK);
   }
 
   void OnDone() override { delete this; }
 
  private:
+  void FinishOnce(const grpc::Status& status) {  // under mu_
+    if (finished_) return;
+    finished_ = true;
+    Finish(status);
+  }
+
   v1::StreamSegmentRequest request_;
   int joints_ = 0;
   std::mutex mu_;  // writes_ and the flags: reads and writes complete on different threads
   std::deque<v1::StreamSegmentResponse> writes_;
-  bool writing_ = false, input_done_ = false;
+  bool writing_ = false, input_done_ = false, finished_ = false;
 };
 
 class EchoService final : public v1::Segmenter::CallbackService {
