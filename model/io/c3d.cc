@@ -416,7 +416,7 @@ class Parser {
     const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int64_t t = 0; t < frames; ++t) {
       const uint8_t* frame = data_ + data_start_ + t * frame_bytes;
-      float* out = &file_.points[t * num_points_ * 3];
+      float* out = file_.points.data() + t * num_points_ * 3;  // no points: an empty vector, no element to index
       for (int64_t j = 0; j < num_points_; ++j, out += 3) {
         const uint8_t* v = frame + j * 4 * value_size;
         bool missing;
