@@ -2,6 +2,7 @@
 
 #include <map>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/exit_code.h"
@@ -34,8 +35,13 @@ namespace {
 // The built-in map a model of the canonical body would use for this rig, or why none fits.
 void PrintSkeletonMapChoice(const Motion& motion, std::ostream& out) {
   auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, nullptr);
-  if (mapper.ok()) {
+  if (mapper.ok() && mapper->absent_points().empty()) {
     out << "  skeleton map: " << mapper->map_name() << " (all " << CanonicalPoints().size() << " canonical points)\n";
+  } else if (mapper.ok()) {
+    std::vector<std::string> absent;
+    for (int p : mapper->absent_points()) absent.push_back(CanonicalPoints()[p]);
+    out << "  skeleton map: " << mapper->map_name() << " (" << CanonicalPoints().size() - absent.size() << " of "
+        << CanonicalPoints().size() << " canonical points; absent: " << absl::StrJoin(absent, ", ") << ")\n";
   } else {
     out << "  skeleton map: none fits: " << mapper.status().message() << "\n";
   }
@@ -45,17 +51,32 @@ absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostr
   ASSIGN_OR_RETURN(const C3dFile c3d, ReadC3dFile(file, {.allow_truncated = allow_truncated}));
   ASSIGN_OR_RETURN(const Motion motion, C3dToMotion(c3d, file));
   static constexpr const char* kProcessor[] = {"Intel", "DEC", "MIPS"};
+  int markers = 0;
+  std::map<std::string, int> outputs;  // per POINT group, e.g. ANGLES
+  for (int j = 0; j < c3d.num_points(); ++j) {
+    if (c3d.is_marker(j)) ++markers;
+    else ++outputs[c3d.point_outputs[j]];
+  }
   out << absl::StreamFormat("%s: C3D (%s, %s storage), %d markers (%d usable), %d frames at %.3f Hz (%.2f s) from "
                             "frame %d, units %s, %d analog values per frame (skipped)\n",
                             file, kProcessor[static_cast<int>(c3d.processor) - 84],
-                            c3d.point_scale < 0 ? "float" : "integer", c3d.num_points(), motion.num_joints(),
+                            c3d.point_scale < 0 ? "float" : "integer", markers, motion.num_joints(),
                             c3d.num_frames, c3d.point_rate, c3d.num_frames / c3d.point_rate, c3d.first_frame,
                             c3d.point_units, c3d.analog_values_per_frame);
   for (const C3dEvent& e : c3d.events) {
     out << absl::StreamFormat("  event %s%s%s at %.3f s\n", e.context, e.context.empty() ? "" : " ", e.label,
                               e.time_s);
   }
+  if (!outputs.empty()) {
+    std::vector<std::string> parts;
+    for (const auto& [group, n] : outputs) parts.push_back(absl::StrCat(n, " ", absl::AsciiStrToLower(group)));
+    out << "  model outputs stored as points (not markers): " << absl::StrJoin(parts, ", ") << "\n";
+  }
   for (const std::string& why : motion.unusable_joints) out << "  unusable: " << why << "\n";
+  for (const MotionGap& g : motion.gaps) {
+    out << absl::StreamFormat("  gap: %s missing for %d frames (%.3f s) from frame %d\n", motion.joint_names[g.joint],
+                              g.frames, g.frames / c3d.point_rate, c3d.first_frame + g.start);
+  }
   PrintSkeletonMapChoice(motion, out);
   for (const std::string& warning : c3d.warnings) out << "  warning: " << warning << "\n";
   return absl::OkStatus();

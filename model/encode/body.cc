@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "absl/container/flat_hash_map.h"
@@ -87,26 +88,29 @@ left_wrist = L_UHE L_RSP
 right_wrist = R_UHE R_RSP
 )",
     R"(name plug-in-gait
-# Vicon Plug-in Gait full-body marker set (hip from the iliac spines: the set has no trochanter marker)
+# Vicon Plug-in Gait marker sets, full body or lower body (hip from the iliac spines: the set has no trochanter marker)
+# A sacrum marker may stand for the two posterior ones; where a marker drops
+# out, the joint centres Plug-in Gait itself computed (LKJC, LFEO = knee; LAJC,
+# LTIO = ankle) take its place.
 up z
-pelvis = LASI RASI LPSI RPSI
-left_hip = LASI LPSI
-right_hip = RASI RPSI
-left_knee = LKNE
-right_knee = RKNE
-left_ankle = LANK
-right_ankle = RANK
+pelvis = LASI RASI LPSI RPSI | LASI RASI SACR | PELO
+left_hip = LASI LPSI | LASI SACR
+right_hip = RASI RPSI | RASI SACR
+left_knee = LKNE | LKJC | LFEO
+right_knee = RKNE | RKJC | RFEO
+left_ankle = LANK | LAJC | LTIO
+right_ankle = RANK | RAJC | RTIO
 left_toe = LTOE
 right_toe = RTOE
-chest = STRN T10
-neck = CLAV C7
-head = LFHD RFHD LBHD RBHD
+chest = STRN T10 | CLAV T10 | STRN | T10
+neck = CLAV C7 | C7
+head = LFHD RFHD LBHD RBHD | LFHD RFHD LBHD | LFHD RFHD RBHD | LFHD LBHD RBHD | RFHD LBHD RBHD
 left_shoulder = LSHO
 right_shoulder = RSHO
 left_elbow = LELB
 right_elbow = RELB
-left_wrist = LWRA LWRB
-right_wrist = RWRA RWRB
+left_wrist = LWRA LWRB | LWRA | LWRB
+right_wrist = RWRA RWRB | RWRA | RWRB
 )",
     R"(name mixamo
 # Adobe Mixamo rigs (joint names carry a mixamorig: prefix)
@@ -176,6 +180,22 @@ std::optional<std::vector<std::string>> SplitSources(absl::string_view rhs) {
   return out;
 }
 
+// The formulas after '=', split at each '|' outside quotes.
+std::vector<absl::string_view> SplitFormulas(absl::string_view rhs) {
+  std::vector<absl::string_view> out;
+  bool quoted = false;
+  size_t start = 0;
+  for (size_t i = 0; i < rhs.size(); ++i) {
+    if (rhs[i] == '"') quoted = !quoted;
+    if (rhs[i] == '|' && !quoted) {
+      out.push_back(rhs.substr(start, i - start));
+      start = i + 1;
+    }
+  }
+  out.push_back(rhs.substr(start));
+  return out;
+}
+
 // Lower case, without a "Subject:" prefix.
 std::string MatchKey(absl::string_view name) {
   if (size_t colon = name.rfind(':'); colon != absl::string_view::npos) name.remove_prefix(colon + 1);
@@ -200,10 +220,12 @@ int EditDistance(absl::string_view a, absl::string_view b) {
 // How many of the map's names the rig has exactly (ignoring case only).
 int ExactMatches(const SkeletonMap& map, const std::vector<std::string>& joint_names) {
   int n = 0;
-  for (const auto& names : map.sources) {
-    for (const std::string& name : names) {
-      n += std::any_of(joint_names.begin(), joint_names.end(),
-                       [&](const std::string& j) { return absl::EqualsIgnoreCase(j, name); });
+  for (const auto& formulas : map.sources) {
+    for (const auto& names : formulas) {
+      for (const std::string& name : names) {
+        n += std::any_of(joint_names.begin(), joint_names.end(),
+                         [&](const std::string& j) { return absl::EqualsIgnoreCase(j, name); });
+      }
     }
   }
   return n;
@@ -218,7 +240,7 @@ int CanonicalIndex(absl::string_view point) {
 constexpr const char* kAxisNames[] = {"-z", "-y", "-x", "auto", "x", "y", "z"};
 
 // Indices in CanonicalPoints().
-enum : int { kLeftHip = 1, kRightHip = 2, kLeftKnee = 3, kRightKnee = 4, kLeftAnkle = 5, kRightAnkle = 6, kHead = 11 };
+enum : int { kPelvis = 0, kLeftHip = 1, kRightHip = 2, kLeftKnee = 3, kRightKnee = 4, kLeftAnkle = 5, kRightAnkle = 6, kHead = 11 };
 
 }  // namespace
 
@@ -261,10 +283,18 @@ absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::strin
       if (defined_on[index] != 0) {
         return error(absl::StrCat("'", point, "' is already given on line ", defined_on[index]));
       }
-      std::optional<std::vector<std::string>> names = SplitSources(line.substr(eq + 1));
-      if (!names) return error(absl::StrCat("'", point, "': a quoted name has no closing '\"'"));
-      if (names->empty()) return error(absl::StrCat("'", point, "' has no joint or marker names after '='"));
-      map.sources[index] = *std::move(names);
+      int formula = 0;
+      for (absl::string_view part : SplitFormulas(line.substr(eq + 1))) {
+        ++formula;
+        std::optional<std::vector<std::string>> names = SplitSources(part);
+        if (!names) return error(absl::StrCat("'", point, "': a quoted name has no closing '\"'"));
+        if (names->empty()) {
+          return error(formula == 1 && !absl::StrContains(line, '|')
+                           ? absl::StrCat("'", point, "' has no joint or marker names after '='")
+                           : absl::StrCat("'", point, "': formula ", formula, " (between '|') has no names"));
+        }
+        map.sources[index].push_back(*std::move(names));
+      }
       defined_on[index] = line_number;
       continue;
     }
@@ -280,12 +310,13 @@ absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::strin
     }
   }
   std::vector<std::string> missing;
-  for (size_t i = 0; i < map.sources.size(); ++i) {
+  for (int i = 0; i < kLowerBodyPoints; ++i) {
     if (map.sources[i].empty()) missing.push_back(CanonicalPoints()[i]);
   }
   if (!missing.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(source, ": the map does not give ", absl::StrJoin(missing, ", ")));
+    return absl::InvalidArgumentError(absl::StrCat(source, ": the map does not give ", absl::StrJoin(missing, ", "),
+                                                   " (every map gives the lower body: pelvis, hips, knees, "
+                                                   "ankles, toes)"));
   }
   return map;
 }
@@ -295,9 +326,13 @@ std::string FormatSkeletonMap(const SkeletonMap& map) {
   if (!map.description.empty()) out = absl::StrCat("# ", map.description, "\n", out);
   if (map.up != 0) absl::StrAppend(&out, "up ", kAxisNames[map.up + 3], "\n");
   for (size_t i = 0; i < map.sources.size(); ++i) {
+    if (map.sources[i].empty()) continue;
     absl::StrAppend(&out, CanonicalPoints()[i], " =");
-    for (const std::string& name : map.sources[i]) {
-      absl::StrAppend(&out, " ", absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ? absl::StrCat("\"", name, "\"") : name);
+    for (size_t f = 0; f < map.sources[i].size(); ++f) {
+      if (f > 0) out.append(" |");
+      for (const std::string& name : map.sources[i][f]) {
+        absl::StrAppend(&out, " ", absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ? absl::StrCat("\"", name, "\"") : name);
+      }
     }
     out.push_back('\n');
   }
@@ -313,7 +348,7 @@ const std::vector<SkeletonMap>& BuiltInSkeletonMaps() {
       out->push_back(*std::move(map));
     }
     SkeletonMap identity{.name = "canonical", .description = "the canonical points by their own names"};
-    for (const std::string& p : CanonicalPoints()) identity.sources.push_back({p});
+    for (const std::string& p : CanonicalPoints()) identity.sources.push_back({{p}});
     out->push_back(std::move(identity));
     return out;
   }();
@@ -337,63 +372,80 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
                                               const std::vector<std::string>& unusable, const SkeletonMap* map) {
   absl::flat_hash_map<std::string, int> index;
   for (size_t i = 0; i < joint_names.size(); ++i) index.try_emplace(MatchKey(joint_names[i]), static_cast<int>(i));
-  // Resolves `m`; returns the canonical points it cannot give.
-  auto resolve = [&](const SkeletonMap& m, std::vector<std::vector<int>>* sources) {
-    std::vector<int> lacking;
-    sources->assign(m.sources.size(), {});
-    for (size_t p = 0; p < m.sources.size(); ++p) {
-      for (const std::string& name : m.sources[p]) {
-        auto it = index.find(MatchKey(name));
-        if (it == index.end()) {
-          lacking.push_back(static_cast<int>(p));
-          break;
-        }
-        (*sources)[p].push_back(it->second);
-      }
+  // One map resolved against the rig: per point, the formulas whose names it all has.
+  struct Resolved {
+    std::vector<std::vector<std::vector<int>>> sources;
+    std::vector<int> lacking;  // lower-body points no formula gives
+    std::vector<int> absent;   // upper-body points no formula gives
+    int given() const {
+      int n = 0;
+      for (const auto& f : sources) n += !f.empty();
+      return n;
     }
-    return lacking;
+  };
+  auto resolve = [&](const SkeletonMap& m) {
+    Resolved r;
+    r.sources.resize(m.sources.size());
+    for (size_t p = 0; p < m.sources.size(); ++p) {
+      for (const std::vector<std::string>& formula : m.sources[p]) {
+        std::vector<int> inputs;
+        for (const std::string& name : formula) {
+          auto it = index.find(MatchKey(name));
+          if (it == index.end()) break;
+          inputs.push_back(it->second);
+        }
+        if (inputs.size() == formula.size()) r.sources[p].push_back(std::move(inputs));
+      }
+      if (r.sources[p].empty()) (static_cast<int>(p) < kLowerBodyPoints ? r.lacking : r.absent).push_back(static_cast<int>(p));
+    }
+    return r;
   };
   const SkeletonMap* best = map;
-  std::vector<int> best_lacking;
+  Resolved chosen;
   int best_exact = -1;
-  BodyMapper mapper;
   if (map != nullptr) {
-    best_lacking = resolve(*map, &mapper.sources_);
+    chosen = resolve(*map);
   } else {
     for (const SkeletonMap& candidate : BuiltInSkeletonMaps()) {
-      std::vector<std::vector<int>> sources;
-      std::vector<int> lacking = resolve(candidate, &sources);
+      Resolved r = resolve(candidate);
       const int exact = ExactMatches(candidate, joint_names);
-      // Fewest points lacking; on a tie, most names matched with their prefix too (mixamo over cmu).
-      if (best == nullptr || lacking.size() < best_lacking.size() ||
-          (lacking.size() == best_lacking.size() && exact > best_exact)) {
+      // Fewest lower-body points lacking, then most points given; on a tie,
+      // most names matched with their prefix too (mixamo over cmu).
+      const bool better = best == nullptr || r.lacking.size() < chosen.lacking.size() ||
+                          (r.lacking.size() == chosen.lacking.size() &&
+                           (r.given() > chosen.given() || (r.given() == chosen.given() && exact > best_exact)));
+      if (better) {
         best_exact = exact;
         best = &candidate;
-        best_lacking = std::move(lacking);
-        mapper.sources_ = std::move(sources);
+        chosen = std::move(r);
       }
     }
   }
-  if (!best_lacking.empty()) {
+  if (!chosen.lacking.empty()) {
     std::vector<std::string> parts;
-    for (int p : best_lacking) {
+    for (int p : chosen.lacking) {
       std::vector<std::string> wanted, why, closest;
-      for (const std::string& name : best->sources[p]) {
-        if (index.contains(MatchKey(name))) continue;
-        wanted.push_back(name);
-        for (const std::string& u : unusable) {
-          if (MatchKey(u.substr(0, u.find(": "))) == MatchKey(name)) why.push_back(u);
+      for (const std::vector<std::string>& formula : best->sources[p]) {
+        for (const std::string& name : formula) {
+          if (index.contains(MatchKey(name))) continue;
+          if (std::find(wanted.begin(), wanted.end(), name) != wanted.end()) continue;
+          wanted.push_back(name);
+          for (const std::string& u : unusable) {
+            if (MatchKey(u.substr(0, u.find(": "))) == MatchKey(name)) why.push_back(u);
+          }
+          // The rig's name nearest to the one wanted.
+          const std::string* nearest = nullptr;
+          int distance = 1 << 30;
+          for (const std::string& have : joint_names) {
+            // A name containing the one wanted (L_FLE_1 for L_FLE) is nearest of all.
+            const std::string want = MatchKey(name), key = MatchKey(have);
+            const int d = absl::StrContains(key, want) ? 0 : 1 + EditDistance(want, key);
+            if (d < distance) distance = d, nearest = &have;
+          }
+          if (nearest != nullptr && std::find(closest.begin(), closest.end(), *nearest) == closest.end()) {
+            closest.push_back(*nearest);
+          }
         }
-        // The rig's name nearest to the one wanted.
-        const std::string* nearest = nullptr;
-        int distance = 1 << 30;
-        for (const std::string& have : joint_names) {
-          // A name containing the one wanted (L_FLE_1 for L_FLE) is nearest of all.
-          const std::string want = MatchKey(name), key = MatchKey(have);
-          const int d = absl::StrContains(key, want) ? 0 : 1 + EditDistance(want, key);
-          if (d < distance) distance = d, nearest = &have;
-        }
-        if (nearest != nullptr) closest.push_back(*nearest);
       }
       std::string part = absl::StrCat(CanonicalPoints()[p], " (needs ", absl::StrJoin(wanted, ", "));
       if (!why.empty()) absl::StrAppend(&part, "; ", absl::StrJoin(why, "; "));
@@ -402,35 +454,51 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
     }
     // Every point for a near miss; for a rig no map fits, the first few.
     constexpr size_t kShown = 4;
-    const size_t total = CanonicalPoints().size(), given = total - best_lacking.size();
+    const size_t given = kLowerBodyPoints - chosen.lacking.size();
     std::string detail = absl::StrJoin(parts.begin(), parts.begin() + std::min(parts.size(), kShown), ", ");
     if (parts.size() > kShown) absl::StrAppend(&detail, " and ", parts.size() - kShown, " more");
-    if (map == nullptr && given < total / 2) {
+    if (map == nullptr && given < kLowerBodyPoints / 2) {
       return absl::InvalidArgumentError(absl::StrCat(
           "no built-in skeleton map fits the rig's ", joint_names.size(), " joint names (the best, '", best->name,
-          "', gives ", given, " of the ", total, " canonical points; it lacks ", detail,
+          "', gives ", given, " of the ", kLowerBodyPoints, " lower-body points; it lacks ", detail,
           "); pass a map of your own (skeleton_map, dtfcn --skeleton_map FILE)"));
     }
     return absl::InvalidArgumentError(
-        absl::StrCat("the rig cannot give ", best_lacking.size(), " canonical point(s) with skeleton map '",
+        absl::StrCat("the rig cannot give ", chosen.lacking.size(), " lower-body point(s) with skeleton map '",
                      best->name, "'", map == nullptr ? " (the built-in map that matches it best)" : "", ": ",
                      detail));
   }
+  BodyMapper mapper;
   mapper.map_name_ = best->name;
   mapper.num_inputs_ = static_cast<int>(joint_names.size());
   mapper.up_ = best->up;
+  mapper.sources_ = std::move(chosen.sources);
+  mapper.absent_ = std::move(chosen.absent);
   return mapper;
 }
 
-void BodyMapper::MapFrame(const float* in, float* out) const {
+void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) const {
   constexpr int kPoints = 18;
+  constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
   float p[3 * kPoints];
   for (int i = 0; i < kPoints; ++i) {
+    // The first formula whose inputs all have data in this frame.
+    const std::vector<int>* formula = nullptr;
+    for (const std::vector<int>& f : sources_[i]) {
+      if (present == nullptr || std::all_of(f.begin(), f.end(), [&](int j) { return present[j] != 0; })) {
+        formula = &f;
+        break;
+      }
+    }
+    if (formula == nullptr) {
+      p[i * 3] = p[i * 3 + 1] = p[i * 3 + 2] = kNan;
+      continue;
+    }
     double sum[3] = {0, 0, 0};
-    for (int j : sources_[i]) {
+    for (int j : *formula) {
       for (int a = 0; a < 3; ++a) sum[a] += in[j * 3 + a];
     }
-    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a] / sources_[i].size());
+    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a] / formula->size());
   }
   auto point = [&](int index) { return p + index * 3; };
   auto distance = [](const float* a, const float* b) {
@@ -439,12 +507,12 @@ void BodyMapper::MapFrame(const float* in, float* out) const {
   };
   int up = up_;
   if (up == 0) {
-    // The axis along which the head is furthest from the feet.
-    const float* head = point(kHead);
+    // The axis along which the head (the pelvis, without one) is furthest from the feet.
+    const float* top = std::isnan(point(kHead)[0]) ? point(kPelvis) : point(kHead);
     int best = 1;
     double best_value = 0;
     for (int a = 0; a < 3; ++a) {
-      const double v = head[a] - 0.5 * (point(kLeftAnkle)[a] + point(kRightAnkle)[a]);
+      const double v = top[a] - 0.5 * (point(kLeftAnkle)[a] + point(kRightAnkle)[a]);
       if (std::abs(v) > std::abs(best_value)) best = a, best_value = v;
     }
     up = (best + 1) * (best_value < 0 ? -1 : 1);
@@ -460,14 +528,56 @@ void BodyMapper::MapFrame(const float* in, float* out) const {
     case 2: axis[0] = 0, axis[1] = 1, axis[2] = 2, sign[0] = s, sign[1] = s, sign[2] = 1; break;   // (x, y, z)
     default: axis[0] = 0, axis[1] = 2, axis[2] = 1, sign[0] = 1, sign[1] = s, sign[2] = -s; break; // (x, z, -y)
   }
+  // NaN when a hip, knee or ankle is missing: then so is every point.
   const double leg = 0.5 * (distance(point(kLeftHip), point(kLeftKnee)) + distance(point(kLeftKnee), point(kLeftAnkle)) +
                             distance(point(kRightHip), point(kRightKnee)) +
                             distance(point(kRightKnee), point(kRightAnkle)));
-  const double scale = leg > 1e-9 ? 1.0 / leg : 1.0;
+  const double scale = std::isnan(leg) ? leg : leg > 1e-9 ? 1.0 / leg : 1.0;
   for (int i = 0; i < kPoints; ++i) {
     for (int a = 0; a < 3; ++a) out[i * 3 + a] = static_cast<float>(sign[a] * p[i * 3 + axis[a]] * scale);
   }
 }
+
+namespace {
+
+// Per frame, which of the take's joints have data (not inside a gap).
+std::vector<uint8_t> PresentMask(const Motion& motion) {
+  std::vector<uint8_t> present(static_cast<size_t>(motion.num_frames) * motion.num_joints(), 1);
+  for (const MotionGap& g : motion.gaps) {
+    for (int64_t t = g.start; t < g.start + g.frames; ++t) present[t * motion.num_joints() + g.joint] = 0;
+  }
+  return present;
+}
+
+// Bridges point `p`'s runs of NaN in a [T, P, 3] take (linear between the
+// frames around a run, held at the ends; the pelvis where the point never has
+// data) and lists each run in `gaps`.
+void BridgeGaps(int64_t frames, int P, int p, std::vector<float>* positions, std::vector<MotionGap>* gaps) {
+  auto at = [&](int64_t t, int j) { return positions->data() + (t * P + j) * 3; };
+  int64_t previous = -1;  // last frame with data
+  for (int64_t t = 0; t <= frames; ++t) {
+    if (t < frames && std::isnan(at(t, p)[0])) continue;
+    if (t - previous > 1) {
+      gaps->push_back({p, previous + 1, t - previous - 1});
+      for (int64_t g = previous + 1; g < t; ++g) {
+        for (int a = 0; a < 3; ++a) {
+          float v;
+          if (previous < 0 && t >= frames) v = at(g, 0)[a];  // never any data: the pelvis (itself bridged first)
+          else if (previous < 0) v = at(t, p)[a];
+          else if (t >= frames) v = at(previous, p)[a];
+          else {
+            const double w = double(g - previous) / double(t - previous);
+            v = static_cast<float>((1 - w) * at(previous, p)[a] + w * at(t, p)[a]);
+          }
+          at(g, p)[a] = std::isnan(v) ? 0.0f : v;
+        }
+      }
+    }
+    previous = t;
+  }
+}
+
+}  // namespace
 
 absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMap* map, std::string* map_used) {
   ASSIGN_OR_RETURN(BodyMapper mapper, BodyMapper::Create(motion.joint_names, motion.unusable_joints, map));
@@ -478,9 +588,12 @@ absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMa
   const int J = motion.num_joints();
   const int P = static_cast<int>(CanonicalPoints().size());
   out.positions.resize(motion.num_frames * P * 3);
+  const std::vector<uint8_t> present = motion.gaps.empty() ? std::vector<uint8_t>() : PresentMask(motion);
   for (int64_t t = 0; t < motion.num_frames; ++t) {
-    mapper.MapFrame(motion.positions.data() + t * J * 3, out.positions.data() + t * P * 3);
+    mapper.MapFrame(motion.positions.data() + t * J * 3, present.empty() ? nullptr : present.data() + t * J,
+                    out.positions.data() + t * P * 3);
   }
+  for (int p = 0; p < P; ++p) BridgeGaps(out.num_frames, P, p, &out.positions, &out.gaps);
   if (map_used != nullptr) *map_used = mapper.map_name();
   return out;
 }
@@ -492,6 +605,35 @@ absl::StatusOr<Motion> MapToModelBody(const Motion& motion, absl::string_view bo
   ASSIGN_OR_RETURN(Motion canonical, MapToCanonicalBody(motion, map, map_used));
   if (canonical.joint_names == model_joints) return canonical;  // the usual case: no reordering copy
   return MapJoints(canonical, model_joints);
+}
+
+absl::Status ResolveCanonicalGaps(Motion* canonical, bool upper_body_optional, std::vector<char>* no_data) {
+  no_data->clear();
+  const auto& points = CanonicalPoints();
+  std::vector<std::string> absent;
+  for (const MotionGap& g : canonical->gaps) {
+    const auto it = std::find(points.begin(), points.end(), canonical->joint_names[g.joint]);
+    const bool lower = it - points.begin() < kLowerBodyPoints;
+    if (lower) {
+      no_data->resize(canonical->num_frames, 0);
+      std::fill_n(no_data->begin() + g.start, g.frames, 1);
+    } else if (upper_body_optional) {
+      float* p = canonical->positions.data() + (g.start * canonical->num_joints() + g.joint) * 3;
+      for (int64_t t = 0; t < g.frames; ++t, p += canonical->num_joints() * 3) {
+        p[0] = p[1] = p[2] = std::numeric_limits<float>::quiet_NaN();
+      }
+    } else if (g.frames == canonical->num_frames) {
+      absent.push_back(canonical->joint_names[g.joint]);
+    }
+  }
+  if (!absent.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "the take gives no ", absl::StrJoin(absent, ", "),
+        " (a marker set without an upper body), and this model was trained on whole bodies only; train it "
+        "again with training.upper_body_dropout > 0 (the default of dtfcn-trainer train --body ", kCanonicalBody,
+        ")"));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status CheckBodyName(absl::string_view body) {

@@ -12,13 +12,28 @@
 //   up z                         the rig's up axis: x, y, z, -x, -y, -z or auto (default)
 //   left_knee = LKNE             a canonical point from one joint or marker ...
 //   left_ankle = LANK LMED       ... or the mean of several
+//   pelvis = LASI RASI LPSI RPSI | LASI RASI SACR
+//                                ... or the first of several such formulas
+//                                that the take can give
 //   pelvis = "Bip01 Pelvis"      a name with blanks in it is quoted
-// Every canonical point must be given exactly once. Names match a rig's
-// joint names case-insensitively and ignore a "Subject:" prefix (Vicon,
-// Mixamo), so "Daphnee:LKNE" and "mixamorig:LeftLeg" match LKNE and LeftLeg.
+// Each canonical point is given at most once. The lower body (pelvis, hips,
+// knees, ankles, toes) must be given: the body frame, heading and scale come
+// from it. Upper-body points may be left out (lower-body marker sets).
+// Names match a rig's joint names case-insensitively and ignore a "Subject:"
+// prefix (Vicon, Mixamo), so "Daphnee:LKNE" and "mixamorig:LeftLeg" match
+// LKNE and LeftLeg.
+//
+// Missing data. Per take, each point takes the first formula whose markers
+// the take has; per frame, the first of those whose markers are all present
+// in that frame (a marker inside one of Motion::gaps is not). An upper-body
+// point no formula gives is *absent*: in the whole take (a lower-body set) or
+// for a stretch. A lower-body point no formula gives in a frame leaves the
+// frame *without data*. Both are bridged in the canonical take and listed in
+// its gaps; what a model does with them is model/package/servable.h's.
 #ifndef DTFCN_MODEL_ENCODE_BODY_H_
 #define DTFCN_MODEL_ENCODE_BODY_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -35,14 +50,19 @@ inline constexpr char kCanonicalBody[] = "canonical";
 // pelvis, left/right hip, knee, ankle, toe, chest, neck, head, left/right
 // shoulder, elbow, wrist.
 const std::vector<std::string>& CanonicalPoints();
+// The first kLowerBodyPoints of CanonicalPoints() (pelvis .. right_toe) are
+// the lower body every take must give; the rest are the upper body.
+inline constexpr int kLowerBodyPoints = 9;
 
 struct SkeletonMap {
   std::string name;
   std::string description;  // what rig it is for (built-in maps)
   // up axis: 0 = detect from the first frame, else ±1, ±2, ±3 for ±X, ±Y, ±Z.
   int up = 0;
-  // Per canonical point (CanonicalPoints() order): the names averaged.
-  std::vector<std::vector<std::string>> sources;
+  // Per canonical point (CanonicalPoints() order): its formulas in order of
+  // preference, each the names averaged; none for an upper-body point the
+  // map does not give.
+  std::vector<std::vector<std::vector<std::string>>> sources;
 };
 
 // Parses a map file's text; errors read "<source>:<line>: <what>".
@@ -63,27 +83,38 @@ absl::StatusOr<SkeletonMap> SkeletonMapFromSpec(absl::string_view spec, absl::st
 class BodyMapper {
  public:
   BodyMapper() = default;
-  // With `map` == nullptr, the built-in map that gives the most canonical
-  // points of `joint_names` (the first on a tie). INVALID_ARGUMENT when no
-  // map gives every point: naming the points the best map lacks, why
-  // (`unusable`, e.g. a marker's long gap) and the closest names the rig has.
+  // With `map` == nullptr, the built-in map that gives the whole lower body
+  // and then the most upper-body points of `joint_names` (the first on a
+  // tie). INVALID_ARGUMENT when no map gives the lower body: naming the
+  // points the best map lacks, why (`unusable`, e.g. a marker never present)
+  // and the closest names the rig has.
   static absl::StatusOr<BodyMapper> Create(const std::vector<std::string>& joint_names,
                                            const std::vector<std::string>& unusable, const SkeletonMap* map);
 
   const std::string& map_name() const { return map_name_; }
   int num_inputs() const { return num_inputs_; }
+  // Upper-body points (indices in CanonicalPoints()) the rig cannot give at all.
+  const std::vector<int>& absent_points() const { return absent_; }
   // `in` is [num_inputs, 3], `out` receives [CanonicalPoints().size(), 3].
-  void MapFrame(const float* in, float* out) const;
+  // `present` (num_inputs flags, or nullptr for all present) says which
+  // inputs have data in this frame. A point no formula gives is NaN; so is
+  // every point when a hip, knee or ankle is missing (the scale needs them).
+  void MapFrame(const float* in, const uint8_t* present, float* out) const;
+  void MapFrame(const float* in, float* out) const { MapFrame(in, nullptr, out); }
 
  private:
   std::string map_name_;
   int num_inputs_ = 0;
   int up_ = 0;
-  std::vector<std::vector<int>> sources_;  // per canonical point, input indices
+  // Per canonical point, its formulas the rig has, as input indices.
+  std::vector<std::vector<std::vector<int>>> sources_;
+  std::vector<int> absent_;
 };
 
 // A whole take onto the canonical body (`map` as in BodyMapper::Create).
-// `map_used` (if not null) receives the map's name.
+// `map_used` (if not null) receives the map's name. Points missing in a
+// frame (above) are bridged and listed in the result's gaps: per point, the
+// frames it is absent; a frame without data has every point in a gap.
 absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMap* map,
                                           std::string* map_used = nullptr);
 
@@ -93,6 +124,14 @@ absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMa
 absl::StatusOr<Motion> MapToModelBody(const Motion& motion, absl::string_view body,
                                       const std::vector<std::string>& model_joints, const SkeletonMap* map,
                                       std::string* map_used = nullptr);
+
+// What a model makes of a canonical take's gaps (MapToCanonicalBody): a
+// frame in which a lower-body point is in a gap is without data (`no_data`
+// receives one flag per frame, or stays empty when no frame is). Upper-body
+// gaps become NaN, the encoder's absent input, for a model trained with
+// absent upper bodies (`upper_body_optional`); for others they stay bridged,
+// and a point absent in every frame is INVALID_ARGUMENT naming the points.
+absl::Status ResolveCanonicalGaps(Motion* canonical, bool upper_body_optional, std::vector<char>* no_data);
 
 // INVALID_ARGUMENT unless `body` is "" or kCanonicalBody.
 absl::Status CheckBodyName(absl::string_view body);

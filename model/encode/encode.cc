@@ -51,6 +51,13 @@ absl::StatusOr<Motion> MapJoints(const Motion& motion, const std::vector<std::st
       }
     }
   }
+  for (const MotionGap& g : motion.gaps) {
+    for (int j = 0; j < out_j; ++j) {
+      if (source[j] == g.joint) out.gaps.push_back({j, g.start, g.frames});
+    }
+  }
+  std::stable_sort(out.gaps.begin(), out.gaps.end(),
+                   [](const MotionGap& a, const MotionGap& b) { return a.joint < b.joint; });
   if (!motion.parents.empty()) {
     // Parents are kept only where the parent is also selected.
     out.parents.resize(target.size(), -1);
@@ -117,7 +124,14 @@ Motion ResampleMotion(const Motion& motion, double to_rate) {
     float* o = out.positions.data() + k * per_frame;
     for (int64_t v = 0; v < per_frame; ++v) o[v] = a[v] + w * (b[v] - a[v]);
   }
-  return out;
+  // A gap covers every new frame that interpolates from one of its frames.
+  const double ratio = to_rate / motion.frame_rate;
+  for (const MotionGap& g : motion.gaps) {
+    const int64_t first = std::max<int64_t>(0, static_cast<int64_t>(std::floor((g.start - 1) * ratio + 1e-9)) + 1);
+    const int64_t end = std::min<int64_t>(out.num_frames,
+                                          static_cast<int64_t>(std::ceil((g.start + g.frames) * ratio - 1e-9)));
+    if (end > first) out.gaps.push_back({g.joint, first, end - first});
+  }
 }
 
 int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate) {
@@ -263,7 +277,7 @@ void EncodeFrame(const float* positions, int J, const NormalizationStats& stats,
   for (int j = 0; j < J; ++j) {
     for (int a = 0; a < 3; ++a) {
       const size_t i = static_cast<size_t>(j) * 3 + a;
-      column[a * J + j] = (f[i] - stats.offset[i]) * stats.scale[i];
+      column[a * J + j] = std::isnan(f[i]) ? kAbsentFeature : (f[i] - stats.offset[i]) * stats.scale[i];
     }
   }
 }
@@ -282,6 +296,7 @@ absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* cons
     }
     const std::vector<float> features = BodyFeatures(*m, layout);
     for (size_t i = 0; i < features.size(); ++i) {
+      if (std::isnan(features[i])) continue;
       lo[i % n] = std::min(lo[i % n], features[i]);
       hi[i % n] = std::max(hi[i % n], features[i]);
     }

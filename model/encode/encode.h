@@ -98,11 +98,19 @@ struct BodyFeatureState {
 // Features of one frame: `positions` is [J, 3], `features` receives [J, 3].
 void FrameFeatures(const float* positions, int num_joints, const NormalizationStats& layout,
                    BodyFeatureState* state, float* features);
-// One encoded column of the motion image: scaled features in [axis][joint] order (3 J floats).
+// One encoded column of the motion image: scaled features in [axis][joint]
+// order (3 J floats); kAbsentFeature where a position is NaN.
 void EncodeFrame(const float* positions, int num_joints, const NormalizationStats& stats,
                  BodyFeatureState* state, float* column);
 
-// Fits offset/scale (min-max to [0, 1]) on the features of `motions`.
+// The encoded value of a point the take does not give (a NaN position, e.g.
+// the upper body of a lower-body marker set): outside the [0, 1] that
+// normalisation maps training data to, so that a network trained with such
+// takes can tell "absent" from any position.
+inline constexpr float kAbsentFeature = -1.0f;
+
+// Fits offset/scale (min-max to [0, 1]) on the features of `motions`
+// (NaN features, of absent points, are left out).
 absl::StatusOr<NormalizationStats> FitNormalization(std::span<const Motion* const> motions,
                                                     NormalizationStats layout);
 

@@ -10,6 +10,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -128,6 +129,7 @@ class Parser {
     decoder_.emplace(file_.processor);
     RETURN_IF_ERROR(ParseParameters());
     RETURN_IF_ERROR(ParseHeaderAndPointParameters());
+    ClassifyPoints();
     RETURN_IF_ERROR(ParseEvents());
     RETURN_IF_ERROR(ParsePointData());
     return std::move(file_);
@@ -347,19 +349,53 @@ class Parser {
     return absl::OkStatus();
   }
 
+  // EVENT:TIMES holds each event's (minutes, seconds) or seconds. Real files
+  // store it as the specification's 2 x N array, as N x 2 (all minutes, then
+  // all seconds), or with one dimension: 2 N values in pairs, or N seconds.
   absl::Status ParseEvents() {
     const C3dParameter* times = Find("EVENT", "TIMES");
     if (times == nullptr) return ParseHeaderEvents();
     const std::vector<std::string> labels = Strings("EVENT", "LABELS");
     const std::vector<std::string> contexts = Strings("EVENT", "CONTEXTS");
-    int64_t used = static_cast<int64_t>(times->numbers.size() / 2);
-    if (const auto u = Number("EVENT", "USED")) used = std::min<int64_t>(used, UnsignedWord(*u).value_or(0));
-    if (times->dims.size() != 2 || times->dims[0] != 2) {
-      return ParameterError("EVENT", "TIMES", "is not a 2 x N array of (minutes, seconds)");
+    const int64_t values = static_cast<int64_t>(times->numbers.size());
+    std::optional<int64_t> used;
+    if (const auto u = Number("EVENT", "USED")) used = UnsignedWord(*u);
+    // The number of events the other parameters speak of, for a 1-D TIMES.
+    const int64_t named = used.value_or(static_cast<int64_t>(std::max(labels.size(), contexts.size())));
+    enum class Layout { kPairs, kMinutesThenSeconds, kSeconds };
+    Layout layout;
+    int64_t count;
+    const std::vector<int>& d = times->dims;
+    if (d.size() == 2 && d[0] == 2) {
+      layout = Layout::kPairs, count = d[1];
+    } else if (d.size() == 2 && d[1] == 2) {
+      layout = Layout::kMinutesThenSeconds, count = d[0];
+    } else if (d.size() <= 1 && named > 0 && values == 2 * named) {
+      layout = Layout::kPairs, count = named;
+    } else if (d.size() <= 1 && (values == named || named == 0)) {
+      layout = Layout::kSeconds, count = values;
+    } else if (d.size() <= 1 && values % 2 == 0 && values / 2 >= named) {
+      layout = Layout::kPairs, count = values / 2;
+    } else {
+      return ParameterError("EVENT", "TIMES", absl::StrCat(
+          "has dimensions [", absl::StrJoin(d, ", "), "] and ", values, " values for ", named,
+          " events: neither 2 x N nor N x 2 (minutes, seconds) nor N seconds"));
     }
-    for (int64_t i = 0; i < used; ++i) {
+    if (used) count = std::min(count, *used);
+    const C3dParameter* icons = Find("EVENT", "ICON_IDS");
+    const C3dParameter* flags = Find("EVENT", "GENERIC_FLAGS");
+    auto int_at = [](const C3dParameter* p, int64_t i) {
+      if (p == nullptr || i >= static_cast<int64_t>(p->numbers.size())) return 0;
+      return static_cast<int>(std::clamp(p->numbers[i], -32768.0, 65535.0));
+    };
+    const int64_t rows = layout == Layout::kMinutesThenSeconds ? d[0] : 0;
+    for (int64_t i = 0; i < count; ++i) {
       C3dEvent event;
-      event.time_s = times->numbers[2 * i] * 60.0 + times->numbers[2 * i + 1];
+      switch (layout) {
+        case Layout::kPairs: event.time_s = times->numbers[2 * i] * 60.0 + times->numbers[2 * i + 1]; break;
+        case Layout::kMinutesThenSeconds: event.time_s = times->numbers[i] * 60.0 + times->numbers[rows + i]; break;
+        case Layout::kSeconds: event.time_s = times->numbers[i]; break;
+      }
       // Over 100 days is no capture time; bounding it keeps every time writable as float.
       if (!(std::abs(event.time_s) <= kMaxEventSeconds)) {
         return ParameterError("EVENT", "TIMES", absl::StrCat("event ", i + 1, " is at ", event.time_s,
@@ -367,9 +403,33 @@ class Parser {
       }
       if (i < static_cast<int64_t>(labels.size())) event.label = labels[i];
       if (i < static_cast<int64_t>(contexts.size())) event.context = contexts[i];
+      event.icon_id = int_at(icons, i);
+      event.generic_flag = int_at(flags, i);
       file_.events.push_back(std::move(event));
     }
     return absl::OkStatus();
+  }
+
+  // Which points are model outputs: the labels listed by POINT:ANGLES,
+  // FORCES, MOMENTS, POWERS, SCALARS, REACTIONS and by every parameter that
+  // POINT:TYPE_GROUPS names (in pairs: parameter, singular), except
+  // MODELED_MARKERS, whose points are positions.
+  void ClassifyPoints() {
+    std::vector<std::string> groups = {"ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS"};
+    const std::vector<std::string> type_groups = Strings("POINT", "TYPE_GROUPS");
+    for (size_t i = 0; i < type_groups.size(); i += 2) {
+      const std::string g = absl::AsciiStrToUpper(type_groups[i]);
+      if (g.empty() || g == "MODELED_MARKERS" || g == "LABELS" || g == "DESCRIPTIONS" || g == "UNITS") continue;
+      if (std::find(groups.begin(), groups.end(), g) == groups.end()) groups.push_back(g);
+    }
+    file_.point_outputs.assign(file_.point_labels.size(), "");
+    for (const std::string& g : groups) {
+      const std::vector<std::string> listed = Strings("POINT", g);
+      for (size_t j = 0; j < file_.point_labels.size(); ++j) {
+        if (!file_.point_outputs[j].empty() || file_.point_labels[j].empty()) continue;
+        if (std::find(listed.begin(), listed.end(), file_.point_labels[j]) != listed.end()) file_.point_outputs[j] = g;
+      }
+    }
   }
 
   // Without an EVENT group, up to 18 events with 4-character labels may sit
@@ -629,6 +689,7 @@ absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source
   std::vector<int> kept;
   std::vector<std::string> seen;
   for (int j = 0; j < points; ++j) {
+    if (!file.is_marker(j)) continue;  // a model output (angle, force, ...), no position
     const std::string& label = file.point_labels[j];
     if (label.empty() || std::find(seen.begin(), seen.end(), label) != seen.end()) {
       motion.unusable_joints.push_back(absl::StrCat(label.empty() ? absl::StrCat("point ", j + 1) : label,
@@ -636,26 +697,14 @@ absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source
       continue;
     }
     seen.push_back(label);
-    // The longest run of missing samples decides.
-    int64_t worst_start = -1, worst_length = 0, run_start = -1;
-    for (int64_t t = 0; t <= frames; ++t) {
-      const bool missing = t < frames && std::isnan(file.at(t, j, 0));
-      if (missing && run_start < 0) run_start = t;
-      if (!missing && run_start >= 0) {
-        if (t - run_start > worst_length) worst_start = run_start, worst_length = t - run_start;
-        run_start = -1;
-      }
-    }
-    if (worst_length == frames) {
+    bool any = false;
+    for (int64_t t = 0; t < frames && !any; ++t) any = !std::isnan(file.at(t, j, 0));
+    if (!any) {
       motion.unusable_joints.push_back(absl::StrCat(label, ": missing in every frame"));
-    } else if (worst_length > max_gap) {
-      motion.unusable_joints.push_back(absl::StrFormat(
-          "%s: missing for %d frames (%.3f s) from frame %d, longer than the %.3g s gap limit", label,
-          worst_length, worst_length / file.point_rate, file.first_frame + worst_start, options.max_gap_seconds));
-    } else {
-      kept.push_back(j);
-      motion.joint_names.push_back(label);
+      continue;
     }
+    kept.push_back(j);
+    motion.joint_names.push_back(label);
   }
   const int J = static_cast<int>(kept.size());
   motion.positions.resize(frames * J * 3);
@@ -664,7 +713,9 @@ absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source
     int64_t previous = -1;  // last present frame
     for (int64_t t = 0; t <= frames; ++t) {
       if (t < frames && std::isnan(file.at(t, j, 0))) continue;
-      // Fill previous+1 .. t-1 from the present samples around the gap.
+      // Fill previous+1 .. t-1 from the present samples around the gap; a
+      // long one is bridged the same way and listed as a gap.
+      if (t - previous - 1 > max_gap) motion.gaps.push_back({k, previous + 1, t - previous - 1});
       for (int64_t g = previous + 1; g < t; ++g) {
         for (int a = 0; a < 3; ++a) {
           float v;
@@ -685,7 +736,7 @@ absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source
   }
   if (J == 0) {
     return absl::InvalidArgumentError(absl::StrCat(source, ": no marker is usable (",
-                                                   motion.unusable_joints.empty() ? "no points" :
+                                                   motion.unusable_joints.empty() ? "no marker points" :
                                                    motion.unusable_joints.front(), ")"));
   }
   if (absl::Status s = ValidateMotion(motion); !s.ok()) {

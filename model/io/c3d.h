@@ -42,11 +42,19 @@ struct C3dEvent {
   std::string context;  // e.g. "Left", "Right", "General"
   std::string label;    // e.g. "Foot Strike", "Foot Off"
   double time_s = 0;    // capture time: frame f is at (f - 1) / rate
+  int icon_id = 0;      // EVENT:ICON_IDS (Vicon: 1 strike, 2 off), 0 when absent
+  int generic_flag = 0; // EVENT:GENERIC_FLAGS, 0 when absent
 };
 
 struct C3dFile {
   C3dProcessor processor = C3dProcessor::kIntel;
   std::vector<std::string> point_labels;  // one per point
+  // Per point: the POINT parameter that lists it as a model output (ANGLES,
+  // FORCES, MOMENTS, POWERS, SCALARS, REACTIONS, or a group TYPE_GROUPS
+  // names), or "" for a marker. Outputs are stored as points but are no
+  // positions of the body, so they take no part in skeleton maps.
+  // MODELED_MARKERS (virtual markers a model placed) are positions: markers.
+  std::vector<std::string> point_outputs;
   double point_rate = 0;                  // frames per second
   std::string point_units = "mm";
   // POINT:SCALE: > 0 integer storage in units of it; < 0 float storage.
@@ -61,6 +69,7 @@ struct C3dFile {
   std::vector<std::string> warnings;     // recoverable oddities
 
   int num_points() const { return static_cast<int>(point_labels.size()); }
+  bool is_marker(int point) const { return point_outputs.empty() || point_outputs[point].empty(); }
   float at(int64_t frame, int point, int axis) const {
     return points[(frame * num_points() + point) * 3 + axis];
   }
@@ -99,10 +108,12 @@ struct C3dMotionOptions {
   double max_gap_seconds = 0.1;
 };
 
-// The points as a Motion (joint_names = point labels, no parents). A marker
-// with a longer gap, or never present, is left out of joint_names and listed
-// in Motion::unusable_joints with the gap's first frame and length, so that
-// a skeleton map that needs it can say why it is missing.
+// The markers as a Motion (joint_names = point labels, no parents); model
+// outputs are left out. Short gaps are filled (above). A longer gap is
+// bridged the same way, so that positions stay finite, and listed in
+// Motion::gaps: a skeleton map takes that marker as missing in those frames
+// (model/encode/body.h says what follows). A marker never present, unlabelled
+// or with a repeated label is left out and listed in Motion::unusable_joints.
 absl::StatusOr<Motion> C3dToMotion(const C3dFile& file, absl::string_view source,
                                    const C3dMotionOptions& options = {});
 

@@ -119,6 +119,11 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
                                                      "' is reserved (the server labels motion unlike the training "
                                                      "data with it); rename that label"));
     }
+    if (labels->Find(kNoDataLabel) >= 0) {
+      return absl::InvalidArgumentError(absl::StrCat(dir, "/", kManifestFileName, ": label '", kNoDataLabel,
+                                                     "' is reserved (the server labels frames a take has no data "
+                                                     "for with it); rename that label"));
+    }
     dataset.labels = *std::move(labels);
   }
   for (const auto& entry : manifest.sequences()) {

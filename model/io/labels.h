@@ -25,6 +25,9 @@ namespace dtfcn {
 // the server adds after the model's own labels (model/eval/novelty.h):
 // reserved, so no dataset may use it (LoadDataset refuses it).
 inline constexpr char kUnknownLabel[] = "unknown";
+// The label of frames a take has no data for (a canonical-body model, a
+// lower-body point missing: model/encode/body.h); reserved like kUnknownLabel.
+inline constexpr char kNoDataLabel[] = "no_data";
 
 // An ordered set of label names; a label's index is its class number.
 class LabelSet {

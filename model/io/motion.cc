@@ -45,6 +45,14 @@ absl::Status ValidateMotion(const Motion& motion) {
         "positions has ", motion.positions.size(), " values; ", motion.num_frames,
         " frames x ", motion.num_joints(), " joints x 3 needs ", expected));
   }
+  for (const MotionGap& g : motion.gaps) {
+    if (g.joint < 0 || g.joint >= motion.num_joints() || g.start < 0 || g.frames < 1 ||
+        g.frames > motion.num_frames - g.start) {
+      return absl::InvalidArgumentError(absl::StrCat("gap of joint ", g.joint, " (frames ", g.start, " + ", g.frames,
+                                                     ") lies outside the take's ", motion.num_joints(), " joints x ",
+                                                     motion.num_frames, " frames"));
+    }
+  }
   if (const size_t i = FirstBadCoordinate(motion.positions); i < motion.positions.size()) {
     const float v = motion.positions[i];
     const int64_t per_frame = int64_t{motion.num_joints()} * 3;

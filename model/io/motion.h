@@ -10,6 +10,16 @@
 
 namespace dtfcn {
 
+// A stretch of frames in which a recording has no data for one joint or
+// marker (longer than the reader's gap limit). Its positions there are a
+// bridge (linear between the frames around it, held at the ends), never data.
+struct MotionGap {
+  int joint = 0;
+  int64_t start = 0;   // first frame
+  int64_t frames = 0;  // length, >= 1
+  bool operator==(const MotionGap&) const = default;
+};
+
 // World positions of J named joints over T frames.
 struct Motion {
   std::vector<std::string> joint_names;
@@ -23,6 +33,8 @@ struct Motion {
   // for longer than the gap limit), each "name: why"; they are not among
   // joint_names, and a mapping that needs one reports the reason.
   std::vector<std::string> unusable_joints;
+  // Long gaps, by joint then start; none for BVH and packed positions.
+  std::vector<MotionGap> gaps;
 
   int num_joints() const { return static_cast<int>(joint_names.size()); }
   float at(int64_t t, int j, int axis) const {

@@ -20,13 +20,22 @@ absl::StatusOr<std::unique_ptr<Servable>> Servable::Create(ModelBundle bundle) {
 
 Servable::~Servable() = default;
 
-absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const SkeletonMap* map,
-                                             std::string* map_used) const {
+bool AcceptsAbsentUpperBody(const v1::ModelCard& card) {
+  return card.body() == kCanonicalBody && card.training().upper_body_dropout() > 0;
+}
+
+absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const SkeletonMap* map, std::string* map_used,
+                                             std::vector<char>* no_data) const {
   RETURN_IF_ERROR(ValidateMotion(motion));
   if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
   RETURN_IF_ERROR(CheckResampling(motion.frame_rate, bundle_.card.frame_rate()));
   const std::vector<std::string> joints(bundle_.card.joint_names().begin(), bundle_.card.joint_names().end());
   ASSIGN_OR_RETURN(Motion mapped, MapToModelBody(motion, bundle_.card.body(), joints, map, map_used));
+  if (bundle_.card.body() == kCanonicalBody) {
+    std::vector<char> frames_without_data;
+    RETURN_IF_ERROR(ResolveCanonicalGaps(&mapped, AcceptsAbsentUpperBody(bundle_.card), &frames_without_data));
+    if (no_data != nullptr) *no_data = std::move(frames_without_data);
+  }
   return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);
 }
 
@@ -71,7 +80,9 @@ absl::StatusOr<std::vector<float>> Servable::Probabilities(const MotionImage& im
 
 const std::string& SegmentLabelName(const v1::ModelCard& card, int label) {
   static const std::string* unknown = new std::string(kUnknownLabel);
-  return label < card.label_names_size() ? card.label_names(label) : *unknown;
+  static const std::string* no_data = new std::string(kNoDataLabel);
+  if (label < card.label_names_size()) return card.label_names(label);
+  return label == card.label_names_size() ? *unknown : *no_data;
 }
 
 void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::vector<int>* labels,
@@ -89,7 +100,7 @@ void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::ve
 absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities,
                                                const SkeletonMap* map, bool flag_unknown) const {
   FrameOutputs out;
-  ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &out.skeleton_map));
+  ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &out.skeleton_map, &out.no_data));
   const bool flagging = flag_unknown && novelty_.has_value();
   std::vector<float> model_novelty;
   ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image, flagging ? &model_novelty : nullptr));
@@ -127,6 +138,8 @@ absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_p
     if (want_probabilities) {
       std::copy_n(probs.begin() + static_cast<int64_t>(source[t]) * k, k, out.probabilities.begin() + t * k);
     }
+    // The network's answer on a bridge is no finding: no confidence in it.
+    if (!out.no_data.empty() && out.no_data[t]) out.confidence[t] = 0;
   }
   return out;
 }

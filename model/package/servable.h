@@ -32,6 +32,10 @@ struct FrameOutputs {
   std::vector<float> novelty;
   std::vector<char> unknown;
   float novelty_threshold = 0;
+  // Per input frame, whether the take has no data there (a canonical-body
+  // model, a lower-body point missing: body.h); empty when every frame has.
+  // Such frames are segments labelled kNoDataLabel.
+  std::vector<char> no_data;
 };
 
 class Servable {
@@ -58,9 +62,10 @@ class Servable {
                                        const SkeletonMap* map = nullptr, bool flag_unknown = true) const;
 
   // Brings the motion to the model's skeleton and rate and encodes it;
-  // `map_used` receives the skeleton map's name (canonical-body models).
+  // `map_used` receives the skeleton map's name (canonical-body models),
+  // `no_data` the frames without data (ResolveCanonicalGaps).
   absl::StatusOr<MotionImage> Encode(const Motion& motion, const SkeletonMap* map = nullptr,
-                                     std::string* map_used = nullptr) const;
+                                     std::string* map_used = nullptr, std::vector<char>* no_data = nullptr) const;
 
  private:
   Servable(ModelBundle bundle, std::optional<ServedNovelty> novelty)
@@ -70,9 +75,16 @@ class Servable {
   const std::optional<ServedNovelty> novelty_;
 };
 
-// Segments carry label indices 0..K-1 for the card's labels and K for
-// `unknown`: the label of a frame's segment, and the name of such an index.
-inline int SegmentLabel(int label, bool unknown, int num_labels) { return unknown ? num_labels : label; }
+// Whether a version segments takes without an upper body: a canonical-body
+// model trained with training.upper_body_dropout > 0.
+bool AcceptsAbsentUpperBody(const v1::ModelCard& card);
+
+// Segments carry label indices 0..K-1 for the card's labels, K for
+// `unknown` and K + 1 for `no_data`: the label of a frame's segment, and the
+// name of such an index.
+inline int SegmentLabel(int label, bool unknown, int num_labels, bool no_data = false) {
+  return no_data ? num_labels + 1 : unknown ? num_labels : label;
+}
 const std::string& SegmentLabelName(const v1::ModelCard& card, int label);
 // The fraction of held-out frames the card's version flagged unknown in
 // cross-validation; -1 if the card has none.

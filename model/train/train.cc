@@ -17,6 +17,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "model/encode/body.h"
+#include "model/encode/encode.h"
 #include "model/eval/calibration.h"
 #include "model/eval/novelty.h"
 #include "model/stream/stream_engine.h"
@@ -115,8 +116,11 @@ struct Batch {
   Tensor x, mask, y;
 };
 
+// `absent_upper` (per member, or empty): members whose upper body is marked
+// absent (kAbsentFeature on the rows after the lower body), as a lower-body
+// marker set gives it.
 Batch Collate(const std::vector<Example>& examples, const std::vector<std::vector<int>>& labels,
-              const std::vector<int>& members) {
+              const std::vector<int>& members, const std::vector<char>& absent_upper = {}) {
   int64_t longest = 0;
   for (int m : members) longest = std::max(longest, examples[m].image.size(2));
   const int64_t n = static_cast<int64_t>(members.size()), j = examples[members[0]].image.size(1);
@@ -125,6 +129,9 @@ Batch Collate(const std::vector<Example>& examples, const std::vector<std::vecto
     const Example& e = examples[members[i]];
     const int64_t t = e.image.size(2);
     b.x[i].narrow(2, 0, t).copy_(e.image);
+    if (!absent_upper.empty() && absent_upper[i]) {
+      b.x[i].narrow(1, kLowerBodyPoints, j - kLowerBodyPoints).narrow(2, 0, t).fill_(kAbsentFeature);
+    }
     b.mask[i].narrow(1, 0, t).fill_(1.0);
     const std::vector<int>& y = labels[members[i]];
     b.y[i].narrow(0, 0, t).copy_(torch::tensor(std::vector<int64_t>(y.begin(), y.end()), torch::kLong));
@@ -340,7 +347,17 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
           absl::StrCat("training.provisional_delay_seconds must be in [0, 3600] s, got ", delay));
     }
   }
-  return CheckBodyName(o->body);
+  RETURN_IF_ERROR(CheckBodyName(o->body));
+  if (!t.has_upper_body_dropout() && o->body == kCanonicalBody) t.set_upper_body_dropout(kDefaultUpperBodyDropout);
+  if (!(t.upper_body_dropout() >= 0 && t.upper_body_dropout() < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("training.upper_body_dropout must be in [0, 1), got ", t.upper_body_dropout()));
+  }
+  if (t.upper_body_dropout() > 0 && o->body != kCanonicalBody) {
+    return absl::InvalidArgumentError(absl::StrCat("training.upper_body_dropout is for the canonical body (--body ",
+                                                   kCanonicalBody, "); this model keeps its own skeleton"));
+  }
+  return absl::OkStatus();
 }
 
 std::vector<int> FoldTestSequences(int n, int folds, int fold) {
@@ -438,9 +455,16 @@ EpochTotals TrainOneEpoch(const FoldData& d, int epoch, Network& net, torch::opt
   Rng::For(tp.seed(), 0x5b0f, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch)).Shuffle(order);
   double loss_sum = 0;
   int64_t frames = 0, correct = 0;
+  // Canonical body: a share of the takes, drawn anew each epoch, without their upper body.
+  const bool drop_upper = d.options.body == kCanonicalBody && tp.upper_body_dropout() > 0;
+  Rng dropout_rng = Rng::For(tp.seed(), 0xab5e, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch));
   for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
     std::vector<int> members(order.begin() + b, order.begin() + std::min(order.size(), b + tp.batch_size()));
-    Batch batch = Collate(d.train_set, d.train_labels, members);
+    std::vector<char> absent_upper;
+    if (drop_upper) {
+      for (size_t i = 0; i < members.size(); ++i) absent_upper.push_back(dropout_rng.Chance(tp.upper_body_dropout()));
+    }
+    Batch batch = Collate(d.train_set, d.train_labels, members, absent_upper);
     Tensor logits = net.Forward(batch.x, batch.mask);
     Tensor loss = torch::nn::functional::cross_entropy(
         logits, batch.y, torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnore));
@@ -613,8 +637,37 @@ void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Netwo
   bundle->network = std::move(net);
 }
 
+// A take on the canonical body as training and evaluation read it: its gaps
+// resolved as the server resolves them (ResolveCanonicalGaps: upper-body gaps
+// absent for a model that takes that, refused when absent throughout for one
+// that does not), and its frames without data at either end cut off, labels
+// with them. Frames without data inside the take stay bridged.
+absl::Status ResolveTrainingGaps(bool upper_body_optional, LabeledSequence* seq) {
+  std::vector<char> no_data;
+  RETURN_IF_ERROR(ResolveCanonicalGaps(&seq->motion, upper_body_optional, &no_data));
+  if (no_data.empty()) return absl::OkStatus();
+  const auto first = std::find(no_data.begin(), no_data.end(), 0);
+  if (first == no_data.end()) return absl::InvalidArgumentError("no frame gives the lower body");
+  const int64_t begin = first - no_data.begin();
+  const int64_t end = no_data.rend() - std::find(no_data.rbegin(), no_data.rend(), 0);
+  Motion& m = seq->motion;
+  const int64_t per_frame = int64_t{m.num_joints()} * 3;
+  m.positions = std::vector<float>(m.positions.begin() + begin * per_frame, m.positions.begin() + end * per_frame);
+  std::vector<MotionGap> gaps;
+  for (MotionGap g : m.gaps) {
+    const int64_t from = std::max(g.start, begin), to = std::min(g.start + g.frames, end);
+    if (to > from) gaps.push_back({g.joint, from - begin, to - from});
+  }
+  m.gaps = std::move(gaps);
+  m.num_frames = end - begin;
+  if (static_cast<int64_t>(seq->labels.size()) >= end) {
+    seq->labels = std::vector<int>(seq->labels.begin() + begin, seq->labels.begin() + end);
+  }
+  return absl::OkStatus();
+}
+
 // The dataset with every take mapped onto the canonical body; errors name the take.
-absl::StatusOr<Dataset> OnCanonicalBody(const Dataset& dataset) {
+absl::StatusOr<Dataset> OnCanonicalBody(const Dataset& dataset, bool upper_body_optional) {
   Dataset out;
   out.name = dataset.name;
   out.root = dataset.root;
@@ -630,6 +683,9 @@ absl::StatusOr<Dataset> OnCanonicalBody(const Dataset& dataset) {
     auto motion = MapToCanonicalBody(seq.motion, nullptr);
     if (!motion.ok()) return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", motion.status().message()));
     mapped.motion = *std::move(motion);
+    if (absl::Status s = ResolveTrainingGaps(upper_body_optional, &mapped); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
+    }
     out.sequences.push_back(std::move(mapped));
   }
   return out;
@@ -669,7 +725,10 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   // exception of model code reaches a service's thread.
   try {
     if (options.body == kCanonicalBody) {
-      ASSIGN_OR_RETURN(const Dataset canonical, OnCanonicalBody(dataset));
+      TrainOptions completed = options;
+      RETURN_IF_ERROR(CompleteTrainOptions(&completed));
+      ASSIGN_OR_RETURN(const Dataset canonical,
+                       OnCanonicalBody(dataset, completed.training.upper_body_dropout() > 0));
       return RunFoldOrThrow(canonical, options, fold, progress, bundle);
     }
     return RunFoldOrThrow(dataset, options, fold, progress, bundle);
@@ -782,6 +841,12 @@ absl::StatusOr<std::vector<Example>> BundleExamples(const ModelBundle& bundle, c
   for (int i : chosen) {
     LabeledSequence seq = dataset.sequences[i];
     ASSIGN_OR_RETURN(seq.motion, MapToModelBody(seq.motion, bundle.card.body(), joints, nullptr));
+    if (bundle.card.body() == kCanonicalBody) {
+      const bool upper_body_optional = bundle.card.training().upper_body_dropout() > 0;
+      if (absl::Status s = ResolveTrainingGaps(upper_body_optional, &seq); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
+      }
+    }
     positions.push_back(static_cast<int>(mapped.sequences.size()));
     mapped.sequences.push_back(std::move(seq));
   }

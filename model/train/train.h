@@ -46,8 +46,13 @@ struct TrainOptions {
   std::string body;
 };
 
+// training.upper_body_dropout when unset and the body is canonical: a
+// quarter of the takes of each epoch train as lower-body marker sets.
+inline constexpr float kDefaultUpperBodyDropout = 0.25f;
+
 // Fills zero fields with defaults (100 epochs, batch 4, lr 1e-3, 7 folds,
-// 2 threads, seed 1) and checks ranges; INVALID_ARGUMENT naming the field.
+// 2 threads, seed 1, upper_body_dropout above) and checks ranges;
+// INVALID_ARGUMENT naming the field.
 absl::Status CompleteTrainOptions(TrainOptions* options);
 
 struct EpochReport {

@@ -62,12 +62,15 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   response->set_frame_rate(motion.frame_rate);
   response->set_model_frames(out.model_frames);
   response->set_skeleton_map(out.skeleton_map);
-  for (int label : out.labels) response->add_frame_labels(card.label_names(label));
+  const int k = card.label_names_size();
   std::vector<int> segment_labels = out.labels;
+  for (size_t t = 0; t < segment_labels.size(); ++t) {
+    const bool no_data = !out.no_data.empty() && out.no_data[t];
+    const bool unknown = !out.unknown.empty() && out.unknown[t];
+    segment_labels[t] = SegmentLabel(out.labels[t], unknown, k, no_data);
+    response->add_frame_labels(no_data ? kNoDataLabel : card.label_names(out.labels[t]));
+  }
   if (!out.unknown.empty()) {
-    for (size_t t = 0; t < segment_labels.size(); ++t) {
-      segment_labels[t] = SegmentLabel(out.labels[t], out.unknown[t], card.label_names_size());
-    }
     response->mutable_frame_novelty()->Assign(out.novelty.begin(), out.novelty.end());
     response->mutable_frame_unknown()->Assign(out.unknown.begin(), out.unknown.end());
     response->set_novelty_threshold(out.novelty_threshold);

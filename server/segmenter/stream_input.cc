@@ -14,7 +14,8 @@ namespace dtfcn::server {
 
 absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
                                                 const std::vector<std::string>& model_joints, double model_rate,
-                                                int64_t max_chunk_frames, absl::string_view body) {
+                                                int64_t max_chunk_frames, absl::string_view body,
+                                                bool upper_body_optional) {
   if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
     return absl::InvalidArgumentError("config.frame_rate must be a positive number");
   }
@@ -34,6 +35,13 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
     }
     auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
     if (!mapper.ok()) return absl::InvalidArgumentError(absl::StrCat("config.joint_names: ", mapper.status().message()));
+    if (!mapper->absent_points().empty() && !upper_body_optional) {
+      std::vector<std::string> absent;
+      for (int p : mapper->absent_points()) absent.push_back(CanonicalPoints()[p]);
+      return absl::InvalidArgumentError(absl::StrCat(
+          "config.joint_names give no ", absl::StrJoin(absent, ", "), " (skeleton map '", mapper->map_name(),
+          "'), and this model was trained on whole bodies only (training.upper_body_dropout is 0)"));
+    }
     input.mapper_ = *std::move(mapper);
     input.canonical_frame_.resize(CanonicalPoints().size() * 3);
     names = &CanonicalPoints();

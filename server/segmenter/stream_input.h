@@ -24,10 +24,13 @@ class StreamInput {
   // low to resample to the model's `model_rate` (CheckResampling), or
   // listing the model joints the config lacks. For a model of the canonical
   // body (`body`, ModelCard.body), the config's joints go through a skeleton
-  // map (config.skeleton_map, or the built-in map that fits them best).
+  // map (config.skeleton_map, or the built-in map that fits them best); a
+  // rig without an upper body streams only to a model that accepts that
+  // (`upper_body_optional`: AcceptsAbsentUpperBody), its upper body absent.
   static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
                                             const std::vector<std::string>& model_joints, double model_rate,
-                                            int64_t max_chunk_frames, absl::string_view body = "");
+                                            int64_t max_chunk_frames, absl::string_view body = "",
+                                            bool upper_body_optional = false);
 
   // Checks the chunk and appends its frames, in the model's joint order
   // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a

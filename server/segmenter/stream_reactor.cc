@@ -67,7 +67,8 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   }
   const v1::ModelCard& card = (*served)->servable->card();
   ASSIGN_OR_RETURN(input_, StreamInput::Create(config, {card.joint_names().begin(), card.joint_names().end()},
-                                               card.frame_rate(), limits_.max_chunk_frames, card.body()));
+                                               card.frame_rate(), limits_.max_chunk_frames, card.body(),
+                                               AcceptsAbsentUpperBody(card)));
   served_ = *served;
   want_provisional_ = config.provisional_labels();
   flag_unknown_ = !config.disable_unknown() && served_->streaming->novelty() != nullptr;

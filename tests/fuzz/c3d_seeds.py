@@ -2,7 +2,9 @@
 """Writes the c3d_fuzzer seeds: the head of each real C3D file (header,
 parameter section and as many whole frames as fit in MAX_LEN bytes), with the
 header's last frame set to match, so that each seed parses completely.
-The real files stay in ../shared/mocap/c3d; the seeds live only in OUT_DIR.
+SRC_DIR is searched recursively (tests/data/mocap: the C3D samples and the
+gait trials, whose parameter sections hold every event layout and point-type
+group the reader knows); the seeds live only in OUT_DIR.
   c3d_seeds.py SRC_DIR OUT_DIR [MAX_LEN]"""
 import os
 import struct
@@ -11,10 +13,13 @@ import sys
 src, out = sys.argv[1], sys.argv[2]
 max_len = int(sys.argv[3]) if len(sys.argv) > 3 else 32768
 os.makedirs(out, exist_ok=True)
-for name in sorted(os.listdir(src)):
-    if not name.lower().endswith(".c3d"):
+paths = sorted(os.path.join(d, f) for d, _, files in os.walk(src) for f in files if f.lower().endswith(".c3d"))
+for path in paths:
+    name = os.path.relpath(path, src).replace(os.sep, "__")
+    data = bytearray(open(path, "rb").read())
+    if data[(data[0] - 1) * 512 + 3] != 84:
+        print(f"c3d_seeds: {name}: not Intel byte order; left out")
         continue
-    data = bytearray(open(os.path.join(src, name), "rb").read())
     points, analog, first, last = struct.unpack_from("<HHHH", data, 2)
     scale, = struct.unpack_from("<f", data, 12)
     data_block, = struct.unpack_from("<H", data, 16)

@@ -16,8 +16,8 @@ cmake --build "$build" --target "${fuzzers[@]/%/_fuzzer}"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-# The C3D seeds are heads of the real files beside the checkout, made here, never stored in the repo.
-c3d_dir=${DTFCN_C3D_DIR:-$src/../shared/mocap/c3d}
+# The C3D seeds are heads of the real files in tests/data/mocap, made here, never stored as seeds.
+c3d_dir=${DTFCN_C3D_DIR:-$src/tests/data/mocap}
 mkdir -p "$work/seeds/c3d"
 if [[ -d "$c3d_dir" ]]; then
   python3 "$src/tests/fuzz/c3d_seeds.py" "$c3d_dir" "$work/seeds/c3d" 40000

@@ -2,6 +2,7 @@
 #include <signal.h>
 
 #include <filesystem>
+#include <set>
 #include <thread>
 
 #include "dtfcn/v1/segmenter.grpc.pb.h"
@@ -9,12 +10,15 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "model/encode/body.h"
+#include "model/io/c3d.h"
 #include "model/io/kinematics.h"
+#include "model/io/labels.h"
 #include "model/io/motion_file.h"
 #include "model/io/motion_proto.h"
 #include "model/package/package.h"
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
+#include "tests/unit/events_csv.h"
 #include "tests/unit/status_testing.h"
 #include "tests/unit/test_models.h"
 
@@ -36,8 +40,11 @@ class SegmenterServerTest : public ::testing::Test {
     repo_ = new fs::path(fs::path(::testing::TempDir()) / "segmenter_server_test_repo");
     fs::remove_all(*repo_);
     PublishModel(*repo_ / "walker", 1);
-    ModelBundle anybody = testing::TinyCmuModel({.body = kCanonicalBody});
+    // Of the canonical body: one that takes lower-body marker sets, one trained on whole bodies only.
+    ModelBundle anybody = testing::TinyCmuModel({.body = kCanonicalBody, .upper_body_optional = true});
     EXPECT_OK(PublishPackage((*repo_ / "anybody").string(), anybody));
+    ModelBundle whole = testing::TinyCmuModel({.body = kCanonicalBody});
+    EXPECT_OK(PublishPackage((*repo_ / "wholebody").string(), whole));
     // A version with a novelty model whose threshold half of 01_01's frames exceed.
     ModelBundle novel = testing::TinyCmuModel({.seed = 3});
     testing::AddNoveltyModel(&novel, 0.5);
@@ -175,7 +182,7 @@ TEST_F(SegmenterServerTest, ListAndGetModel) {
   grpc::ClientContext ctx;
   v1::ListModelsResponse list;
   ASSERT_TRUE(stub_->ListModels(&ctx, v1::ListModelsRequest(), &list).ok());
-  ASSERT_EQ(list.models_size(), 3);  // sorted by name
+  ASSERT_EQ(list.models_size(), 4);  // sorted by name
   EXPECT_EQ(list.models(0).name(), "anybody");
   EXPECT_EQ(list.models(1).name(), "novel");
   EXPECT_EQ(list.models(2).name(), "walker");
@@ -543,6 +550,99 @@ TEST_F(SegmenterServerTest, CanonicalBodyModelServesEveryRig) {
   status = Segment(upper_body, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(status.error_message().find("no built-in skeleton map fits"), std::string::npos) << status.error_message();
+}
+
+// Every real gait trial we have (ten of tests/data/mocap/gait and Qualisys.c3d)
+// segments with no per-file option: full-body and lower-body Plug-in Gait,
+// a sacrum marker, model outputs beside the markers, long gaps and lost
+// markers at a trial's end; the events read equal the independent reader's.
+TEST_F(SegmenterServerTest, EveryRealGaitTrialSegmentsWithNoOptions) {
+  const std::string gait = DTFCN_TEST_GAIT_DIR;
+  const auto csv = testing::ReadEventsCsv(gait + "/EVENTS.csv");
+  ASSERT_EQ(csv.size(), 10u);
+  std::vector<std::pair<std::string, std::string>> trials;  // path, map expected
+  for (const auto& [name, events] : csv) trials.emplace_back(gait + "/" + name, "plug-in-gait");
+  trials.emplace_back(std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d", "qualisys");
+  // The frames without data: where the lower body is lost (the c3d.org samples' first frames and last ~1.5 s),
+  // and only there.
+  const std::set<std::string> with_lost_ends = {"c3d.org__sample04__sub_labels.c3d", "c3d.org__sample09__PlugInC3D.c3d"};
+  for (const auto& [path, map] : trials) {
+    const std::string name = fs::path(path).filename().string();
+    auto file = ReadC3dFile(path);
+    ASSERT_OK(file);
+    v1::SegmentRequest request;
+    request.set_model("anybody");
+    ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
+    v1::SegmentResponse response;
+    const grpc::Status status = Segment(request, &response);
+    ASSERT_TRUE(status.ok()) << name << ": " << status.error_message();
+    EXPECT_EQ(response.skeleton_map(), map) << name;
+    EXPECT_EQ(response.num_frames(), file->num_frames) << name;
+    ASSERT_EQ(response.frame_labels_size(), file->num_frames) << name;
+    int64_t no_data = 0, covered = 0;
+    for (const std::string& label : response.frame_labels()) no_data += label == kNoDataLabel;
+    for (const v1::Segment& s : response.segments()) {
+      EXPECT_EQ(s.start_frame(), covered) << name;
+      covered = s.end_frame();
+      if (s.label() == kNoDataLabel) EXPECT_EQ(s.confidence(), 0.0f) << name;
+    }
+    EXPECT_EQ(covered, file->num_frames) << name;
+    if (with_lost_ends.contains(name)) {
+      EXPECT_GT(no_data, 0) << name;
+      EXPECT_LT(no_data, file->num_frames / 2) << name;
+      EXPECT_NE(response.frame_labels(file->num_frames / 3), kNoDataLabel) << name;
+      EXPECT_EQ(response.frame_labels(file->num_frames - 1), kNoDataLabel) << name;
+    } else {
+      EXPECT_EQ(no_data, 0) << name;
+    }
+    // The events the server's reader sees are the independent reader's.
+    if (const auto it = csv.find(fs::relative(path, gait).string()); it != csv.end()) {
+      std::vector<const C3dEvent*> feet;
+      for (const C3dEvent& e : file->events) {
+        if (e.context == "Left" || e.context == "Right") feet.push_back(&e);
+      }
+      std::stable_sort(feet.begin(), feet.end(),
+                       [](const C3dEvent* a, const C3dEvent* b) { return a->time_s < b->time_s; });
+      ASSERT_EQ(feet.size(), it->second.size()) << name;
+      for (size_t i = 0; i < feet.size(); ++i) {
+        EXPECT_EQ(feet[i]->label, it->second[i].label) << name << " " << i;
+        EXPECT_NEAR(feet[i]->time_s, it->second[i].time_s, 5e-5) << name << " " << i;
+        EXPECT_EQ(std::llround(feet[i]->time_s * file->point_rate) + 1 - file->first_frame, it->second[i].index)
+            << name << " " << i;
+      }
+    }
+  }
+  // A model trained on whole bodies only refuses a lower-body trial, naming what it lacks.
+  const std::string walk = gait + "/kineticstoolkit/walk.c3d";
+  v1::SegmentRequest request;
+  request.set_model("wholebody");
+  ASSERT_OK(SetMotionFile(walk, *ReadFile(walk), request.mutable_motion()));
+  v1::SegmentResponse response;
+  const grpc::Status refused = Segment(request, &response);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(refused.error_message().find("the take gives no chest, neck, head"), std::string::npos)
+      << refused.error_message();
+}
+
+// A lower-body rig streams to a model that takes it, and equals Segment.
+TEST_F(SegmenterServerTest, LowerBodyStreamEqualsSegment) {
+  const std::string path = std::string(DTFCN_TEST_GAIT_DIR) + "/kineticstoolkit/walk.c3d";
+  auto motion = ReadMotionFile(path);
+  ASSERT_OK(motion);
+  v1::SegmentRequest request;
+  request.set_model("anybody");
+  ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
+  v1::SegmentResponse offline;
+  ASSERT_TRUE(Segment(request, &offline).ok());
+  StreamResult streamed = StreamTake(stub_.get(), *motion, 5, {.model = "anybody"});
+  ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
+  EXPECT_EQ(streamed.skeleton_map, "plug-in-gait");
+  ASSERT_EQ(static_cast<int>(streamed.labels.size()), offline.frame_labels_size());
+  for (int t = 0; t < offline.frame_labels_size(); ++t) ASSERT_EQ(streamed.labels[t], offline.frame_labels(t)) << t;
+  StreamResult whole = StreamTake(stub_.get(), *motion, 5, {.model = "wholebody"});
+  EXPECT_EQ(whole.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(whole.status.error_message().find("trained on whole bodies only"), std::string::npos)
+      << whole.status.error_message();
 }
 
 // A C3D's markers streamed frame by frame through the map give Segment's labels.

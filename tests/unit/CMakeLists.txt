@@ -3,8 +3,12 @@
 set(DTFCN_TEST_BVH_DIR "/usr/share/assimp/models/BVH" CACHE PATH
     "Folder with the CMU BVH files of Debian's assimp-testmodels")
 
-set(DTFCN_TEST_C3D_DIR "${PROJECT_SOURCE_DIR}/../shared/mocap/c3d" CACHE PATH
+# Real recordings live in the repository (tests/data/mocap, each folder with
+# its SOURCE.md and license): a fresh clone's tests need nothing beside it.
+set(DTFCN_TEST_C3D_DIR "${PROJECT_SOURCE_DIR}/tests/data/mocap/c3d" CACHE PATH
     "Folder with the real C3D files (Qualisys.c3d, Vicon.c3d, Optotrak.c3d)")
+set(DTFCN_TEST_GAIT_DIR "${PROJECT_SOURCE_DIR}/tests/data/mocap/gait" CACHE PATH
+    "Folder with the real gait trials and their EVENTS.csv")
 
 function(dtfcn_unit_test name)
   add_executable(${name} ${name}.cc)
@@ -12,7 +16,8 @@ function(dtfcn_unit_test name)
   target_compile_options(${name} PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
-                                             DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}")
+                                             DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}"
+                                             DTFCN_TEST_GAIT_DIR="${DTFCN_TEST_GAIT_DIR}")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 300)
 endfunction()

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 #include "model/io/kinematics.h"
 #include "model/io/motion_file.h"
@@ -157,10 +158,13 @@ TEST(CanonicalBody, MissingPointsNamedWithClosestNamesAndGaps) {
   auto canonical = MapToCanonicalBody(vicon, nullptr);
   ASSERT_FALSE(canonical.ok());
   EXPECT_EQ(canonical.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(canonical.status().message().find("no built-in skeleton map fits the rig's 45 joint names"),
+  EXPECT_NE(canonical.status().message().find(
+                absl::StrCat("no built-in skeleton map fits the rig's ", vicon.num_joints(), " joint names")),
             std::string::npos)
       << canonical.status();
-  EXPECT_NE(canonical.status().message().find("and 14 more); pass a map of your own"), std::string::npos)
+  EXPECT_NE(canonical.status().message().find("gives 0 of the 9 lower-body points"), std::string::npos)
+      << canonical.status();
+  EXPECT_NE(canonical.status().message().find("and 5 more); pass a map of your own"), std::string::npos)
       << canonical.status();
   // A marker left out for a long gap says so.
   Motion qualisys = Read(C3d("Qualisys.c3d"));
@@ -176,6 +180,128 @@ TEST(CanonicalBody, MissingPointsNamedWithClosestNamesAndGaps) {
   auto renamed = MapToCanonicalBody(qualisys, nullptr);
   ASSERT_FALSE(renamed.ok());
   EXPECT_NE(renamed.status().message().find("closest: L_FLE_gone"), std::string::npos) << renamed.status();
+}
+
+std::string Gait(const std::string& name) { return std::string(DTFCN_TEST_GAIT_DIR) + "/" + name; }
+
+TEST(SkeletonMaps, FormulasWithAlternativesAndAnOptionalUpperBody) {
+  const std::string lower = "name legs\nup z\npelvis = A B | C\nleft_hip = A\nright_hip = B\nleft_knee = K1\n"
+                            "right_knee = K2\nleft_ankle = A1 | \"Left Ankle\"\nright_ankle = A2\nleft_toe = T1\n"
+                            "right_toe = T2\n";
+  auto map = ParseSkeletonMap(lower, "legs.map");
+  ASSERT_TRUE(map.ok()) << map.status();
+  EXPECT_EQ(map->sources[0], (std::vector<std::vector<std::string>>{{"A", "B"}, {"C"}}));
+  EXPECT_EQ(map->sources[5], (std::vector<std::vector<std::string>>{{"A1"}, {"Left Ankle"}}));
+  EXPECT_TRUE(map->sources[Point("head")].empty());  // the upper body may be left out
+  auto again = ParseSkeletonMap(FormatSkeletonMap(*map), "again");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->sources, map->sources);
+  // Errors name the line; the lower body is required.
+  std::string empty_formula = lower;
+  empty_formula.replace(empty_formula.find("A B | C"), 7, "A B |");
+  auto bad = ParseSkeletonMap(empty_formula, "legs.map");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("legs.map:3: 'pelvis': formula 2 (between '|') has no names"),
+            std::string::npos)
+      << bad.status();
+  std::string no_toe = lower;
+  no_toe.erase(no_toe.find("right_toe"));
+  auto toeless = ParseSkeletonMap(no_toe, "legs.map");
+  ASSERT_FALSE(toeless.ok());
+  EXPECT_NE(toeless.status().message().find("the map does not give right_toe (every map gives the lower body"),
+            std::string::npos)
+      << toeless.status();
+}
+
+TEST(CanonicalBody, SacrumStandsForThePosteriorSpines) {
+  // gaitalytics' test_small: full-body Plug-in Gait with SACR, no LPSI/RPSI.
+  const Motion motion = Read(Gait("gaitalytics/test_small.c3d"));
+  ASSERT_LT(motion.FindJoint("LPSI"), 0);
+  std::string used;
+  auto canonical = MapToCanonicalBody(motion, nullptr, &used);
+  ASSERT_TRUE(canonical.ok()) << canonical.status();
+  EXPECT_EQ(used, "plug-in-gait");
+  EXPECT_TRUE(canonical->gaps.empty());
+  // Z-up: the pelvis's height over the knee's is that of the mean of LASI, RASI, SACR.
+  const int lasi = motion.FindJoint("LASI"), rasi = motion.FindJoint("RASI"), sacr = motion.FindJoint("SACR");
+  const int lkne = motion.FindJoint("LKNE");
+  const double pelvis_z = (motion.at(9, lasi, 2) + motion.at(9, rasi, 2) + motion.at(9, sacr, 2)) / 3;
+  EXPECT_NEAR(canonical->at(9, Point("pelvis"), 1) / canonical->at(9, Point("left_knee"), 1),
+              pelvis_z / motion.at(9, lkne, 2), 1e-4);
+  ExpectCanonicalFrame(*canonical, 9, "test_small");
+}
+
+TEST(CanonicalBody, AMarkerThatDropsOutIsReplacedFrameByFrame) {
+  Motion motion = Read(Gait("gaitalytics/test_small.c3d"));
+  const int lkne = motion.FindJoint("LKNE");
+  motion.gaps = {{.joint = lkne, .start = 50, .frames = 40}};
+  auto canonical = MapToCanonicalBody(motion, nullptr);
+  ASSERT_TRUE(canonical.ok()) << canonical.status();
+  // Plug-in Gait's own knee centre (LFEO) stands in for those frames: no gap.
+  EXPECT_TRUE(canonical->gaps.empty());
+  const int lfeo = motion.FindJoint("LFEO");
+  ASSERT_GE(lfeo, 0);
+  // Without a stand-in the frames have no data: the leg (the scale) needs the knee.
+  for (const char* name : {"LFEO", "LKJC"}) {
+    if (const int j = motion.FindJoint(name); j >= 0) motion.joint_names[j] += "_renamed";
+  }
+  auto without = MapToCanonicalBody(motion, nullptr);
+  ASSERT_TRUE(without.ok()) << without.status();
+  ASSERT_EQ(without->gaps.size(), CanonicalPoints().size());
+  for (const MotionGap& g : without->gaps) EXPECT_EQ(g, (MotionGap{g.joint, 50, 40}));
+  std::vector<char> no_data;
+  Motion resolved = *without;
+  ASSERT_OK(ResolveCanonicalGaps(&resolved, /*upper_body_optional=*/true, &no_data));
+  ASSERT_EQ(no_data.size(), static_cast<size_t>(motion.num_frames));
+  for (int64_t t = 0; t < motion.num_frames; ++t) EXPECT_EQ(no_data[t] != 0, t >= 50 && t < 90) << t;
+  // The bridged frames lie on the line between their neighbours.
+  const int knee = Point("left_knee");
+  EXPECT_NEAR(without->at(70, knee, 1), 0.5 * (without->at(49, knee, 1) + without->at(90, knee, 1)), 0.02);
+}
+
+TEST(CanonicalBody, LowerBodyMarkerSetsGiveTheLowerBody) {
+  // kineticstoolkit's walk: lower-body Plug-in Gait.
+  const Motion motion = Read(Gait("kineticstoolkit/walk.c3d"));
+  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, nullptr);
+  ASSERT_TRUE(mapper.ok()) << mapper.status();
+  EXPECT_EQ(mapper->map_name(), "plug-in-gait");
+  std::vector<std::string> absent;
+  for (int p : mapper->absent_points()) absent.push_back(CanonicalPoints()[p]);
+  EXPECT_EQ(absent, std::vector<std::string>(CanonicalPoints().begin() + kLowerBodyPoints, CanonicalPoints().end()));
+  auto canonical = MapToCanonicalBody(motion, nullptr);
+  ASSERT_TRUE(canonical.ok()) << canonical.status();
+  ASSERT_EQ(canonical->gaps.size(), absent.size());
+  for (const MotionGap& g : canonical->gaps) {
+    EXPECT_GE(g.joint, kLowerBodyPoints);
+    EXPECT_EQ(g.frames, motion.num_frames);
+  }
+  for (float v : canonical->positions) ASSERT_TRUE(std::isfinite(v));  // bridged
+  // A whole-body model refuses it, naming the points; one trained without upper bodies takes it.
+  std::vector<char> no_data;
+  Motion whole = *canonical;
+  const absl::Status refused = ResolveCanonicalGaps(&whole, false, &no_data);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.message().find("the take gives no chest, neck, head, left_shoulder"), std::string::npos) << refused;
+  EXPECT_NE(refused.message().find("upper_body_dropout"), std::string::npos) << refused;
+  Motion optional = *canonical;
+  ASSERT_OK(ResolveCanonicalGaps(&optional, true, &no_data));
+  EXPECT_TRUE(no_data.empty());
+  EXPECT_TRUE(std::isnan(optional.at(10, Point("head"), 0)));
+  EXPECT_TRUE(std::isfinite(optional.at(10, Point("left_knee"), 0)));
+}
+
+TEST(CanonicalBody, TrialEndsWithoutMarkersAreFramesWithoutData) {
+  // c3d.org's sample09 (60 Hz): LANK and LTOE are missing for the first 17
+  // frames (0.28 s), most lower-body markers over the last ~1.5 s.
+  const Motion motion = Read(Gait("btkdata/c3d.org__sample09__PlugInC3D.c3d"));
+  auto canonical = MapToCanonicalBody(motion, nullptr);
+  ASSERT_TRUE(canonical.ok()) << canonical.status();
+  std::vector<char> no_data;
+  ASSERT_OK(ResolveCanonicalGaps(&*canonical, true, &no_data));
+  ASSERT_EQ(no_data.size(), static_cast<size_t>(motion.num_frames));
+  for (int64_t t = 0; t < 17; ++t) EXPECT_TRUE(no_data[t]) << t;
+  for (int64_t t = 17; t < 180; ++t) EXPECT_FALSE(no_data[t]) << t;
+  EXPECT_TRUE(no_data[motion.num_frames - 1]);
 }
 
 TEST(CanonicalBody, PrefixedRigsMatch) {

@@ -1,17 +1,22 @@
-// The C3D reader against the three real files in ../shared/mocap/c3d (every
-// figure SOURCE.md lists), DEC / big-endian / integer copies written and read
-// back, gap filling, and malformed input.
+// The C3D reader against the real files in tests/data/mocap: the three of
+// c3d/ (every figure SOURCE.md lists) and the gait trials of gait/ (every
+// event EVENTS.csv lists, model outputs apart from markers); DEC /
+// big-endian / integer copies written and read back, every EVENT:TIMES
+// layout, gap filling, and malformed input.
 #include "model/io/c3d.h"
 
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <string>
+
 
 #include "gtest/gtest.h"
 #include "model/io/dataset.h"
 #include "model/io/gait.h"
 #include "model/util/file_util.h"
+#include "tests/unit/events_csv.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
@@ -224,21 +229,132 @@ TEST(C3dToMotion, ShortGapsAreInterpolatedLinearly) {
   EXPECT_TRUE(motion->unusable_joints.empty());
 }
 
-TEST(C3dToMotion, LongGapNamesMarkerFirstFrameAndLength) {
+TEST(C3dToMotion, LongGapIsBridgedAndListedNotRefused) {
   C3dFile f = Ramp(100, 100);
   f.first_frame = 11;
   Drop(&f, 1, 20, 11);
+  Drop(&f, 0, 90, 10);  // a short one at the end: held, not listed
   auto motion = C3dToMotion(f, "gap.c3d");
   ASSERT_TRUE(motion.ok()) << motion.status();
-  EXPECT_EQ(motion->joint_names, std::vector<std::string>{"A"});
-  ASSERT_EQ(motion->unusable_joints.size(), 1u);
-  const std::string& why = motion->unusable_joints[0];
-  EXPECT_NE(why.find("B: missing for 11 frames"), std::string::npos) << why;
-  EXPECT_NE(why.find("from frame 31"), std::string::npos) << why;
-  // A longer limit takes it in.
+  EXPECT_EQ(motion->joint_names, (std::vector<std::string>{"A", "B"}));
+  EXPECT_TRUE(motion->unusable_joints.empty());
+  EXPECT_EQ(motion->gaps, (std::vector<MotionGap>{{.joint = 1, .start = 20, .frames = 11}}));
+  for (int t = 20; t < 31; ++t) EXPECT_FLOAT_EQ(motion->at(t, 1, 0), 100.0f + t) << t;  // bridged along the ramp
+  for (int t = 90; t < 100; ++t) EXPECT_FLOAT_EQ(motion->at(t, 0, 0), 89.0f) << t;
+  // A longer limit counts it as short.
   auto lenient = C3dToMotion(f, "gap.c3d", {.max_gap_seconds = 0.2});
   ASSERT_TRUE(lenient.ok());
-  EXPECT_EQ(lenient->num_joints(), 2);
+  EXPECT_TRUE(lenient->gaps.empty());
+  // A marker with no sample at all is left out, and says so.
+  Drop(&f, 1, 0, 100);
+  auto never = C3dToMotion(f, "gap.c3d");
+  ASSERT_TRUE(never.ok());
+  EXPECT_EQ(never->joint_names, std::vector<std::string>{"A"});
+  EXPECT_EQ(never->unusable_joints, std::vector<std::string>{"B: missing in every frame"});
+}
+
+// --- the gait trials --------------------------------------------------------
+
+std::string GaitPath(const std::string& name) { return std::string(DTFCN_TEST_GAIT_DIR) + "/" + name; }
+
+TEST(C3dGaitTrials, EventsEqualTheIndependentReader) {
+  const auto expected = testing::ReadEventsCsv(GaitPath("EVENTS.csv"));
+  ASSERT_EQ(expected.size(), 10u);
+  int events = 0;
+  for (const auto& [name, csv] : expected) {
+    auto file = ReadC3dFile(GaitPath(name));
+    ASSERT_TRUE(file.ok()) << file.status();
+    EXPECT_DOUBLE_EQ(file->point_rate, csv[0].rate) << name;
+    EXPECT_EQ(file->first_frame, csv[0].first_frame) << name;
+    EXPECT_EQ(file->first_frame + file->num_frames - 1, csv[0].last_frame) << name;
+    // The CSV lists foot events by time; the file may hold General ones beside them.
+    std::vector<const C3dEvent*> feet;
+    for (const C3dEvent& e : file->events) {
+      if (e.context == "Left" || e.context == "Right") feet.push_back(&e);
+    }
+    std::stable_sort(feet.begin(), feet.end(), [](const C3dEvent* a, const C3dEvent* b) { return a->time_s < b->time_s; });
+    ASSERT_EQ(feet.size(), csv.size()) << name;
+    for (size_t i = 0; i < csv.size(); ++i) {
+      const C3dEvent& e = *feet[i];
+      EXPECT_EQ(e.context, csv[i].context) << name << " event " << i;
+      EXPECT_EQ(e.label, csv[i].label) << name << " event " << i;
+      EXPECT_NEAR(e.time_s, csv[i].time_s, 5e-5) << name << " event " << i;
+      const int64_t index = std::llround(e.time_s * file->point_rate) + 1 - file->first_frame;
+      EXPECT_EQ(index, csv[i].index) << name << " event " << i;
+      EXPECT_EQ(index >= 0 && index < file->num_frames, csv[i].in_range) << name << " event " << i;
+      if (file->FindParameter("EVENT", "ICON_IDS") != nullptr) {
+        EXPECT_EQ(e.icon_id, e.label == "Foot Strike" ? 1 : 2) << name << " event " << i;  // Nexus' icons
+      }
+      ++events;
+    }
+  }
+  EXPECT_EQ(events, 133);  // every row of EVENTS.csv
+}
+
+TEST(C3dGaitTrials, ModelOutputsAreNoMarkers) {
+  auto file = ReadC3dFile(GaitPath("btkdata/PiG__PiG_Motion-FlatFoot-Full.c3d"));
+  ASSERT_TRUE(file.ok()) << file.status();
+  std::map<std::string, int> outputs;
+  for (int j = 0; j < file->num_points(); ++j) {
+    if (!file->is_marker(j)) ++outputs[file->point_outputs[j]];
+  }
+  EXPECT_EQ(outputs, (std::map<std::string, int>{{"ANGLES", 26}, {"FORCES", 20}, {"MOMENTS", 18}, {"POWERS", 16}}));
+  auto motion = C3dToMotion(*file, "Full.c3d");
+  ASSERT_TRUE(motion.ok()) << motion.status();
+  EXPECT_EQ(motion->num_joints(), file->num_points() - 80);
+  EXPECT_LT(motion->FindJoint("LHipAngles"), 0);
+  EXPECT_GE(motion->FindJoint("LKNE"), 0);
+  // Virtual markers a model placed (POINT:MODELED_MARKERS) are positions: markers.
+  auto treadmill = ReadC3dFile(GaitPath("gaitalytics/treadmill_events.c3d"));
+  ASSERT_TRUE(treadmill.ok()) << treadmill.status();
+  const auto lasi = std::find(treadmill->point_labels.begin(), treadmill->point_labels.end(), "LASI");
+  ASSERT_NE(lasi, treadmill->point_labels.end());
+  EXPECT_TRUE(treadmill->is_marker(static_cast<int>(lasi - treadmill->point_labels.begin())));
+}
+
+// A written file's EVENT:TIMES rewritten in another layout real files use.
+std::string WithTimesLayout(std::string bytes, const std::vector<C3dEvent>& events, bool n_by_2) {
+  const size_t name = bytes.find("TIMES");
+  EXPECT_NE(name, std::string::npos);
+  const size_t type = name + 5 + 2;  // after the name and the offset to the next record
+  const int n = static_cast<int>(events.size());
+  std::string values;
+  auto put = [&](float v) { values.append(reinterpret_cast<const char*>(&v), 4); };
+  std::string dims;
+  if (n_by_2) {  // N x 2: every event's minutes, then every event's seconds
+    dims = {2, static_cast<char>(n), 2};
+    for (const C3dEvent& e : events) put(std::floor(e.time_s / 60));
+    for (const C3dEvent& e : events) put(static_cast<float>(e.time_s - 60 * std::floor(e.time_s / 60)));
+  } else {  // one dimension of seconds
+    dims = {1, static_cast<char>(n)};
+    for (const C3dEvent& e : events) put(static_cast<float>(e.time_s));
+  }
+  // Written over the 2 x N record's dimensions and values (as long, or
+  // shorter: the offset to the next record stays, so the rest is skipped).
+  const std::string replacement = dims + values;
+  EXPECT_LE(replacement.size(), size_t{1 + 2 + 8} * n);
+  bytes.replace(type + 1, replacement.size(), replacement);
+  return bytes;
+}
+
+TEST(C3dRoundTrip, EveryEventTimesLayoutReadsTheSameEvents) {
+  C3dFile f;
+  f.point_labels = {"P"};
+  f.point_rate = 100;
+  f.num_frames = 5;
+  f.points.assign(15, 1.0f);
+  f.events = {{"Left", "Foot Strike", 61.25}, {"Right", "Foot Off", 1.5}, {"General", "Event", 2.0}};
+  const std::string two_by_n = WriteC3d(f);
+  for (const bool n_by_2 : {true, false}) {
+    auto read = ParseC3d(WithTimesLayout(two_by_n, f.events, n_by_2), n_by_2 ? "nx2.c3d" : "seconds.c3d");
+    ASSERT_TRUE(read.ok()) << read.status();
+    ASSERT_EQ(read->events.size(), 3u) << n_by_2;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(read->events[i].label, f.events[i].label);
+      EXPECT_EQ(read->events[i].context, f.events[i].context);
+      EXPECT_NEAR(read->events[i].time_s, f.events[i].time_s, 1e-5) << n_by_2 << " " << i;
+    }
+  }
 }
 
 TEST(C3dToMotion, ViconGapsEitherFilledOrReported) {
@@ -333,8 +449,8 @@ const Malformed kMalformed[] = {
      "promises 10 frames"},
     {"parameter of an undefined group", [](std::string* b) { (*b)[NameAt(*b, "RATE") - 1] = 9; },
      absl::StatusCode::kInvalidArgument, "group 9, which the file does not define"},
-    {"event times not 2 x N", [](std::string* b) { (*b)[NameAt(*b, "TIMES") + 5 + 4] = 3; },
-     absl::StatusCode::kInvalidArgument, "EVENT:TIMES"},
+    {"event times 3 x N: no layout a file uses", [](std::string* b) { (*b)[NameAt(*b, "TIMES") + 5 + 4] = 3; },
+     absl::StatusCode::kInvalidArgument, "EVENT:TIMES has dimensions [3, 1] and 3 values for 1 events: neither"},
     {"frames over the limit, before allocating",
      [](std::string* b) {
        PutInt16(b, 8, 65534);

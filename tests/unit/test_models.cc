@@ -68,6 +68,7 @@ ModelBundle TinyCmuModel(const TinyModelOptions& o) {
   if (o.body == kCanonicalBody) {
     take = *MapToCanonicalBody(*cmu, nullptr);
     b.card.set_body(kCanonicalBody);
+    if (o.upper_body_optional) b.card.mutable_training()->set_upper_body_dropout(0.25f);
   }
   v1::ArchitectureConfig& a = *b.card.mutable_architecture();
   a.set_name(o.arch);

@@ -21,6 +21,9 @@ struct TinyModelOptions {
   int64_t max_lookahead_frames = -1;
   // "canonical": a model of the canonical body (01_01 mapped onto it by the cmu map).
   std::string body;
+  // A canonical-body card that says it was trained with absent upper bodies
+  // (training.upper_body_dropout), so that it takes lower-body marker sets.
+  bool upper_body_optional = false;
 };
 
 // A randomly initialised network (in eval mode) with a complete card: the
