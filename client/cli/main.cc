@@ -298,7 +298,7 @@ const std::vector<Command>& Commands() {
        WithConnectFlags({"trainer", "format", "data", "model", "arch", "body", "channels", "kernel_width", "layers", "dropout",
                          "bidirectional", "lookahead_seconds", "lookahead_frames", "folds", "epochs", "batch_size",
                          "lr", "weight_decay", "seed", "label_noise", "smoothing", "max_grad_norm",
-                         "provisional_delays", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
+                         "upper_body_dropout", "provisional_delays", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
        Train},
       {"stream", "FILE.bvh|FILE.c3d [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
        "replay a recording as a live capture session; segments as they close, label delay",

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "client/cli/exit_code.h"
 #include "client/cli/output_format.h"
 #include "client/cli/proto_json.h"
@@ -11,7 +12,8 @@ namespace dtfcn::cli {
 namespace {
 
 void PrintTable(const v1::TakeRecord& r, std::ostream& out) {
-  const std::string map = r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map());
+  std::string map = r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map());
+  if (!r.absent_points().empty()) absl::StrAppend(&map, " (absent: ", absl::StrJoin(r.absent_points(), ", "), ")");
   const std::string unknown = r.has_unknown_fraction()
                                   ? absl::StrFormat(", %.1f%% unknown to the model", 100 * r.unknown_fraction())
                                   : "";

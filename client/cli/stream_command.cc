@@ -4,7 +4,9 @@
 #include <chrono>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "client/cli/exit_code.h"
 #include "client/lib/resumable_session.h"
 #include "model/io/labels.h"
@@ -67,10 +69,10 @@ absl::Status RunStream(const std::string& file, const StreamCommandOptions& opti
   client::ResumableSessionCallbacks callbacks;
   callbacks.on_ready = [&](const v1::StreamReady& r) {
     ready = r;
+    std::string map = r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map());
+    if (!r.absent_points().empty()) absl::StrAppend(&map, " (absent: ", absl::StrJoin(r.absent_points(), ", "), ")");
     out << absl::StreamFormat("%s: model %s version %d%s, labels final %d frames (%.2f s) after they arrive\n", file,
-                              r.model(), r.version(),
-                              r.skeleton_map().empty() ? "" : absl::StrCat(", skeleton map ", r.skeleton_map()),
-                              r.lookahead_frames(), r.lookahead_frames() / motion.frame_rate);
+                              r.model(), r.version(), map, r.lookahead_frames(), r.lookahead_frames() / motion.frame_rate);
     out << absl::StreamFormat("  %8s %8s %9s %9s  %-18s %s\n", "start", "end", "start_s", "end_s", "label",
                               "confidence");
     out.flush();

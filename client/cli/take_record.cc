@@ -35,6 +35,7 @@ absl::StatusOr<v1::TakeRecord> SegmentTake(const client::SegmenterClient& segmen
   record.set_model(response.model());
   record.set_version(response.version());
   record.set_skeleton_map(response.skeleton_map());
+  *record.mutable_absent_points() = response.absent_points();
   for (const v1::Segment& s : response.segments()) {
     v1::TakeSegment* segment = record.add_segments();
     segment->set_label(s.label());

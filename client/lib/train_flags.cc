@@ -29,6 +29,9 @@ ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss 
 ABSL_FLAG(std::string, body, "",
           "train: \"canonical\" maps every take onto the canonical body first (the model then serves any rig a "
           "skeleton map covers); empty = the dataset's own joints");
+ABSL_FLAG(double, upper_body_dropout, -1,
+          "train, canonical body: share of each epoch's training takes whose upper body is marked absent, so that "
+          "the model also segments lower-body marker sets (0 = never; negative = the default, 0.25)");
 ABSL_FLAG(std::vector<std::string>, provisional_delays, {},
           "train: also score the test folds on provisional labels this many seconds after each frame (what a "
           "stream gives before the lookahead has arrived), e.g. 0,0.25,0.5");
@@ -62,6 +65,9 @@ v1::TrainingParams TrainingFromFlags() {
   t.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
   t.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
   t.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
+  if (const double share = absl::GetFlag(FLAGS_upper_body_dropout); share >= 0 || std::isnan(share)) {
+    t.set_upper_body_dropout(static_cast<float>(share));  // CompleteTrainOptions checks the range
+  }
   for (const std::string& delay : absl::GetFlag(FLAGS_provisional_delays)) {
     double seconds = 0;
     // An unparsable delay becomes NaN, which CompleteTrainOptions refuses with the field's name.

@@ -284,14 +284,16 @@ absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::strin
         return error(absl::StrCat("'", point, "' is already given on line ", defined_on[index]));
       }
       int formula = 0;
-      for (absl::string_view part : SplitFormulas(line.substr(eq + 1))) {
+      const std::vector<absl::string_view> formulas = SplitFormulas(line.substr(eq + 1));
+      for (absl::string_view part : formulas) {
         ++formula;
         std::optional<std::vector<std::string>> names = SplitSources(part);
         if (!names) return error(absl::StrCat("'", point, "': a quoted name has no closing '\"'"));
         if (names->empty()) {
           return error(formula == 1 && !absl::StrContains(line, '|')
                            ? absl::StrCat("'", point, "' has no joint or marker names after '='")
-                           : absl::StrCat("'", point, "': formula ", formula, " (between '|') has no names"));
+                           : absl::StrCat("'", point, "': formula ", formula, " of ", formulas.size(),
+                                          " has no names"));
         }
         map.sources[index].push_back(*std::move(names));
       }

@@ -132,6 +132,7 @@ Motion ResampleMotion(const Motion& motion, double to_rate) {
                                           static_cast<int64_t>(std::ceil((g.start + g.frames) * ratio - 1e-9)));
     if (end > first) out.gaps.push_back({g.joint, first, end - first});
   }
+  return out;
 }
 
 int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate) {

@@ -141,12 +141,6 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
                                                      " differs from the manifest's ",
                                                      dataset.frame_rate));
     }
-    if (!dataset.sequences.empty() &&
-        seq.motion.joint_names != dataset.sequences.front().motion.joint_names) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(seq.motion_path, ": skeleton differs from that of ",
-                       dataset.sequences.front().motion_path));
-    }
     if (entry.labels_from_events().empty()) {
       ASSIGN_OR_RETURN(seq.labels, ReadFrameLabelsFile(seq.labels_path, dataset.labels, seq.motion.num_frames));
     } else {
@@ -188,6 +182,18 @@ absl::Status WriteManifest(const std::string& dir, const dtfcn::v1::DatasetManif
     return absl::InternalError(absl::StrCat("cannot serialise manifest: ", s.ToString()));
   }
   return WriteFileAtomically((fs::path(dir) / kManifestFileName).string(), json);
+}
+
+absl::Status CheckOneSkeleton(const Dataset& dataset) {
+  for (const LabeledSequence& seq : dataset.sequences) {
+    if (seq.motion.joint_names != dataset.sequences.front().motion.joint_names) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          seq.motion_path, ": skeleton differs from that of ", dataset.sequences.front().motion_path,
+          " (a model of the dataset's own joints needs one skeleton; the canonical body, --body canonical, "
+          "takes any rigs)"));
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace dtfcn

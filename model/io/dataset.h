@@ -40,6 +40,11 @@ inline constexpr char kManifestFileName[] = "manifest.json";
 // every recording's frame rate equals the manifest's, every label file has
 // exactly one label per frame with names from the manifest's label set.
 // Errors name the file (and line) that is wrong.
+// OK when every sequence has the first one's joint names (in order), which a
+// model of the dataset's own joints needs; else INVALID_ARGUMENT naming the
+// first that differs. (On the canonical body, takes of any rigs mix.)
+absl::Status CheckOneSkeleton(const Dataset& dataset);
+
 absl::StatusOr<Dataset> LoadDataset(const std::string& dir);
 
 // Labels of a C3D's frames from its heel-strike events (model/io/gait.h) as

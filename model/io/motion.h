@@ -29,9 +29,9 @@ struct Motion {
   int64_t num_frames = 0;
   // Row-major [T, J, 3]: positions[(t * J + j) * 3 + axis].
   std::vector<float> positions;
-  // Points the recording names but cannot give (e.g. a C3D marker missing
-  // for longer than the gap limit), each "name: why"; they are not among
-  // joint_names, and a mapping that needs one reports the reason.
+  // Points the recording names but cannot give (e.g. a C3D marker missing in
+  // every frame), each "name: why"; they are not among joint_names, and a
+  // mapping that needs one reports the reason.
   std::vector<std::string> unusable_joints;
   // Long gaps, by joint then start; none for BVH and packed positions.
   std::vector<MotionGap> gaps;

@@ -24,17 +24,20 @@ bool AcceptsAbsentUpperBody(const v1::ModelCard& card) {
   return card.body() == kCanonicalBody && card.training().upper_body_dropout() > 0;
 }
 
-absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const SkeletonMap* map, std::string* map_used,
-                                             std::vector<char>* no_data) const {
+absl::StatusOr<MotionImage> Servable::Encode(const Motion& motion, const SkeletonMap* map,
+                                             EncodeReport* report) const {
   RETURN_IF_ERROR(ValidateMotion(motion));
   if (motion.num_frames == 0) return absl::InvalidArgumentError("motion has no frames");
   RETURN_IF_ERROR(CheckResampling(motion.frame_rate, bundle_.card.frame_rate()));
   const std::vector<std::string> joints(bundle_.card.joint_names().begin(), bundle_.card.joint_names().end());
-  ASSIGN_OR_RETURN(Motion mapped, MapToModelBody(motion, bundle_.card.body(), joints, map, map_used));
+  EncodeReport local;
+  if (report == nullptr) report = &local;
+  ASSIGN_OR_RETURN(Motion mapped, MapToModelBody(motion, bundle_.card.body(), joints, map, &report->skeleton_map));
   if (bundle_.card.body() == kCanonicalBody) {
-    std::vector<char> frames_without_data;
-    RETURN_IF_ERROR(ResolveCanonicalGaps(&mapped, AcceptsAbsentUpperBody(bundle_.card), &frames_without_data));
-    if (no_data != nullptr) *no_data = std::move(frames_without_data);
+    for (const MotionGap& g : mapped.gaps) {
+      if (g.frames == mapped.num_frames) report->absent_points.push_back(mapped.joint_names[g.joint]);
+    }
+    RETURN_IF_ERROR(ResolveCanonicalGaps(&mapped, AcceptsAbsentUpperBody(bundle_.card), &report->no_data));
   }
   return EncodeMotion(ResampleMotion(mapped, bundle_.card.frame_rate()), bundle_.stats);
 }
@@ -100,7 +103,11 @@ void ArgmaxRows(const std::vector<float>& probabilities, int num_labels, std::ve
 absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_probabilities,
                                                const SkeletonMap* map, bool flag_unknown) const {
   FrameOutputs out;
-  ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &out.skeleton_map, &out.no_data));
+  EncodeReport report;
+  ASSIGN_OR_RETURN(MotionImage image, Encode(motion, map, &report));
+  out.skeleton_map = std::move(report.skeleton_map);
+  out.no_data = std::move(report.no_data);
+  out.absent_points = std::move(report.absent_points);
   const bool flagging = flag_unknown && novelty_.has_value();
   std::vector<float> model_novelty;
   ASSIGN_OR_RETURN(std::vector<float> probs, Probabilities(image, flagging ? &model_novelty : nullptr));

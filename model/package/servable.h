@@ -36,6 +36,15 @@ struct FrameOutputs {
   // model, a lower-body point missing: body.h); empty when every frame has.
   // Such frames are segments labelled kNoDataLabel.
   std::vector<char> no_data;
+  // Canonical points the take gives in no frame (absent input).
+  std::vector<std::string> absent_points;
+};
+
+// What encoding found out about a take on its way to the model.
+struct EncodeReport {
+  std::string skeleton_map;                // the map used, for a model of the canonical body
+  std::vector<char> no_data;               // as FrameOutputs::no_data
+  std::vector<std::string> absent_points;  // as FrameOutputs::absent_points
 };
 
 class Servable {
@@ -62,10 +71,10 @@ class Servable {
                                        const SkeletonMap* map = nullptr, bool flag_unknown = true) const;
 
   // Brings the motion to the model's skeleton and rate and encodes it;
-  // `map_used` receives the skeleton map's name (canonical-body models),
-  // `no_data` the frames without data (ResolveCanonicalGaps).
+  // `report` (if not null) receives the map used, the frames without data
+  // and the absent points (ResolveCanonicalGaps).
   absl::StatusOr<MotionImage> Encode(const Motion& motion, const SkeletonMap* map = nullptr,
-                                     std::string* map_used = nullptr, std::vector<char>* no_data = nullptr) const;
+                                     EncodeReport* report = nullptr) const;
 
  private:
   Servable(ModelBundle bundle, std::optional<ServedNovelty> novelty)

@@ -731,6 +731,7 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
                        OnCanonicalBody(dataset, completed.training.upper_body_dropout() > 0));
       return RunFoldOrThrow(canonical, options, fold, progress, bundle);
     }
+    RETURN_IF_ERROR(CheckOneSkeleton(dataset));
     return RunFoldOrThrow(dataset, options, fold, progress, bundle);
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("training failed: ", e.what_without_backtrace()));
@@ -828,7 +829,11 @@ namespace {
 // The sequences `indices` (all when empty) on the bundle's body, at its rate,
 // encoded with its normalisation; labels stay the dataset's.
 absl::StatusOr<std::vector<Example>> BundleExamples(const ModelBundle& bundle, const Dataset& dataset,
-                                                    const std::vector<int>& indices) {
+                                                    const std::vector<int>& indices,
+                                                    const EvaluateOptions& options = {}) {
+  if (options.without_upper_body && bundle.card.body() != kCanonicalBody) {
+    return absl::InvalidArgumentError("without_upper_body is for models of the canonical body");
+  }
   std::vector<int> chosen = indices;
   if (chosen.empty()) {
     for (size_t i = 0; i < dataset.sequences.size(); ++i) chosen.push_back(static_cast<int>(i));
@@ -847,6 +852,20 @@ absl::StatusOr<std::vector<Example>> BundleExamples(const ModelBundle& bundle, c
         return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
       }
     }
+    if (options.without_upper_body) {
+      Motion& m = seq.motion;
+      for (int j = 0; j < m.num_joints(); ++j) {
+        const auto& points = CanonicalPoints();
+        if (std::find(points.begin(), points.begin() + kLowerBodyPoints, m.joint_names[j]) !=
+            points.begin() + kLowerBodyPoints) {
+          continue;
+        }
+        for (int64_t t = 0; t < m.num_frames; ++t) {
+          float* p = m.positions.data() + (t * m.num_joints() + j) * 3;
+          p[0] = p[1] = p[2] = std::numeric_limits<float>::quiet_NaN();
+        }
+      }
+    }
     positions.push_back(static_cast<int>(mapped.sequences.size()));
     mapped.sequences.push_back(std::move(seq));
   }
@@ -860,12 +879,12 @@ absl::StatusOr<std::vector<Example>> BundleExamples(const ModelBundle& bundle, c
 }  // namespace
 
 absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
-                                                  const std::vector<int>& indices) {
+                                                  const std::vector<int>& indices, const EvaluateOptions& options) {
   if (dataset.labels.names() !=
       std::vector<std::string>(bundle.card.label_names().begin(), bundle.card.label_names().end())) {
     return absl::InvalidArgumentError("the dataset's label names differ from the model's");
   }
-  ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, indices));
+  ASSIGN_OR_RETURN(const std::vector<Example> examples, BundleExamples(bundle, dataset, indices, options));
   try {
     return Evaluate(*bundle.network, examples, bundle.card.label_names_size(), nullptr);
   } catch (const c10::Error& e) {

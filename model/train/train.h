@@ -101,9 +101,17 @@ struct CrossValidationOutcome {
 absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset, const TrainOptions& options,
                                                           const ProgressCallback& progress);
 
+struct EvaluateOptions {
+  // Canonical-body models: every take's upper body (chest .. wrists) marked
+  // absent, as a lower-body marker set gives it; what that costs is the
+  // difference to the same evaluation without it.
+  bool without_upper_body = false;
+};
+
 // Evaluates a bundle on sequences of a dataset (all when `indices` is empty).
 absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
-                                                  const std::vector<int>& indices);
+                                                  const std::vector<int>& indices,
+                                                  const EvaluateOptions& options = {});
 
 // How well a bundle's novelty scores tell frames of classes it never saw
 // from those it knows, on a labelled dataset: a class is novel if the model

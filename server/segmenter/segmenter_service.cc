@@ -62,6 +62,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   response->set_frame_rate(motion.frame_rate);
   response->set_model_frames(out.model_frames);
   response->set_skeleton_map(out.skeleton_map);
+  for (const std::string& p : out.absent_points) response->add_absent_points(p);
   const int k = card.label_names_size();
   std::vector<int> segment_labels = out.labels;
   for (size_t t = 0; t < segment_labels.size(); ++t) {

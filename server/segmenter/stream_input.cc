@@ -62,6 +62,14 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
   return input;
 }
 
+std::vector<std::string> StreamInput::absent_points() const {
+  std::vector<std::string> out;
+  if (mapper_) {
+    for (int p : mapper_->absent_points()) out.push_back(CanonicalPoints()[p]);
+  }
+  return out;
+}
+
 absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>* pending) {
   if (chunk.first_frame() != frames_in_) {
     return absl::InvalidArgumentError(absl::StrCat("chunk starts at frame ", chunk.first_frame(), ", expected frame ",

@@ -43,6 +43,8 @@ class StreamInput {
   int model_joints() const { return static_cast<int>(joint_map_.size()); }
   // The skeleton map in use; empty for a model of its own skeleton.
   std::string skeleton_map() const { return mapper_ ? mapper_->map_name() : std::string(); }
+  // Canonical points the rig cannot give (absent input), in canonical order.
+  std::vector<std::string> absent_points() const;
 
  private:
   std::vector<int> joint_map_;  // model joint -> input joint (or canonical point, with a mapper)

@@ -87,6 +87,7 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   r->set_history_frames(static_cast<int64_t>(std::ceil(static_cast<double>(before) * to_stream_rate)) + 1);
   r->set_model_frame_rate(card.frame_rate());
   r->set_skeleton_map(input_.skeleton_map());
+  for (const std::string& p : input_.absent_points()) r->add_absent_points(p);
   Enqueue(std::move(ready));
   return absl::OkStatus();
 }

@@ -28,6 +28,8 @@ ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
 ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
 ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
+ABSL_FLAG(bool, without_upper_body, false,
+          "eval: mark every take's upper body absent, as a lower-body marker set gives it (canonical-body models)");
 ABSL_FLAG(bool, novelty, false,
           "eval: score novelty instead: labels of the dataset the model lacks (and --novel_labels) are motion it "
           "never saw; prints AUROC and FPR at 95% TPR per score and novel class, the frames flagged unknown and "
@@ -130,17 +132,39 @@ absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& packag
   ASSIGN_OR_RETURN(const std::vector<int> truth, GaitStepLabelsOfFile(path, labels));
   ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(path));
   ASSIGN_OR_RETURN(std::unique_ptr<Servable> servable, Servable::Create(std::move(bundle)));
-  ASSIGN_OR_RETURN(const FrameOutputs predicted, servable->Segment(motion, false));
+  ASSIGN_OR_RETURN(FrameOutputs predicted, servable->Segment(motion, false));
+  const std::vector<int> frame_labels = predicted.labels;  // every frame, for the segment list
+  const std::vector<float> frame_confidence = predicted.confidence;
+  // Frames without data (the lower body lost) are no finding of the model's: left out of the score.
+  std::vector<int> scored_truth = truth;
+  int64_t without_data = 0;
+  if (!predicted.no_data.empty()) {
+    std::vector<int> kept_labels, kept_truth;
+    std::vector<float> kept_confidence;
+    for (size_t t = 0; t < predicted.labels.size(); ++t) {
+      if (predicted.no_data[t]) {
+        ++without_data;
+        continue;
+      }
+      kept_labels.push_back(predicted.labels[t]);
+      kept_confidence.push_back(predicted.confidence[t]);
+      kept_truth.push_back(truth[t]);
+    }
+    predicted.labels = std::move(kept_labels);
+    predicted.confidence = std::move(kept_confidence);
+    scored_truth = std::move(kept_truth);
+  }
   MetricsAccumulator metrics(labels.size());
-  metrics.Add(predicted.labels, truth);
+  metrics.Add(predicted.labels, scored_truth);
   const SplitMetrics s = metrics.Summary();
   out << absl::StreamFormat("%s on %s (%d frames at %.3f Hz, %.2f s; ground truth: heel strike to heel strike, "
                             "skeleton map %s)\n",
                             package_dir, path, motion.num_frames, motion.frame_rate,
                             motion.num_frames / motion.frame_rate, predicted.skeleton_map.empty() ? "none" : predicted.skeleton_map);
+  if (without_data > 0) out << absl::StreamFormat("%d frames without data (no lower body) left out\n", without_data);
   out << absl::StreamFormat("frame accuracy %.2f%%  edit %.2f  F1@10 %.2f  F1@25 %.2f  F1@50 %.2f\n", s.frame_accuracy,
                             s.edit, s.f1[0], s.f1[1], s.f1[2]);
-  const std::vector<int64_t> offsets = BoundaryOffsets(predicted.labels, truth);
+  const std::vector<int64_t> offsets = BoundaryOffsets(predicted.labels, scored_truth);
   std::string each;
   double sum = 0, worst = 0;
   for (int64_t o : offsets) {
@@ -158,7 +182,7 @@ absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& packag
     out << absl::StreamFormat("step boundaries: %d true, none predicted\n", offsets.size());
   }
   std::string sequence;
-  for (const ScoredSegment& seg : ScoredSegments(predicted.labels, predicted.confidence)) {
+  for (const ScoredSegment& seg : ScoredSegments(frame_labels, frame_confidence)) {
     absl::StrAppend(&sequence, sequence.empty() ? "" : " ", labels.name(seg.span.label), "@",
                     absl::StrFormat("%.3f", (motion.num_frames ? seg.span.start : 0) / motion.frame_rate));
   }
@@ -218,9 +242,12 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
   if (absl::GetFlag(FLAGS_novelty) || !novel.empty()) {
     return EvalNovelty(bundle, dataset, novel, absl::GetFlag(FLAGS_min_unknown_frames), out);
   }
-  ASSIGN_OR_RETURN(MetricsAccumulator metrics, EvaluateBundle(bundle, dataset, {}));
+  const bool without_upper_body = absl::GetFlag(FLAGS_without_upper_body);
+  ASSIGN_OR_RETURN(MetricsAccumulator metrics,
+                   EvaluateBundle(bundle, dataset, {}, {.without_upper_body = without_upper_body}));
   const SplitMetrics s = metrics.Summary();
-  out << absl::StreamFormat("%s on %s (%d sequences, %d frames)\n", package_dir, dataset.name, s.sequences, s.frames);
+  out << absl::StreamFormat("%s on %s (%d sequences, %d frames%s)\n", package_dir, dataset.name, s.sequences, s.frames,
+                            without_upper_body ? ", upper body absent" : "");
   out << absl::StreamFormat("frame accuracy %.2f%%  edit %.2f  F1@10 %.2f  F1@25 %.2f  F1@50 %.2f\n\n",
                             s.frame_accuracy, s.edit, s.f1[0], s.f1[1], s.f1[2]);
   out << FormatConfusion(metrics, dataset.labels.names());

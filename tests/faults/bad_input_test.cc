@@ -15,6 +15,7 @@
 #include "dtfcn/v1/trainer.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
+#include "model/encode/body.h"
 #include "model/io/kinematics.h"
 #include "model/package/package.h"
 #include "model/util/file_util.h"
@@ -47,6 +48,9 @@ class BadInputTest : public ::testing::Test {
     fs::remove_all(*dir_);
     ModelBundle bundle = testing::TinyCmuModel();
     ASSERT_OK(PublishPackage((*dir_ / "repo" / "walker").string(), bundle).status());
+    // A canonical-body model trained on whole bodies only (no training.upper_body_dropout).
+    ModelBundle whole = testing::TinyCmuModel({.body = kCanonicalBody});
+    ASSERT_OK(PublishPackage((*dir_ / "repo" / "wholebody").string(), whole).status());
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", (*dir_ / "repo").string(),
                                           "--port", "0", "--metrics_port", "0", "--max_frames", "4000",
                                           "--max_message_mb", "4", "--deadlock_detection"});
@@ -104,11 +108,11 @@ class BadInputTest : public ::testing::Test {
     r.mutable_motion()->set_name("take.bvh");
     return r;
   }
-  // A real C3D file from ../shared/mocap/c3d as the request's motion.
-  static v1::SegmentRequest C3d(const std::string& file) {
+  // A real C3D file from tests/data/mocap (c3d/ by default) as the request's motion.
+  static v1::SegmentRequest C3d(const std::string& file, const std::string& dir = DTFCN_TEST_C3D_DIR) {
     v1::SegmentRequest r;
     r.set_model("walker");
-    auto bytes = ReadFile(std::string(DTFCN_TEST_C3D_DIR) + "/" + file);
+    auto bytes = ReadFile(dir + "/" + file);
     EXPECT_TRUE(bytes.ok()) << bytes.status();
     r.mutable_motion()->set_c3d(bytes.ok() ? *bytes : "");
     r.mutable_motion()->set_name(file);
@@ -264,6 +268,22 @@ TEST_F(BadInputTest, Segment) {
   r = C3d("Qualisys.c3d");
   (*r.mutable_motion()->mutable_c3d())[1] = 'x';
   Expect("Segment: bytes that are not a C3D file", Segment(r), StatusCode::INVALID_ARGUMENT, "not a C3D file");
+  r = C3d("btkdata/PiG__PiG_Motion3_FF.c3d", DTFCN_TEST_GAIT_DIR);
+  r.set_model("wholebody");
+  Expect("Segment: a lower-body trial (PiG_Motion3_FF.c3d) to a canonical model trained on whole bodies only", Segment(r),
+         StatusCode::INVALID_ARGUMENT, "the take gives no chest, neck, head, left_shoulder");
+  r = C3d("Vicon.c3d");
+  r.set_model("wholebody");
+  Expect("Segment: an upper-body marker set (Vicon.c3d) to a canonical-body model", Segment(r),
+         StatusCode::INVALID_ARGUMENT, "no built-in skeleton map fits the rig's");
+  r = C3d("Qualisys.c3d");
+  r.set_model("wholebody");
+  r.set_skeleton_map("pelvis = L_IAS R_IAS |\n");
+  Expect("Segment: a skeleton map with an empty formula after '|'", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "skeleton_map:1: 'pelvis': formula 2 of 2 has no names");
+  r.set_skeleton_map("pelvis = L_IAS\nleft_hip = L_FTC\n");
+  Expect("Segment: a skeleton map without the whole lower body", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "the map does not give right_hip, left_knee");
   Expect("Segment: 8 MB message (server --max_message_mb 4)", Segment(Packed(22000)), StatusCode::RESOURCE_EXHAUSTED,
          "larger than max");
 }
@@ -282,6 +302,14 @@ TEST_F(BadInputTest, StreamSegment) {
   c.mutable_config()->set_frame_rate(1);
   Expect("StreamSegment: frame_rate 1 Hz for a 60 Hz model", Stream({c}), StatusCode::INVALID_ARGUMENT,
          "config.frame_rate: frame rate 1 Hz is too low for a model at 60 Hz: at least 3 Hz");
+  v1::StreamSegmentRequest legs = Config();
+  legs.mutable_config()->set_model("wholebody");
+  legs.mutable_config()->clear_joint_names();
+  for (const char* m : {"LASI", "RASI", "LPSI", "RPSI", "LKNE", "RKNE", "LANK", "RANK", "LTOE", "RTOE"}) {
+    legs.mutable_config()->add_joint_names(m);
+  }
+  Expect("StreamSegment: a lower-body rig to a canonical model trained on whole bodies only", Stream({legs}),
+         StatusCode::INVALID_ARGUMENT, "config.joint_names give no chest, neck, head");
   Expect("StreamSegment: a second config", Stream({Config(), Chunk(0, 4), Config()}), StatusCode::INVALID_ARGUMENT,
          "config");
   Expect("StreamSegment: chunk out of order (gap)", Stream({Config(), Chunk(0, 4), Chunk(8, 4)}),

@@ -9,7 +9,7 @@ add_test(NAME cli_services_test
 set_tests_properties(cli_services_test PROPERTIES LABELS integration TIMEOUT 600)
 add_test(NAME cli_any_rig_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_any_rig_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
-                 $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_C3D_DIR})
+                 $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_C3D_DIR} ${DTFCN_TEST_GAIT_DIR})
 set_tests_properties(cli_any_rig_test PROPERTIES LABELS integration TIMEOUT 600)
 
 # A capture or ingest machine installs the client alone: no LibTorch in it.

@@ -3,18 +3,24 @@
 # canonical body on synthetic BVH takes; dtfcn-server then segments a BVH of
 # another skeleton (Boxing_Toes) and a C3D marker set (Qualisys.c3d) with no
 # per-file options, streams the C3D as Segment does, takes a map file the user
-# wrote, and dtfcn-trainer eval scores the C3D against its own gait events.
-#   cli_any_rig_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY DTFCN_TRAINER_BINARY C3D_DIR
+# wrote, and dtfcn-trainer eval scores the C3D against its own gait events. A
+# lower-body Plug-in Gait trial (walk.c3d) and one whose lower body is lost at
+# both ends (sample09) go through inspect, segment, stream, ingest, render and
+# eval the same way.
+#   cli_any_rig_test.sh DTFCN_BINARY DTFCN_SERVER_BINARY DTFCN_TRAINER_BINARY C3D_DIR GAIT_DIR
 set -euo pipefail
 dtfcn=$1
 server=$2
 trainer=$3
 c3d_dir=$4
+gait_dir=$5
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 qualisys=$c3d_dir/Qualisys.c3d
 boxing=/usr/share/assimp/models/BVH/Boxing_Toes.bvh
+walk=$gait_dir/kineticstoolkit/walk.c3d
+lost_ends=$gait_dir/btkdata/c3d.org__sample09__PlugInC3D.c3d
 
 # inspect reads a C3D: markers, rate, events; a truncated file is refused, or read when asked.
 "$dtfcn" inspect "$qualisys" >"$work/inspect.txt" || fail "inspect: $(cat "$work/inspect.txt")"
@@ -26,6 +32,16 @@ if "$dtfcn" inspect "$c3d_dir/Optotrak.c3d" 2>"$work/err.txt"; then fail "trunca
 grep -q "promises 1149 frames" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 "$dtfcn" inspect --allow_truncated "$c3d_dir/Optotrak.c3d" | grep -q "warning: truncated: read 29 of the 1149" \
   || fail "--allow_truncated"
+# A lower-body trial: its model outputs are no markers, its map gives the lower body.
+"$dtfcn" inspect "$walk" >"$work/walk-inspect.txt" || fail "inspect walk: $(cat "$work/walk-inspect.txt")"
+grep -q "58 markers (58 usable), 221 frames at 100.000 Hz" "$work/walk-inspect.txt" || fail "inspect walk: $(head -1 "$work/walk-inspect.txt")"
+grep -q "model outputs stored as points (not markers): 14 angles, 10 forces, 8 moments, 6 powers" "$work/walk-inspect.txt" \
+  || fail "inspect walk outputs: $(cat "$work/walk-inspect.txt")"
+grep -q "skeleton map: plug-in-gait (9 of 18 canonical points; absent: chest, neck, head," "$work/walk-inspect.txt" \
+  || fail "inspect walk map: $(cat "$work/walk-inspect.txt")"
+"$dtfcn" inspect "$lost_ends" >"$work/ends-inspect.txt" || fail "inspect sample09: $(cat "$work/ends-inspect.txt")"
+grep -q "gap: RKNE missing for 27 frames (0.450 s) from frame 255" "$work/ends-inspect.txt" \
+  || fail "inspect sample09: no gap listed: $(cat "$work/ends-inspect.txt")"
 
 # The built-in maps, and one written out as the template of a user's own.
 "$dtfcn" maps >"$work/maps.txt"
@@ -41,6 +57,8 @@ grep -q "left_knee = L_FLE$" "$work/lateral.map" || fail "map template: $(cat "$
   --out "$work/repo/anybody" >"$work/train.txt" || fail "train: $(tail -3 "$work/train.txt")"
 grep -q '"body": "canonical"' "$work/repo/anybody/1/model_card.json" || fail "card lacks the body"
 grep -q '"left_wrist"' "$work/repo/anybody/1/model_card.json" || fail "card lacks the canonical joints"
+grep -Eq '"(upper_body_dropout|upperBodyDropout)": 0.25' "$work/repo/anybody/1/model_card.json" \
+  || fail "card lacks the default upper-body dropout"
 if "$trainer" train --data "$work/data" --body cmu --epochs 1 2>"$work/err.txt"; then fail "--body cmu accepted"; fi
 grep -q 'body must be empty' "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 
@@ -49,6 +67,10 @@ grep -q 'body must be empty' "$work/err.txt" || fail "unclear error: $(cat "$wor
 grep -q "skeleton map qualisys" "$work/gait.txt" || fail "eval: $(head -2 "$work/gait.txt")"
 grep -q "step boundaries: 4 true" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
 grep -q "^frame accuracy" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt")"
+"$trainer" eval --model "$work/repo/anybody/1" --data "$walk" >"$work/gait-walk.txt" || fail "eval walk: $(cat "$work/gait-walk.txt")"
+grep -q "skeleton map plug-in-gait" "$work/gait-walk.txt" || fail "eval walk: $(head -2 "$work/gait-walk.txt")"
+"$trainer" eval --model "$work/repo/anybody/1" --data "$lost_ends" >"$work/gait-ends.txt" || fail "eval sample09: $(cat "$work/gait-ends.txt")"
+grep -Eq "^[0-9]+ frames without data \(no lower body\) left out" "$work/gait-ends.txt" || fail "eval sample09: $(head -3 "$work/gait-ends.txt")"
 
 source "$(dirname "$0")/services.sh"
 trap 'finish $? "$work"' EXIT
@@ -63,12 +85,23 @@ grep -q "Qualisys.c3d: 340 frames at [0-9.]* Hz, model anybody version 1, skelet
 "$dtfcn" segment "$boxing" $S >"$work/boxing.txt" || fail "segment Boxing_Toes: $(cat "$work/boxing.txt")"
 grep -q "Boxing_Toes.bvh: 3070 frames at [0-9.]* Hz, model anybody version 1, skeleton map boxing" "$work/boxing.txt" \
   || fail "segment Boxing_Toes: $(head -2 "$work/boxing.txt")"
+# Lower-body Plug-in Gait, and frames without data, with no option either.
+"$dtfcn" segment "$walk" $S >"$work/walk.txt" || fail "segment walk: $(cat "$work/walk.txt")"
+grep -q "walk.c3d: 221 frames at [0-9.]* Hz, model anybody version 1, skeleton map plug-in-gait (absent: chest, neck, head," "$work/walk.txt" \
+  || fail "segment walk: $(head -2 "$work/walk.txt")"
+"$dtfcn" segment "$lost_ends" $S >"$work/ends.txt" || fail "segment sample09: $(cat "$work/ends.txt")"
+grep -Eq "^ +[0-9]+ +[0-9]+ .*no_data" "$work/ends.txt" || fail "segment sample09: no no_data segment: $(cat "$work/ends.txt")"
+"$dtfcn" stream "$walk" $S --rate 0 --chunk_frames 3 >"$work/walk-stream.txt" || fail "stream walk: $(tail -3 "$work/walk-stream.txt")"
+"$dtfcn" render "$walk" -o "$work/walk.png" --model anybody $S >/dev/null || fail "render walk"
+[[ -s "$work/walk.png" ]] || fail "render walk: no picture"
 # A C3D streamed marker by marker gives Segment's segments.
 "$dtfcn" stream "$qualisys" $S --rate 0 --chunk_frames 5 >"$work/stream.txt" || fail "stream: $(tail -3 "$work/stream.txt")"
 grep -q "skeleton map qualisys" "$work/stream.txt" || fail "stream: $(head -2 "$work/stream.txt")"
 rows() { grep -E '^ +[0-9]+ +[0-9]+ ' "$1" | awk '{print $1, $2, $3, $4, $5}'; }
 [[ -n "$(rows "$work/c3d.txt")" ]] || fail "no segment rows"
 diff <(rows "$work/c3d.txt") <(rows "$work/stream.txt") >"$work/stream.diff" || fail "stream != segment: $(head "$work/stream.diff")"
+diff <(rows "$work/walk.txt") <(rows "$work/walk-stream.txt") >"$work/walk-stream.diff" \
+  || fail "lower-body stream != segment: $(head "$work/walk-stream.diff")"
 # The user's own map file, and a map that does not fit.
 "$dtfcn" segment "$qualisys" $S --skeleton_map "$work/lateral.map" | grep -q "skeleton map lateral-knee" \
   || fail "--skeleton_map FILE not used"
@@ -78,17 +111,25 @@ grep -q "with skeleton map 'cmu': pelvis (needs Hips" "$work/err.txt" || fail "u
 # ingest takes BVH and C3D files side by side.
 mkdir -p "$work/takes"
 ln -s "$qualisys" "$work/takes/walk.c3d"
+ln -s "$walk" "$work/takes/legs.c3d"
+ln -s "$lost_ends" "$work/takes/ends.c3d"
 cp "$boxing" "$work/takes/boxing.bvh"
 "$dtfcn" ingest "$work/takes" --out "$work/ingest.jsonl" $S >"$work/ingest.txt" || fail "ingest: $(cat "$work/ingest.txt")"
-grep -q "2 motion files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
-[[ $(wc -l <"$work/ingest.jsonl") == 2 ]] || fail "expected 2 records: $(head -c 300 "$work/ingest.jsonl")"
+grep -q "4 motion files" "$work/ingest.txt" || fail "ingest: $(head -2 "$work/ingest.txt")"
+[[ $(wc -l <"$work/ingest.jsonl") == 4 ]] || fail "expected 4 records: $(head -c 300 "$work/ingest.jsonl")"
 /usr/bin/python3 "$(dirname "$0")/check_output.py" "$(dirname "$0")/../../client/output.schema.json" take \
   "$work/ingest.jsonl" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"
 /usr/bin/python3 -c "
 import json, sys
-r = {x['format']: x for x in map(json.loads, open(sys.argv[1]))}
-c3d, bvh = r['c3d'], r['bvh']
+import os
+r = {os.path.basename(x['file']): x for x in map(json.loads, open(sys.argv[1]))}
+c3d, bvh, legs, ends = r['walk.c3d'], r['boxing.bvh'], r['legs.c3d'], r['ends.c3d']
 assert (c3d['frame_rate'], c3d['num_frames'], c3d['skeleton_map']) == (200, 340, 'qualisys'), c3d
 assert (bvh['num_frames'], bvh['skeleton_map']) == (3070, 'boxing'), bvh
+assert (legs['num_frames'], legs['skeleton_map']) == (221, 'plug-in-gait'), legs
+assert legs['absent_points'][:3] == ['chest', 'neck', 'head'] and len(legs['absent_points']) == 9, legs
+assert c3d['absent_points'] == [], c3d
+assert (ends['num_frames'], ends['skeleton_map']) == (281, 'plug-in-gait'), ends
+assert any(s['label'] == 'no_data' for s in ends['segments']), ends['segments']
 " "$work/ingest.jsonl" || fail "ingest records: $(head -c 400 "$work/ingest.jsonl")"
 echo "PASS"

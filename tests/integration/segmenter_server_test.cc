@@ -279,6 +279,7 @@ struct StreamResult {
   int64_t lookahead = 0;
   int provisional_updates = 0;
   std::string skeleton_map;  // StreamReady's
+  int absent_points = 0;     // StreamReady's
   std::vector<std::string> label_names;  // StreamReady's
   std::vector<bool> unknown;  // final, by frame (empty if the session flags nothing)
   std::vector<float> novelty;
@@ -304,6 +305,7 @@ StreamResult StreamTake(v1::Segmenter::Stub* stub, const Motion& motion, uint64_
       if (r.has_ready()) {
         result.lookahead = r.ready().lookahead_frames();
         result.skeleton_map = r.ready().skeleton_map();
+        result.absent_points = r.ready().absent_points_size();
         result.label_names.assign(r.ready().label_names().begin(), r.ready().label_names().end());
       }
       if (r.has_labels() && r.labels().final()) {
@@ -566,6 +568,9 @@ TEST_F(SegmenterServerTest, EveryRealGaitTrialSegmentsWithNoOptions) {
   // The frames without data: where the lower body is lost (the c3d.org samples' first frames and last ~1.5 s),
   // and only there.
   const std::set<std::string> with_lost_ends = {"c3d.org__sample04__sub_labels.c3d", "c3d.org__sample09__PlugInC3D.c3d"};
+  // Full-body marker sets: every canonical point; the others give no arms (and more).
+  const std::set<std::string> full_body = {"PiG__PiG_Motion-FlatFoot-Full.c3d", "PiG__PiG_Motion-FlatFoot-Hole.c3d",
+                                           "PiG__PiG_Motion-FlatFoot-One.c3d", "test_small.c3d", "Qualisys.c3d"};
   for (const auto& [path, map] : trials) {
     const std::string name = fs::path(path).filename().string();
     auto file = ReadC3dFile(path);
@@ -577,6 +582,13 @@ TEST_F(SegmenterServerTest, EveryRealGaitTrialSegmentsWithNoOptions) {
     const grpc::Status status = Segment(request, &response);
     ASSERT_TRUE(status.ok()) << name << ": " << status.error_message();
     EXPECT_EQ(response.skeleton_map(), map) << name;
+    if (full_body.contains(name)) {
+      EXPECT_EQ(response.absent_points_size(), 0) << name;
+    } else {
+      EXPECT_TRUE(std::find(response.absent_points().begin(), response.absent_points().end(), "left_wrist") !=
+                  response.absent_points().end())
+          << name;
+    }
     EXPECT_EQ(response.num_frames(), file->num_frames) << name;
     ASSERT_EQ(response.frame_labels_size(), file->num_frames) << name;
     int64_t no_data = 0, covered = 0;
@@ -637,6 +649,8 @@ TEST_F(SegmenterServerTest, LowerBodyStreamEqualsSegment) {
   StreamResult streamed = StreamTake(stub_.get(), *motion, 5, {.model = "anybody"});
   ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
   EXPECT_EQ(streamed.skeleton_map, "plug-in-gait");
+  EXPECT_EQ(streamed.absent_points, offline.absent_points_size());
+  EXPECT_EQ(streamed.absent_points, 9);
   ASSERT_EQ(static_cast<int>(streamed.labels.size()), offline.frame_labels_size());
   for (int t = 0; t < offline.frame_labels_size(); ++t) ASSERT_EQ(streamed.labels[t], offline.frame_labels(t)) << t;
   StreamResult whole = StreamTake(stub_.get(), *motion, 5, {.model = "wholebody"});

@@ -201,7 +201,7 @@ TEST(SkeletonMaps, FormulasWithAlternativesAndAnOptionalUpperBody) {
   empty_formula.replace(empty_formula.find("A B | C"), 7, "A B |");
   auto bad = ParseSkeletonMap(empty_formula, "legs.map");
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("legs.map:3: 'pelvis': formula 2 (between '|') has no names"),
+  EXPECT_NE(bad.status().message().find("legs.map:3: 'pelvis': formula 2 of 2 has no names"),
             std::string::npos)
       << bad.status();
   std::string no_toe = lower;

@@ -14,6 +14,7 @@
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
 #include "model/synth/synth.h"
+#include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
@@ -228,6 +229,51 @@ TEST(TrainTest, CanonicalBodyModelServesAnotherRig) {
   TrainOptions nonsense = Tiny(1);
   nonsense.body = "cmu";
   EXPECT_NE(CompleteTrainOptions(&nonsense).message().find("body must be empty"), std::string::npos);
+}
+
+// Real gait trials as training data: the two c3d.org samples (60 Hz, steps
+// from their heel strikes) lose their lower body at both ends and have no arm
+// markers. Training cuts the frames without data off (labels with them),
+// trains with upper bodies absent, and the card says it takes that.
+TEST(TrainTest, RealTrialsWithLostEndsTrainOnTheCanonicalBody) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "train_test_gait";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string gait = std::string(DTFCN_TEST_GAIT_DIR) + "/btkdata/";
+  fs::create_symlink(gait + "c3d.org__sample04__sub_labels.c3d", dir / "a.c3d");
+  fs::create_symlink(gait + "c3d.org__sample09__PlugInC3D.c3d", dir / "b.c3d");
+  ASSERT_OK(WriteFileAtomically((dir / "manifest.json").string(), R"({"name": "gait", "frame_rate": 60,
+      "label_names": ["standing", "left_step", "right_step"],
+      "sequences": [{"motion": "a.c3d", "labels_from_events": "gait_steps"},
+                    {"motion": "b.c3d", "labels_from_events": "gait_steps"}]})"));
+  auto dataset = LoadDataset(dir.string());
+  ASSERT_OK(dataset);
+  const int64_t frames = dataset->sequences[0].motion.num_frames + dataset->sequences[1].motion.num_frames;
+  TrainOptions options = Tiny(1);
+  options.training.set_folds(2);
+  options.training.set_final_fit(true);
+  options.body = kCanonicalBody;
+  auto outcome = RunCrossValidation(*dataset, options, nullptr);
+  ASSERT_OK(outcome);
+  const v1::ModelCard& card = outcome->final_model->card;
+  EXPECT_FLOAT_EQ(card.training().upper_body_dropout(), kDefaultUpperBodyDropout);
+  EXPECT_TRUE(AcceptsAbsentUpperBody(card));
+  auto metrics = EvaluateBundle(*outcome->final_model, *dataset, {});
+  ASSERT_OK(metrics);
+  EXPECT_EQ(metrics->Summary().sequences, 2);
+  EXPECT_LT(metrics->Summary().frames, frames);  // the ends without data are not scored
+  EXPECT_GT(metrics->Summary().frames, frames / 2);
+  // Without the dropout, a canonical model cannot take them: they give no head, no arms.
+  options.training.set_upper_body_dropout(0);
+  auto refused = RunCrossValidation(*dataset, options, nullptr);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("a.c3d: the take gives no chest, head"), std::string::npos)
+      << refused.status();
+  // And the dropout is for the canonical body only.
+  TrainOptions own = Tiny(1);
+  own.training.set_upper_body_dropout(0.25f);
+  EXPECT_NE(CompleteTrainOptions(&own).message().find("upper_body_dropout is for the canonical body"),
+            std::string::npos);
 }
 
 // A budget in seconds becomes frames at the training rate (30 Hz here) and
