@@ -4,10 +4,13 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <utility>
+#include <vector>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "client/cli/proto_json.h"
 #include "google/protobuf/util/json_util.h"
@@ -90,11 +93,16 @@ class SqliteSink : public TakeSink {
     auto sink = std::unique_ptr<SqliteSink>(new SqliteSink(db, path));
     sqlite3_busy_timeout(db, 5000);
     RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, kTakeTablesSql)));
-    // A file of a release before unknown_fraction gains the column (NULL for its takes).
-    sqlite::Statement columns(db, "SELECT 1 FROM pragma_table_info('takes') WHERE name = 'unknown_fraction'");
-    if (!columns.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes table's columns"));
-    if (columns.Step() != SQLITE_ROW) {
-      RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, "ALTER TABLE takes ADD COLUMN unknown_fraction REAL")));
+    // A file of an older release gains the columns added since (NULL and [] for its takes), in order.
+    for (const auto& [column, type] : {std::pair<const char*, const char*>{"unknown_fraction", "REAL"},
+                                       {"absent_points", "TEXT NOT NULL DEFAULT '[]'"}}) {
+      const std::string query = absl::StrCat("SELECT 1 FROM pragma_table_info('takes') WHERE name = '", column, "'");
+      sqlite::Statement columns(db, query.c_str());
+      if (!columns.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes table's columns"));
+      if (columns.Step() != SQLITE_ROW) {
+        const std::string add = absl::StrCat("ALTER TABLE takes ADD COLUMN ", column, " ", type);
+        RETURN_IF_ERROR(OutputError(sqlite::Exec(db, path, add.c_str())));
+      }
     }
     sqlite::Statement files(db, "SELECT file FROM takes");
     if (!files.ok()) return OutputError(sqlite::LastError(db, path, "reading the takes done"));
@@ -121,7 +129,8 @@ class SqliteSink : public TakeSink {
   absl::Status Insert(const v1::TakeRecord& r) {
     sqlite::Statement take(db_,
                            "INSERT INTO takes (file, file_size, sha256, format, frame_rate, num_frames, duration_s, "
-                           "model, version, skeleton_map, unknown_fraction) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+                           "model, version, skeleton_map, unknown_fraction, absent_points) "
+                           "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
     if (!take.ok()) return sqlite::LastError(db_, path_, "insert into takes");
     take.BindText(1, r.file());
     take.BindInt(2, r.file_size());
@@ -134,6 +143,9 @@ class SqliteSink : public TakeSink {
     take.BindInt(9, r.version());
     take.BindText(10, r.skeleton_map());
     if (r.has_unknown_fraction()) take.BindDouble(11, r.unknown_fraction());  // else NULL, as the JSON's null
+    std::vector<std::string> quoted;
+    for (const std::string& p : r.absent_points()) quoted.push_back(absl::StrCat("\"", p, "\""));  // canonical names: no escapes
+    take.BindText(12, absl::StrCat("[", absl::StrJoin(quoted, ","), "]"));
     if (take.Step() != SQLITE_DONE) return sqlite::LastError(db_, path_, absl::StrCat("insert ", r.file()));
     sqlite::Statement segment(db_,
                               "INSERT INTO segments (file, segment, label, start_frame, end_frame, start_s, end_s, "

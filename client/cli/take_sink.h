@@ -15,11 +15,13 @@
 
 namespace dtfcn::cli {
 
-// The SQLite tables (the columns are TakeRecord's and TakeSegment's fields).
+// The SQLite tables (the columns are TakeRecord's and TakeSegment's fields;
+// absent_points, a list, as its JSON array text, which json_each() reads).
 inline constexpr const char* kTakeTablesSql =
     "CREATE TABLE IF NOT EXISTS takes (file TEXT PRIMARY KEY, file_size INTEGER NOT NULL, sha256 TEXT NOT NULL, "
     "format TEXT NOT NULL, frame_rate REAL NOT NULL, num_frames INTEGER NOT NULL, duration_s REAL NOT NULL, "
-    "model TEXT NOT NULL, version INTEGER NOT NULL, skeleton_map TEXT NOT NULL, unknown_fraction REAL);"
+    "model TEXT NOT NULL, version INTEGER NOT NULL, skeleton_map TEXT NOT NULL, unknown_fraction REAL, "
+    "absent_points TEXT NOT NULL DEFAULT '[]');"
     "CREATE INDEX IF NOT EXISTS takes_by_sha256 ON takes (sha256);"
     "CREATE TABLE IF NOT EXISTS segments (file TEXT NOT NULL REFERENCES takes (file), segment INTEGER NOT NULL, "
     "label TEXT NOT NULL, start_frame INTEGER NOT NULL, end_frame INTEGER NOT NULL, start_s REAL NOT NULL, "

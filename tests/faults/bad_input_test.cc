@@ -279,7 +279,7 @@ TEST_F(BadInputTest, Segment) {
   r = C3d("Qualisys.c3d");
   r.set_model("wholebody");
   r.set_skeleton_map("pelvis = L_IAS R_IAS |\n");
-  Expect("Segment: a skeleton map with an empty formula after '|'", Segment(r), StatusCode::INVALID_ARGUMENT,
+  Expect("Segment: a skeleton map with an empty formula after a bar", Segment(r), StatusCode::INVALID_ARGUMENT,
          "skeleton_map:1: 'pelvis': formula 2 of 2 has no names");
   r.set_skeleton_map("pelvis = L_IAS\nleft_hip = L_FTC\n");
   Expect("Segment: a skeleton map without the whole lower body", Segment(r), StatusCode::INVALID_ARGUMENT,

@@ -206,6 +206,7 @@ take_def = json.load(open(sys.argv[5]))['$defs']['dtfcn.v1.TakeRecord']['propert
 scalars = [k for k in take_def if k not in ('segments', 'probabilities')]
 assert list(takes[0]) == scalars, (list(takes[0]), scalars)  # the columns are the record's fields
 for r, t in zip(records, takes):
+    t = {k: json.loads(v) if isinstance(r[k], list) else v for k, v in t.items()}  # lists as JSON array text
     assert {k: r[k] for k in scalars} == t, (r['file'], t)
 rows = [{'file': r['file'], 'segment': i, **s} for r in records for i, s in enumerate(r['segments'])]
 assert len(rows) == len(segments), (len(rows), len(segments))

@@ -24,7 +24,8 @@ TEST(ProtoJsonTest, EveryFieldIsPrintedZerosIncludedAndUnsetMessagesAreNull) {
   record.set_num_frames(2752);
   EXPECT_EQ(ToJson(record),
             R"({"file":"","file_size":0,"sha256":"","format":"","frame_rate":0,"num_frames":2752,"duration_s":0,)"
-            R"("model":"","version":0,"skeleton_map":"","segments":[],"probabilities":null,"unknown_fraction":null})");
+            R"("model":"","version":0,"skeleton_map":"","segments":[],"probabilities":null,"unknown_fraction":null,)"
+            R"("absent_points":[]})");
 }
 
 TEST(ProtoJsonTest, IntegersAreNumbersAndFloatsTheShortestDecimalThatReadsBack) {
