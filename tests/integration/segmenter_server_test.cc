@@ -596,7 +596,9 @@ TEST_F(SegmenterServerTest, EveryRealGaitTrialSegmentsWithNoOptions) {
     for (const v1::Segment& s : response.segments()) {
       EXPECT_EQ(s.start_frame(), covered) << name;
       covered = s.end_frame();
-      if (s.label() == kNoDataLabel) EXPECT_EQ(s.confidence(), 0.0f) << name;
+      if (s.label() == kNoDataLabel) {
+        EXPECT_EQ(s.confidence(), 0.0f) << name;
+      }
     }
     EXPECT_EQ(covered, file->num_frames) << name;
     if (with_lost_ends.contains(name)) {
@@ -636,43 +638,38 @@ TEST_F(SegmenterServerTest, EveryRealGaitTrialSegmentsWithNoOptions) {
       << refused.error_message();
 }
 
-// A lower-body rig streams to a model that takes it, and equals Segment.
-TEST_F(SegmenterServerTest, LowerBodyStreamEqualsSegment) {
-  const std::string path = std::string(DTFCN_TEST_GAIT_DIR) + "/kineticstoolkit/walk.c3d";
-  auto motion = ReadMotionFile(path);
-  ASSERT_OK(motion);
-  v1::SegmentRequest request;
-  request.set_model("anybody");
-  ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
-  v1::SegmentResponse offline;
-  ASSERT_TRUE(Segment(request, &offline).ok());
-  StreamResult streamed = StreamTake(stub_.get(), *motion, 5, {.model = "anybody"});
-  ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
-  EXPECT_EQ(streamed.skeleton_map, "plug-in-gait");
-  EXPECT_EQ(streamed.absent_points, offline.absent_points_size());
-  EXPECT_EQ(streamed.absent_points, 9);
-  ASSERT_EQ(static_cast<int>(streamed.labels.size()), offline.frame_labels_size());
-  for (int t = 0; t < offline.frame_labels_size(); ++t) ASSERT_EQ(streamed.labels[t], offline.frame_labels(t)) << t;
-  StreamResult whole = StreamTake(stub_.get(), *motion, 5, {.model = "wholebody"});
-  EXPECT_EQ(whole.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(whole.status.error_message().find("trained on whole bodies only"), std::string::npos)
-      << whole.status.error_message();
-}
-
-// A C3D's markers streamed frame by frame through the map give Segment's labels.
+// A C3D's markers streamed frame by frame through the map give Segment's
+// labels: a full-body set, and a lower-body one to a model that takes it
+// (and not to one trained on whole bodies only).
 TEST_F(SegmenterServerTest, CanonicalBodyStreamEqualsSegment) {
-  const std::string path = std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d";
-  auto motion = ReadMotionFile(path);
-  ASSERT_OK(motion);
-  v1::SegmentRequest request;
-  request.set_model("anybody");
-  ASSERT_OK(SetMotionFile(path, *ReadFile(path), request.mutable_motion()));
-  v1::SegmentResponse offline;
-  ASSERT_TRUE(Segment(request, &offline).ok());
-  StreamResult streamed = StreamTake(stub_.get(), *motion, 7, {.model = "anybody"});
-  ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
-  EXPECT_EQ(streamed.skeleton_map, "qualisys");
-  EXPECT_EQ(streamed.labels, std::vector<std::string>(offline.frame_labels().begin(), offline.frame_labels().end()));
+  struct Take {
+    std::string path, map;
+    int chunk_frames, absent_points;
+  };
+  const Take takes[] = {{std::string(DTFCN_TEST_C3D_DIR) + "/Qualisys.c3d", "qualisys", 7, 0},
+                        {std::string(DTFCN_TEST_GAIT_DIR) + "/kineticstoolkit/walk.c3d", "plug-in-gait", 5, 9}};
+  for (const Take& take : takes) {
+    auto motion = ReadMotionFile(take.path);
+    ASSERT_OK(motion);
+    v1::SegmentRequest request;
+    request.set_model("anybody");
+    ASSERT_OK(SetMotionFile(take.path, *ReadFile(take.path), request.mutable_motion()));
+    v1::SegmentResponse offline;
+    ASSERT_TRUE(Segment(request, &offline).ok()) << take.path;
+    EXPECT_EQ(offline.absent_points_size(), take.absent_points) << take.path;
+    StreamResult streamed = StreamTake(stub_.get(), *motion, take.chunk_frames, {.model = "anybody"});
+    ASSERT_TRUE(streamed.status.ok()) << take.path << ": " << streamed.status.error_message();
+    EXPECT_EQ(streamed.skeleton_map, take.map);
+    EXPECT_EQ(streamed.absent_points, take.absent_points) << take.path;
+    EXPECT_EQ(streamed.labels, std::vector<std::string>(offline.frame_labels().begin(), offline.frame_labels().end()))
+        << take.path;
+    if (take.absent_points > 0) {
+      StreamResult whole = StreamTake(stub_.get(), *motion, take.chunk_frames, {.model = "wholebody"});
+      EXPECT_EQ(whole.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+      EXPECT_NE(whole.status.error_message().find("trained on whole bodies only"), std::string::npos)
+          << whole.status.error_message();
+    }
+  }
 }
 
 // Runs last (gtest keeps file order): SIGTERM drains and exits 0.
