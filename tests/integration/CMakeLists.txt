@@ -68,6 +68,10 @@ add_test(NAME python_client_test
 set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 300)
 
 # The README's main job, on this build tree (serial: it re-runs cmake on it).
+# A test that dies takes its services with it (server_process.cc). Serial: it
+# runs segmenter_server_test, whose folder another run of it would share.
+add_test(NAME orphan_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/orphan_test.sh $<TARGET_FILE:segmenter_server_test>)
+set_tests_properties(orphan_test PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
 add_test(NAME quickstart_test
          COMMAND bash -c "out=$(EPOCHS=1 BUILD_DIR='${CMAKE_BINARY_DIR}' WORK_DIR=\"$0\" bash '${PROJECT_SOURCE_DIR}/deploy/quickstart.sh' 2>&1) || { echo \"$out\"; exit 1; }; echo \"$out\" | tail -12; echo \"$out\" | grep -q '01_01.bvh: 2752 frames at 120 Hz, model walker version 1' && echo \"$out\" | grep -q 'Metrics:'"
                  ${CMAKE_CURRENT_BINARY_DIR}/quickstart_work)

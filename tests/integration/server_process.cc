@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -134,8 +135,15 @@ pid_t SpawnProcess(std::vector<std::string> argv, const std::string& log_path) {
   args.push_back(nullptr);
   const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return -1;
+  const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid == 0) {
+    // A test that dies (a crash, a timeout's SIGKILL) takes its services with
+    // it: the kernel sends SIGKILL when the forking thread ends. Tests spawn
+    // from the thread that runs them. A parent gone before this line is caught
+    // by the getppid() check.
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (::getppid() != parent) _exit(127);
     ::dup2(fd, 1);  // dup2 clears O_CLOEXEC on the copies
     ::dup2(fd, 2);
     ::execv(args[0], args.data());
