@@ -38,8 +38,7 @@ void PrintSkeletonMapChoice(const Motion& motion, std::ostream& out) {
   if (mapper.ok() && mapper->absent_points().empty()) {
     out << "  skeleton map: " << mapper->map_name() << " (all " << CanonicalPoints().size() << " canonical points)\n";
   } else if (mapper.ok()) {
-    std::vector<std::string> absent;
-    for (int p : mapper->absent_points()) absent.push_back(CanonicalPoints()[p]);
+    const std::vector<std::string> absent = mapper->absent_point_names();
     out << "  skeleton map: " << mapper->map_name() << " (" << CanonicalPoints().size() - absent.size() << " of "
         << CanonicalPoints().size() << " canonical points; absent: " << absl::StrJoin(absent, ", ") << ")\n";
   } else {

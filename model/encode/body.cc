@@ -479,6 +479,12 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
   return mapper;
 }
 
+std::vector<std::string> BodyMapper::absent_point_names() const {
+  std::vector<std::string> names;
+  for (int p : absent_) names.push_back(CanonicalPoints()[p]);
+  return names;
+}
+
 void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) const {
   constexpr int kPoints = 18;
   constexpr float kNan = std::numeric_limits<float>::quiet_NaN();

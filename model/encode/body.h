@@ -95,6 +95,8 @@ class BodyMapper {
   int num_inputs() const { return num_inputs_; }
   // Upper-body points (indices in CanonicalPoints()) the rig cannot give at all.
   const std::vector<int>& absent_points() const { return absent_; }
+  // The same, by name.
+  std::vector<std::string> absent_point_names() const;
   // `in` is [num_inputs, 3], `out` receives [CanonicalPoints().size(), 3].
   // `present` (num_inputs flags, or nullptr for all present) says which
   // inputs have data in this frame. A point no formula gives is NaN; so is

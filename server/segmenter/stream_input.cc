@@ -36,10 +36,9 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
     auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
     if (!mapper.ok()) return absl::InvalidArgumentError(absl::StrCat("config.joint_names: ", mapper.status().message()));
     if (!mapper->absent_points().empty() && !upper_body_optional) {
-      std::vector<std::string> absent;
-      for (int p : mapper->absent_points()) absent.push_back(CanonicalPoints()[p]);
       return absl::InvalidArgumentError(absl::StrCat(
-          "config.joint_names give no ", absl::StrJoin(absent, ", "), " (skeleton map '", mapper->map_name(),
+          "config.joint_names give no ", absl::StrJoin(mapper->absent_point_names(), ", "), " (skeleton map '",
+          mapper->map_name(),
           "'), and this model was trained on whole bodies only (training.upper_body_dropout is 0)"));
     }
     input.mapper_ = *std::move(mapper);
@@ -63,11 +62,7 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
 }
 
 std::vector<std::string> StreamInput::absent_points() const {
-  std::vector<std::string> out;
-  if (mapper_) {
-    for (int p : mapper_->absent_points()) out.push_back(CanonicalPoints()[p]);
-  }
-  return out;
+  return mapper_ ? mapper_->absent_point_names() : std::vector<std::string>();
 }
 
 absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>* pending) {
