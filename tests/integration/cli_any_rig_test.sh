@@ -92,7 +92,7 @@ grep -q "walk.c3d: 221 frames at [0-9.]* Hz, model anybody version 1, skeleton m
 "$dtfcn" segment "$lost_ends" $S >"$work/ends.txt" || fail "segment sample09: $(cat "$work/ends.txt")"
 grep -Eq "^ +[0-9]+ +[0-9]+ .*no_data" "$work/ends.txt" || fail "segment sample09: no no_data segment: $(cat "$work/ends.txt")"
 "$dtfcn" stream "$walk" $S --rate 0 --chunk_frames 3 >"$work/walk-stream.txt" || fail "stream walk: $(tail -3 "$work/walk-stream.txt")"
-"$dtfcn" render "$walk" -o "$work/walk.png" --model anybody $S >/dev/null || fail "render walk"
+"$dtfcn" render "$walk" -o "$work/walk.png" --model anybody $S >"$work/render.txt" 2>&1 || fail "render walk: $(cat "$work/render.txt")"
 [[ -s "$work/walk.png" ]] || fail "render walk: no picture"
 # A C3D streamed marker by marker gives Segment's segments.
 "$dtfcn" stream "$qualisys" $S --rate 0 --chunk_frames 5 >"$work/stream.txt" || fail "stream: $(tail -3 "$work/stream.txt")"
