@@ -12,3 +12,8 @@ add_subdirectory(load)
 add_subdirectory(bench)
 add_subdirectory(integration)
 add_subdirectory(faults)
+
+# The lock annotations of the services, checked by clang (GCC ignores them).
+add_test(NAME thread_safety_check
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sanitizers/thread_safety.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(thread_safety_check PROPERTIES LABELS static TIMEOUT 600)

@@ -63,8 +63,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
                 ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
   // Takes a slot, registers with the scheduler, starts the first read.
   void Begin();
-  absl::Status Configure(const v1::StreamConfig& config);
-  absl::Status AcceptFrames(const v1::FrameChunk& chunk);
+  absl::Status Configure(const v1::StreamConfig& config) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status AcceptFrames(const v1::FrameChunk& chunk) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

@@ -43,7 +43,9 @@ struct JobManagerOptions {
 // Threading: every change is made in memory under mu_ and queued; Publish()
 // then writes it to the store, logs it and tells its watchers outside mu_,
 // one publisher at a time, so changes reach disk and watchers in the order
-// they were made. No lock is held across a disk write or a callback.
+// they were made. mu_ is never held across a disk write or a callback; the
+// publisher's publish_mu_ is (it orders publication and guards nothing a
+// caller waits on), and so is a watcher's own mu while its callback runs.
 class JobManager {
  public:
   // Opens the store under state_dir, requeues unfinished jobs and starts the
