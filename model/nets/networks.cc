@@ -5,9 +5,9 @@
 
 #include <cmath>
 #include <mutex>
-#include <optional>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "model/util/allocator.h"
 #include "model/util/status_macros.h"
@@ -189,6 +189,14 @@ absl::StatusOr<FrameContext> DtfcnContext(const v1::ArchitectureConfig& c) {
   return context;
 }
 
+// Weights and biases of a convolution from `in` to `out` channels over `taps` inputs each.
+int64_t ConvParameters(int64_t in, int64_t out, int64_t taps) { return in * out * taps + out; }
+
+int64_t DtfcnParameters(const v1::ArchitectureConfig& c) {
+  const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
+  return ConvParameters(3, ch, j * w) + c.num_layers() * ConvParameters(ch, ch, w) + ConvParameters(ch, k, 1);
+}
+
 int64_t DtfcnFlops(const v1::ArchitectureConfig& c, int64_t t) {
   const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
   return 2 * t * (ch * 3 * j * w + c.num_layers() * ch * ch * w + k * ch);
@@ -249,6 +257,12 @@ absl::StatusOr<FrameContext> EdTcnContext(const v1::ArchitectureConfig& c) {
   // Convolutions at full, half, half and full resolution, plus the pooling windows.
   const Context ctx = SameContext(w, 1);
   return FrameContext{ctx.before * (1 + 2 + 2 + 1) + 3, ctx.after * (1 + 2 + 2 + 1) + 3};
+}
+
+int64_t EdTcnParameters(const v1::ArchitectureConfig& c) {
+  const int64_t in = 3 * int64_t{c.num_joints()}, c1 = c.channels(), c2 = c1 * 3 / 2, w = c.kernel_width();
+  return ConvParameters(in, c1, w) + ConvParameters(c1, c2, w) + ConvParameters(c2, c2, w) + ConvParameters(c2, c1, w) +
+         ConvParameters(c1, c.num_classes(), 1);
 }
 
 int64_t EdTcnFlops(const v1::ArchitectureConfig& c, int64_t t) {
@@ -313,6 +327,13 @@ absl::StatusOr<FrameContext> WaveNetContext(const v1::ArchitectureConfig& c) {
   return context;
 }
 
+int64_t WaveNetParameters(const v1::ArchitectureConfig& c) {
+  const int64_t in = 3 * int64_t{c.num_joints()}, ch = c.channels(), w = c.kernel_width();
+  const int64_t per_layer = ConvParameters(ch, 2 * ch, w) + 2 * ConvParameters(ch, ch, 1);
+  return ConvParameters(in, ch, 1) + c.num_layers() * per_layer + ConvParameters(ch, ch, 1) +
+         ConvParameters(ch, c.num_classes(), 1);
+}
+
 int64_t WaveNetFlops(const v1::ArchitectureConfig& c, int64_t t) {
   const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels(), w = c.kernel_width();
   return 2 * t * (3 * j * ch + c.num_layers() * (2 * ch * ch * w + 2 * ch * ch) + ch * ch + ch * k);
@@ -365,6 +386,12 @@ absl::StatusOr<FrameContext> TdnnContext(const v1::ArchitectureConfig&) {
   return context;
 }
 
+int64_t TdnnParameters(const v1::ArchitectureConfig& c) {
+  int64_t in = 3 * int64_t{c.num_joints()}, count = 0;
+  for (int l = 0; l < 4; ++l, in = c.channels()) count += ConvParameters(in, c.channels(), kTdnnKernel[l]);
+  return count + ConvParameters(c.channels(), c.num_classes(), 1);
+}
+
 int64_t TdnnFlops(const v1::ArchitectureConfig& c, int64_t t) {
   const int64_t j = c.num_joints(), k = c.num_classes(), ch = c.channels();
   return 2 * t * (3 * j * ch * 5 + 3 * ch * ch * 3 + ch * k);
@@ -372,63 +399,46 @@ int64_t TdnnFlops(const v1::ArchitectureConfig& c, int64_t t) {
 
 // ------------------------------------------------------------------ LSTM
 
-// Lends `generator`'s state to LibTorch's global generator for the lifetime
-// of the section, under the global generator's lock, and takes it back.
-class GlobalGeneratorSection {
- public:
-  explicit GlobalGeneratorSection(at::Generator* generator) : lock_(GlobalGeneratorMutex()), generator_(generator) {
-    at::Generator global = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> state_lock(global.mutex());
-    saved_ = global.get_state();
-    global.set_state(generator_->get_state());
-  }
-  ~GlobalGeneratorSection() {
-    at::Generator global = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> state_lock(global.mutex());
-    generator_->set_state(global.get_state());
-    global.set_state(saved_);
-  }
-
- private:
-  std::lock_guard<std::mutex> lock_;
-  at::Generator* generator_;
-  Tensor saved_;
-};
-
+// Stacked one-layer LSTMs with our Dropout between them (what LibTorch's
+// multi-layer LSTM does, but drawing from the fold's own generator instead of
+// the global one, so that no training borrows a process-wide lock). The first
+// layer keeps the name "lstm", so one-layer checkpoints read as before.
 class LstmNetImpl : public torch::nn::Module {
  public:
-  explicit LstmNetImpl(const v1::ArchitectureConfig& c) {
-    lstm_ = register_module("lstm", torch::nn::LSTM(torch::nn::LSTMOptions(3 * int64_t{c.num_joints()}, c.channels())
-                                                        .num_layers(c.num_layers())
-                                                        .bidirectional(c.bidirectional())
-                                                        .batch_first(true)
-                                                        .dropout(c.num_layers() > 1 ? c.dropout() : 0.0)));
-    out_ = register_module("classifier",
-                           torch::nn::Linear(c.channels() * (c.bidirectional() ? 2 : 1), c.num_classes()));
+  explicit LstmNetImpl(const v1::ArchitectureConfig& c) : dropout_(c.dropout()) {
+    const int64_t dirs = c.bidirectional() ? 2 : 1;
+    int64_t in = 3 * int64_t{c.num_joints()};
+    for (int l = 0; l < c.num_layers(); ++l, in = c.channels() * dirs) {
+      layers_.push_back(register_module(
+          l == 0 ? std::string("lstm") : absl::StrCat("lstm", l + 1),
+          torch::nn::LSTM(torch::nn::LSTMOptions(in, c.channels()).bidirectional(c.bidirectional()).batch_first(true))));
+    }
+    out_ = register_module("classifier", torch::nn::Linear(c.channels() * dirs, c.num_classes()));
   }
 
   Tensor features(const Tensor& x, const Tensor& mask) {
+    namespace rnn = torch::nn::utils::rnn;
     const int64_t n = x.size(0), t = x.size(3);
     Tensor seq = x.reshape({n, -1, t}).transpose(1, 2);  // [N, T, 3J]
     Tensor lengths = mask.defined() ? mask.sum({1, 2}).to(torch::kInt64)
                                     : torch::full({n}, t, torch::kInt64);
     // Packing keeps the padding out of the recurrence (both directions).
-    auto packed = torch::nn::utils::rnn::pack_padded_sequence(seq, lengths, /*batch_first=*/true,
-                                                              /*enforce_sorted=*/false);
-    // LibTorch's LSTM draws its between-layer dropout from the global
-    // generator: while it does, that generator holds this thread's state.
-    std::optional<GlobalGeneratorSection> section;
-    if (is_training() && lstm_->options.dropout() > 0 && dropout_generator != nullptr) section.emplace(dropout_generator);
-    auto [output, state] = lstm_->forward_with_packed_input(packed);
-    section.reset();
-    Tensor h = std::get<0>(torch::nn::utils::rnn::pad_packed_sequence(output, /*batch_first=*/true,
-                                                                      /*padding_value=*/0.0, t));
+    rnn::PackedSequence packed = rnn::pack_padded_sequence(seq, lengths, /*batch_first=*/true, /*enforce_sorted=*/false);
+    for (size_t l = 0; l < layers_.size(); ++l) {
+      if (l > 0) {
+        packed = rnn::PackedSequence(Dropout(packed.data(), dropout_, is_training()), packed.batch_sizes(),
+                                     packed.sorted_indices(), packed.unsorted_indices());
+      }
+      packed = std::get<0>(layers_[l]->forward_with_packed_input(packed));
+    }
+    Tensor h = std::get<0>(rnn::pad_packed_sequence(packed, /*batch_first=*/true, /*padding_value=*/0.0, t));
     return h.transpose(1, 2);  // [N, C, T]
   }
   Tensor classify(const Tensor& h) { return out_(h.transpose(1, 2)).transpose(1, 2); }  // [N, K, T]
 
  private:
-  torch::nn::LSTM lstm_{nullptr};
+  double dropout_;
+  std::vector<torch::nn::LSTM> layers_;
   torch::nn::Linear out_{nullptr};
 };
 TORCH_MODULE(LstmNet);
@@ -436,6 +446,14 @@ TORCH_MODULE(LstmNet);
 absl::StatusOr<FrameContext> LstmContext(const v1::ArchitectureConfig& c) {
   if (c.num_layers() < 1 || c.num_layers() > 4) return absl::InvalidArgumentError("lstm num_layers must be 1..4");
   return FrameContext{-1, c.bidirectional() ? -1 : 0};  // the recurrence reaches back to the first frame
+}
+
+int64_t LstmParameters(const v1::ArchitectureConfig& c) {
+  const int64_t ch = c.channels(), dirs = c.bidirectional() ? 2 : 1;
+  int64_t count = 0, in = 3 * int64_t{c.num_joints()};
+  // Per direction: four gates over the input and the hidden state, two bias vectors.
+  for (int l = 0; l < c.num_layers(); ++l, in = ch * dirs) count += dirs * 4 * ch * (in + ch + 2);
+  return count + ConvParameters(ch * dirs, c.num_classes(), 1);
 }
 
 int64_t LstmFlops(const v1::ArchitectureConfig& c, int64_t t) {
@@ -487,14 +505,17 @@ std::unique_ptr<Network> CreateDtfcn(const v1::ArchitectureConfig& c) {
 const std::vector<Architecture>& Registry() {
   static const auto* registry = new std::vector<Architecture>{
       {"dtfcn", "dilated temporal fully-convolutional network (Cheema et al. 2018)", 3, 128, 4, /*streams=*/true,
-       DtfcnContext<false>, DtfcnFlops, CreateDtfcn<false>},
+       DtfcnContext<false>, DtfcnParameters, DtfcnFlops, CreateDtfcn<false>},
       {"dtfcn_causal", "DTFCN with all context from the past (max_lookahead_frames 0): final labels on arrival", 3,
-       128, 4, /*streams=*/true, DtfcnContext<true>, DtfcnFlops, CreateDtfcn<true>},
-      {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnFlops, Create<EdTcn>},
+       128, 4, /*streams=*/true, DtfcnContext<true>, DtfcnParameters, DtfcnFlops, CreateDtfcn<true>},
+      {"ed_tcn", "encoder-decoder TCN (Lea et al. 2017)", 25, 64, 2, false, EdTcnContext, EdTcnParameters,
+       EdTcnFlops, Create<EdTcn>},
       {"wavenet", "causal dilated TCN with gated units (van den Oord et al. 2016)", 2, 64, 8, false, WaveNetContext,
-       WaveNetFlops, Create<WaveNet>},
-      {"tdnn", "time-delay network (Peddinti et al. 2015)", 0, 128, 4, false, TdnnContext, TdnnFlops, Create<Tdnn>},
-      {"lstm", "LSTM over frames, optionally bidirectional", 0, 128, 1, false, LstmContext, LstmFlops, Create<LstmNet>},
+       WaveNetParameters, WaveNetFlops, Create<WaveNet>},
+      {"tdnn", "time-delay network (Peddinti et al. 2015)", 0, 128, 4, false, TdnnContext, TdnnParameters, TdnnFlops,
+       Create<Tdnn>},
+      {"lstm", "LSTM over frames, optionally bidirectional", 0, 128, 1, false, LstmContext, LstmParameters,
+       LstmFlops, Create<LstmNet>},
   };
   return *registry;
 }
@@ -520,29 +541,6 @@ absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name) {
   return absl::InvalidArgumentError(
       absl::StrCat("unknown architecture '", wanted, "' (known: ", absl::StrJoin(ArchitectureNames(), ", "), ")"));
 }
-
-namespace {
-
-// Building a network draws its initial weights from LibTorch's global
-// generator. Counting its parameters must neither move that generator under a
-// fold that is drawing its dropout from it (an LSTM's GlobalGeneratorSection,
-// in another thread) nor change what a seeded caller draws next: the draws are
-// made under GlobalGeneratorMutex() and the generator's state is put back.
-absl::StatusOr<std::unique_ptr<Network>> CreateNetworkLeavingTheGlobalGenerator(const v1::ArchitectureConfig& c) {
-  std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
-  at::Generator global = at::detail::getDefaultCPUGenerator();
-  Tensor saved;
-  {
-    std::lock_guard<std::mutex> state_lock(global.mutex());
-    saved = global.get_state();
-  }
-  absl::StatusOr<std::unique_ptr<Network>> net = CreateNetwork(c);
-  std::lock_guard<std::mutex> state_lock(global.mutex());
-  global.set_state(saved);
-  return net;
-}
-
-}  // namespace
 
 absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   ASSIGN_OR_RETURN(const Architecture* arch, FindArchitecture(c->name()));
@@ -577,9 +575,19 @@ absl::Status CompleteArchitecture(v1::ArchitectureConfig* c) {
   const bool bounded = context.before >= 0 && context.after >= 0;
   c->set_receptive_field_frames(bounded ? context.before + context.after + 1 : -1);
   c->set_lookahead_frames(context.after);
-  ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetworkLeavingTheGlobalGenerator(*c));
-  c->set_parameter_count(CountParameters(*net));
+  c->set_parameter_count(arch->parameters(*c));  // counted, not built: validation allocates nothing
   return absl::OkStatus();
+}
+
+absl::Status CheckParameterBudget(const v1::ArchitectureConfig& c, int64_t max_parameters,
+                                  const std::string& budget_name) {
+  if (max_parameters <= 0 || c.parameter_count() <= max_parameters) return absl::OkStatus();
+  constexpr double kMiB = 1024.0 * 1024.0;
+  return absl::ResourceExhaustedError(absl::StrFormat(
+      "architecture '%s' (%d channels, kernel width %d, %d layers) has %d parameters, over the budget of %d "
+      "(%s); training it would hold %.0f MiB of weights, gradients and optimiser state",
+      c.name(), c.channels(), c.kernel_width(), c.num_layers(), c.parameter_count(), max_parameters, budget_name,
+      static_cast<double>(c.parameter_count() * kTrainingBytesPerParameter) / kMiB));
 }
 
 int64_t WholeFrames(double seconds, double rate) {

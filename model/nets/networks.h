@@ -52,6 +52,8 @@ struct Architecture {
   // Checks the architecture's own hyper-parameter ranges (the common ones
   // are checked before) and gives the context of one output frame.
   absl::StatusOr<FrameContext> (*context)(const v1::ArchitectureConfig& config);
+  // Its learnt parameters, counted from the config (nothing is built).
+  int64_t (*parameters)(const v1::ArchitectureConfig& config);
   // Analytic multiply-add count x 2 of one forward pass over `frames` frames.
   int64_t (*flops)(const v1::ArchitectureConfig& config, int64_t frames);
   // Builds the module (LibTorch may throw; CreateNetwork catches).
@@ -72,7 +74,18 @@ absl::StatusOr<const Architecture*> FindArchitecture(const std::string& name);
 // Fills unset (zero) hyper-parameters with the architecture's defaults and
 // the derived fields (receptive field, lookahead, parameter count), and
 // checks ranges. num_joints and num_classes must be set by the caller.
+// Builds nothing: the parameter count is the architecture's formula.
 absl::Status CompleteArchitecture(v1::ArchitectureConfig* config);
+
+// Bytes training keeps per parameter: the weight, its gradient and Adam's
+// two moment estimates, 4 floats.
+inline constexpr int64_t kTrainingBytesPerParameter = 16;
+
+// RESOURCE_EXHAUSTED when a completed config has more than `max_parameters`
+// (0 = no limit), naming the count, the memory its training holds and
+// `budget_name` (the flag an operator raises).
+absl::Status CheckParameterBudget(const v1::ArchitectureConfig& config, int64_t max_parameters,
+                                  const std::string& budget_name);
 
 // Whole frames at `rate` in `seconds`, rounded down (0.5 s at 60 Hz is 30
 // frames, whatever the rounding of the product).
@@ -124,6 +137,7 @@ class Network {
 // RESOURCE_EXHAUSTED if it does not fit in memory.
 absl::StatusOr<std::unique_ptr<Network>> CreateNetwork(v1::ArchitectureConfig config);
 
+// Parameters of a built network (what Architecture::parameters predicts).
 int64_t CountParameters(Network& network);
 
 // relu(x) / (max over dimension 1 of relu(x) + 1e-5): per frame over the
@@ -131,7 +145,9 @@ int64_t CountParameters(Network& network);
 at::Tensor NormalizedRelu(const at::Tensor& x);
 
 // Guards LibTorch's global random generator where code seeds it and draws
-// from it in one piece (weight initialisation under a seed).
+// from it in one piece: weight initialisation under a seed, the one draw
+// from it left in training (a network's construction, bounded by the
+// parameter budget). Dropout never takes it (ScopedDropoutGenerator).
 std::mutex& GlobalGeneratorMutex();
 
 // While one lives, dropout in this thread's Forward() calls draws from

@@ -1,6 +1,11 @@
 #include "model/nets/networks.h"
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
+
+#include <chrono>
+#include <future>
+#include <mutex>
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
@@ -45,6 +50,58 @@ TEST(ArchitectureTest, DtfcnReceptiveFieldIsWToTheFifth) {
   EXPECT_EQ(c.parameter_count(), 35840 + 197120 + 1290);
 }
 
+// A spec over the budget is refused by its count alone: ed_tcn at 1024
+// channels and width 101 has ~0.6 G parameters, which are never allocated.
+TEST(ArchitectureTest, ParameterBudgetRefusesByCountWithoutBuilding) {
+  v1::ArchitectureConfig c = Config("ed_tcn", 1024);
+  c.set_kernel_width(101);
+  c.set_num_joints(31);
+  ASSERT_OK(CompleteArchitecture(&c));
+  EXPECT_GT(c.parameter_count(), 500'000'000);
+  const absl::Status s = CheckParameterBudget(c, 20'000'000, "--max_model_parameters");
+  EXPECT_EQ(s.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(s.message().find("--max_model_parameters"), std::string::npos) << s;
+  EXPECT_NE(s.message().find("MiB"), std::string::npos) << s;
+  EXPECT_OK(CheckParameterBudget(c, 0, "--max_model_parameters"));  // 0: no limit
+  v1::ArchitectureConfig small = Config("dtfcn");
+  ASSERT_OK(CompleteArchitecture(&small));
+  EXPECT_OK(CheckParameterBudget(small, small.parameter_count(), "--max_model_parameters"));
+  EXPECT_FALSE(CheckParameterBudget(small, small.parameter_count() - 1, "--max_model_parameters").ok());
+}
+
+// A stacked LSTM's between-layer dropout draws from the thread's generator
+// (ScopedDropoutGenerator), never from LibTorch's global one: two training
+// forwards under equal generators agree, and the global generator does not move.
+TEST(ArchitectureTest, LstmDropoutDrawsFromTheThreadsGenerator) {
+  v1::ArchitectureConfig c = Config("lstm", 8);
+  c.set_num_layers(3);
+  c.set_dropout(0.5);
+  auto net = Build(c);
+  net->module()->train();
+  const torch::Tensor x = torch::rand({2, 3, 5, 20});
+  auto forward_with = [&](uint64_t seed) {
+    at::Generator g = at::make_generator<at::CPUGeneratorImpl>(seed);
+    const ScopedDropoutGenerator use(&g);
+    return net->Forward(x, torch::Tensor()).detach();
+  };
+  torch::manual_seed(77);
+  const torch::Tensor a = forward_with(9);
+  const torch::Tensor global_after = torch::rand({4});
+  torch::manual_seed(77);
+  const torch::Tensor b = forward_with(9);
+  EXPECT_TRUE(torch::equal(torch::rand({4}), global_after)) << "the global generator moved";
+  EXPECT_TRUE(torch::equal(a, b));
+  EXPECT_FALSE(torch::equal(a, forward_with(10))) << "dropout between layers must depend on the generator";
+  // And it takes no process-wide lock: a training forward runs while another
+  // thread holds the global generator's mutex (it used to wait for it).
+  std::unique_lock<std::mutex> held(GlobalGeneratorMutex());
+  auto forward = std::async(std::launch::async, [&] { return forward_with(9); });
+  const bool ran = forward.wait_for(std::chrono::seconds(60)) == std::future_status::ready;
+  held.unlock();
+  EXPECT_TRUE(ran) << "a training forward waited for GlobalGeneratorMutex()";
+  EXPECT_TRUE(torch::equal(forward.get(), a));
+}
+
 TEST(ArchitectureTest, RefusesBadConfigs) {
   v1::ArchitectureConfig c = Config("dtfcn");
   c.set_kernel_width(7);
@@ -79,6 +136,25 @@ TEST_P(AllArchitecturesTest, ShapesAndPaddingInvariance) {
   ASSERT_EQ(batched.sizes(), (std::vector<int64_t>{2, 4, t_long}));
   EXPECT_TRUE(torch::allclose(batched[1].narrow(1, 0, t_short), alone[0], 1e-4, 1e-5));
   EXPECT_TRUE(torch::allclose(batched[0], net->Forward(a, torch::Tensor())[0], 1e-4, 1e-5));
+}
+
+// The count CompleteArchitecture reports without building equals the built
+// network's, for every architecture, over widths, depths and directions.
+TEST_P(AllArchitecturesTest, ParameterCountIsTheBuiltNetworks) {
+  for (const int channels : {3, 16, 33}) {
+    for (const int layers : {1, 2, 3}) {
+      for (const bool bidirectional : {false, true}) {
+        v1::ArchitectureConfig c = Config(GetParam(), channels);
+        c.set_num_layers(GetParam() == "tdnn" ? 0 : layers);
+        c.set_bidirectional(bidirectional && GetParam() == "lstm");
+        c.set_num_joints(7);
+        ASSERT_OK(CompleteArchitecture(&c));
+        auto net = CreateNetwork(c);
+        ASSERT_OK(net);
+        EXPECT_EQ(c.parameter_count(), CountParameters(**net)) << c.ShortDebugString();
+      }
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Nets, AllArchitecturesTest, ::testing::ValuesIn(ArchitectureNames()),
