@@ -9,6 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "absl/flags/commandlineflag.h"
+#include "absl/flags/reflection.h"
+
 namespace dtfcn::cli {
 namespace {
 
@@ -32,6 +35,22 @@ std::string TrainerBinary() {
   return "dtfcn-trainer";
 }
 
+// The first operand after argv[1]: an argument that is neither a flag nor
+// the value of the flag before it ("" if there is none).
+std::string FirstOperand(int argc, char** argv) {
+  for (int i = 2; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--") return i + 1 < argc ? argv[i + 1] : "";
+    if (!arg.starts_with("-")) return arg;
+    if (arg.find('=') != std::string::npos) continue;
+    // Its value follows, even one spelt like a subcommand: a flag of ours
+    // unless it is a bool; dtfcn-trainer's (unknown here, as --data) always.
+    const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(arg.substr(arg.find_first_not_of('-')));
+    if (flag == nullptr || !flag->IsOfType<bool>()) ++i;
+  }
+  return "";
+}
+
 }  // namespace
 
 bool IsMovedTrainerCommand(int argc, char** argv) {
@@ -39,11 +58,11 @@ bool IsMovedTrainerCommand(int argc, char** argv) {
   const std::string command = argv[1];
   if (command == "eval") return true;
   if (command != "train") return false;
-  for (int i = 2; i < argc; ++i) {
-    if (IsRemoteSubcommand(argv[i])) return false;
-  }
-  return true;
+  // `dtfcn train submit|watch|list|cancel ...` talks to the service; any
+  // other `dtfcn train` (a dataset may be called "list") is the local one.
+  return !IsRemoteSubcommand(FirstOperand(argc, argv));
 }
+
 
 int RunMovedTrainerCommand(int argc, char** argv) {
   const std::string command = argv[1];

@@ -11,7 +11,9 @@ groups:
         annotations:
           summary: "dtfcn-server {{ $labels.instance }} is not answering scrapes"
       - alert: DtfcnNoModelReady
-        expr: max by (instance) (dtfcn_loaded_versions) == 0
+        # dtfcn_ready has one series per server from its first scrape (an
+        # empty repository exports no dtfcn_loaded_versions series at all).
+        expr: dtfcn_ready{job="dtfcn-server"} == 0
         for: 5m
         labels: {severity: page}
         annotations:

@@ -29,15 +29,15 @@ tests:
   - name: no model ready for five minutes
     interval: 1m
     input_series:
-      - series: 'dtfcn_loaded_versions{instance="s1:9090", model="walker"}'
+      - series: 'dtfcn_ready{job="dtfcn-server", instance="s1:9090"}'
         values: '0x10'
-      - series: 'dtfcn_loaded_versions{instance="s2:9090", model="walker"}'
+      - series: 'dtfcn_ready{job="dtfcn-server", instance="s2:9090"}'
         values: '1x10'
     alert_rule_test:
       - eval_time: 6m
         alertname: DtfcnNoModelReady
         exp_alerts:
-          - exp_labels: {severity: page, instance: "s1:9090"}
+          - exp_labels: {severity: page, job: dtfcn-server, instance: "s1:9090"}
             exp_annotations:
               summary: "dtfcn-server s1:9090 has no model version ready (health is NOT_SERVING)"
 

@@ -36,7 +36,9 @@ struct ServedVersion {
   double load_seconds = 0;
 };
 
-enum class VersionState { kLoading, kReady, kUnloading, kError };
+// No unloading state: an unwanted version leaves the list at once; requests
+// holding it finish on it.
+enum class VersionState { kLoading, kReady, kError };
 const char* VersionStateName(VersionState state);
 
 struct VersionStatus {

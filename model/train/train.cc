@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <sstream>
 #include <thread>
@@ -445,8 +446,14 @@ struct EpochTotals {
   double loss = 0, accuracy = 0;  // per real frame; accuracy in percent
 };
 
-// One pass over the training set in this epoch's shuffled order.
-EpochTotals TrainOneEpoch(const FoldData& d, int epoch, Network& net, torch::optim::Optimizer& optimizer) {
+bool Interrupted(const TrainOptions& options) {
+  return options.interrupt != nullptr && options.interrupt->load(std::memory_order_relaxed);
+}
+
+// One pass over the training set in this epoch's shuffled order; nullopt if
+// options.interrupt stopped it between two batches.
+std::optional<EpochTotals> TrainOneEpoch(const FoldData& d, int epoch, Network& net,
+                                         torch::optim::Optimizer& optimizer) {
   const v1::TrainingParams& tp = d.options.training;
   torch::nn::Module& module = *net.module();
   module.train();
@@ -459,6 +466,8 @@ EpochTotals TrainOneEpoch(const FoldData& d, int epoch, Network& net, torch::opt
   const bool drop_upper = d.options.body == kCanonicalBody && tp.upper_body_dropout() > 0;
   Rng dropout_rng = Rng::For(tp.seed(), 0xab5e, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch));
   for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
+    if (Interrupted(d.options)) return std::nullopt;
+    PausePoint("fold.batch");  // the fault tests' slow batch
     std::vector<int> members(order.begin() + b, order.begin() + std::min(order.size(), b + tp.batch_size()));
     std::vector<char> absent_upper;
     if (drop_upper) {
@@ -478,7 +487,8 @@ EpochTotals TrainOneEpoch(const FoldData& d, int epoch, Network& net, torch::opt
     frames += real;
     correct += (logits.argmax(1) == batch.y).sum().item<int64_t>();
   }
-  return {loss_sum / static_cast<double>(frames), 100.0 * static_cast<double>(correct) / static_cast<double>(frames)};
+  return EpochTotals{loss_sum / static_cast<double>(frames),
+                     100.0 * static_cast<double>(correct) / static_cast<double>(frames)};
 }
 
 // The epoch loop: resumes from the fold's checkpoint, saves one after every
@@ -506,7 +516,11 @@ absl::Status TrainEpochs(const FoldData& d, const Dataset& dataset, Network& net
   try {
     for (int epoch = done + 1; epoch <= tp.epochs(); ++epoch) {
       const auto start = std::chrono::steady_clock::now();
-      const EpochTotals totals = TrainOneEpoch(d, epoch, net, optimizer);
+      const std::optional<EpochTotals> trained = TrainOneEpoch(d, epoch, net, optimizer);
+      if (!trained.has_value()) {
+        return absl::CancelledError(absl::StrCat("stopped during epoch ", epoch));
+      }
+      const EpochTotals& totals = *trained;
       const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       history->loss.push_back(totals.loss);
       history->accuracy.push_back(totals.accuracy);

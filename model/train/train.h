@@ -10,6 +10,7 @@
 #ifndef DTFCN_MODEL_TRAIN_TRAIN_H_
 #define DTFCN_MODEL_TRAIN_TRAIN_H_
 
+#include <atomic>
 #include <functional>
 #include <optional>
 #include <string>
@@ -44,6 +45,10 @@ struct TrainOptions {
   // "" = the dataset's own joints; kCanonicalBody = every take mapped onto
   // the canonical body by the built-in skeleton map that fits it (the card records it).
   std::string body;
+  // When set and true, training stops before its next batch: the epoch in
+  // progress is dropped (the checkpoint stays that of the last whole epoch,
+  // so a run again resumes exactly) and RunFold returns CANCELLED.
+  const std::atomic<bool>* interrupt = nullptr;
 };
 
 // training.upper_body_dropout when unset and the body is canonical: a

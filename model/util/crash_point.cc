@@ -4,6 +4,8 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
+#include <thread>
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
@@ -55,6 +57,26 @@ void CrashPoint(absl::string_view name) {
 void ThrowPoint(absl::string_view name) {
   static Selection* const selection = ParseSelection("DTFCN_THROW_AT");
   if (selection->Hit(name)) throw std::runtime_error(absl::StrCat("injected fault at ", name, " (DTFCN_THROW_AT)"));
+}
+
+void PausePoint(absl::string_view name) {
+  struct Pause {
+    std::string name;
+    double seconds = 0;
+  };
+  static const Pause* const pause = [] {
+    auto* p = new Pause;
+    const char* env = std::getenv("DTFCN_PAUSE_AT");
+    if (env == nullptr) return p;
+    const std::string value = env;
+    const size_t colon = value.rfind(':');
+    if (colon != std::string::npos && absl::SimpleAtod(value.substr(colon + 1), &p->seconds) && p->seconds > 0) {
+      p->name = value.substr(0, colon);
+    }
+    return p;
+  }();
+  if (pause->name.empty() || name != pause->name) return;
+  std::this_thread::sleep_for(std::chrono::duration<double>(pause->seconds));
 }
 
 }  // namespace dtfcn

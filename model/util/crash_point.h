@@ -5,8 +5,9 @@
 //
 // DTFCN_CRASH_AT selects one point where the process dies as if by kill -9;
 // DTFCN_THROW_AT selects one where model code throws std::runtime_error, as
-// a LibTorch error would. Each takes "NAME" (its first pass) or "NAME:N" (its
-// N-th pass in this process). Unset, a point costs a test of an empty string.
+// a LibTorch error would; DTFCN_PAUSE_AT (below) one where it waits. The
+// first two take "NAME" (its first pass) or "NAME:N" (its N-th pass in this
+// process). Unset, a point costs a test of an empty string.
 #ifndef DTFCN_MODEL_UTIL_CRASH_POINT_H_
 #define DTFCN_MODEL_UTIL_CRASH_POINT_H_
 
@@ -21,6 +22,10 @@ void CrashPoint(absl::string_view name);
 // otherwise does nothing. Only inside model code that must turn any
 // exception into a Status (the tests check that the process keeps serving).
 void ThrowPoint(absl::string_view name);
+
+// Sleeps at every pass of `name` while DTFCN_PAUSE_AT is "NAME:SECONDS" (a
+// slow batch, a slow publication), so a test can act inside the window.
+void PausePoint(absl::string_view name);
 
 }  // namespace dtfcn
 

@@ -76,6 +76,15 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                           .Register(r);
   m->loaded_versions_ =
       &prometheus::BuildGauge().Name("dtfcn_loaded_versions").Help("Ready versions per model.").Register(r);
+  m->ready_ = &prometheus::BuildGauge()
+                   .Name("dtfcn_ready")
+                   .Help("1 while the service takes calls (dtfcn-server: a model version is ready and it is not draining).")
+                   .Register(r)
+                   .Add({});
+  m->internal_errors_ = &prometheus::BuildCounter()
+                             .Name("dtfcn_internal_errors_total")
+                             .Help("Exceptions caught in the service's own code; each ended one call with INTERNAL.")
+                             .Register(r);
   m->active_streams_ = &prometheus::BuildGauge()
                             .Name("dtfcn_active_streams")
                             .Help("Open StreamSegment sessions.")
@@ -176,9 +185,20 @@ void ServerMetrics::RecordModelLoad(const std::string& model, bool ok, double se
   load_seconds_->Add({{"model", model}}, kBuckets).Observe(seconds);
 }
 
-void ServerMetrics::SetLoadedVersions(const std::string& model, int64_t versions) {
-  loaded_versions_->Add({{"model", model}}).Set(static_cast<double>(versions));
+void ServerMetrics::SetLoadedVersions(const std::map<std::string, int64_t>& ready_per_model) {
+  std::lock_guard<std::mutex> lock(exported_mu_);
+  for (const std::string& model : exported_models_) {
+    if (!ready_per_model.contains(model)) loaded_versions_->Add({{"model", model}}).Set(0);
+  }
+  for (const auto& [model, versions] : ready_per_model) {
+    loaded_versions_->Add({{"model", model}}).Set(static_cast<double>(versions));
+    exported_models_.insert(model);
+  }
 }
+
+void ServerMetrics::SetReady(bool ready) { ready_->Set(ready ? 1 : 0); }
+
+void ServerMetrics::RecordInternalError(const std::string& where) { internal_errors_->Add({{"where", where}}).Increment(); }
 
 void ServerMetrics::RecordStreamStep(int64_t sessions) { step_sessions_->Observe(static_cast<double>(sessions)); }
 

@@ -7,7 +7,10 @@
 #define DTFCN_SERVER_COMMON_METRICS_H_
 
 #include <atomic>
+#include <map>
 #include <memory>
+#include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -44,7 +47,15 @@ class ServerMetrics {
   // stream that delivered all its labels; only where unknown frames are flagged.
   void RecordTakeUnknownFraction(const std::string& model, double fraction);
   void RecordModelLoad(const std::string& model, bool ok, double seconds);
-  void SetLoadedVersions(const std::string& model, int64_t versions);
+  // Ready versions per model: call with every model the repository lists;
+  // a model it no longer lists (its folder removed) drops to 0.
+  void SetLoadedVersions(const std::map<std::string, int64_t>& ready_per_model);
+  // 1 while the server takes calls (a version is ready, it is not draining):
+  // one series per instance, there from the first scrape, for the alert.
+  void SetReady(bool ready);
+  // An exception that reached a service's own code (not model code's
+  // catches), ended that call only, at `where`.
+  void RecordInternalError(const std::string& where);
   // Sessions advanced together in one streaming step (the batch size).
   void RecordStreamStep(int64_t sessions);
   // From the arrival of the input that made labels final to sending them.
@@ -75,6 +86,10 @@ class ServerMetrics {
   prometheus::Family<prometheus::Counter>* loads_ = nullptr;
   prometheus::Family<prometheus::Histogram>* load_seconds_ = nullptr;
   prometheus::Family<prometheus::Gauge>* loaded_versions_ = nullptr;
+  std::set<std::string> exported_models_;  // loaded_versions_ series, guarded by exported_mu_
+  std::mutex exported_mu_;
+  prometheus::Gauge* ready_ = nullptr;
+  prometheus::Family<prometheus::Counter>* internal_errors_ = nullptr;
   prometheus::Gauge* active_streams_ = nullptr;
   prometheus::Histogram* step_sessions_ = nullptr;
   prometheus::Histogram* final_label_delay_ = nullptr;

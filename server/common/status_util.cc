@@ -1,5 +1,9 @@
 #include "server/common/status_util.h"
 
+#include <new>
+
+#include "absl/strings/str_cat.h"
+
 namespace dtfcn::server {
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
@@ -28,6 +32,21 @@ std::string CodeName(grpc::StatusCode code) {
                                        "UNAUTHENTICATED"};
   const int i = static_cast<int>(code);
   return i >= 0 && i < 17 ? kNames[i] : "UNKNOWN";
+}
+
+absl::Status StatusOfCall(absl::string_view where, absl::FunctionRef<absl::Status()> body, bool* threw) {
+  *threw = true;
+  try {
+    absl::Status status = body();
+    *threw = false;
+    return status;
+  } catch (const std::bad_alloc&) {
+    return absl::InternalError(absl::StrCat(where, ": out of memory"));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat(where, " failed: ", e.what()));
+  } catch (...) {
+    return absl::InternalError(absl::StrCat(where, " failed: an exception of unknown type"));
+  }
 }
 
 }  // namespace dtfcn::server

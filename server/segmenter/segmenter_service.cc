@@ -7,6 +7,7 @@
 #include "model/encode/body.h"
 #include "model/encode/encode.h"
 #include "model/io/labels.h"
+#include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 #include "server/common/tsan_handoff.h"
 #include "server/common/status_util.h"
@@ -55,6 +56,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
   }
   ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities(),
                                                                map ? &*map : nullptr, !request.disable_unknown()));
+  ThrowPoint("segment.respond");  // the fault tests' exception outside model code
   const v1::ModelCard& card = served->servable->card();
   response->set_model(served->name);
   response->set_version(served->version);
@@ -107,17 +109,28 @@ grpc::ServerUnaryReactor* SegmenterService::Segment(grpc::CallbackServerContext*
     return FinishNow(context, grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
   }
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const bool scheduled = pool_->TrySchedule([this, context, request, response, reactor, start] {
-    std::string model;  // metric labels only name a version that exists
-    int64_t version = 0;
-    const absl::Status status = DoSegment(context, *request, response, &model, &version);
-    const grpc::Status grpc_status = ToGrpcStatus(status);
-    metrics_->RecordRequest("Segment", model, version, CodeName(grpc_status.error_code()), SecondsSince(start));
-    reactor->Finish(grpc_status);
-  });
+  // What the call holds while it waits: its request, already parsed.
+  const int64_t bytes = static_cast<int64_t>(request->ByteSizeLong());
+  const bool scheduled = pool_->TrySchedule(
+      [this, context, request, response, reactor, start] {
+        PausePoint("segment.start");  // the fault tests' slow call, to fill the queue behind it
+        std::string model;  // metric labels only name a version that exists
+        int64_t version = 0;
+        bool threw = false;
+        const absl::Status status = StatusOfCall(
+            "Segment", [&] { return DoSegment(context, *request, response, &model, &version); }, &threw);
+        if (threw) metrics_->RecordInternalError("Segment");
+        const grpc::Status grpc_status = ToGrpcStatus(status);
+        metrics_->RecordRequest("Segment", model, version, CodeName(grpc_status.error_code()), SecondsSince(start));
+        reactor->Finish(grpc_status);
+      },
+      bytes);
   if (!scheduled) {
     metrics_->RecordRequest("Segment", "", 0, "RESOURCE_EXHAUSTED", 0);
-    reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, "inference queue is full; retry later"));
+    reactor->Finish(grpc::Status(
+        grpc::StatusCode::RESOURCE_EXHAUSTED,
+        absl::StrCat("inference queue is full (", pool_->queued(), " calls holding ", pool_->queued_bytes() >> 20,
+                     " MiB wait; --max_queued_requests, --max_queued_mb); retry later")));
   }
   return reactor;
 }
@@ -154,7 +167,6 @@ grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerConte
       switch (v.state) {
         case VersionState::kLoading: s->set_state(v1::ModelVersionStatus::LOADING); break;
         case VersionState::kReady: s->set_state(v1::ModelVersionStatus::READY); break;
-        case VersionState::kUnloading: s->set_state(v1::ModelVersionStatus::UNLOADING); break;
         case VersionState::kError: s->set_state(v1::ModelVersionStatus::ERROR); break;
       }
     }

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
@@ -15,7 +16,6 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
-#include "absl/flags/usage_config.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
@@ -26,6 +26,7 @@
 #include "model/repository/repository.h"
 #include "model/util/log_line.h"
 #include "model/util/status_macros.h"
+#include "server/common/help.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
 #include "server/common/tls_flags.h"
@@ -45,7 +46,9 @@ ABSL_FLAG(double, stream_step_ms, 1,
           "streaming steps start at most this often (ms); input arriving meanwhile is batched into the next one");
 ABSL_FLAG(int, max_queued_requests, 64, "queued Segment calls before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames");
-ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB");
+ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB (1..2047: gRPC counts bytes in an int)");
+ABSL_FLAG(int, max_queued_mb, 1024,
+          "MiB the queued Segment calls' requests may hold together before RESOURCE_EXHAUSTED (0 = no bound)");
 ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_EXHAUSTED");
 ABSL_FLAG(int, max_streams_per_peer, 0, "live sessions one client host may hold (0 = only --max_streams applies)");
 ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
@@ -65,6 +68,7 @@ struct Options {
   int stream_threads = 2;
   double stream_step_ms = 1;
   int max_message_mb = 256;
+  int max_queued_mb = 1024;
   int max_streams = 2000;
   int max_streams_per_peer = 0;
   double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
@@ -73,6 +77,10 @@ struct Options {
 
 absl::Status Run(const Options& o) {
   if (o.model_repository.empty()) return absl::InvalidArgumentError("--model_repository DIR is required");
+  if (o.max_message_mb < 1 || o.max_message_mb > 2047) {
+    return absl::InvalidArgumentError(absl::StrCat("--max_message_mb must be 1..2047, got ", o.max_message_mb));
+  }
+  if (o.max_queued_mb < 0) return absl::InvalidArgumentError("--max_queued_mb must be >= 0");
   SetIntraOpThreads(o.intra_op_threads);
   ASSIGN_OR_RETURN(std::unique_ptr<ServerMetrics> metrics,
                    ServerMetrics::Create(absl::StrCat(o.host, ":", o.metrics_port), "dtfcn-server"));
@@ -88,9 +96,13 @@ absl::Status Run(const Options& o) {
     LogLine(std::cerr, absl::StrCat(s.ok() ? "loaded " : "failed to load ", name, "/", version, " in ", seconds, " s",
                                     s.ok() ? "" : ": ", s.message()));
   };
+  repo_options.on_unload = [](const std::string& name, int64_t version) {
+    LogLine(std::cerr, absl::StrCat("unloaded ", name, "/", version));
+  };
   ASSIGN_OR_RETURN(std::unique_ptr<ModelRepository> repository, ModelRepository::Create(repo_options));
 
-  WorkPool pool(o.inference_threads, o.max_queued);
+  WorkPool pool(o.inference_threads, o.max_queued, int64_t{o.max_queued_mb} << 20,
+                [m = metrics.get()](const char*) { m->RecordInternalError("work pool"); });
   SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
                            StreamLimits{.max_sessions = o.max_streams,
                                         .max_sessions_per_host = o.max_streams_per_peer,
@@ -116,7 +128,10 @@ absl::Status Run(const Options& o) {
   // draining (proto/README.md).
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(true);
-  auto set_ready = [&](bool ready) { health->SetServingStatus(kReadyService, ready); };
+  auto set_ready = [&](bool ready) {
+    health->SetServingStatus(kReadyService, ready);
+    metrics->SetReady(ready);
+  };
   set_ready(repository->AnyReady());
   LogLine(std::cout, absl::StrCat("dtfcn-server listening on ", o.host, ":", port, ", metrics on ", o.host, ":",
                                   metrics->port(), "/metrics, models from ", o.model_repository));
@@ -124,11 +139,12 @@ absl::Status Run(const Options& o) {
   // Readiness follows the repository; SIGTERM or SIGINT ends the loop.
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
     set_ready(repository->AnyReady());
+    std::map<std::string, int64_t> ready_per_model;
     for (const ModelStatus& m : repository->List()) {
-      int64_t ready = 0;
+      int64_t& ready = ready_per_model[m.name];
       for (const VersionStatus& v : m.versions) ready += v.state == VersionState::kReady;
-      metrics->SetLoadedVersions(m.name, ready);
     }
+    metrics->SetLoadedVersions(ready_per_model);
   }
   set_ready(false);
   service.StartDraining();
@@ -159,11 +175,12 @@ absl::Status Run(const Options& o) {
 }  // namespace dtfcn::server
 
 int main(int argc, char** argv) {
-  // --help lists the flags of this file (absl matches the file name to the binary's otherwise).
-  absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
-    return absl::EndsWith(file, "server/segmenter/server_main.cc") || absl::EndsWith(file, dtfcn::server::kTlsFlagsFile);
-  }});
-  absl::SetProgramUsageMessage("dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]");
+  constexpr char kUsage[] = "usage: dtfcn-server --model_repository DIR [--port 8500] [--metrics_port 9090]\n";
+  if (dtfcn::server::HelpAsked(argc, argv)) {
+    std::cout << kUsage << "\n" << dtfcn::server::FlagList({"server/segmenter/server_main.cc", dtfcn::server::kTlsFlagsFile});
+    return 0;
+  }
+  absl::SetProgramUsageMessage(kUsage);
   absl::ParseCommandLine(argc, argv);
   dtfcn::server::InstallStopSignalHandlers();
   // Debian's Abseil checks every Mutex acquisition for lock-order cycles, a
@@ -188,6 +205,7 @@ int main(int argc, char** argv) {
   o.max_queued = absl::GetFlag(FLAGS_max_queued_requests);
   o.max_frames = absl::GetFlag(FLAGS_max_frames);
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);
+  o.max_queued_mb = absl::GetFlag(FLAGS_max_queued_mb);
   o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
   o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);

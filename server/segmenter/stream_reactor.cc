@@ -5,6 +5,7 @@
 #include <span>
 
 #include "absl/strings/str_cat.h"
+#include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 #include "server/common/tsan_handoff.h"
 #include "server/common/status_util.h"
@@ -116,8 +117,11 @@ void StreamReactor::OnReadDone(bool ok) {
       input_done_ = true;
       wake = true;
     } else if (served_ == nullptr) {
+      // Guarded: an exception here (bad_alloc) would end the process from a gRPC thread.
       absl::Status s = request_.has_config()
-                           ? Configure(request_.config())
+                           ? Guarded("stream config", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+                               return Configure(request_.config());  // mu_ is held: the lambda runs here
+                             })
                            : absl::InvalidArgumentError("the first message of a stream must be a config");
       if (!s.ok()) {
         FinishOnce(ToGrpcStatus(s));
@@ -125,7 +129,9 @@ void StreamReactor::OnReadDone(bool ok) {
       }
       new_session = std::make_unique<StreamSession>(served_->streaming, request_.config().frame_rate(), flag_unknown_);
     } else if (request_.has_frames()) {
-      absl::Status s = AcceptFrames(request_.frames());
+      absl::Status s = Guarded("stream input", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+        return AcceptFrames(request_.frames());  // mu_ is held: the lambda runs here
+      });
       if (!s.ok()) {
         FinishOnce(ToGrpcStatus(s));
         return;
@@ -144,6 +150,13 @@ void StreamReactor::OnReadDone(bool ok) {
   MaybeReadMore();
 }
 
+absl::Status StreamReactor::Guarded(const char* where, absl::FunctionRef<absl::Status()> body) {
+  bool threw = false;
+  absl::Status status = StatusOfCall(where, body, &threw);
+  if (threw) metrics_->RecordInternalError(where);
+  return status;
+}
+
 void StreamReactor::FeedInput(StreamSession& session) {
   bool more = false;
   {
@@ -151,6 +164,7 @@ void StreamReactor::FeedInput(StreamSession& session) {
     if (!pending_.empty()) {
       const size_t per_frame = static_cast<size_t>(input_.model_joints()) * 3;
       const size_t slice = std::min(pending_.size(), static_cast<size_t>(limits_.max_frames_per_step) * per_frame);
+      ThrowPoint("stream.feed");  // the fault tests' exception outside the engine's own catch
       session.Push(std::span<const float>(pending_.data(), slice));
       pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(slice));
       fed_since_ = pending_since_;  // the rest arrived no earlier

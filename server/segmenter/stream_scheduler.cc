@@ -5,7 +5,9 @@
 #include <span>
 #include <utility>
 
+#include "absl/functional/function_ref.h"
 #include "absl/time/clock.h"
+#include "server/common/status_util.h"
 
 namespace dtfcn::server {
 namespace {
@@ -14,13 +16,32 @@ constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
 
+// Runs one client's reaction (`where`): an exception it lets out (a
+// bad_alloc building its messages) ends that session with INTERNAL, counted;
+// the scheduler and every other session go on. False if it threw.
+bool React(StreamClient* client, ServerMetrics* metrics, const char* where, absl::FunctionRef<void()> reaction) {
+  bool threw = false;
+  const absl::Status status = StatusOfCall(
+      where,
+      [&] {
+        reaction();
+        return absl::OkStatus();
+      },
+      &threw);
+  if (!threw) return true;
+  if (metrics != nullptr) metrics->RecordInternalError(where);
+  client->Fail(status);
+  return false;
+}
+
 // A step that fails (LibTorch threw) ends its sessions with INTERNAL; the
 // scheduler and every other session go on.
-void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
+void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions,
+                      ServerMetrics* metrics) {
   const absl::Status status = AdvanceSessions(sessions);
   for (size_t i = 0; i < clients.size(); ++i) {
     if (status.ok()) {
-      clients[i]->AfterStep(*sessions[i]);
+      React(clients[i], metrics, "stream output", [&] { clients[i]->AfterStep(*sessions[i]); });
     } else {
       clients[i]->Fail(status);
     }
@@ -147,7 +168,7 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
     if (it == entries_.end()) continue;  // removed after its wake
     it->second.wanted = false;
     StreamSession& session = *it->second.session;
-    key->FeedInput(session);
+    if (!React(key, metrics_, "stream input", [&] { key->FeedInput(session); })) continue;  // not stepped
     auto& [clients, sessions] = groups[&session.model()];
     clients.push_back(key);
     sessions.push_back(&session);
@@ -168,13 +189,14 @@ void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::
   for (size_t p = 1; p < parts; ++p) {
     const size_t from = p * share, n = std::min(share, sessions.size() - from);
     auto part = [this, clients = clients.subspan(from, n), sessions = sessions.subspan(from, n)] {
-      AdvanceAndNotify(clients, sessions);
+      AdvanceAndNotify(clients, sessions, metrics_);
       absl::MutexLock lock(&parts_mu_);
       --parts_left_;
     };
     if (!helpers_.TrySchedule(part)) part();  // cannot happen: at most threads_ - 1 parts are queued
   }
-  AdvanceAndNotify(clients.first(std::min(share, clients.size())), sessions.first(std::min(share, sessions.size())));
+  AdvanceAndNotify(clients.first(std::min(share, clients.size())), sessions.first(std::min(share, sessions.size())),
+                   metrics_);
   absl::MutexLock lock(&parts_mu_);
   parts_mu_.Await(absl::Condition(
       +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->parts_mu_) { return s->parts_left_ == 0; }, this));

@@ -13,6 +13,7 @@
 #include "model/io/dataset.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
+#include "server/trainer/dataset_catalog.h"
 #include "server/trainer/job_runner.h"
 
 namespace dtfcn::server {
@@ -185,6 +186,9 @@ absl::StatusOr<v1::Dataset> DatasetUpload::Commit() {
   }
   // As training will load it: every listed file present and parsing.
   ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(staging_));
+  // The trainer reads this instead of the takes from now on (dataset_catalog.h).
+  const v1::Dataset summary = DatasetSummary(header_.name(), dataset);
+  RETURN_IF_ERROR(WriteDatasetSummary(staging_, summary));
   std::set<std::string> folders = {staging_};  // every folder's entries durable too
   for (const v1::DatasetFile& f : header_.files()) folders.insert((fs::path(staging_) / f.path()).parent_path().string());
   for (const std::string& folder : folders) RETURN_IF_ERROR(SyncDirectory(folder));
@@ -195,7 +199,7 @@ absl::StatusOr<v1::Dataset> DatasetUpload::Commit() {
   if (ec) return absl::UnavailableError(absl::StrCat("cannot move the upload into place: ", ec.message()));
   committed_ = true;
   RETURN_IF_ERROR(SyncDirectory(data_root_));
-  return DatasetSummary(header_.name(), dataset);
+  return summary;
 }
 
 }  // namespace dtfcn::server

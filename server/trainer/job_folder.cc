@@ -80,7 +80,7 @@ absl::StatusOr<v1::Job> AggregateJob(const JobFolder& folder, const ProgressCall
   }
   const JobEnvironment env = EnvironmentOf(folder);
   ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, job.spec()));
-  RETURN_IF_ERROR(FinishJob(env, dataset, &job, on_epoch));
+  RETURN_IF_ERROR(FinishJob(env, dataset, &job, JobHooks{.on_epoch = on_epoch}));
   job.set_state(v1::Job::SUCCEEDED);
   RETURN_IF_ERROR(WriteJson(result_path, job));
   return job;

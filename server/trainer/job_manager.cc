@@ -94,41 +94,56 @@ absl::StatusOr<std::unique_ptr<JobManager>> JobManager::Create(const JobManagerO
 }
 
 JobManager::JobManager(JobManagerOptions options, std::unique_ptr<JobStore> store)
-    : options_(std::move(options)), store_(std::move(store)) {}
+    : options_(std::move(options)), store_(std::move(store)), datasets_(options_.data_root) {}
 
 JobManager::~JobManager() { Stop(); }
 
-void JobManager::Stop() {
-  std::call_once(stopped_, [this] {
-    {
-      absl::MutexLock lock(&mu_);
-      stopping_ = true;
-    }
-    for (std::thread& w : workers_) w.join();  // a running job records its interruption first
-    Publish();
+void JobManager::BeginStop() {
+  std::call_once(stop_begun_, [this] {
     std::vector<std::shared_ptr<Watcher>> watchers;
     {
       absl::MutexLock lock(&mu_);
+      stopping_ = true;
+      for (const auto& [id, interrupt] : interrupt_) interrupt->store(true);
       for (const auto& [token, watcher] : watchers_) watchers.push_back(watcher);
     }
+    // Watches end now, not after the running job has stopped: the drain
+    // deadline bounds the whole shutdown.
     for (const std::shared_ptr<Watcher>& w : watchers) {
       absl::MutexLock lock(&w->mu);
       if (w->active && w->on_stop) w->on_stop();
+      w->active = false;
     }
+  });
+}
+
+void JobManager::Stop() {
+  BeginStop();
+  std::call_once(stopped_, [this] {
+    for (std::thread& w : workers_) w.join();  // a running job records its interruption first
+    Publish();
   });
 }
 
 
 absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
   RETURN_IF_ERROR(CompleteJobSpec(options_.data_root, &spec));
-  // Loading now turns a broken dataset into an immediate INVALID_ARGUMENT naming the file.
-  ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset({.data_root = options_.data_root}, spec));
+  // The dataset's summary: a broken dataset is an immediate INVALID_ARGUMENT
+  // naming the file (the first time it is loaded); the job loads it once more to train.
+  ASSIGN_OR_RETURN(const v1::Dataset dataset, datasets_.Summary(spec.dataset()));
+  if (dataset.num_sequences() < spec.training().folds()) {
+    return absl::InvalidArgumentError(absl::StrCat("dataset '", spec.dataset(), "' has ", dataset.num_sequences(),
+                                                   " sequences, fewer than spec.training.folds = ",
+                                                   spec.training().folds()));
+  }
+  RETURN_IF_ERROR(CheckModelBudget(spec, dataset.num_joints(), dataset.label_names_size(),
+                                   options_.max_model_parameters));
   v1::Job job;
   job.set_id(NewJobId());
   *job.mutable_spec() = std::move(spec);
   job.set_state(v1::Job::QUEUED);
   job.set_created_at(Now());
-  job.set_dataset_fingerprint(dataset.fingerprint);
+  job.set_dataset_fingerprint(dataset.fingerprint());
   job.mutable_progress()->set_folds(job.spec().training().folds());
   job.mutable_progress()->set_epochs(job.spec().training().epochs());
   {
@@ -187,7 +202,12 @@ absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
     absl::MutexLock lock(&mu_);
     auto it = live_.find(id);
     if (it != live_.end() && it->second.state() == v1::Job::RUNNING) {
-      cancel_[id] = true;  // the worker ends it at the next epoch
+      if (publishing_.contains(id)) {
+        return absl::FailedPreconditionError(absl::StrCat(
+            "job ", id, " is publishing its version; a cancel can no longer stop it (it will succeed)"));
+      }
+      cancel_[id] = true;  // the worker ends it before its next batch
+      if (auto flag = interrupt_.find(id); flag != interrupt_.end()) flag->second->store(true);
       return it->second;
     }
     if (it != live_.end()) {
@@ -213,25 +233,7 @@ absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
   return absl::FailedPreconditionError(absl::StrCat("job ", id, " has ended already (", StateName(ended.state()), ")"));
 }
 
-std::vector<v1::Dataset> JobManager::ListDatasets() {
-  std::vector<v1::Dataset> out;
-  std::vector<fs::path> dirs;
-  for (const std::string& name : SubfolderNames(options_.data_root)) {
-    const bool hidden = name.starts_with(".");  // uploads in progress, trainer state
-    const fs::path dir = fs::path(options_.data_root) / name;
-    if (std::error_code ec; !hidden && fs::exists(dir / kManifestFileName, ec)) dirs.push_back(dir);
-  }
-  for (const fs::path& dir : dirs) {
-    auto dataset = LoadDatasetUnderRoot(options_.data_root, dir.filename().string());
-    if (!dataset.ok()) {
-      LogLine(std::cerr, absl::StrCat("dtfcn-trainer: skipping dataset ", dir.filename().string(), ": ",
-                                      dataset.status().message()));
-      continue;
-    }
-    out.push_back(DatasetSummary(dir.filename().string(), *dataset));
-  }
-  return out;
-}
+std::vector<v1::Dataset> JobManager::ListDatasets() { return datasets_.List(); }
 
 absl::StatusOr<int> JobManager::Subscribe(const std::string& id, std::function<void(const v1::JobEvent&)> on_event,
                                           std::function<void()> on_stop) {
@@ -349,6 +351,7 @@ void JobManager::Work() {
       live.set_state(v1::Job::RUNNING);
       if (!resumed) live.set_started_at(Now());
       cancel_[id] = false;
+      interrupt_[id] = std::make_shared<std::atomic<bool>>(false);
       job = live;
       Record(job, resumed ? "running again, from its checkpoints" : "running");
       CountStates();
@@ -365,11 +368,21 @@ void JobManager::RunOne(v1::Job job) {
   env.model_repository = options_.model_repository;
   env.checkpoint_dir = (fs::path(options_.state_dir) / "checkpoints" / id).string();
   env.threads = std::max(1, options_.threads / std::max(options_.max_concurrent_jobs, 1));
+  env.max_model_parameters = options_.max_model_parameters;
+  std::shared_ptr<std::atomic<bool>> interrupt;
+  {
+    absl::MutexLock lock(&mu_);
+    interrupt = interrupt_[id];
+    if (interrupt == nullptr) interrupt = interrupt_[id] = std::make_shared<std::atomic<bool>>(false);
+    if (stopping_) interrupt->store(true);  // BeginStop came between Work() and here
+  }
+  env.interrupt = interrupt.get();
   const absl::Time started = absl::Now();
   int epochs_done = 0;
   JobHooks hooks;
   hooks.on_epoch = [&](const EpochReport& r) { return OnEpoch(id, r, started, &epochs_done); };
   hooks.on_progress = [&](const v1::Job& updated) { OnFoldDone(id, updated); };
+  hooks.may_publish = [&] { return MayPublish(id); };
   const absl::Status status = RunJob(env, &job, hooks);
   if (FinishRun(id, job, status)) {
     // Checkpoints only serve resumption; a finished job keeps its results in the store.
@@ -419,18 +432,30 @@ void JobManager::OnFoldDone(const std::string& id, const v1::Job& updated) {
   Publish();
 }
 
+bool JobManager::MayPublish(const std::string& id) {
+  absl::MutexLock lock(&mu_);
+  if (cancel_[id] || stopping_) return false;
+  publishing_.insert(id);
+  return true;
+}
+
 bool JobManager::FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status) {
   absl::MutexLock lock(&mu_);
   v1::Job& live = live_[id];
-  if (stopping_) {
+  // A run that ended OK is SUCCEEDED whatever came meanwhile: if it
+  // published, its version is live (publication is the commit point).
+  if (!status.ok() && stopping_ && !cancel_[id]) {
     live.set_state(v1::Job::QUEUED);
-    Record(live, "interrupted by shutdown; resumes at the next start");
+    interrupt_.erase(id);
+    publishing_.erase(id);
+    Record(live, absl::StrCat("interrupted by shutdown (", status.message(),
+                              "); resumes from its last whole epoch at the next start"));
     return false;
   }
   std::string message;
-  if (cancel_[id]) {
+  if (!status.ok() && cancel_[id]) {
     live.set_state(v1::Job::CANCELLED);
-    message = "cancelled; nothing published";
+    message = absl::StrCat("cancelled (", status.message(), "); nothing published");
   } else if (status.ok()) {
     live.set_state(v1::Job::SUCCEEDED);
     *live.mutable_cross_validation() = job.cross_validation();
@@ -440,6 +465,7 @@ bool JobManager::FinishRun(const std::string& id, const v1::Job& job, const absl
     message = job.published() ? absl::StrFormat("succeeded; published %s version %d (%s)", job.spec().model_name(),
                                                 job.published_version(), job.publish_reason())
                               : absl::StrCat("succeeded; not published: ", job.publish_reason());
+    if (cancel_[id]) absl::StrAppend(&message, " (a cancel came after its last epoch: too late to stop it)");
     if (metrics_.publish_decisions != nullptr) {
       metrics_.publish_decisions->Add({{"decision", job.published() ? "published" : "skipped"}}).Increment();
     }
@@ -455,6 +481,8 @@ bool JobManager::FinishRun(const std::string& id, const v1::Job& job, const absl
   const v1::Job ended = live;
   live_.erase(id);
   cancel_.erase(id);
+  interrupt_.erase(id);
+  publishing_.erase(id);
   Record(ended, message);
   CountStates();
   CountFinished(ended.state());

@@ -5,11 +5,13 @@
 #ifndef DTFCN_SERVER_TRAINER_JOB_MANAGER_H_
 #define DTFCN_SERVER_TRAINER_JOB_MANAGER_H_
 
+#include <atomic>
 #include <deque>
 #include <functional>
 #include <map>
 #include <mutex>
 #include <memory>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -24,6 +26,7 @@
 #include "prometheus/gauge.h"
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
+#include "server/trainer/dataset_catalog.h"
 #include "server/trainer/job_store.h"
 
 namespace dtfcn {
@@ -38,6 +41,7 @@ struct JobManagerOptions {
   std::string state_dir;         // jobs.db and checkpoints/<job>/
   int max_concurrent_jobs = 1;
   int threads = 2;  // LibTorch threads shared by the running jobs
+  int64_t max_model_parameters = 0;  // largest model a job may ask for (0 = no limit)
 };
 
 // Threading: every change is made in memory under mu_ and queued; Publish()
@@ -54,18 +58,23 @@ class JobManager {
                                                             prometheus::Registry* registry);
   ~JobManager();  // Stop()
 
-  // Stops the workers: a running job is interrupted at its next epoch and
-  // stays unfinished in the store, to resume at the next start. Then every
-  // watcher's on_stop runs. Later calls (Submit, Subscribe) get UNAVAILABLE.
+  // Starts stopping without waiting: later calls (Submit, Subscribe) get
+  // UNAVAILABLE, a running job stops before its next batch (it stays
+  // unfinished in the store, to resume from its last epoch checkpoint at the
+  // next start), and every watcher's on_stop runs now.
+  void BeginStop();
+  // BeginStop(), then waits for the workers and records what they left.
   void Stop();
 
   absl::StatusOr<v1::Job> Submit(v1::JobSpec spec);
   absl::StatusOr<v1::Job> Get(const std::string& id);
   absl::StatusOr<std::vector<v1::Job>> List(v1::Job::State state);
-  // A queued job ends at once; a running one at the end of its current epoch.
+  // A queued job ends at once; a running one before its next batch.
+  // FAILED_PRECONDITION once a job has ended or is publishing its version
+  // (publication is the commit point: a job that published succeeded).
   absl::StatusOr<v1::Job> Cancel(const std::string& id);
   absl::StatusOr<std::vector<std::string>> Log(const std::string& id);
-  // Datasets under the data root (each loaded, so its figures are right).
+  // Datasets under the data root, from their summaries (dataset_catalog.h).
   std::vector<v1::Dataset> ListDatasets();
 
   // `on_event` gets the job's current state first, then every change, in
@@ -116,7 +125,10 @@ class JobManager {
   void OnFoldDone(const std::string& id, const v1::Job& updated) ABSL_LOCKS_EXCLUDED(mu_);
   // Ends a job's run in memory: its final state, or queued again when the
   // manager stops. True if the job ended.
-  bool FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status);
+  bool FinishRun(const std::string& id, const v1::Job& job, const absl::Status& status) ABSL_LOCKS_EXCLUDED(mu_);
+  // JobHooks::may_publish of a running job: false if a cancel came, else
+  // marks it publishing (Cancel refuses from then on).
+  bool MayPublish(const std::string& id) ABSL_LOCKS_EXCLUDED(mu_);
   // Queues `job` with `message` for the store, the log and its watchers.
   void Record(const v1::Job& job, std::string message) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Persists and announces every queued change, in order.
@@ -128,19 +140,23 @@ class JobManager {
 
   const JobManagerOptions options_;
   std::unique_ptr<JobStore> store_;
+  DatasetCatalog datasets_;
   Metrics metrics_;
   absl::Mutex publish_mu_ ABSL_ACQUIRED_BEFORE(mu_);  // one Publish() at a time, so changes stay in order
   absl::Mutex mu_;  // guards the job state below
   std::deque<std::string> queue_ ABSL_GUARDED_BY(mu_);
   std::map<std::string, v1::Job> live_ ABSL_GUARDED_BY(mu_);  // queued and running jobs
   std::map<std::string, bool> cancel_ ABSL_GUARDED_BY(mu_);   // running job -> cancel asked
+  // Running job -> its training's interrupt flag (raised by Cancel and BeginStop).
+  std::map<std::string, std::shared_ptr<std::atomic<bool>>> interrupt_ ABSL_GUARDED_BY(mu_);
+  std::set<std::string> publishing_ ABSL_GUARDED_BY(mu_);  // running jobs past their commit point
   std::deque<Change> changes_ ABSL_GUARDED_BY(mu_);           // front() may be being published
   uint64_t next_seq_ ABSL_GUARDED_BY(mu_) = 1;
   std::map<int, std::shared_ptr<Watcher>> watchers_ ABSL_GUARDED_BY(mu_);
   int next_token_ ABSL_GUARDED_BY(mu_) = 1;
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::vector<std::thread> workers_;
-  std::once_flag stopped_;
+  std::once_flag stop_begun_, stopped_;
 };
 
 }  // namespace dtfcn::server

@@ -1,12 +1,16 @@
 #include "server/trainer/job_runner.h"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "model/encode/body.h"
 #include "model/eval/calibration.h"
 #include "model/io/dataset.h"
+#include "model/nets/networks.h"
 #include "model/package/package.h"
+#include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
@@ -22,6 +26,7 @@ TrainOptions OptionsOf(const v1::JobSpec& spec, const JobEnvironment& env) {
   options.training.set_threads(env.threads);
   options.checkpoint_dir = env.checkpoint_dir;
   options.body = spec.body();
+  options.interrupt = env.interrupt;
   return options;
 }
 
@@ -107,6 +112,8 @@ v1::Dataset DatasetSummary(const std::string& name, const Dataset& dataset) {
   d.set_num_frames(dataset.num_frames());
   d.set_fingerprint(dataset.fingerprint);
   for (const std::string& label : dataset.labels.names()) d.add_label_names(label);
+  if (!dataset.sequences.empty()) d.set_num_joints(dataset.sequences.front().motion.num_joints());
+  d.set_frame_rate(dataset.frame_rate);
   return d;
 }
 
@@ -169,8 +176,18 @@ absl::StatusOr<v1::FoldResult> RunJobFold(const JobEnvironment& env, const Datas
   return RunFold(dataset, OptionsOf(spec, env), fold, on_epoch);
 }
 
-absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job,
-                       const ProgressCallback& on_epoch) {
+absl::Status CheckModelBudget(const v1::JobSpec& spec, int num_joints, int num_labels, int64_t max_parameters) {
+  v1::ArchitectureConfig probe = spec.architecture();
+  probe.set_num_joints(spec.body() == kCanonicalBody ? static_cast<int>(CanonicalPoints().size()) : num_joints);
+  probe.set_num_classes(std::max(num_labels, 2));
+  probe.clear_max_lookahead_seconds();  // moves padding, not weights
+  probe.clear_max_lookahead_frames();
+  RETURN_IF_ERROR(CompleteArchitecture(&probe));
+  return CheckParameterBudget(probe, max_parameters, kMaxModelParametersFlag);
+}
+
+absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job, const JobHooks& hooks) {
+  const ProgressCallback& on_epoch = hooks.on_epoch;
   const v1::JobSpec& spec = job->spec();
   v1::CrossValidation* cv = job->mutable_cross_validation();
   if (cv->folds_size() != spec.training().folds()) {
@@ -194,6 +211,7 @@ absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Jo
   ModelBundle bundle;
   RETURN_IF_ERROR(RunFold(dataset, OptionsOf(spec, env), -1, on_epoch, &bundle).status());
   if (!decision.publish) return absl::OkStatus();
+  if (hooks.may_publish && !hooks.may_publish()) return absl::CancelledError("stopped before publishing");
   bundle.card.set_model_name(spec.model_name());
   *bundle.card.mutable_cross_validation() = *cv;
   ClearFoldStatistics(bundle.card.mutable_cross_validation());  // the fit is kept
@@ -202,11 +220,15 @@ absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Jo
   ASSIGN_OR_RETURN(const int64_t version, PublishPackage(model_dir, bundle));
   job->set_published(true);
   job->set_published_version(version);
+  PausePoint("job.published");  // the fault tests' window between publishing and recording it
   return absl::OkStatus();
 }
 
 absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hooks) {
   ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, job->spec()));
+  // Again here: a job queued under a larger budget, before a restart.
+  const int joints = dataset.sequences.empty() ? 0 : dataset.sequences.front().motion.num_joints();
+  RETURN_IF_ERROR(CheckModelBudget(job->spec(), joints, dataset.labels.size(), env.max_model_parameters));
   v1::CrossValidation* cv = job->mutable_cross_validation();
   for (int fold = cv->folds_size(); fold < job->spec().training().folds(); ++fold) {
     ASSIGN_OR_RETURN(v1::FoldResult result, RunJobFold(env, dataset, job->spec(), fold, hooks.on_epoch));
@@ -214,7 +236,7 @@ absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hoo
     AggregateFolds(cv);
     if (hooks.on_progress) hooks.on_progress(*job);
   }
-  return FinishJob(env, dataset, job, hooks.on_epoch);
+  return FinishJob(env, dataset, job, hooks);
 }
 
 }  // namespace dtfcn::server

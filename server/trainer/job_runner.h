@@ -4,6 +4,8 @@
 #ifndef DTFCN_SERVER_TRAINER_JOB_RUNNER_H_
 #define DTFCN_SERVER_TRAINER_JOB_RUNNER_H_
 
+#include <atomic>
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <string>
@@ -43,6 +45,10 @@ struct JobEnvironment {
   std::string model_repository;
   std::string checkpoint_dir;  // this job's; folds resume from it
   int threads = 2;
+  // Largest model a job may train (0 = no limit); RESOURCE_EXHAUSTED above it.
+  int64_t max_model_parameters = 0;
+  // Set: training stops before its next batch (TrainOptions::interrupt).
+  const std::atomic<bool>* interrupt = nullptr;
 };
 
 struct JobHooks {
@@ -50,7 +56,20 @@ struct JobHooks {
   ProgressCallback on_epoch;
   // After every fold result is added to the job and at the end: persist it.
   std::function<void(const v1::Job&)> on_progress;
+  // Asked once, right before a version is published: false (a cancel came)
+  // ends the job CANCELLED with nothing published. Publication is the commit
+  // point: once this said true, the job succeeds whatever comes after.
+  std::function<bool()> may_publish;
 };
+
+// The flag an operator raises when a spec is over the parameter budget.
+inline constexpr char kMaxModelParametersFlag[] = "--max_model_parameters";
+// Its default: 20 M parameters, 320 MiB of weights, gradients and Adam state.
+inline constexpr int64_t kDefaultMaxModelParameters = 20'000'000;
+
+// The architecture `spec` trains on `dataset`, completed, checked against
+// `max_parameters` (CheckParameterBudget; 0 = no limit). Builds nothing.
+absl::Status CheckModelBudget(const v1::JobSpec& spec, int num_joints, int num_labels, int64_t max_parameters);
 
 // Loads <data_root>/<name>; PERMISSION_DENIED if the folder or a file it lists
 // resolves (through a symlink) outside the data root.
@@ -69,8 +88,7 @@ absl::StatusOr<v1::FoldResult> RunJobFold(const JobEnvironment& env, const Datas
 // After every fold: aggregates them, decides whether to publish, fits the
 // final model when it is published (or final_fit asks) and publishes it.
 // Fills the job's cross_validation means, published, published_version and publish_reason.
-absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job,
-                       const ProgressCallback& on_epoch);
+absl::Status FinishJob(const JobEnvironment& env, const Dataset& dataset, v1::Job* job, const JobHooks& hooks);
 
 // Runs `job` (spec completed) to its end: folds already in
 // job->cross_validation() are kept, a fold in progress resumes from its

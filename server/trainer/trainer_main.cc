@@ -17,9 +17,9 @@
 // Jobs live in <state_dir>/jobs.db (SQLite) with their checkpoints beside
 // it: after a restart, or kill -9, queued jobs stay queued and a running one
 // resumes from its last epoch. SIGTERM: dtfcn.v1.Trainer health goes
-// NOT_SERVING, new calls get UNAVAILABLE, the running job stops at its next
-// epoch (it resumes at the next start), watches end with UNAVAILABLE, calls
-// still running get --drain_seconds, exit 0.
+// NOT_SERVING, new calls get UNAVAILABLE, the running job stops before its
+// next batch (it resumes from its last epoch at the next start), watches end
+// with UNAVAILABLE, calls still running get --drain_seconds, exit 0.
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -28,7 +28,6 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
-#include "absl/flags/usage_config.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -41,6 +40,7 @@
 #include "model/util/file_util.h"
 #include "model/util/log_line.h"
 #include "model/util/status_macros.h"
+#include "server/common/help.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
 #include "server/common/tls_flags.h"
@@ -48,6 +48,7 @@
 #include "server/trainer/dataset_upload.h"
 #include "server/trainer/job_folder.h"
 #include "server/trainer/job_manager.h"
+#include "server/trainer/job_runner.h"
 #include "server/trainer/local_commands.h"
 #include "server/trainer/trainer_service.h"
 
@@ -60,6 +61,8 @@ ABSL_FLAG(int, metrics_port, 9091, "Prometheus /metrics port; 0 picks a free one
 ABSL_FLAG(int, max_concurrent_jobs, 1, "jobs running at once; the rest wait in submission order");
 ABSL_FLAG(int, threads, 2, "LibTorch threads shared by the running jobs (train, eval: of that run)");
 ABSL_FLAG(int, max_upload_mb, 4096, "largest dataset UploadDataset accepts, MiB");
+ABSL_FLAG(int64_t, max_model_parameters, dtfcn::server::kDefaultMaxModelParameters,
+          "largest model a job may ask for, in parameters (training holds 16 bytes each); 0 = no limit");
 ABSL_FLAG(int, job_threads, 2, "threads answering job calls (Get, List, Cancel, Watch: the job store)");
 ABSL_FLAG(int, dataset_threads, 2, "threads checking datasets (Submit, ListDatasets) and writing uploads");
 ABSL_FLAG(int, max_queued_calls, 256, "calls waiting for a thread, per kind, before RESOURCE_EXHAUSTED");
@@ -86,6 +89,9 @@ absl::Status Run() {
   if (options.state_dir.empty()) options.state_dir = options.data_root + "/.dtfcn-trainer";
   options.max_concurrent_jobs = absl::GetFlag(FLAGS_max_concurrent_jobs);
   options.threads = absl::GetFlag(FLAGS_threads);
+  options.max_model_parameters = absl::GetFlag(FLAGS_max_model_parameters);
+  if (options.max_model_parameters < 0) return absl::InvalidArgumentError("--max_model_parameters must be >= 0");
+  if (absl::GetFlag(FLAGS_max_upload_mb) < 1) return absl::InvalidArgumentError("--max_upload_mb must be at least 1");
   if (absl::GetFlag(FLAGS_job_threads) < 1 || absl::GetFlag(FLAGS_dataset_threads) < 1) {
     return absl::InvalidArgumentError("--job_threads and --dataset_threads must be at least 1");
   }
@@ -105,8 +111,9 @@ absl::Status Run() {
   ASSIGN_OR_RETURN(std::unique_ptr<JobManager> jobs, JobManager::Create(options, &metrics->registry()));
   // Job-store reads and writes, dataset checks and upload writes: never on a gRPC thread.
   const int max_queued = absl::GetFlag(FLAGS_max_queued_calls);
-  auto job_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_job_threads), max_queued);
-  auto dataset_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_dataset_threads), max_queued);
+  auto escaped = [m = metrics.get()](const char*) { m->RecordInternalError("work pool"); };
+  auto job_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_job_threads), max_queued, 0, escaped);
+  auto dataset_pool = std::make_unique<WorkPool>(absl::GetFlag(FLAGS_dataset_threads), max_queued, 0, escaped);
   TrainerService service(jobs.get(), {.jobs = job_pool.get(), .datasets = dataset_pool.get()}, metrics.get(), token,
                          options.data_root, int64_t{absl::GetFlag(FLAGS_max_upload_mb)} * 1024 * 1024);
 
@@ -124,23 +131,27 @@ absl::Status Run() {
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(kReadyService, true);
+  metrics->SetReady(true);
   LogLine(std::cout, absl::StrCat("dtfcn-trainer listening on ", host, ":", port, ", metrics on ", host, ":",
                                   metrics->port(), "/metrics, datasets from ", options.data_root, ", publishing to ",
                                   options.model_repository));
   while (!WaitForStopSignal(absl::Milliseconds(200))) {
   }
-  // Stop accepting, interrupt the running job (it resumes at the next start)
-  // and end every watch with UNAVAILABLE, then let the calls still running
-  // finish until the deadline, which cancels the rest; only then destroy
-  // what the calls use.
+  // Stop accepting, end every watch with UNAVAILABLE and ask the running
+  // job to stop before its next batch (it resumes from its last epoch at the
+  // next start), all without waiting; then let the calls still running finish
+  // until the deadline, which cancels the rest. The deadline bounds the whole
+  // shutdown: the job's worker is joined after it, one batch later at most.
   const double drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
   health->SetServingStatus(kReadyService, false);
+  metrics->SetReady(false);
   service.StartDraining();
   LogLine(std::cout, absl::StrCat("dtfcn-trainer: stopping (calls get up to ", drain_seconds, " s)"));
-  jobs->Stop();
+  jobs->BeginStop();
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(drain_seconds * 1000)));
   server->Wait();
+  jobs->Stop();
   job_pool.reset();  // every call has ended, so nothing of theirs is queued
   dataset_pool.reset();
   jobs.reset();
@@ -185,17 +196,44 @@ absl::Status RunUnit(const std::string& command) {
 }  // namespace
 }  // namespace dtfcn::server
 
+namespace {
+
+constexpr char kUsage[] =
+    "usage: dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]   the service\n"
+    "  dtfcn-trainer run-fold|aggregate --job_dir DIR ...   one unit of a job on shared storage\n"
+    "  dtfcn-trainer train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]   local cross-validation\n"
+    "  dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR   metrics of a package on a dataset\n"
+    "'dtfcn-trainer COMMAND --help' prints a command's flags.\n";
+
+// `dtfcn-trainer [COMMAND] --help`: the service's flags, or the command's.
+std::string Help(const std::string& command) {
+  using dtfcn::server::FlagList;
+  constexpr char kMain[] = "server/trainer/trainer_main.cc";
+  constexpr char kLocal[] = "server/trainer/local_commands.cc";
+  if (command == "train") {
+    return absl::StrCat("usage: dtfcn-trainer train --data DIR [flags]\n  cross-validation here, without the service\n\n",
+                        FlagList({dtfcn::kTrainFlagsFile, kLocal}, {"threads", "fold"}));
+  }
+  if (command == "eval") {
+    return absl::StrCat("usage: dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR [flags]\n"
+                        "  a package's metrics on a dataset\n\n",
+                        FlagList({kLocal}, {"threads"}));
+  }
+  if (command == "run-fold" || command == "aggregate") {
+    return absl::StrCat("usage: dtfcn-trainer ", command, " --job_dir DIR --data_root DIR [flags]\n\n",
+                        FlagList({}, {"job_dir", "data_root", "model_repository", "fold", "threads"}));
+  }
+  return absl::StrCat(kUsage, "\nThe service's ", FlagList({kMain, dtfcn::server::kTlsFlagsFile}));
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  absl::SetFlagsUsageConfig({.contains_help_flags = [](absl::string_view file) {
-    return absl::EndsWith(file, "server/trainer/trainer_main.cc") ||
-           absl::EndsWith(file, "server/trainer/local_commands.cc") || absl::EndsWith(file, dtfcn::kTrainFlagsFile) ||
-           absl::EndsWith(file, dtfcn::server::kTlsFlagsFile);
-  }});
-  absl::SetProgramUsageMessage(
-      "dtfcn-trainer --data_root DIR --model_repository DIR [--port 8501]\n"
-      "  dtfcn-trainer run-fold|aggregate --job_dir DIR ...   one unit of a job on shared storage\n"
-      "  dtfcn-trainer train --data DIR [--arch A] [--folds 7] [--epochs 100] [--out REPO/NAME]   local cross-validation\n"
-      "  dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR   metrics of a package on a dataset");
+  if (dtfcn::server::HelpAsked(argc, argv)) {
+    std::cout << Help(dtfcn::server::CommandOf(argc, argv));
+    return 0;
+  }
+  absl::SetProgramUsageMessage(kUsage);
   const std::vector<char*> args = absl::ParseCommandLine(argc, argv);
   absl::Status status;
   if (args.size() > 1) {

@@ -18,6 +18,16 @@ absl::Status QueueFull() { return absl::ResourceExhaustedError("the trainer's wo
 
 double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
+// Compares every byte whatever differs first, so that the time an answer
+// takes does not tell a caller how much of a guessed token was right.
+bool ConstantTimeEquals(absl::string_view given, absl::string_view expected) {
+  unsigned char differ = given.size() == expected.size() ? 0 : 1;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    differ |= static_cast<unsigned char>(expected[i] ^ (i < given.size() ? given[i] : ~expected[i]));
+  }
+  return differ == 0;
+}
+
 // A job as clients see it: without the folds' held-out statistics (the
 // trainer's own, to fit the temperature and the novelty thresholds; ~20 KB a
 // fold), with the fits.
@@ -247,7 +257,7 @@ absl::Status TrainerService::Authorize(grpc::CallbackServerContext* context) con
   if (it == metadata.end()) {
     return absl::UnauthenticatedError("this call changes the trainer's state and needs 'authorization: Bearer <token>'");
   }
-  if (std::string(it->second.data(), it->second.size()) != "Bearer " + auth_token_) {
+  if (!ConstantTimeEquals(absl::string_view(it->second.data(), it->second.size()), "Bearer " + auth_token_)) {
     return absl::UnauthenticatedError("the bearer token is not the trainer's");
   }
   return absl::OkStatus();
@@ -263,7 +273,13 @@ grpc::ServerUnaryReactor* TrainerService::HandOver(grpc::CallbackServerContext* 
     reactor->Finish(g);
   };
   absl::Status status = draining_ ? Draining() : mutating ? Authorize(context) : absl::OkStatus();
-  if (status.ok() && pool->TrySchedule([finish, work = std::move(work)] { finish(work()); })) return reactor;
+  auto guarded = [this, method, finish, work = std::move(work)] {
+    bool threw = false;
+    const absl::Status s = StatusOfCall(method, work, &threw);
+    if (threw) metrics_->RecordInternalError(method);
+    finish(s);
+  };
+  if (status.ok() && pool->TrySchedule(std::move(guarded))) return reactor;
   finish(status.ok() ? QueueFull() : status);
   return reactor;
 }

@@ -53,6 +53,6 @@ target_include_directories(trainer_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(trainer_bench PRIVATE DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>")
 add_dependencies(trainer_bench dtfcn-trainer)
 add_test(NAME trainer_bench_smoke
-         COMMAND bash -c "rm -rf \"$0\" && $<TARGET_FILE:dtfcn> synth --out \"$0/small\" --sequences 4 --seed 2 --min_frames 200 --max_frames 260 >/dev/null && $<TARGET_FILE:trainer_bench> --data_root \"$0\" --dataset small --folds 2 --epochs 1"
+         COMMAND bash -c "rm -rf \"$0\" && $<TARGET_FILE:dtfcn> synth --out \"$0/small\" --sequences 4 --seed 2 --min_frames 200 --max_frames 260 >/dev/null && $<TARGET_FILE:trainer_bench> --data_root \"$0\" --dataset small --folds 2 --epochs 1 && $<TARGET_FILE:trainer_bench> --data_root \"$0\" --dataset small --list_datasets 3"
                  ${CMAKE_CURRENT_BINARY_DIR}/trainer_bench_smoke)
 set_tests_properties(trainer_bench_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)

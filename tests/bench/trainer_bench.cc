@@ -3,9 +3,13 @@
 // to a real dtfcn-trainer on loopback, same run, same threads.
 //
 //   build/tests/bench/trainer_bench --data_root DIR --dataset NAME [--folds 7] [--epochs 100]
+//   build/tests/bench/trainer_bench --data_root DIR --dataset NAME --list_datasets 50
 //
 // Prints both wall times and their ratio. The paper's setting is the
 // 70-sequence synthetic dataset (`dtfcn synth --sequences 70 --seed 1`).
+// With --list_datasets N: N copies of the dataset (hard links) under a fresh
+// data root; the time of loading them all in process, of the trainer's first
+// ListDatasets (each parsed and hashed once) and of the next ones (summaries).
 #include <signal.h>
 
 #include <chrono>
@@ -26,6 +30,7 @@ ABSL_FLAG(std::string, dataset, "", "dataset folder name under --data_root");
 ABSL_FLAG(int, folds, 7, "cross-validation folds");
 ABSL_FLAG(int, epochs, 100, "epochs per fold");
 ABSL_FLAG(int, threads, 2, "LibTorch threads");
+ABSL_FLAG(int, list_datasets, 0, "measure ListDatasets over this many copies of the dataset instead");
 
 namespace dtfcn {
 namespace {
@@ -33,9 +38,57 @@ namespace {
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
+double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+int ListDatasetsBench(const fs::path& source, int copies) {
+  const fs::path work = fs::temp_directory_path() / "trainer_bench_list";
+  fs::remove_all(work);
+  for (int i = 0; i < copies; ++i) {
+    fs::copy(source, work / "data" / ("copy_" + std::to_string(i)), fs::copy_options::recursive |
+                                                                       fs::copy_options::create_hard_links);
+  }
+  const auto a = Clock::now();
+  for (int i = 0; i < copies; ++i) {
+    if (!LoadDataset((work / "data" / ("copy_" + std::to_string(i))).string()).ok()) return 1;
+  }
+  const double in_process = SecondsSince(a);
+  testing::ServerProcess trainer({DTFCN_TRAINER_BINARY, "--data_root", (work / "data").string(), "--model_repository",
+                                  (work / "repo").string(), "--port", "0", "--metrics_port", "0"});
+  if (!trainer.started()) return std::fprintf(stderr, "trainer did not start:\n%s\n", trainer.output().c_str()), 1;
+  auto stub = v1::Trainer::NewStub(grpc::CreateChannel(trainer.address(), grpc::InsecureChannelCredentials()));
+  auto list = [&] {
+    grpc::ClientContext ctx;
+    v1::ListDatasetsResponse response;
+    const grpc::Status s = stub->ListDatasets(&ctx, v1::ListDatasetsRequest(), &response);
+    return s.ok() ? response.datasets_size() : -1;
+  };
+  const auto b = Clock::now();
+  const int listed = list();
+  const double first = SecondsSince(b);
+  constexpr int kCalls = 20;
+  const auto c = Clock::now();
+  for (int i = 0; i < kCalls; ++i) {
+    if (list() != copies) return std::fprintf(stderr, "ListDatasets did not list every copy\n"), 1;
+  }
+  const double next = SecondsSince(c) / kCalls;
+  stub.reset();
+  trainer.Stop(SIGTERM);
+  fs::remove_all(work);
+  if (listed != copies) return std::fprintf(stderr, "first ListDatasets listed %d of %d\n", listed, copies), 1;
+  std::printf("%d datasets (copies of %s)\n", copies, source.filename().c_str());
+  std::printf("load every one in process:           %9.1f ms\n", 1e3 * in_process);
+  std::printf("first ListDatasets (loads, summary): %9.1f ms\n", 1e3 * first);
+  std::printf("next ListDatasets (summaries), mean: %9.2f ms  (%.0fx faster than loading)\n", 1e3 * next,
+              in_process / next);
+  return 0;
+}
+
 int Main() {
   const std::string root = absl::GetFlag(FLAGS_data_root), name = absl::GetFlag(FLAGS_dataset);
   if (root.empty() || name.empty()) return std::fprintf(stderr, "--data_root and --dataset are required\n"), 2;
+  if (const int copies = absl::GetFlag(FLAGS_list_datasets); copies > 0) {
+    return ListDatasetsBench(fs::path(root) / name, copies);
+  }
   v1::JobSpec spec;
   spec.set_dataset(name);
   spec.set_model_name("bench");

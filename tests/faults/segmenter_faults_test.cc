@@ -153,6 +153,75 @@ TEST_F(SegmenterFaultsTest, AnExceptionInModelCodeEndsThatCallAndTheServerGoesOn
   }
 }
 
+// An exception outside model code's own catches (std::bad_alloc building a
+// response, resampling a stream's input) ends that call with INTERNAL and is
+// counted; the server and the next call go on.
+TEST_F(SegmenterFaultsTest, AnExceptionInTheServicesOwnCodeEndsThatCallOnly) {
+  PlaceVersion(1, [](const fs::path&) {});
+  {
+    auto server = Start(0, {"DTFCN_THROW_AT=segment.respond"});
+    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
+    v1::SegmentRequest request;
+    request.set_model("walker");
+    request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_03.bvh")));
+    grpc::ClientContext ctx;
+    v1::SegmentResponse response;
+    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
+    EXPECT_NE(s.error_message().find("Segment failed: injected fault at segment.respond"), std::string::npos)
+        << s.error_message();
+    EXPECT_EQ(SegmentVersion(*server), 1) << "the next call is answered";
+    EXPECT_EQ(Metric(*server, "dtfcn_internal_errors_total{where=\"Segment\"}"), 1);
+    EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+  }
+  {
+    auto server = Start(0, {"DTFCN_THROW_AT=stream.feed"});
+    int64_t labels = 0;
+    grpc::Status s = StreamTake(*server, 400, &labels);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
+    EXPECT_NE(s.error_message().find("stream input failed: injected fault at stream.feed"), std::string::npos)
+        << s.error_message();
+    s = StreamTake(*server, 400, &labels);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(labels, 400) << "the next session streams to its end";
+    EXPECT_EQ(Metric(*server, "dtfcn_internal_errors_total{where=\"stream input\"}"), 1);
+    EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+  }
+}
+
+// Queued Segment calls are bounded by the bytes their requests hold, not
+// only by their count: with one inference thread held 2 s by the first call
+// and --max_queued_mb 3, one 2 MiB take waits and the next is refused.
+TEST_F(SegmenterFaultsTest, QueuedCallsAreBoundedInBytes) {
+  PlaceVersion(1, [](const fs::path&) {});
+  std::vector<std::string> argv = {"/usr/bin/env", "DTFCN_PAUSE_AT=segment.start:2", DTFCN_SERVER_BINARY,
+                                   "--model_repository", (dir_ / "repo").string(), "--port", "0",
+                                   "--metrics_port", "0", "--inference_threads", "1", "--max_queued_mb", "3"};
+  testing::ServerProcess server(argv);
+  ASSERT_TRUE(server.started()) << server.output();
+  auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  v1::SegmentRequest request;
+  request.set_model("walker");
+  request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_01.bvh")));  // 2.0 MiB
+  std::vector<grpc::Status> statuses(3);
+  std::vector<std::thread> calls;
+  for (int i = 0; i < 3; ++i) {
+    calls.emplace_back([&, i] {
+      grpc::ClientContext ctx;
+      ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+      v1::SegmentResponse response;
+      statuses[i] = stub->Segment(&ctx, request, &response);
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // in order: running, waiting, refused
+  }
+  for (std::thread& t : calls) t.join();
+  EXPECT_TRUE(statuses[0].ok()) << statuses[0].error_message();
+  EXPECT_TRUE(statuses[1].ok()) << statuses[1].error_message();
+  EXPECT_EQ(statuses[2].error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << statuses[2].error_message();
+  EXPECT_NE(statuses[2].error_message().find("--max_queued_mb"), std::string::npos) << statuses[2].error_message();
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.output();
+}
+
 constexpr char kFailures[] = "dtfcn_model_loads_total{model=\"walker\",result=\"failure\"}";
 
 TEST_F(SegmenterFaultsTest, BrokenVersionsAreRefusedCountedAndThePreviousKeepsServing) {
@@ -294,7 +363,9 @@ TEST_F(SegmenterFaultsTest, IngestCarriesOnAcrossAServerRestartAndLosesNoFile) {
     return static_cast<int>(std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n'));
   };
   const pid_t cli = Cli({"ingest", takes.string(), "--out", out.string(), "--jobs", "2", "--server", address}, log);
-  while (lines() < 30) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  const auto give_up = Clock::now() + std::chrono::seconds(120);
+  while (lines() < 30 && Clock::now() < give_up) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ASSERT_GE(lines(), 30) << "the ingest wrote no 30 records in 120 s: " << ReadFile(log.string()).value_or("");
   ASSERT_EQ(server->Stop(SIGKILL), 128 + SIGKILL);
   const int before_restart = lines();
   ASSERT_LT(before_restart, kTakes) << "the ingest finished before the server was killed";

@@ -310,17 +310,18 @@ TEST_F(TrainerFaultsTest, SigtermWhileJobsAreWatchedDrainsAndTheJobResumes) {
       EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
       EXPECT_NE(s.error_message().find("shutting down"), std::string::npos) << s.error_message();
     }
-    // Both watchers learn that the job was interrupted and will resume, then UNAVAILABLE.
+    // Both watches end at once with UNAVAILABLE saying the job resumes (the
+    // drain does not wait for the job); the job records its interruption.
     for (WatchCall* w : {&first, &second}) {
       const grpc::Status s = w->Wait();
       EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
       EXPECT_NE(s.error_message().find("resumes when it starts again"), std::string::npos) << s.error_message();
       ASSERT_FALSE(w->events().empty());
-      EXPECT_EQ(w->events().back().job().state(), v1::Job::QUEUED);
-      EXPECT_NE(w->events().back().message().find("resumes at the next start"), std::string::npos);
     }
     stub_.reset();
     EXPECT_EQ(trainer->WaitForExit(60), 0) << trainer->output();
+    EXPECT_NE(trainer->output().find("interrupted by shutdown (stopped during epoch"), std::string::npos)
+        << trainer->output();
   }
   // The next start picks the job up where it stopped.
   auto trainer = StartTrainer(repo, state);
@@ -334,6 +335,97 @@ TEST_F(TrainerFaultsTest, SigtermWhileJobsAreWatchedDrainsAndTheJobResumes) {
   v1::Job cancelled;
   ASSERT_TRUE(stub_->CancelJob(&ctx, cancel, &cancelled).ok());
   EXPECT_EQ(WaitUntil(id, Ended).state(), v1::Job::CANCELLED);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// SIGTERM while an epoch runs much longer than --drain_seconds (every batch
+// paused 2 s, 3 batches an epoch): the trainer exits within the drain and one
+// batch, not at the epoch's end; the job resumes from its last whole epoch.
+TEST_F(TrainerFaultsTest, SigtermDuringAnEpochLongerThanTheDrainExitsWithinTheDrain) {
+  const fs::path repo = dir_ / "repo", state = dir_ / "state";
+  v1::JobSpec spec = Spec(2);
+  spec.mutable_training()->set_batch_size(1);
+  std::string id;
+  {
+    auto trainer = StartTrainer(repo, state, "DTFCN_PAUSE_AT=fold.batch:2", {"--drain_seconds", "1"});
+    ASSERT_TRUE(trainer->started()) << trainer->output();
+    v1::Job job;
+    ASSERT_TRUE(Submit(spec, &job).ok());
+    id = job.id();
+    WaitUntil(id, [](const v1::Job& j) { return j.state() == v1::Job::RUNNING; });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside the epoch's first batch
+    const auto sent = std::chrono::steady_clock::now();
+    ::kill(trainer->pid(), SIGTERM);
+    stub_.reset();
+    EXPECT_EQ(trainer->WaitForExit(60), 0) << trainer->output();
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+    // An epoch is 6 s; the drain (1 s) plus the batch in progress (2 s) is the bound.
+    EXPECT_LT(seconds, 4.5) << "the trainer waited for the epoch: " << trainer->output();
+    EXPECT_NE(trainer->output().find("interrupted by shutdown (stopped during epoch 1)"), std::string::npos)
+        << trainer->output();
+  }
+  // The next start, without the pause, runs the job to its end from its checkpoints.
+  auto trainer = StartTrainer(repo, state);
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  const v1::Job ended = WaitUntil(id, Ended);
+  EXPECT_EQ(ended.state(), v1::Job::SUCCEEDED) << ended.error();
+  EXPECT_TRUE(ended.published());
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// A cancel that lands after the job published (held in the window between
+// publishing and recording it) is refused: publication is the commit point,
+// and the job is SUCCEEDED with its version, never "cancelled; nothing
+// published" while the version is live.
+TEST_F(TrainerFaultsTest, ACancelWhileTheJobPublishesIsRefusedAndTheJobSucceeds) {
+  const fs::path repo = dir_ / "repo", state = dir_ / "state";
+  auto trainer = StartTrainer(repo, state, "DTFCN_PAUSE_AT=job.published:3");
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  v1::Job job;
+  ASSERT_TRUE(Submit(Spec(1), &job).ok());
+  for (int i = 0; i < 3000 && ListVersions((repo / "walker").string()).empty(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(ListVersions((repo / "walker").string()), std::vector<int64_t>{1}) << trainer->output();
+  grpc::ClientContext ctx;
+  v1::CancelJobRequest cancel;
+  cancel.set_id(job.id());
+  v1::Job answer;
+  const grpc::Status refused = stub_->CancelJob(&ctx, cancel, &answer);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("is publishing its version"), std::string::npos) << refused.error_message();
+  const v1::Job ended = WaitUntil(job.id(), Ended);
+  EXPECT_EQ(ended.state(), v1::Job::SUCCEEDED) << ended.error();
+  EXPECT_TRUE(ended.published());
+  EXPECT_EQ(ended.published_version(), 1);
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0);
+}
+
+// A spec whose network would need gigabytes is refused by its parameter
+// count before anything is built: RESOURCE_EXHAUSTED naming the budget's
+// flag, and the trainer's peak memory stays that of an idle trainer.
+TEST_F(TrainerFaultsTest, AModelOverTheParameterBudgetIsRefusedWithoutAllocatingIt) {
+  auto trainer = StartTrainer(dir_ / "repo", dir_ / "state");
+  ASSERT_TRUE(trainer->started()) << trainer->output();
+  v1::JobSpec huge = Spec(1);
+  huge.mutable_architecture()->set_name("ed_tcn");
+  huge.mutable_architecture()->set_channels(1024);
+  huge.mutable_architecture()->set_kernel_width(101);
+  v1::Job job;
+  const grpc::Status s = Submit(huge, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
+  EXPECT_NE(s.error_message().find("--max_model_parameters"), std::string::npos) << s.error_message();
+  const std::string status = ReadFile(absl::StrCat("/proc/", trainer->pid(), "/status")).value_or("");
+  const size_t hwm = status.find("VmHWM:");
+  ASSERT_NE(hwm, std::string::npos) << status;
+  const long peak_kib = std::strtol(status.c_str() + hwm + 6, nullptr, 10);
+  EXPECT_LT(peak_kib, 1024 * 1024) << "peak RSS " << peak_kib << " KiB (ed_tcn 1024x101 is ~0.6 G parameters)";
+  // A spec within the budget is taken.
+  v1::Job small;
+  EXPECT_TRUE(Submit(Spec(1), &small).ok());
   stub_.reset();
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }

@@ -19,6 +19,20 @@ grep -q -- "--format (default table)" "$work/help.txt" || fail "segment help lac
 if grep -q -- "--sequences" "$work/help.txt"; then fail "segment help lists synth's flags"; fi
 "$dtfcn" train --help >"$work/help.txt" || fail "dtfcn train --help exited $?"
 grep -q -- "--epochs (default 100)" "$work/help.txt" || fail "train help lacks --epochs: $(cat "$work/help.txt")"
+# The services' --help, and dtfcn-trainer's per command: usage and flags, exit 0.
+"$server" --help >"$work/help.txt" || fail "dtfcn-server --help exited $?"
+grep -q -- "--max_queued_mb (default 1024)" "$work/help.txt" || fail "server help: $(cat "$work/help.txt")"
+"$trainer" --help >"$work/help.txt" || fail "dtfcn-trainer --help exited $?"
+grep -q -- "--max_model_parameters (default 20000000)" "$work/help.txt" || fail "trainer help: $(cat "$work/help.txt")"
+"$trainer" train --help >"$work/help.txt" || fail "dtfcn-trainer train --help exited $?"
+grep -q -- "--epochs (default 100)" "$work/help.txt" && grep -q -- "--data (default" "$work/help.txt" \
+  || fail "trainer train help: $(cat "$work/help.txt")"
+if grep -q -- "--max_model_parameters" "$work/help.txt"; then fail "train help lists the service's flags"; fi
+"$trainer" eval --help >"$work/help.txt" || fail "dtfcn-trainer eval --help exited $?"
+grep -q -- "--model (default" "$work/help.txt" || fail "trainer eval help: $(cat "$work/help.txt")"
+# A dataset called "list" is trained locally, not taken for the remote `dtfcn train list`.
+if (cd "$work" && "$dtfcn" train --data list --folds 2 >/dev/null 2>"$work/err.txt"); then fail "train of a missing dataset passed"; fi
+grep -q "'dtfcn train' is now 'dtfcn-trainer train'" "$work/err.txt" || fail "--data list misrouted: $(cat "$work/err.txt")"
 
 "$dtfcn" synth --out "$work/data" --sequences 4 --min_frames 200 --max_frames 260 --fps 30 --seed 3 >"$work/synth.txt"
 grep -q "dataset data: 4 sequences" "$work/synth.txt" || fail "synth summary: $(cat "$work/synth.txt")"

@@ -145,10 +145,15 @@ TEST_F(TrainerServerTest, PublishGateBothWays) {
   EXPECT_EQ(trainer->Stop(SIGTERM), 0);
 }
 
+// Every batch is paused 1 s (3 batches an epoch), so the cancel, sent right
+// after epoch 1 is reported, lands inside epoch 2: the job must stop there,
+// before its next batch, not at the epoch's end.
 TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
-  auto trainer = StartTrainer();
+  auto trainer = StartTrainer({}, "DTFCN_PAUSE_AT=fold.batch:1");
   v1::Job job;
-  ASSERT_TRUE(Submit(SmallSpec(500), &job).ok());
+  v1::JobSpec spec = SmallSpec(50);
+  spec.mutable_training()->set_batch_size(1);
+  ASSERT_TRUE(Submit(spec, &job).ok());
   v1::Job running = WaitUntil(job.id(), [](const v1::Job& j) { return j.progress().epoch() >= 1; });
   ASSERT_EQ(running.state(), v1::Job::RUNNING);
   grpc::ClientContext ctx;
@@ -158,7 +163,8 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
   ASSERT_TRUE(stub_->CancelJob(&ctx, cancel, &answer).ok());
   const v1::Job ended = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() == v1::Job::CANCELLED; });
   EXPECT_EQ(ended.state(), v1::Job::CANCELLED);
-  EXPECT_LT(ended.progress().epoch(), 500);
+  EXPECT_EQ(ended.progress().epoch(), running.progress().epoch()) << "an epoch completed after the cancel";
+  EXPECT_NE(trainer->output().find("cancelled (stopped during epoch"), std::string::npos) << trainer->output();
   EXPECT_FALSE(ended.published());
   EXPECT_TRUE(ListVersions((dir_ / "repo" / "walker").string()).empty());
   // Cancelling a job that has ended is refused, except repeating a cancel.

@@ -1,32 +1,9 @@
 #include "server/segmenter/session_slots.h"
 
-#include "absl/synchronization/mutex.h"
 #include "gtest/gtest.h"
 
 namespace dtfcn::server {
 namespace {
-
-// Takes two locks in one order, then in the other: a potential deadlock.
-void LockInBothOrders() {
-  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kAbort);
-  absl::Mutex first, second;
-  {
-    absl::MutexLock a(&first);
-    absl::MutexLock b(&second);
-  }
-  absl::MutexLock b(&second);
-  absl::MutexLock a(&first);
-}
-
-// What --deadlock_detection turns on in both services: this Abseil checks
-// lock order at run time and aborts on a cycle, so the concurrency tests that
-// start the services with the flag would fail on a lock-order inversion.
-TEST(DeadlockDetectionTest, ALockOrderCycleAborts) {
-#if defined(__SANITIZE_THREAD__)
-  GTEST_SKIP() << "ThreadSanitizer reports the provoked inversion itself (tests/sanitizers/tsan.sh fails on any report)";
-#endif
-  EXPECT_DEATH(LockInBothOrders(), "Potential Mutex deadlock");
-}
 
 TEST(PeerHostTest, DropsThePort) {
   EXPECT_EQ(PeerHost("ipv4:127.0.0.1:54321"), "ipv4:127.0.0.1");

@@ -314,16 +314,24 @@ TEST(TrainTest, ALookaheadBudgetIsTrainedAndProvisionalLabelsAreScored) {
   EXPECT_NE(refused.status().message().find("architectures that stream"), std::string::npos) << refused.status();
 }
 
-// Every registered architecture besides the reference one (trained above).
+// Every registered architecture besides the reference one (trained above)
+// learns: its training loss falls by a fifth over six epochs (a network whose
+// gradients do not reach its weights, or a loss wired to the wrong output,
+// stays flat).
 TEST(TrainTest, OtherArchitecturesTrainToo) {
   for (const std::string& arch : ArchitectureNames()) {
     if (arch == kDefaultArchitecture) continue;
-    TrainOptions options = Tiny(2);
+    TrainOptions options = Tiny(6);
     options.architecture.set_name(arch);
     options.architecture.set_channels(8);
-    auto result = RunFold(TinyDataset(), options, 2, nullptr);
+    std::vector<double> losses;
+    auto result = RunFold(TinyDataset(), options, 2, [&](const EpochReport& r) {
+      losses.push_back(r.loss);
+      return true;
+    });
     ASSERT_OK(result) << arch;
-    EXPECT_GT(result->test().frame_accuracy(), 0) << arch;
+    ASSERT_EQ(losses.size(), 6u) << arch;
+    EXPECT_LT(losses.back(), 0.8 * losses.front()) << arch;
   }
 }
 
