@@ -634,9 +634,34 @@ Tensor NormalizedRelu(const Tensor& x) {
   return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
 }
 
-std::mutex& GlobalGeneratorMutex() {
-  static std::mutex* mu = new std::mutex;
-  return *mu;
+void InitializeWeights(Network& network, at::Generator& generator) {
+  torch::NoGradGuard no_grad;
+  // kaiming_uniform_(weight, a = sqrt(5)), then bias ~ U(+-1/sqrt(fan_in)):
+  // Conv*d's and Linear's reset_parameters(), term for term.
+  auto weight_and_bias = [&](Tensor& weight, Tensor& bias) {
+    const int64_t fan_in = weight.numel() / weight.size(0);
+    const double a = std::sqrt(5.0);
+    const double gain = std::sqrt(2.0 / (1 + std::pow(a, 2)));
+    const double bound = std::sqrt(3.0) * (gain / std::sqrt(static_cast<double>(fan_in)));
+    weight.uniform_(-bound, bound, generator);
+    if (bias.defined()) {
+      const double bias_bound = 1 / std::sqrt(static_cast<double>(fan_in));
+      bias.uniform_(-bias_bound, bias_bound, generator);
+    }
+  };
+  // Pre-order over the registered modules: the order they were built in.
+  for (const std::shared_ptr<torch::nn::Module>& m : network.module()->modules(/*include_self=*/false)) {
+    if (auto* conv = m->as<torch::nn::Conv1dImpl>()) {
+      weight_and_bias(conv->weight, conv->bias);
+    } else if (auto* conv2 = m->as<torch::nn::Conv2dImpl>()) {
+      weight_and_bias(conv2->weight, conv2->bias);
+    } else if (auto* linear = m->as<torch::nn::LinearImpl>()) {
+      weight_and_bias(linear->weight, linear->bias);
+    } else if (auto* lstm = m->as<torch::nn::LSTMImpl>()) {
+      const double stdv = 1.0 / std::sqrt(static_cast<double>(lstm->options.hidden_size()));
+      for (Tensor& p : lstm->parameters()) p.uniform_(-stdv, stdv, generator);
+    }
+  }
 }
 
 ScopedDropoutGenerator::ScopedDropoutGenerator(at::Generator* generator) : previous_(dropout_generator) {

@@ -144,11 +144,12 @@ int64_t CountParameters(Network& network);
 // channels of [N, C, T], per row over the columns of [rows, C] (Lea et al. 2017).
 at::Tensor NormalizedRelu(const at::Tensor& x);
 
-// Guards LibTorch's global random generator where code seeds it and draws
-// from it in one piece: weight initialisation under a seed, the one draw
-// from it left in training (a network's construction, bounded by the
-// parameter budget). Dropout never takes it (ScopedDropoutGenerator).
-std::mutex& GlobalGeneratorMutex();
+// Draws every weight and bias of `network` afresh from `generator`, with
+// the distributions and in the order LibTorch's constructors draw them from
+// its global generator: a network built after torch::manual_seed(s) and one
+// built anyhow, then initialised from a generator seeded with s, are equal
+// bit for bit. Training uses it, so no fold borrows the global generator.
+void InitializeWeights(Network& network, at::Generator& generator);
 
 // While one lives, dropout in this thread's Forward() calls draws from
 // `generator` instead of LibTorch's global generator, so that each training

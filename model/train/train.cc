@@ -709,14 +709,14 @@ absl::StatusOr<v1::FoldResult> RunFoldOrThrow(const Dataset& dataset, const Trai
                                               const ProgressCallback& progress, ModelBundle* bundle) {
   ASSIGN_OR_RETURN(const FoldData d, PrepareFold(dataset, options, fold));
   SetIntraOpThreads(d.options.training.threads());
-  std::unique_ptr<Network> net;
   const uint64_t fold_seed = d.options.training.seed() * 1000 + static_cast<uint64_t>(fold + 1);
+  // The weights come from a generator of the fold's own (the same values as
+  // LibTorch's global one seeded alike), so concurrent folds neither wait on
+  // each other nor move each other's draws.
+  ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetwork(d.options.architecture));
   {
-    // Weight initialisation draws from LibTorch's global generator: seed and
-    // build under its lock so that concurrent folds stay reproducible.
-    std::lock_guard<std::mutex> lock(GlobalGeneratorMutex());
-    torch::manual_seed(fold_seed);
-    ASSIGN_OR_RETURN(net, CreateNetwork(d.options.architecture));
+    at::Generator init = at::make_generator<at::CPUGeneratorImpl>(fold_seed);
+    InitializeWeights(*net, init);
   }
   // Dropout draws from the fold's own generator, saved in its checkpoints.
   at::Generator rng = at::make_generator<at::CPUGeneratorImpl>(fold_seed);

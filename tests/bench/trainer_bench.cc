@@ -43,6 +43,7 @@ double SecondsSince(Clock::time_point start) { return std::chrono::duration<doub
 int ListDatasetsBench(const fs::path& source, int copies) {
   const fs::path work = fs::temp_directory_path() / "trainer_bench_list";
   fs::remove_all(work);
+  fs::create_directories(work / "data");
   for (int i = 0; i < copies; ++i) {
     fs::copy(source, work / "data" / ("copy_" + std::to_string(i)), fs::copy_options::recursive |
                                                                        fs::copy_options::create_hard_links);

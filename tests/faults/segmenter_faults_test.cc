@@ -64,6 +64,17 @@ class SegmenterFaultsTest : public ::testing::Test {
     damage(staging);
     fs::rename(staging, dir_ / "repo" / "walker" / std::to_string(version));
   }
+  // One Segment call of CMU 01_03 to "walker"; how it ended.
+  static grpc::Status SegmentTake(const testing::ServerProcess& server) {
+    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+    v1::SegmentRequest request;
+    request.set_model("walker");
+    request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_03.bvh")));
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::SegmentResponse response;
+    return stub->Segment(&ctx, request, &response);
+  }
   static int64_t SegmentVersion(const testing::ServerProcess& server) {
     auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
     v1::SegmentRequest request;
@@ -138,13 +149,7 @@ TEST_F(SegmenterFaultsTest, AnExceptionInModelCodeEndsThatCallAndTheServerGoesOn
   {
     // The first forward pass after the load's warm-up throws.
     auto server = Start(0, {"DTFCN_THROW_AT=servable.forward:2"});
-    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
-    v1::SegmentRequest request;
-    request.set_model("walker");
-    request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_03.bvh")));
-    grpc::ClientContext ctx;
-    v1::SegmentResponse response;
-    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    const grpc::Status s = SegmentTake(*server);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
     EXPECT_NE(s.error_message().find("forward pass failed: injected fault at servable.forward"), std::string::npos)
         << s.error_message();
@@ -160,13 +165,7 @@ TEST_F(SegmenterFaultsTest, AnExceptionInTheServicesOwnCodeEndsThatCallOnly) {
   PlaceVersion(1, [](const fs::path&) {});
   {
     auto server = Start(0, {"DTFCN_THROW_AT=segment.respond"});
-    auto stub = v1::Segmenter::NewStub(grpc::CreateChannel(server->address(), grpc::InsecureChannelCredentials()));
-    v1::SegmentRequest request;
-    request.set_model("walker");
-    request.mutable_motion()->set_bvh(*ReadFile(DTFCN_CMU_BVH("01_03.bvh")));
-    grpc::ClientContext ctx;
-    v1::SegmentResponse response;
-    const grpc::Status s = stub->Segment(&ctx, request, &response);
+    const grpc::Status s = SegmentTake(*server);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INTERNAL) << s.error_message();
     EXPECT_NE(s.error_message().find("Segment failed: injected fault at segment.respond"), std::string::npos)
         << s.error_message();

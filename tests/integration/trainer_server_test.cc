@@ -164,7 +164,7 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
   const v1::Job ended = WaitUntil(job.id(), [](const v1::Job& j) { return j.state() == v1::Job::CANCELLED; });
   EXPECT_EQ(ended.state(), v1::Job::CANCELLED);
   EXPECT_EQ(ended.progress().epoch(), running.progress().epoch()) << "an epoch completed after the cancel";
-  EXPECT_NE(trainer->output().find("cancelled (stopped during epoch"), std::string::npos) << trainer->output();
+  EXPECT_TRUE(trainer->WaitForOutput("cancelled (stopped during epoch")) << trainer->output();
   EXPECT_FALSE(ended.published());
   EXPECT_TRUE(ListVersions((dir_ / "repo" / "walker").string()).empty());
   // Cancelling a job that has ended is refused, except repeating a cancel.

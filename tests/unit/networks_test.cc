@@ -3,9 +3,6 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
-#include <chrono>
-#include <future>
-#include <mutex>
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
@@ -92,14 +89,6 @@ TEST(ArchitectureTest, LstmDropoutDrawsFromTheThreadsGenerator) {
   EXPECT_TRUE(torch::equal(torch::rand({4}), global_after)) << "the global generator moved";
   EXPECT_TRUE(torch::equal(a, b));
   EXPECT_FALSE(torch::equal(a, forward_with(10))) << "dropout between layers must depend on the generator";
-  // And it takes no process-wide lock: a training forward runs while another
-  // thread holds the global generator's mutex (it used to wait for it).
-  std::unique_lock<std::mutex> held(GlobalGeneratorMutex());
-  auto forward = std::async(std::launch::async, [&] { return forward_with(9); });
-  const bool ran = forward.wait_for(std::chrono::seconds(60)) == std::future_status::ready;
-  held.unlock();
-  EXPECT_TRUE(ran) << "a training forward waited for GlobalGeneratorMutex()";
-  EXPECT_TRUE(torch::equal(forward.get(), a));
 }
 
 TEST(ArchitectureTest, RefusesBadConfigs) {
@@ -262,9 +251,8 @@ TEST(ArchitectureTest, LookaheadBudgetIsCheckedAndConverted) {
   EXPECT_FALSE(unset.has_max_lookahead_frames());
 }
 
-// Completing a config builds a network to count its parameters; that must
-// not move LibTorch's global generator (a concurrent fold may be drawing its
-// LSTM dropout from it), so a seeded draw is the same with or without it.
+// Completing a config counts its parameters without building the network,
+// so it draws nothing: a seeded draw is the same with or without it.
 TEST(ArchitectureTest, CompletingAConfigLeavesTheGlobalGeneratorAlone) {
   torch::manual_seed(77);
   const torch::Tensor expected = torch::rand({8});
@@ -274,6 +262,31 @@ TEST(ArchitectureTest, CompletingAConfigLeavesTheGlobalGeneratorAlone) {
     ASSERT_OK(CompleteArchitecture(&c));
   }
   EXPECT_TRUE(torch::equal(torch::rand({8}), expected));
+}
+
+// Training initialises each fold's weights from a generator of its own:
+// exactly the values LibTorch's constructors draw from its global generator
+// under the same seed, for every architecture (so results are unchanged).
+TEST_P(AllArchitecturesTest, InitializeWeightsDrawsWhatLibTorchsSeededConstructorsDraw) {
+  v1::ArchitectureConfig c = Config(GetParam());
+  if (GetParam() == "lstm") {
+    c.set_num_layers(2);
+    c.set_bidirectional(true);
+  }
+  ASSERT_OK(CompleteArchitecture(&c));
+  torch::manual_seed(123);
+  auto seeded = CreateNetwork(c);
+  auto drawn = CreateNetwork(c);  // the global generator has moved on: other values
+  ASSERT_OK(seeded);
+  ASSERT_OK(drawn);
+  at::Generator own = at::make_generator<at::CPUGeneratorImpl>(123);
+  InitializeWeights(**drawn, own);
+  const auto expected = (*seeded)->module()->named_parameters();
+  const auto got = (*drawn)->module()->named_parameters();
+  ASSERT_EQ(expected.size(), got.size());
+  for (const auto& p : expected) {
+    EXPECT_TRUE(torch::equal(p.value(), got[p.key()])) << GetParam() << " " << p.key();
+  }
 }
 
 TEST(ArchitectureTest, FlopsOfTheReferenceDtfcn) {
