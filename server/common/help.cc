@@ -33,7 +33,8 @@ std::string CommandOf(int argc, char** argv) {
   return "";
 }
 
-std::string FlagList(const std::vector<std::string>& files, const std::vector<std::string>& names) {
+std::string FlagList(const std::vector<std::string>& files, const std::vector<std::string>& names,
+                     const std::string& not_for) {
   std::vector<const absl::CommandLineFlag*> chosen;
   for (const auto& entry : absl::GetAllFlags()) {
     const absl::CommandLineFlag* flag = entry.second;
@@ -41,7 +42,8 @@ std::string FlagList(const std::vector<std::string>& files, const std::vector<st
     const bool by_file =
         std::any_of(files.begin(), files.end(), [&](const std::string& f) { return absl::EndsWith(file, f); });
     const bool by_name = std::find(names.begin(), names.end(), std::string(entry.first)) != names.end();
-    if (by_file || by_name) chosen.push_back(flag);
+    const bool elsewhere = !not_for.empty() && absl::StartsWith(flag->Help(), not_for);
+    if ((by_file || by_name) && !elsewhere) chosen.push_back(flag);
   }
   std::sort(chosen.begin(), chosen.end(), [](auto* a, auto* b) { return a->Name() < b->Name(); });
   std::string out = "flags:\n";

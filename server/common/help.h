@@ -18,8 +18,10 @@ std::string CommandOf(int argc, char** argv);
 
 // "flags:" and, for every flag defined in a source file whose path ends in
 // one of `files` or named in `names`, "  --name (default V)\n      help",
-// sorted by name.
-std::string FlagList(const std::vector<std::string>& files, const std::vector<std::string>& names = {});
+// sorted by name. A flag whose help starts with `not_for` ("train:", for a
+// flag only another command reads) is left out.
+std::string FlagList(const std::vector<std::string>& files, const std::vector<std::string>& names = {},
+                     const std::string& not_for = "");
 
 }  // namespace dtfcn::server
 

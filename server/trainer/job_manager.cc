@@ -13,6 +13,7 @@
 #include "model/util/file_util.h"
 #include "model/util/log_line.h"
 #include "model/util/status_macros.h"
+#include "server/common/status_util.h"
 #include "server/trainer/job_runner.h"
 
 namespace dtfcn::server {
@@ -383,7 +384,10 @@ void JobManager::RunOne(v1::Job job) {
   hooks.on_epoch = [&](const EpochReport& r) { return OnEpoch(id, r, started, &epochs_done); };
   hooks.on_progress = [&](const v1::Job& updated) { OnFoldDone(id, updated); };
   hooks.may_publish = [&] { return MayPublish(id); };
-  const absl::Status status = RunJob(env, &job, hooks);
+  // RunFold catches model code's exceptions; this catches the rest of the
+  // run (loading, aggregating, publishing), so the worker thread goes on.
+  bool threw = false;
+  const absl::Status status = StatusOfCall("the job", [&] { return RunJob(env, &job, hooks); }, &threw);
   if (FinishRun(id, job, status)) {
     // Checkpoints only serve resumption; a finished job keeps its results in the store.
     std::error_code ec;

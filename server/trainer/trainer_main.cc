@@ -212,12 +212,12 @@ std::string Help(const std::string& command) {
   constexpr char kLocal[] = "server/trainer/local_commands.cc";
   if (command == "train") {
     return absl::StrCat("usage: dtfcn-trainer train --data DIR [flags]\n  cross-validation here, without the service\n\n",
-                        FlagList({dtfcn::kTrainFlagsFile, kLocal}, {"threads", "fold"}));
+                        FlagList({dtfcn::kTrainFlagsFile, kLocal}, {"threads", "fold"}, "eval:"));
   }
   if (command == "eval") {
     return absl::StrCat("usage: dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR [flags]\n"
                         "  a package's metrics on a dataset\n\n",
-                        FlagList({kLocal}, {"threads"}));
+                        FlagList({kLocal}, {"threads"}, "train:"));
   }
   if (command == "run-fold" || command == "aggregate") {
     return absl::StrCat("usage: dtfcn-trainer ", command, " --job_dir DIR --data_root DIR [flags]\n\n",

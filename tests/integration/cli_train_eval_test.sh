@@ -30,6 +30,7 @@ grep -q -- "--epochs (default 100)" "$work/help.txt" && grep -q -- "--data (defa
 if grep -q -- "--max_model_parameters" "$work/help.txt"; then fail "train help lists the service's flags"; fi
 "$trainer" eval --help >"$work/help.txt" || fail "dtfcn-trainer eval --help exited $?"
 grep -q -- "--model (default" "$work/help.txt" || fail "trainer eval help: $(cat "$work/help.txt")"
+if grep -q -- "--final_fit" "$work/help.txt"; then fail "eval help lists train's flags"; fi
 # A dataset called "list" is trained locally, not taken for the remote `dtfcn train list`.
 if (cd "$work" && "$dtfcn" train --data list --folds 2 >/dev/null 2>"$work/err.txt"); then fail "train of a missing dataset passed"; fi
 grep -q "'dtfcn train' is now 'dtfcn-trainer train'" "$work/err.txt" || fail "--data list misrouted: $(cat "$work/err.txt")"
