@@ -44,7 +44,9 @@ if(DTFCN_TSAN)
                  _ZN4absl7debian35Mutex5AwaitERKNS0_9ConditionE
                  _ZN4absl7debian35Mutex16AwaitWithTimeoutERKNS0_9ConditionENS0_8DurationE
                  _ZN4absl7debian35Mutex17AwaitWithDeadlineERKNS0_9ConditionENS0_4TimeE)
-    add_link_options(-Wl,--wrap=${symbol})
+    # Undefined from the start, so the wrapper's archive member is taken at
+    # its first mention even when only a shared library after it calls absl.
+    add_link_options(-Wl,--wrap=${symbol} -Wl,--undefined=__wrap_${symbol})
   endforeach()
   add_library(dtfcn_tsan_absl_mutex STATIC tests/sanitizers/tsan_absl_mutex.cc)
   target_link_libraries(dtfcn_tsan_absl_mutex PUBLIC absl::synchronization absl::time)
