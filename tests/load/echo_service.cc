@@ -9,6 +9,7 @@
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "model/util/allocator.h"
+#include "server/common/tsan_handoff.h"
 
 namespace dtfcn::load {
 namespace {
@@ -17,9 +18,13 @@ constexpr char kLabel[] = "walk";
 
 class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
  public:
-  EchoStream() { StartRead(&request_); }
+  EchoStream() {
+    BeforeGrpcOperation(this);  // gRPC's ordering, made visible to TSan (server/common/tsan_handoff.h)
+    StartRead(&request_);
+  }
 
   void OnReadDone(bool ok) override {
+    GrpcCallbackScope callback(this);
     if (!ok) {
       std::lock_guard lock(mu_);
       input_done_ = true;
@@ -47,27 +52,37 @@ class EchoStream final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest
       writes_.push_back(std::move(response));
       if (!writing_) {
         writing_ = true;
+        BeforeGrpcOperation(this);
         StartWrite(&writes_.front());
       }
     }
+    BeforeGrpcOperation(this);
     StartRead(&request_);  // reads come one at a time, so request_ is free again
   }
 
   void OnWriteDone(bool ok) override {
+    GrpcCallbackScope callback(this);
     std::lock_guard lock(mu_);
     writes_.pop_front();
-    if (ok && !writes_.empty()) return StartWrite(&writes_.front());
+    if (ok && !writes_.empty()) {
+      BeforeGrpcOperation(this);
+      return StartWrite(&writes_.front());
+    }
     writing_ = false;
     if (!ok) return FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "write failed"));
     if (input_done_) FinishOnce(grpc::Status::OK);
   }
 
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    InGrpcCallback(this);
+    delete this;
+  }
 
  private:
   void FinishOnce(const grpc::Status& status) {  // under mu_
     if (finished_) return;
     finished_ = true;
+    BeforeGrpcOperation(this);
     Finish(status);
   }
 
