@@ -35,6 +35,8 @@ std::string CodeName(grpc::StatusCode code) {
 }
 
 absl::Status StatusOfCall(absl::string_view where, absl::FunctionRef<absl::Status()> body, bool* threw) {
+  bool ignored = false;
+  if (threw == nullptr) threw = &ignored;
   *threw = true;
   try {
     absl::Status status = body();

@@ -17,8 +17,8 @@ std::string CodeName(grpc::StatusCode code);
 
 // Runs `body`. An exception it lets out (std::bad_alloc building a large
 // response, say) becomes INTERNAL naming `where`, for this call only, and
-// sets *threw; the thread and every other call go on.
-absl::Status StatusOfCall(absl::string_view where, absl::FunctionRef<absl::Status()> body, bool* threw);
+// sets *threw (if given); the thread and every other call go on.
+absl::Status StatusOfCall(absl::string_view where, absl::FunctionRef<absl::Status()> body, bool* threw = nullptr);
 
 }  // namespace dtfcn::server
 

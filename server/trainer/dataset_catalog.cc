@@ -36,6 +36,14 @@ absl::StatusOr<ManifestStamp> StampOf(const fs::path& dir) {
 
 ManifestStamp StampOf(const v1::DatasetSummaryRecord& r) { return {r.manifest_size(), r.manifest_mtime_ns()}; }
 
+v1::DatasetSummaryRecord Stamped(const v1::Dataset& summary, const ManifestStamp& stamp) {
+  v1::DatasetSummaryRecord record;
+  *record.mutable_dataset() = summary;
+  record.set_manifest_size(stamp.size);
+  record.set_manifest_mtime_ns(stamp.mtime_ns);
+  return record;
+}
+
 // The summary file of `dir` if it reads and matches `stamp`.
 std::optional<v1::DatasetSummaryRecord> ReadSummary(const fs::path& dir, const ManifestStamp& stamp) {
   const absl::StatusOr<std::string> json = ReadFile((dir / kDatasetSummaryFile).string());
@@ -51,12 +59,8 @@ std::optional<v1::DatasetSummaryRecord> ReadSummary(const fs::path& dir, const M
 
 absl::Status WriteDatasetSummary(const std::string& dir, const v1::Dataset& summary) {
   ASSIGN_OR_RETURN(const ManifestStamp stamp, StampOf(dir));
-  v1::DatasetSummaryRecord record;
-  *record.mutable_dataset() = summary;
-  record.set_manifest_size(stamp.size);
-  record.set_manifest_mtime_ns(stamp.mtime_ns);
   std::string json;
-  (void)google::protobuf::util::MessageToJsonString(record, &json);
+  (void)google::protobuf::util::MessageToJsonString(Stamped(summary, stamp), &json);
   return WriteFileAtomically((fs::path(dir) / kDatasetSummaryFile).string(), json);
 }
 
@@ -84,10 +88,7 @@ absl::StatusOr<v1::Dataset> DatasetCatalog::Summary(const std::string& name) {
     if (absl::Status s = WriteDatasetSummary(dir.string(), summary); !s.ok()) {
       LogLine(std::cerr, absl::StrCat("dtfcn-trainer: dataset ", name, ": summary kept in memory only: ", s.message()));
     }
-    record.emplace();
-    *record->mutable_dataset() = summary;
-    record->set_manifest_size(stamp->size);
-    record->set_manifest_mtime_ns(stamp->mtime_ns);
+    record = Stamped(summary, *stamp);
   }
   record->mutable_dataset()->set_name(name);  // the folder's name, whatever was recorded
   absl::MutexLock lock(&mu_);

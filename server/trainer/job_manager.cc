@@ -370,12 +370,10 @@ void JobManager::RunOne(v1::Job job) {
   env.checkpoint_dir = (fs::path(options_.state_dir) / "checkpoints" / id).string();
   env.threads = std::max(1, options_.threads / std::max(options_.max_concurrent_jobs, 1));
   env.max_model_parameters = options_.max_model_parameters;
-  std::shared_ptr<std::atomic<bool>> interrupt;
+  std::shared_ptr<std::atomic<bool>> interrupt;  // made by Work(); BeginStop and Cancel raise it
   {
     absl::MutexLock lock(&mu_);
     interrupt = interrupt_[id];
-    if (interrupt == nullptr) interrupt = interrupt_[id] = std::make_shared<std::atomic<bool>>(false);
-    if (stopping_) interrupt->store(true);  // BeginStop came between Work() and here
   }
   env.interrupt = interrupt.get();
   const absl::Time started = absl::Now();
@@ -386,8 +384,7 @@ void JobManager::RunOne(v1::Job job) {
   hooks.may_publish = [&] { return MayPublish(id); };
   // RunFold catches model code's exceptions; this catches the rest of the
   // run (loading, aggregating, publishing), so the worker thread goes on.
-  bool threw = false;
-  const absl::Status status = StatusOfCall("the job", [&] { return RunJob(env, &job, hooks); }, &threw);
+  const absl::Status status = StatusOfCall("the job", [&] { return RunJob(env, &job, hooks); });
   if (FinishRun(id, job, status)) {
     // Checkpoints only serve resumption; a finished job keeps its results in the store.
     std::error_code ec;
