@@ -15,6 +15,7 @@ option(DTFCN_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
 option(DTFCN_SANITIZE "Build everything with ASan+UBSan" OFF)
 option(DTFCN_TSAN "Build everything with ThreadSanitizer (tests/sanitizers/README.md)" OFF)
 option(DTFCN_BUILD_TESTS "Build the unit tests and benchmarks" ON)
+option(DTFCN_FAULT_POINTS "Compile the fault-injection points (DTFCN_CRASH_AT, ...) into the binaries; tests/run-all.sh sets it" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -36,7 +36,7 @@ build_packages=(
   curl openssl python3 python3-grpcio python3-protobuf python3-yaml prometheus
   # The JSON output schema check, the SQLite ingest check and the README's jq line (tests/integration).
   python3-jsonschema sqlite3 jq
-  # The study plots (model/results) and the PyTorch-from-Python comparison benchmark.
+  # The study plots (docs/results) and the PyTorch-from-Python comparison benchmark.
   gnuplot-nox python3-torch
 )
 

@@ -10,7 +10,7 @@ build=${BUILD_DIR:-$src/build-asan}
 
 bash "$src/deploy/install-deps.sh"
 
-cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_SANITIZE=ON
+cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_SANITIZE=ON -DDTFCN_FAULT_POINTS=ON
 cmake --build "$build"
 
 # Every process the tests start inherits these: a UBSan report aborts like an

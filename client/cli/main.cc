@@ -10,7 +10,7 @@
 // Exit codes (client/cli/exit_code.h): 0 done, 1 inputs or work failed,
 // 2 usage error, 3 a service unavailable.
 //
-// Flags live here (and the training ones in client/lib/train_flags.cc); the
+// Flags live here (and the training ones in model/train/train_flags.cc); the
 // commands are functions in the other files of this folder, over model/'s
 // file formats (no LibTorch) or client/lib (against the services). Local
 // training and evaluation are dtfcn-trainer's (`dtfcn-trainer train|eval`);
@@ -45,7 +45,7 @@
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
 #include "client/cli/stream_command.h"
-#include "client/lib/train_flags.h"
+#include "model/train/train_flags.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 

@@ -2,8 +2,3 @@
 add_library(dtfcn_client client.cc resumable_session.cc)
 target_include_directories(dtfcn_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_client PUBLIC dtfcn_proto_grpc dtfcn_util absl::status absl::statusor absl::time absl::strings)
-
-# The training flags shared by `dtfcn train submit` and `dtfcn-trainer train`.
-add_library(dtfcn_train_flags train_flags.cc)
-target_include_directories(dtfcn_train_flags PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dtfcn_train_flags PUBLIC dtfcn_proto absl::flags)

@@ -30,6 +30,19 @@ grpc::Status WithRetry(const ConnectOptions& options, const std::function<grpc::
   }
 }
 
+// One unary call of `stub` through WithRetry; `prepare` sets up each
+// attempt's fresh context (deadline, credentials).
+template <class Stub, class Request, class Response, class Prepare>
+grpc::Status UnaryWithRetry(const ConnectOptions& options, Stub& stub,
+                            grpc::Status (Stub::*method)(grpc::ClientContext*, const Request&, Response*),
+                            const Request& request, Response* response, const Prepare& prepare) {
+  return WithRetry(options, [&] {
+    grpc::ClientContext ctx;
+    prepare(&ctx);
+    return (stub.*method)(&ctx, request, response);
+  });
+}
+
 }  // namespace
 
 absl::StatusOr<std::shared_ptr<grpc::Channel>> Connect(const ConnectOptions& o) {
@@ -75,24 +88,22 @@ absl::StatusOr<SegmenterClient> SegmenterClient::Create(const ConnectOptions& op
   return c;
 }
 
+void SegmenterClient::Prepare(grpc::ClientContext* context) const {
+  context->set_deadline(DeadlineFrom(options_.deadline));
+}
+
 absl::StatusOr<v1::SegmentResponse> SegmenterClient::Segment(const v1::SegmentRequest& request) const {
   v1::SegmentResponse response;
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(DeadlineFrom(options_.deadline));
-    return stub_->Segment(&ctx, request, &response);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Segmenter::Stub::Segment, request, &response,
+                                        [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-server"));
   return response;
 }
 
 absl::StatusOr<v1::ListModelsResponse> SegmenterClient::ListModels() const {
   v1::ListModelsResponse response;
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(DeadlineFrom(options_.deadline));
-    return stub_->ListModels(&ctx, v1::ListModelsRequest(), &response);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Segmenter::Stub::ListModels, v1::ListModelsRequest{},
+                                        &response, [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-server"));
   return response;
 }
@@ -102,11 +113,8 @@ absl::StatusOr<v1::ModelCard> SegmenterClient::GetModel(const std::string& model
   request.set_model(model);
   request.set_version(version);
   v1::GetModelResponse response;
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(DeadlineFrom(options_.deadline));
-    return stub_->GetModel(&ctx, request, &response);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Segmenter::Stub::GetModel, request, &response,
+                                        [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-server"));
   return response.card();
 }
@@ -178,11 +186,8 @@ absl::StatusOr<v1::Job> TrainerClient::Get(const std::string& id) const {
   v1::GetJobRequest request;
   request.set_id(id);
   v1::Job job;
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    Prepare(&ctx);
-    return stub_->GetJob(&ctx, request, &job);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Trainer::Stub::GetJob, request, &job,
+                                        [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-trainer"));
   return job;
 }
@@ -191,11 +196,8 @@ absl::StatusOr<std::vector<v1::Job>> TrainerClient::List(v1::Job::State state) c
   v1::ListJobsRequest request;
   request.set_state(state);
   v1::ListJobsResponse response;
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    Prepare(&ctx);
-    return stub_->ListJobs(&ctx, request, &response);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Trainer::Stub::ListJobs, request, &response,
+                                        [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-trainer"));
   return std::vector<v1::Job>(response.jobs().begin(), response.jobs().end());
 }
@@ -205,11 +207,8 @@ absl::StatusOr<v1::Job> TrainerClient::Cancel(const std::string& id) const {
   request.set_id(id);
   v1::Job job;
   // Cancelling twice is harmless, so retrying is safe.
-  const grpc::Status s = WithRetry(options_, [&] {
-    grpc::ClientContext ctx;
-    Prepare(&ctx);
-    return stub_->CancelJob(&ctx, request, &job);
-  });
+  const grpc::Status s = UnaryWithRetry(options_, *stub_, &v1::Trainer::Stub::CancelJob, request, &job,
+                                        [this](grpc::ClientContext* c) { Prepare(c); });
   RETURN_IF_ERROR(FromGrpc(s, options_, "dtfcn-trainer"));
   return job;
 }

@@ -50,6 +50,7 @@ class SegmenterClient {
   const ConnectOptions& options() const { return options_; }
 
  private:
+  void Prepare(grpc::ClientContext* context) const;  // the deadline
   ConnectOptions options_;
   std::shared_ptr<v1::Segmenter::Stub> stub_;
 };

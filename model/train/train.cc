@@ -22,6 +22,7 @@
 #include "model/eval/calibration.h"
 #include "model/eval/novelty.h"
 #include "model/stream/stream_engine.h"
+#include "model/util/clock.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/random.h"
@@ -311,8 +312,6 @@ MetricsAccumulator Evaluate(Network& net, const std::vector<Example>& examples, 
   if (loss != nullptr) *loss = frames > 0 ? loss_sum / static_cast<double>(frames) : 0;
   return metrics;
 }
-
-std::string NowRfc3339() { return absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone()); }
 
 }  // namespace
 

@@ -1,7 +1,9 @@
-# Small helpers shared by every model/ library: status macros, file I/O, hashing, log lines.
-add_library(dtfcn_util crash_point.cc file_util.cc log_line.cc sha256.cc)
+# Small helpers shared by every model/ library: status macros, clocks, file I/O, hashing, log lines.
+add_library(dtfcn_util clock.cc crash_point.cc file_util.cc log_line.cc sha256.cc)
 target_include_directories(dtfcn_util PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dtfcn_util PUBLIC absl::status absl::statusor absl::strings)
+target_link_libraries(dtfcn_util PUBLIC absl::status absl::statusor absl::strings absl::time)
+# Fault points only in test builds (crash_point.h); one file depends on the option.
+set_source_files_properties(crash_point.cc PROPERTIES COMPILE_DEFINITIONS DTFCN_FAULT_POINTS=$<BOOL:${DTFCN_FAULT_POINTS}>)
 
 # The version string alone, so that a new `git describe` recompiles one file.
 set(DTFCN_VERSION ${PROJECT_VERSION})

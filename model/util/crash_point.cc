@@ -14,6 +14,9 @@
 #include "absl/strings/str_cat.h"
 
 namespace dtfcn {
+
+#if DTFCN_FAULT_POINTS
+
 namespace {
 
 struct Selection {
@@ -78,5 +81,16 @@ void PausePoint(absl::string_view name) {
   if (pause->name.empty() || name != pause->name) return;
   std::this_thread::sleep_for(std::chrono::duration<double>(pause->seconds));
 }
+
+bool FaultPointsBuiltIn() { return true; }
+
+#else  // a production build: the points are empty and read no environment
+
+void CrashPoint(absl::string_view) {}
+void ThrowPoint(absl::string_view) {}
+void PausePoint(absl::string_view) {}
+bool FaultPointsBuiltIn() { return false; }
+
+#endif  // DTFCN_FAULT_POINTS
 
 }  // namespace dtfcn

@@ -8,6 +8,10 @@
 // a LibTorch error would; DTFCN_PAUSE_AT (below) one where it waits. The
 // first two take "NAME" (its first pass) or "NAME:N" (its N-th pass in this
 // process). Unset, a point costs a test of an empty string.
+//
+// The points read the environment only in test builds (cmake
+// -DDTFCN_FAULT_POINTS=ON, which tests/run-all.sh sets); elsewhere they are
+// empty functions, so a production binary ignores these variables.
 #ifndef DTFCN_MODEL_UTIL_CRASH_POINT_H_
 #define DTFCN_MODEL_UTIL_CRASH_POINT_H_
 
@@ -26,6 +30,10 @@ void ThrowPoint(absl::string_view name);
 // Sleeps at every pass of `name` while DTFCN_PAUSE_AT is "NAME:SECONDS" (a
 // slow batch, a slow publication), so a test can act inside the window.
 void PausePoint(absl::string_view name);
+
+// True in a build with -DDTFCN_FAULT_POINTS=ON (the tests that need the
+// points skip otherwise).
+bool FaultPointsBuiltIn();
 
 }  // namespace dtfcn
 

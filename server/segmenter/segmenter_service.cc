@@ -7,17 +7,15 @@
 #include "model/encode/body.h"
 #include "model/encode/encode.h"
 #include "model/io/labels.h"
+#include "model/util/clock.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
 #include "server/common/tsan_handoff.h"
+#include "server/common/refused_call.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
 namespace {
-
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
 
 // Finishes a unary call with a status and records it.
 grpc::ServerUnaryReactor* FinishNow(grpc::CallbackServerContext* context, const grpc::Status& status) {
@@ -138,18 +136,8 @@ grpc::ServerUnaryReactor* SegmenterService::Segment(grpc::CallbackServerContext*
 grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* SegmenterService::StreamSegment(
     grpc::CallbackServerContext* context) {
   if (draining_) {
-    class Refuse : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse> {
-     public:
-      Refuse() {
-        BeforeGrpcOperation(this);
-        Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
-      }
-      void OnDone() override {
-        InGrpcCallback(this);
-        delete this;
-      }
-    };
-    return new Refuse;
+    return new RefusedCall<grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>>(
+        grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
   }
   return StreamReactor::Start(context, repository_, &scheduler_, metrics_, &slots_, stream_limits_);
 }

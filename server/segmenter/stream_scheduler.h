@@ -1,7 +1,7 @@
 // Runs the streaming engine for every live session on one owned thread,
 // batching all sessions of a model version into one AdvanceSessions() step,
 // so that sessions never hold a thread of their own and no gRPC callback
-// blocks. The threading rule of the server (ARCHITECTURE.md §6): reactors
+// blocks. The threading rule of the server (docs/architecture.md): reactors
 // only hand work over — every public call below appends a command to a queue
 // under a short-held lock and returns — and the scheduler thread alone owns
 // the sessions, so no lock is held across a step. Clients are

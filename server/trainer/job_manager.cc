@@ -12,6 +12,7 @@
 #include "model/io/dataset.h"
 #include "model/util/file_util.h"
 #include "model/util/log_line.h"
+#include "model/util/clock.h"
 #include "model/util/status_macros.h"
 #include "server/common/status_util.h"
 #include "server/trainer/job_runner.h"
@@ -20,8 +21,6 @@ namespace dtfcn::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Now() { return absl::FormatTime(absl::RFC3339_sec, absl::Now(), absl::UTCTimeZone()); }
 
 // Sortable and unique enough for one trainer: time of submission plus 24 random bits
 // (a generator per thread: submissions arrive on several).
@@ -143,7 +142,7 @@ absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
   job.set_id(NewJobId());
   *job.mutable_spec() = std::move(spec);
   job.set_state(v1::Job::QUEUED);
-  job.set_created_at(Now());
+  job.set_created_at(NowRfc3339());
   job.set_dataset_fingerprint(dataset.fingerprint());
   job.mutable_progress()->set_folds(job.spec().training().folds());
   job.mutable_progress()->set_epochs(job.spec().training().epochs());
@@ -215,7 +214,7 @@ absl::StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
       std::erase(queue_, id);
       v1::Job& job = it->second;
       job.set_state(v1::Job::CANCELLED);
-      job.set_finished_at(Now());
+      job.set_finished_at(NowRfc3339());
       ended = job;
       live_.erase(it);
       Record(ended, "cancelled before it started");
@@ -350,7 +349,7 @@ void JobManager::Work() {
       v1::Job& live = live_[id];
       const bool resumed = !live.started_at().empty();
       live.set_state(v1::Job::RUNNING);
-      if (!resumed) live.set_started_at(Now());
+      if (!resumed) live.set_started_at(NowRfc3339());
       cancel_[id] = false;
       interrupt_[id] = std::make_shared<std::atomic<bool>>(false);
       job = live;
@@ -478,7 +477,7 @@ bool JobManager::FinishRun(const std::string& id, const v1::Job& job, const absl
     live.set_error(std::string(status.message()));
     message = absl::StrCat("failed: ", status.message());
   }
-  live.set_finished_at(Now());
+  live.set_finished_at(NowRfc3339());
   const v1::Job ended = live;
   live_.erase(id);
   cancel_.erase(id);

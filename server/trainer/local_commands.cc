@@ -6,7 +6,7 @@
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/lib/train_flags.h"
+#include "model/train/train_flags.h"
 #include "google/protobuf/util/json_util.h"
 #include "model/eval/novelty.h"
 #include "model/io/dataset.h"

@@ -1,6 +1,6 @@
 // `dtfcn-trainer train` and `dtfcn-trainer eval`: cross-validation and
 // evaluation on this machine, without the service (study scripts, a quick
-// experiment). Their flags are client/lib/train_flags.h's and local_commands.cc's.
+// experiment). Their flags are model/train/train_flags.h's and local_commands.cc's.
 //
 //   dtfcn-trainer train --data DIR [--arch dtfcn] [--folds 7] [--epochs 100] [--out REPO/NAME] [--fold I]
 //   dtfcn-trainer eval --model REPO/NAME/VERSION --data DIR

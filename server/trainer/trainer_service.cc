@@ -4,6 +4,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/eval/calibration.h"
+#include "model/util/clock.h"
+#include "server/common/refused_call.h"
 #include "server/common/status_util.h"
 #include "server/common/tsan_handoff.h"
 #include "server/trainer/dataset_upload.h"
@@ -15,8 +17,6 @@ using Clock = std::chrono::steady_clock;
 
 absl::Status Draining() { return absl::UnavailableError("the trainer is shutting down"); }
 absl::Status QueueFull() { return absl::ResourceExhaustedError("the trainer's work queue is full; retry later"); }
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 // Compares every byte whatever differs first, so that the time an answer
 // takes does not tell a caller how much of a guessed token was right.
@@ -156,18 +156,6 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
   grpc::Status end_status_ ABSL_GUARDED_BY(mu_);
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool done_ ABSL_GUARDED_BY(mu_) = false;  // OnDone() has run
-};
-
-class RefuseUpload final : public grpc::ServerReadReactor<v1::UploadDatasetRequest> {
- public:
-  explicit RefuseUpload(grpc::Status status) {
-    BeforeGrpcOperation(this);
-    Finish(status);
-  }
-  void OnDone() override {
-    InGrpcCallback(this);
-    delete this;
-  }
 };
 
 // One UploadDataset call: header, then chunks, then (on half-close) commit.
@@ -317,19 +305,8 @@ grpc::ServerUnaryReactor* TrainerService::ListJobs(grpc::CallbackServerContext* 
 grpc::ServerWriteReactor<v1::JobEvent>* TrainerService::WatchJob(grpc::CallbackServerContext* context,
                                                                  const v1::WatchJobRequest* request) {
   if (draining_) {
-    class Refuse final : public grpc::ServerWriteReactor<v1::JobEvent> {
-     public:
-      Refuse() {
-        BeforeGrpcOperation(this);
-        Finish(ToGrpcStatus(Draining()));
-      }
-      void OnDone() override {
-        InGrpcCallback(this);
-        delete this;
-      }
-    };
     metrics_->RecordRequest("WatchJob", "", 0, "UNAVAILABLE", 0);
-    return new Refuse;
+    return new RefusedCall<grpc::ServerWriteReactor<v1::JobEvent>>(ToGrpcStatus(Draining()));
   }
   return new WatchReactor(jobs_, pools_.jobs, metrics_, request->id());
 }
@@ -349,7 +326,7 @@ grpc::ServerReadReactor<v1::UploadDatasetRequest>* TrainerService::UploadDataset
   if (!refused.ok()) {
     const grpc::Status g = ToGrpcStatus(refused);
     metrics_->RecordRequest("UploadDataset", "", 0, CodeName(g.error_code()), 0);
-    return new RefuseUpload(g);
+    return new RefusedCall<grpc::ServerReadReactor<v1::UploadDatasetRequest>>(g);
   }
   return new UploadReactor(context, data_root_, max_upload_bytes_, response, pools_.datasets, metrics_);
 }

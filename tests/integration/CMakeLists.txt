@@ -5,7 +5,7 @@ add_test(NAME cli_train_eval_test
 set_tests_properties(cli_train_eval_test PROPERTIES LABELS integration TIMEOUT 600)
 add_test(NAME cli_services_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_services_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
-                 $<TARGET_FILE:dtfcn-trainer>)
+                 $<TARGET_FILE:dtfcn-trainer> $<TARGET_FILE:segment_and_stream>)
 set_tests_properties(cli_services_test PROPERTIES LABELS integration TIMEOUT 600)
 add_test(NAME cli_any_rig_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_any_rig_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>

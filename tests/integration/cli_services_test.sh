@@ -3,11 +3,13 @@
 # dtfcn-trainer and dtfcn-server on loopback: train submit --watch publishes
 # a version the server loads; a variant with a lookahead budget served beside
 # it; models, health, train list / cancel; errors.
-#   cli_services_test.sh DTFCN DTFCN_SERVER DTFCN_TRAINER
+# The client library's example (client/examples) runs against the same server.
+#   cli_services_test.sh DTFCN DTFCN_SERVER DTFCN_TRAINER EXAMPLE
 set -euo pipefail
 dtfcn=$1
 server_bin=$2
 trainer_bin=$3
+example=$4
 work=$(mktemp -d)
 source "$(dirname "$0")/services.sh"
 trap 'finish $? "$work"' EXIT
@@ -44,6 +46,15 @@ grep -q "^walker" "$work/models.txt" && grep -q "version 1 .*READY" "$work/model
 grep -q "trained by job $job" "$work/card.txt" || fail "card: $(cat "$work/card.txt")"
 grep -q "^mean " "$work/card.txt" || fail "card has no CV table"
 grep -q "^calibration: temperature [0-9.]* on [0-9]* held-out frames" "$work/card.txt" || fail "card has no calibration"
+# The example segments a take, then streams it: the segments its stream
+# closes are the ones Segment gave.
+take=$(ls "$work/data/small"/*.bvh | head -1)
+"$example" "$take" "127.0.0.1:$server_port" >"$work/example.txt" 2>&1 || fail "example: $(cat "$work/example.txt")"
+grep '^segment ' "$work/example.txt" | cut -d' ' -f2- >"$work/example_segment.txt"
+grep '^closed ' "$work/example.txt" | cut -d' ' -f2- >"$work/example_stream.txt"
+[[ -s "$work/example_segment.txt" ]] || fail "example printed no segment: $(cat "$work/example.txt")"
+diff "$work/example_segment.txt" "$work/example_stream.txt" >/dev/null \
+  || fail "example: streamed segments differ from Segment's: $(cat "$work/example.txt")"
 "$dtfcn" health $S $T >"$work/health1.txt" || fail "health: $(cat "$work/health1.txt")"
 [[ $(grep -c " SERVING" "$work/health1.txt") == 2 ]] || fail "health: $(cat "$work/health1.txt")"
 "$dtfcn" health $S $T --format json >"$work/health1.json" || fail "health json: $(cat "$work/health1.json")"

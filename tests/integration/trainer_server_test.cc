@@ -12,6 +12,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "model/io/dataset.h"
+#include "model/util/crash_point.h"
 #include "model/package/package.h"
 #include "model/util/sha256.h"
 #include "model/util/file_util.h"
@@ -149,6 +150,7 @@ TEST_F(TrainerServerTest, PublishGateBothWays) {
 // after epoch 1 is reported, lands inside epoch 2: the job must stop there,
 // before its next batch, not at the epoch's end.
 TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
+  if (!FaultPointsBuiltIn()) GTEST_SKIP() << "needs the fault points of a -DDTFCN_FAULT_POINTS=ON build";
   auto trainer = StartTrainer({}, "DTFCN_PAUSE_AT=fold.batch:1");
   v1::Job job;
   v1::JobSpec spec = SmallSpec(50);
@@ -192,6 +194,7 @@ TEST_F(TrainerServerTest, CancelStopsWithinAnEpochAndPublishesNothing) {
 constexpr int kResumableEpochs = 8;
 
 TEST_F(TrainerServerTest, KilledMidJobResumesToTheSameResult) {
+  if (!FaultPointsBuiltIn()) GTEST_SKIP() << "needs the fault points of a -DDTFCN_FAULT_POINTS=ON build";
   v1::JobSpec spec = SmallSpec(kResumableEpochs, v1::PublishPolicy::NEVER);
   spec.mutable_training()->set_folds(3);
   // Reference: the same job, uninterrupted, on a trainer of its own.
@@ -249,6 +252,7 @@ v1::JobSpec ResumableSpec() {
 }
 
 TEST_F(TrainerServerTest, FoldsAsSeparateProcessesEqualTheService) {
+  if (!FaultPointsBuiltIn()) GTEST_SKIP() << "needs the fault points of a -DDTFCN_FAULT_POINTS=ON build";
   v1::Job reference;
   {
     auto trainer = StartTrainer({"--model_repository", (dir_ / "reference_repo").string()});

@@ -5,9 +5,9 @@
 # scores on classes a model never saw) and its drift alert's baseline. Every run
 # keeps per-fold checkpoints, so rerunning this script after an interruption
 # resumes where it stopped; finished runs (their JSON exists) are skipped.
-# Raw results: model/results/*.json; logs: *.log.
+# Raw results: docs/results/*.json; logs: *.log.
 #
-#   bash model/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|novelty|drift|lstm|all]   (default all)
+#   bash docs/results/run_study.sh [table1|ablations|fig3|fig5|latency|calibration|novelty|drift|lstm|all]   (default all)
 #
 # "all" runs the stages in that order: the LSTM row of Table 1, much the
 # slowest (its recurrence is sequential over ~1000 frames), comes last; it
@@ -19,7 +19,7 @@
 # generated if missing), CKPT (default build/study/ckpt).
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
-out=$src/model/results
+out=$src/docs/results
 dtfcn=${DTFCN:-$src/build/client/cli/dtfcn}
 trainer=${DTFCN_TRAINER:-$src/build/server/trainer/dtfcn-trainer}
 data=${DATA:-$src/build/study/synth70}

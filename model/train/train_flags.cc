@@ -1,4 +1,4 @@
-#include "client/lib/train_flags.h"
+#include "model/train/train_flags.h"
 
 #include <cmath>
 #include <string>

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Turns the study's raw results (model/results/*.json, written by
+"""Turns the study's raw results (docs/results/*.json, written by
 run_study.sh) into the tables and plots of model/README.md:
 
   table1.md          Table 1 (markdown), mean +- std over 7 folds
@@ -11,7 +11,7 @@ run_study.sh) into the tables and plots of model/README.md:
   latency.md/.csv/.png  label delay vs accuracy and edit: DTFCN trained for
                      each lookahead budget, and the 2 s model's provisional labels
 
-    /usr/bin/python3 model/results/summarize.py    (needs gnuplot for the PNGs)
+    /usr/bin/python3 docs/results/summarize.py    (needs gnuplot for the PNGs)
 Runs that have not finished are left out; nothing is retrained.
 """
 import glob

@@ -2,8 +2,8 @@
 // training run: `dtfcn train submit` (sent to dtfcn-trainer as a JobSpec)
 // and `dtfcn-trainer train` (local cross-validation). One set, so that a
 // flag means the same in both; the binaries' --help lists them.
-#ifndef DTFCN_CLIENT_LIB_TRAIN_FLAGS_H_
-#define DTFCN_CLIENT_LIB_TRAIN_FLAGS_H_
+#ifndef DTFCN_MODEL_TRAIN_TRAIN_FLAGS_H_
+#define DTFCN_MODEL_TRAIN_TRAIN_FLAGS_H_
 
 #include <cstdint>
 #include <string>
@@ -16,7 +16,7 @@ ABSL_DECLARE_FLAG(uint64_t, seed);  // also the seed of `dtfcn synth`
 namespace dtfcn {
 
 // The file defining the flags, for absl::FlagsUsageConfig::contains_help_flags.
-inline constexpr char kTrainFlagsFile[] = "client/lib/train_flags.cc";
+inline constexpr char kTrainFlagsFile[] = "model/train/train_flags.cc";
 
 // --arch, --channels, --kernel_width, --layers, --dropout, --bidirectional,
 // --lookahead_seconds / --lookahead_frames.
@@ -30,4 +30,4 @@ std::string BodyFromFlags();
 
 }  // namespace dtfcn
 
-#endif  // DTFCN_CLIENT_LIB_TRAIN_FLAGS_H_
+#endif  // DTFCN_MODEL_TRAIN_TRAIN_FLAGS_H_
