@@ -34,7 +34,7 @@ build_packages=(
   assimp-testmodels
   # Tools used by tests: HTTP scrapes, certificates, the Python ecosystem check, promtool.
   curl openssl python3 python3-grpcio python3-protobuf python3-yaml prometheus
-  # The JSON output schema check, the SQLite ingest check and the README's jq line (tests/integration).
+  # The JSON output schema check, the SQLite ingest check and the guide's jq line (tests/integration).
   python3-jsonschema sqlite3 jq
   # The study plots (docs/results) and the PyTorch-from-Python comparison benchmark.
   gnuplot-nox python3-torch

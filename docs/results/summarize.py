@@ -125,10 +125,7 @@ def fig3():
     if not rows:
         return
     csv = os.path.join(HERE, "fig3.csv")
-    with open(csv, "w") as f:
-        f.write("w,parameters,receptive_field,train_acc,test_acc,test_std,test_edit,test_f1_50\n")
-        for r in rows:
-            f.write(",".join(str(x) for x in r) + "\n")
+    write_csv(csv, "w,parameters,receptive_field,train_acc,test_acc,test_std,test_edit,test_f1_50", rows)
     labels = ", ".join(f'"{r[1] / 1000:.0f}k (RF {r[2]})" {r[1]}' for r in rows)
     plot(f"""
 set output '{os.path.join(HERE, 'fig3.png')}'
@@ -156,10 +153,7 @@ def fig5(folder=HERE, run="3-fold CV, 50 epochs"):
     if not rows:
         return
     csv = os.path.join(folder, "fig5.csv")
-    with open(csv, "w") as f:
-        f.write("w,receptive_field,noise_percent,test_acc,test_std,train_acc,test_edit\n")
-        for r in rows:
-            f.write(",".join(str(x) for x in r) + "\n")
+    write_csv(csv, "w,receptive_field,noise_percent,test_acc,test_std,train_acc,test_edit", rows)
     curves = []
     for w in sorted({r[0] for r in rows}):
         curves.append(f"'{csv}' skip 1 using ($1=={w} ? $3 : 1/0):4:5 with yerrorlines lw 2 "
@@ -248,6 +242,14 @@ plot '{csv}' skip 1 using 1:5 with linespoints lw 2 title 'trained for the delay
      '' skip 1 using 1:8 with linespoints lw 2 title '2 s model, provisional labels'{wavenet_point('edit_score')}
 unset multiplot
 """)
+
+
+def write_csv(path, header, rows):
+    """One line per row, values as str() gives them."""
+    with open(path, "w") as f:
+        f.write(header + "\n")
+        for r in rows:
+            f.write(",".join(str(x) for x in r) + "\n")
 
 
 def plot(script):

@@ -140,15 +140,17 @@ int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate) {
   return std::llround(static_cast<double>(frame) * from_rate / to_rate);
 }
 
+int64_t NearestSourceFrameOf(int64_t frame, double from_rate, double to_rate, int64_t source_frames) {
+  const int64_t i = NearestSourceFrame(frame, from_rate, to_rate);
+  return source_frames < 0 ? i : std::clamp<int64_t>(i, 0, source_frames - 1);
+}
+
 std::vector<int> ResampleLabels(std::span<const int> labels, double from_rate, double to_rate,
                                 int64_t to_frames) {
   std::vector<int> out(static_cast<size_t>(std::max<int64_t>(to_frames, 0)));
   if (labels.empty()) return out;
   const int64_t n = static_cast<int64_t>(labels.size());
-  for (int64_t k = 0; k < to_frames; ++k) {
-    const int64_t i = NearestSourceFrame(k, from_rate, to_rate);
-    out[k] = labels[std::clamp<int64_t>(i, 0, n - 1)];
-  }
+  for (int64_t k = 0; k < to_frames; ++k) out[k] = labels[NearestSourceFrameOf(k, from_rate, to_rate, n)];
   return out;
 }
 

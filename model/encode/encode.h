@@ -61,6 +61,10 @@ Motion ResampleMotion(const Motion& motion, double to_rate);
 // `to_frames` frames at `to_rate`: each target frame takes the nearest source frame in time.
 // The frame at `from_rate` nearest in time to `frame` at `to_rate` (unclamped).
 int64_t NearestSourceFrame(int64_t frame, double from_rate, double to_rate);
+// The same, within the `source_frames` frames a take has (the last for a
+// frame past its end); unclamped while the count is not known (< 0). The one
+// mapping of labels back to a caller's rate, for Segment and streams alike.
+int64_t NearestSourceFrameOf(int64_t frame, double from_rate, double to_rate, int64_t source_frames);
 std::vector<int> ResampleLabels(std::span<const int> labels, double from_rate, double to_rate,
                                 int64_t to_frames);
 

@@ -202,4 +202,15 @@ std::string FormatCrossValidation(const v1::CrossValidation& cv) {
   return out;
 }
 
+v1::Metrics ToProto(const SplitMetrics& m, double loss) {
+  v1::Metrics p;
+  p.set_frame_accuracy(m.frame_accuracy);
+  p.set_edit_score(m.edit);
+  p.set_f1_at_10(m.f1[0]);
+  p.set_f1_at_25(m.f1[1]);
+  p.set_f1_at_50(m.f1[2]);
+  p.set_loss(loss);
+  return p;
+}
+
 }  // namespace dtfcn

@@ -75,6 +75,9 @@ std::string FormatConfusion(const MetricsAccumulator& metrics, const std::vector
 // metrics, then mean and standard deviation.
 std::string FormatCrossValidation(const v1::CrossValidation& cv);
 
+// The proto form used in cards and reports.
+v1::Metrics ToProto(const SplitMetrics& metrics, double loss);
+
 }  // namespace dtfcn
 
 #endif  // DTFCN_MODEL_EVAL_METRICS_H_

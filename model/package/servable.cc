@@ -121,10 +121,10 @@ absl::StatusOr<FrameOutputs> Servable::Segment(const Motion& motion, bool want_p
   const int k = num_labels();
   out.model_frames = image.frames;
   // Back to the caller's rate: each input frame takes the nearest model frame.
-  std::vector<int> model_index(static_cast<size_t>(image.frames));
-  for (int64_t t = 0; t < image.frames; ++t) model_index[t] = static_cast<int>(t);
-  const std::vector<int> source =
-      ResampleLabels(model_index, bundle_.card.frame_rate(), motion.frame_rate, motion.num_frames);
+  std::vector<int64_t> source(static_cast<size_t>(motion.num_frames));
+  for (int64_t t = 0; t < motion.num_frames; ++t) {
+    source[t] = NearestSourceFrameOf(t, bundle_.card.frame_rate(), motion.frame_rate, image.frames);
+  }
   std::vector<int> model_labels;
   std::vector<float> model_confidence;
   ArgmaxRows(probs, k, &model_labels, &model_confidence);

@@ -142,9 +142,8 @@ void StreamSession::EmitCallerFrames() {
   const int k = model_->num_labels();
   const int64_t model_total = layers_.back().complete ? layers_.back().received : -1;
   while (caller_final_ < input_frames_) {
-    int64_t m = NearestSourceFrame(caller_final_, model_rate, input_rate_);
     // As Servable::Segment: the nearest model frame, clamped at the end of the take.
-    if (model_total >= 0) m = std::clamp<int64_t>(m, 0, model_total - 1);
+    const int64_t m = NearestSourceFrameOf(caller_final_, model_rate, input_rate_, model_total);
     if (m >= model_final_) break;
     const float* row = probs_.data() + (m - probs_base_) * k;
     const int best = MostLikelyLabel(std::span<const float>(row, k));

@@ -1,8 +1,9 @@
-# Training loop, label noise, k-fold cross-validation, checkpoints (and the
-# scoring of provisional stream labels, through the streaming engine).
+# Training one fold: its data (split, normalisation, encoding, label noise),
+# the epoch loop and its checkpoints. Evaluation and cross-validation are
+# model/eval's dtfcn_evaluation.
 find_package(Torch REQUIRED CONFIG)
-add_library(dtfcn_train train.cc)
-target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_stream dtfcn_eval dtfcn_io dtfcn_encode dtfcn_version absl::time PRIVATE ${TORCH_LIBRARIES})
+add_library(dtfcn_train train.cc fold_data.cc checkpoint.cc)
+target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_io dtfcn_encode dtfcn_version dtfcn_util absl::time PRIVATE ${TORCH_LIBRARIES})
 dtfcn_torch_pch(dtfcn_train)
 
 # The training flags of every binary that describes a training run (`dtfcn

@@ -1,4 +1,5 @@
-// Training and k-fold cross-validation of the segmentation networks.
+// Training one fold of the segmentation networks (cross-validation, which
+// trains and then evaluates every fold, is model/eval/cross_validation.h).
 //
 // Non-randomised k-fold CV as in the paper: fold i tests on the i-th
 // contiguous block of sequences (dataset order) and trains on the rest.
@@ -19,7 +20,6 @@
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/model.pb.h"
 #include "model/encode/encode.h"
-#include "model/eval/metrics.h"
 #include "model/io/dataset.h"
 #include "model/package/package.h"
 
@@ -86,67 +86,54 @@ std::vector<int> ApplyLabelNoise(const std::vector<int>& labels, double fraction
 // The test sequence indices of `fold` of `folds` over n sequences.
 std::vector<int> FoldTestSequences(int n, int folds, int fold);
 
-// Trains on every sequence not in the fold's test block and evaluates both
-// splits. `fold` = -1 trains on all sequences (the final fit) and evaluates
-// on the training data. If `bundle` is set, the trained model is returned there.
-absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOptions& options, int fold,
-                                       const ProgressCallback& progress, ModelBundle* bundle = nullptr);
-
-// Mean and population standard deviation of the folds' metrics.
-void AggregateFolds(v1::CrossValidation* cv);
-
-struct CrossValidationOutcome {
-  v1::CrossValidation cross_validation;
-  std::optional<ModelBundle> final_model;  // when training.final_fit
+// A take encoded for the network, at the training rate.
+struct EncodedTake {
+  std::vector<float> image;  // the motion image [3, joints, frames], row-major
+  int joints = 0;
+  int64_t frames = 0;
+  std::vector<int> labels;  // clean labels, one per frame
 };
 
-// Runs every fold, then the final fit if asked. The final model's card has
-// the architecture, labels, joints, rate, normalisation, training
-// parameters, CV metrics and dataset fingerprint filled in.
-absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset, const TrainOptions& options,
-                                                          const ProgressCallback& progress);
+// The takes `indices` of the dataset, resampled to `rate`.
+std::vector<Motion> Resampled(const Dataset& dataset, const std::vector<int>& indices, double rate);
+// `motions` are the takes `indices`, already at `rate`; encoded with `stats`.
+std::vector<EncodedTake> EncodeTakes(const Dataset& dataset, const std::vector<int>& indices,
+                                     const std::vector<Motion>& motions, const NormalizationStats& stats, double rate);
 
-struct EvaluateOptions {
-  // Canonical-body models: every take's upper body (chest .. wrists) marked
-  // absent, as a lower-body marker set gives it; what that costs is the
-  // difference to the same evaluation without it.
-  bool without_upper_body = false;
+// A take on the canonical body as training and evaluation read it: its gaps
+// resolved as the server resolves them (ResolveCanonicalGaps: upper-body gaps
+// absent for a model that takes that, refused when absent throughout for one
+// that does not), and its frames without data at either end cut off, labels
+// with them. Frames without data inside the take stay bridged.
+absl::Status ResolveTrainingGaps(bool upper_body_optional, LabeledSequence* seq);
+// The dataset with every take mapped onto the canonical body; errors name the take.
+absl::StatusOr<Dataset> OnCanonicalBody(const Dataset& dataset, bool upper_body_optional);
+
+// One fold's data, ready to train on: completed options, the split, the
+// normalisation fitted on the training takes, encoded takes, noisy labels.
+struct FoldData {
+  TrainOptions options;  // completed, with the architecture sized for the dataset
+  int fold = 0;          // -1: the final fit on everything
+  double rate = 0;       // the training frame rate
+  std::vector<int> train, test;  // sequence indices
+  NormalizationStats stats;
+  std::vector<EncodedTake> train_set, test_set;
+  std::vector<std::vector<int>> train_labels;  // with label noise; test labels stay clean
 };
+// `dataset` has one skeleton (or is on the canonical body already).
+absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions& options, int fold);
 
-// Evaluates a bundle on sequences of a dataset (all when `indices` is empty).
-absl::StatusOr<MetricsAccumulator> EvaluateBundle(const ModelBundle& bundle, const Dataset& dataset,
-                                                  const std::vector<int>& indices,
-                                                  const EvaluateOptions& options = {});
-
-// How well a bundle's novelty scores tell frames of classes it never saw
-// from those it knows, on a labelled dataset: a class is novel if the model
-// has no label of its name or it is in `novel_labels`. Per novel class and
-// score (NoveltyScoreNames()): AUROC and the false-positive rate at 95 %
-// true positives. With the served score, its threshold and runs of
-// options.min_unknown_frames (UnknownRun; 0 = the server's run length): the frames
-// flagged `unknown`, and the accuracy on known frames without and with
-// flagging (a flagged frame counts as wrong).
-struct NoveltyReport {
-  float threshold = 0;         // the one flagged with
-  float pooled_threshold = 0;  // the folds' own (the served one is scaled to the model)
-  int min_unknown_frames = 0;
-  std::vector<std::string> scores, novel_classes;
-  std::vector<std::vector<double>> auroc, fpr_at_95;  // [novel class][score]
-  int64_t known_frames = 0, known_flagged = 0;
-  std::vector<int64_t> novel_frames, novel_flagged;  // [novel class]
-  double known_accuracy = 0, known_accuracy_flagged = 0;  // percent
+// A fold's trained network with the card that describes it (architecture,
+// labels, joints, rate, normalisation, training parameters, dataset), and
+// the seconds its epochs took.
+struct TrainedFold {
+  ModelBundle bundle;
+  double seconds = 0;
 };
-struct NoveltyEvalOptions {
-  int min_unknown_frames = 0;     // frames above the threshold before unknown; 0: as served
-  int window = 1;                 // trailing mean of the scores over this many frames
-  bool pooled_threshold = false;  // flag with the folds' pooled threshold, not the served one
-};
-absl::StatusOr<NoveltyReport> EvaluateNovelty(const ModelBundle& bundle, const Dataset& dataset,
-                                              const std::vector<std::string>& novel_labels,
-                                              const NoveltyEvalOptions& options = {});
-
-// Converts evaluation results to the proto form used in cards and reports.
-v1::Metrics ToProto(const SplitMetrics& metrics, double loss);
+// Trains the fold's network, resuming from and writing the fold's checkpoint
+// where options.checkpoint_dir is set; CANCELLED when `progress` or
+// options.interrupt stops it; INTERNAL for LibTorch's errors.
+absl::StatusOr<TrainedFold> TrainFold(const FoldData& fold, const Dataset& dataset, const ProgressCallback& progress);
 
 }  // namespace dtfcn
 

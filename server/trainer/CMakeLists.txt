@@ -7,7 +7,7 @@ target_link_libraries(dtfcn_job_store PUBLIC dtfcn_proto dtfcn_sqlite absl::stat
 
 add_library(dtfcn_trainer dataset_catalog.cc dataset_upload.cc job_runner.cc job_manager.cc job_folder.cc local_commands.cc
                           trainer_service.cc)
-target_link_libraries(dtfcn_trainer PUBLIC dtfcn_job_store dtfcn_server_common dtfcn_train dtfcn_train_flags
+target_link_libraries(dtfcn_trainer PUBLIC dtfcn_job_store dtfcn_server_common dtfcn_evaluation dtfcn_train_flags
                                            dtfcn_package dtfcn_io dtfcn_proto_grpc absl::flags absl::synchronization
                                            absl::time)
 

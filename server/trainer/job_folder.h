@@ -15,6 +15,7 @@
 
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/trainer.pb.h"
+#include "model/eval/cross_validation.h"
 #include "model/train/train.h"
 
 namespace dtfcn::server {

@@ -13,6 +13,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/string_view.h"
 #include "dtfcn/v1/trainer.pb.h"
+#include "model/eval/cross_validation.h"
 #include "model/train/train.h"
 
 namespace dtfcn::server {

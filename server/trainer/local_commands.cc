@@ -12,6 +12,8 @@
 #include "model/io/dataset.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
+#include "model/eval/cross_validation.h"
+#include "model/eval/evaluate.h"
 #include "model/train/train.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"

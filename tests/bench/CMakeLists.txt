@@ -29,7 +29,7 @@ dtfcn_torch_pch(stream_bench)
 function(dtfcn_server_bench name)
   add_executable(${name} ${name}.cc)
   target_link_libraries(${name} PRIVATE dtfcn_package dtfcn_io dtfcn_test_models dtfcn_proto_grpc dtfcn_server_common
-                                        dtfcn_server_process absl::flags absl::flags_parse ${TORCH_LIBRARIES})
+                                        dtfcn_server_process absl::flags dtfcn_flags_main ${TORCH_LIBRARIES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
                                              DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
@@ -47,8 +47,8 @@ target_link_libraries(stream_load_bench PRIVATE dtfcn_load dtfcn_stream)
 
 # Service overhead of dtfcn-trainer against an in-process cross-validation.
 add_executable(trainer_bench trainer_bench.cc)
-target_link_libraries(trainer_bench PRIVATE dtfcn_train dtfcn_io dtfcn_proto_grpc dtfcn_server_process absl::flags
-                                            absl::flags_parse)
+target_link_libraries(trainer_bench PRIVATE dtfcn_evaluation dtfcn_io dtfcn_proto_grpc dtfcn_server_process absl::flags
+                                            dtfcn_flags_main)
 target_include_directories(trainer_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(trainer_bench PRIVATE DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>")
 add_dependencies(trainer_bench dtfcn-trainer)

@@ -34,7 +34,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/synchronization/notification.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
@@ -268,9 +267,7 @@ int Main() {
 }
 
 }  // namespace
-}  // namespace dtfcn
 
-int main(int argc, char** argv) {
-  absl::ParseCommandLine(argc, argv);
-  return dtfcn::Main();
-}
+int ProgramMain() { return Main(); }  // flags_main.cc parses the flags first
+
+}  // namespace dtfcn

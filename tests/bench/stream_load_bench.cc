@@ -48,7 +48,6 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
@@ -309,9 +308,7 @@ int Main() {
 }
 
 }  // namespace
-}  // namespace dtfcn
 
-int main(int argc, char** argv) {
-  absl::ParseCommandLine(argc, argv);
-  return dtfcn::Main();
-}
+int ProgramMain() { return Main(); }  // flags_main.cc parses the flags first
+
+}  // namespace dtfcn

@@ -18,10 +18,10 @@
 #include <thread>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "dtfcn/v1/trainer.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "model/io/dataset.h"
+#include "model/eval/cross_validation.h"
 #include "model/train/train.h"
 #include "tests/integration/server_process.h"
 
@@ -149,9 +149,7 @@ int Main() {
 }
 
 }  // namespace
-}  // namespace dtfcn
 
-int main(int argc, char** argv) {
-  absl::ParseCommandLine(argc, argv);
-  return dtfcn::Main();
-}
+int ProgramMain() { return Main(); }  // flags_main.cc parses the flags first
+
+}  // namespace dtfcn

@@ -22,6 +22,7 @@
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_dir.h"
 #include "tests/unit/test_models.h"
 
 namespace dtfcn {
@@ -33,9 +34,7 @@ using Clock = std::chrono::steady_clock;
 class SegmenterFaultsTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("segmenter_faults_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
+    dir_ = testing::FreshTestDir("segmenter_faults");
     fs::create_directories(dir_ / "repo" / "walker");
   }
   void TearDown() override { fs::remove_all(dir_); }

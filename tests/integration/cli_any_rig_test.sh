@@ -14,9 +14,7 @@ server=$2
 trainer=$3
 c3d_dir=$4
 gait_dir=$5
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
+source "$(dirname "$0")/services.sh"  # fail, start; $work, removed at exit
 qualisys=$c3d_dir/Qualisys.c3d
 boxing=/usr/share/assimp/models/BVH/Boxing_Toes.bvh
 walk=$gait_dir/kineticstoolkit/walk.c3d
@@ -72,8 +70,6 @@ grep -q "skeleton map plug-in-gait" "$work/gait-walk.txt" || fail "eval walk: $(
 "$trainer" eval --model "$work/repo/anybody/1" --data "$lost_ends" >"$work/gait-ends.txt" || fail "eval sample09: $(cat "$work/gait-ends.txt")"
 grep -Eq "^[0-9]+ frames without data \(no lower body\) left out" "$work/gait-ends.txt" || fail "eval sample09: $(head -3 "$work/gait-ends.txt")"
 
-source "$(dirname "$0")/services.sh"
-trap 'finish $? "$work"' EXIT
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 [[ -n "$server_port" ]] || fail "server did not start: $(cat "$work/server.log")"
 S="--server 127.0.0.1:$server_port"

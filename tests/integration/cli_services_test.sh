@@ -10,10 +10,7 @@ dtfcn=$1
 server_bin=$2
 trainer_bin=$3
 example=$4
-work=$(mktemp -d)
-source "$(dirname "$0")/services.sh"
-trap 'finish $? "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
+source "$(dirname "$0")/services.sh"  # fail, start; $work, removed at exit
 schema="$(dirname "$0")/../../client/output.schema.json"
 check() { /usr/bin/python3 "$(dirname "$0")/check_output.py" "$schema" "$1" "$2" >"$work/check.txt" 2>&1 || fail "$(cat "$work/check.txt")"; }
 code() { local rc=0; "$@" >"$work/out.txt" 2>"$work/err.txt" || rc=$?; echo $rc; }

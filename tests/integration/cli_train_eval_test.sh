@@ -8,9 +8,7 @@ set -euo pipefail
 dtfcn=$1
 server=$2
 trainer=$3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
+source "$(dirname "$0")/services.sh"  # fail, start; $work, removed at exit
 
 # A command's --help: its usage and its own flags, exit 0.
 "$dtfcn" segment --help >"$work/help.txt" || fail "dtfcn segment --help exited $?"
@@ -83,8 +81,6 @@ grep -q "unknown architecture 'transformer'" "$work/err.txt" || fail "unclear er
 if "$trainer" train --data "$work/data" --lr -1 2>"$work/err.txt"; then fail "negative lr accepted"; fi
 grep -q "learning_rate" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 # segment through a real server on a free port.
-source "$(dirname "$0")/services.sh"
-trap 'finish $? "$work"' EXIT
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 port=$server_port
 [[ -n "$port" ]] || fail "server did not start: $(cat "$work/server.log")"

@@ -7,10 +7,7 @@ dtfcn=$1
 server=$2
 proto=$3
 trainer=$4
-work=$(mktemp -d)
-source "$(dirname "$0")/services.sh"
-trap 'finish $? "$work"' EXIT
-fail() { echo "FAIL: $*" >&2; exit 1; }
+source "$(dirname "$0")/services.sh"  # fail, start; $work, removed at exit
 
 mkdir -p "$work/py" "$work/health_proto/health_check"
 protoc --proto_path="$proto" --python_out="$work/py" --grpc_out="$work/py" \

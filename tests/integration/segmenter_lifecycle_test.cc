@@ -16,6 +16,7 @@
 #include "model/util/file_util.h"
 #include "tests/integration/server_process.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_dir.h"
 #include "tests/unit/test_models.h"
 
 namespace dtfcn {
@@ -27,10 +28,7 @@ using Clock = std::chrono::steady_clock;
 class SegmenterLifecycleTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("lifecycle_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = testing::FreshTestDir("lifecycle");
     auto motion = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
     ASSERT_OK(motion);
     motion_ = *std::move(motion);

@@ -1,9 +1,11 @@
-# Sourced by the integration scripts: start a dtfcn service on a free port.
+# Sourced by the integration scripts, first thing: sets `work` to a fresh
+# folder and, at exit, stops the services started and removes it.
+#   fail MESSAGE                    prints "FAIL: MESSAGE" and exits 1
 #   start NAME LOG BINARY ARGS...   runs BINARY ARGS --port 0 --metrics_port 0 in the background,
 #                                   waits for its "listening on" line and sets NAME_port from it
 #   stop_services                   SIGTERM to every service started, and waits for each
-#   trap 'finish $? DIR' EXIT        stops them; if the script failed, prints the end of each
-#                                   service's log (a service that died says why); removes DIR
+#   finish RC DIR                   (the exit trap) stops them; if the script failed, prints the end
+#                                   of each service's log (a service that died says why); removes DIR
 pids=()
 logs=()
 start() {
@@ -33,3 +35,6 @@ finish() {
   fi
   rm -rf "$dir"
 }
+fail() { echo "FAIL: $*" >&2; exit 1; }
+work=$(mktemp -d)
+trap 'finish $? "$work"' EXIT

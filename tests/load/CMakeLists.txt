@@ -4,12 +4,15 @@
 add_library(dtfcn_load live_load.cc echo_service.cc)
 target_include_directories(dtfcn_load PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_load PUBLIC dtfcn_proto_grpc dtfcn_io)
+# main() of the programs here and in tests/bench: flags, then dtfcn::ProgramMain().
+add_library(dtfcn_flags_main flags_main.cc)
+target_link_libraries(dtfcn_flags_main PUBLIC absl::flags_parse)
 
 find_package(Torch REQUIRED CONFIG)
 add_executable(soak soak.cc)
 target_compile_options(soak PRIVATE ${DTFCN_TEST_COMPILE_OPTIONS})
 target_link_libraries(soak PRIVATE dtfcn_load dtfcn_server_common dtfcn_package dtfcn_test_models dtfcn_server_process absl::flags
-                                   absl::flags_parse ${TORCH_LIBRARIES})
+                                   dtfcn_flags_main ${TORCH_LIBRARIES})
 target_compile_definitions(soak PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
                                         DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>")
 add_dependencies(soak dtfcn-server)

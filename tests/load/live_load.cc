@@ -104,31 +104,6 @@ void LiveSession::OnDone(const grpc::Status& status) {
   done_ = true;
 }
 
-bool LiveSession::done() {
-  std::lock_guard lock(mu_);
-  return done_;
-}
-
-grpc::Status LiveSession::status() {
-  std::lock_guard lock(mu_);
-  return status_;
-}
-
-int64_t LiveSession::final_labels() {
-  std::lock_guard lock(mu_);
-  return final_labels_;
-}
-
-int64_t LiveSession::messages_sent() {
-  std::lock_guard lock(mu_);
-  return messages_sent_;
-}
-
-int64_t LiveSession::messages_received() {
-  std::lock_guard lock(mu_);
-  return messages_received_;
-}
-
 void LiveSession::MaybeWrite() {
   if (writing_) return;
   if (!queue_.empty()) {

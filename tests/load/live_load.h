@@ -39,12 +39,12 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
 
   void Tick(Clock::time_point now, bool last);
   void Cancel() { context_.TryCancel(); }
-  bool done();
-  grpc::Status status();
-  int64_t final_labels();
+  bool done() { return Read(done_); }
+  grpc::Status status() { return Read(status_); }
+  int64_t final_labels() { return Read(final_labels_); }
   // Messages sent (config and chunks) and received so far.
-  int64_t messages_sent();
-  int64_t messages_received();
+  int64_t messages_sent() { return Read(messages_sent_); }
+  int64_t messages_received() { return Read(messages_received_); }
   // Beyond the lookahead: label arrival - capture time of the frame that made it final.
   const std::vector<double>& delays_ms() const { return delays_ms_; }
   // Label arrival - sending of the chunk with the frame that made it final.
@@ -59,6 +59,12 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
 
  private:
   void MaybeWrite();  // under mu_
+  // A copy of a field the reactor's callbacks write, taken under mu_.
+  template <class T>
+  T Read(const T& field) {
+    std::lock_guard lock(mu_);
+    return field;
+  }
 
   const LiveLoad* load_;
   const Clock::time_point start_;

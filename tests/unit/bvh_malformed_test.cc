@@ -8,31 +8,12 @@
 #include "absl/strings/str_replace.h"
 #include "gtest/gtest.h"
 #include "model/io/bvh.h"
+#include "tests/unit/bvh_samples.h"
 
 namespace dtfcn {
 namespace {
 
-constexpr char kValid[] = R"(HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Chest
-  {
-    OFFSET 0 1 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 1 0
-    }
-  }
-}
-MOTION
-Frames: 2
-Frame Time: 0.0333333
-1 2 3 0 0 0 0 0 0
-4 5 6 0 0 0 0 0 0
-)";
+constexpr const char* kValid = kTwoJointBvh;  // the file each case breaks
 
 std::string Replace(absl::string_view from, absl::string_view to) {
   std::string text = kValid;

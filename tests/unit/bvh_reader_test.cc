@@ -5,32 +5,15 @@
 #include "model/io/bvh.h"
 #include "model/io/coordinates.h"
 #include "model/io/kinematics.h"
+#include "tests/unit/bvh_samples.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
 namespace {
 
-constexpr char kTwoJoints[] = R"(HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Chest
-  {
-    OFFSET 0 1.5e0 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 1 0
-    }
-  }
-}
-MOTION
-Frames: 2
-Frame Time: 0.0333333
-1 2 3 0 0 0 0 0 0
--1.5e1 2E-1 +3 90 0 0 0 0 0
-)";
+// kTwoJointBvh with its numbers in other notations (exponents, signs).
+const std::string kTwoJoints = absl::StrReplaceAll(
+    kTwoJointBvh, {{"OFFSET 0 1 0\n    CHANNELS", "OFFSET 0 1.5e0 0\n    CHANNELS"}, {"4 5 6 0 0 0", "-1.5e1 2E-1 +3 90 0 0"}});
 
 TEST(BvhReaderTest, ParsesHierarchyAndRows) {
   auto clip = ParseBvh(kTwoJoints, "two.bvh");

@@ -6,6 +6,7 @@
 #include "model/synth/synth.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_dir.h"
 
 namespace dtfcn {
 namespace {
@@ -15,9 +16,7 @@ namespace fs = std::filesystem;
 class DatasetTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("dataset_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
+    dir_ = testing::FreshTestDir("dataset_test");
     SynthOptions options;
     options.num_sequences = 3;
     options.min_frames = 100;

@@ -10,6 +10,7 @@
 #include "model/io/kinematics.h"
 #include "model/util/file_util.h"
 #include "tests/unit/status_testing.h"
+#include "tests/unit/test_dir.h"
 #include "tests/unit/test_models.h"
 
 namespace dtfcn {
@@ -22,10 +23,7 @@ ModelBundle TinyBundle(uint64_t seed) { return testing::TinyCmuModel({.seed = se
 class RepositoryTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    base_ = fs::path(::testing::TempDir()) /
-            ("repository_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(base_);
-    fs::create_directories(base_);
+    base_ = testing::FreshTestDir("repository_test");
   }
   int64_t Publish(const std::string& name, uint64_t seed = 1) {
     ModelBundle b = TinyBundle(seed);

@@ -6,6 +6,7 @@
 
 #include "gtest/gtest.h"
 #include "model/io/kinematics.h"
+#include "model/util/status_macros.h"
 #include "tests/unit/status_testing.h"
 
 namespace dtfcn {
@@ -15,6 +16,17 @@ SynthOptions Small(uint64_t seed) {
   SynthOptions options;
   options.seed = seed;
   return options;
+}
+
+// The i-th take of `options` with its joints' world positions.
+struct SynthesizedTake {
+  std::vector<int> labels;
+  Motion motion;
+};
+absl::StatusOr<SynthesizedTake> SynthesizeWithMotion(const SynthOptions& options, int i) {
+  ASSIGN_OR_RETURN(auto seq, SynthesizeSequence(options, i));
+  ASSIGN_OR_RETURN(Motion motion, ForwardKinematics(seq.clip));
+  return SynthesizedTake{seq.labels, std::move(motion)};
 }
 
 // Every frame keeps the head above the hips, and the feet reach the floor
@@ -93,11 +105,9 @@ double AngleDiff(double a, double b) {
 TEST(SynthTest, KinematicsArePlausible) {
   int walks = 0, turns = 0, reaches = 0;
   for (int i = 0; i < 10; ++i) {
-    auto seq = SynthesizeSequence(Small(2), i);
-    ASSERT_OK(seq);
-    auto motion = ForwardKinematics(seq->clip);
-    ASSERT_OK(motion);
-    const Motion& m = *motion;
+    auto take = SynthesizeWithMotion(Small(2), i);
+    ASSERT_OK(take);
+    const Motion& m = take->motion;
     const int hips = m.FindJoint("Hips");
     const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
     const int lfoot = m.FindJoint("LeftFoot");
@@ -106,7 +116,7 @@ TEST(SynthTest, KinematicsArePlausible) {
     EXPECT_LT(leg, 22);
     ExpectUprightOnTheFloor(m, leg);
 
-    for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
+    for (const LabeledSegment& s : FramesToSegments(take->labels)) {
       const int64_t a = s.start, b = s.end - 1;
       const double dx = m.at(b, hips, 0) - m.at(a, hips, 0);
       const double dz = m.at(b, hips, 2) - m.at(a, hips, 2);
@@ -183,16 +193,14 @@ TEST(SynthTest, ExtraMotionsArePlausible) {
   options.extra_motions = {"jump", "run", "sit_down"};
   int jumps = 0, runs = 0, sits = 0;
   for (int i = 0; i < 12; ++i) {
-    auto seq = SynthesizeSequence(options, i);
-    ASSERT_OK(seq);
-    auto motion = ForwardKinematics(seq->clip);
-    ASSERT_OK(motion);
-    const Motion& m = *motion;
+    auto take = SynthesizeWithMotion(options, i);
+    ASSERT_OK(take);
+    const Motion& m = take->motion;
     const int hips = m.FindJoint("Hips");
     const int ltoe = m.FindJoint("LeftToeBase"), rtoe = m.FindJoint("RightToeBase");
     const double leg = m.at(0, hips, 1);
     const double lowest = ExpectUprightOnTheFloor(m, leg);
-    for (const LabeledSegment& s : FramesToSegments(seq->labels)) {
+    for (const LabeledSegment& s : FramesToSegments(take->labels)) {
       const int64_t a = s.start, b = s.end - 1;
       double both_off = -1e9, top = -1e9, bottom = 1e9;
       for (int64_t t = a; t <= b; ++t) {

@@ -1,6 +1,8 @@
 // End-to-end training on a tiny synthetic dataset (a few sequences, a few
 // epochs): the loss goes down, the model beats the majority class, a
 // resumed run equals an uninterrupted one, noise never touches test labels.
+#include "model/eval/cross_validation.h"
+#include "model/eval/evaluate.h"
 #include "model/train/train.h"
 
 #include <filesystem>
