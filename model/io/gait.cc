@@ -37,6 +37,35 @@ absl::StatusOr<std::vector<HeelStrike>> HeelStrikes(const std::vector<C3dEvent>&
   return strikes;
 }
 
+int64_t FootEvents::size() const {
+  int64_t n = 0;
+  for (int foot = 0; foot < 2; ++foot) n += strikes[foot].size() + offs[foot].size();
+  return n;
+}
+
+FootEvents FootEventsOf(const std::vector<C3dEvent>& events) {
+  FootEvents out;
+  for (const C3dEvent& e : events) {
+    const std::string label = absl::AsciiStrToUpper(e.label);
+    int foot = -1;
+    bool strike = false;
+    if (label == "LHS" || label == "RHS" || label == "LTO" || label == "RTO") {
+      foot = label[0] == 'L' ? 0 : 1;
+      strike = label[1] == 'H';
+    } else if (label == "FOOT STRIKE" || label == "FOOT OFF") {
+      if (absl::EqualsIgnoreCase(e.context, "left")) foot = 0;
+      if (absl::EqualsIgnoreCase(e.context, "right")) foot = 1;
+      strike = label == "FOOT STRIKE";
+    }
+    if (foot >= 0) (strike ? out.strikes : out.offs)[foot].push_back(e.time_s);
+  }
+  for (int foot = 0; foot < 2; ++foot) {
+    std::sort(out.strikes[foot].begin(), out.strikes[foot].end());
+    std::sort(out.offs[foot].begin(), out.offs[foot].end());
+  }
+  return out;
+}
+
 absl::StatusOr<std::vector<int>> GaitStepLabels(const C3dFile& file, absl::string_view source, int left_step,
                                                 int right_step) {
   ASSIGN_OR_RETURN(const std::vector<HeelStrike> strikes, HeelStrikes(file.events, source));

@@ -12,6 +12,7 @@
 #ifndef DTFCN_MODEL_IO_GAIT_H_
 #define DTFCN_MODEL_IO_GAIT_H_
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -35,6 +36,17 @@ struct HeelStrike {
 // label "Foot Strike" (Vicon Nexus). INVALID_ARGUMENT (naming `source`) if
 // there are none or two in a row are of the same foot.
 absl::StatusOr<std::vector<HeelStrike>> HeelStrikes(const std::vector<C3dEvent>& events, absl::string_view source);
+
+// A trial's foot events by foot ([0] left, [1] right), each list in time
+// order, in seconds of capture time: heel strikes and foot-offs (labels
+// LHS/RHS and LTO/RTO, or context Left/Right with label "Foot Strike" /
+// "Foot Off"). Unlike HeelStrikes, the feet need not alternate: a lab may
+// mark one foot only (force plates), or only the strides it analyses.
+struct FootEvents {
+  std::array<std::vector<double>, 2> strikes, offs;
+  int64_t size() const;
+};
+FootEvents FootEventsOf(const std::vector<C3dEvent>& events);
 
 // Per-frame labels of the file's frames by the rule above, as indices of
 // `left_step` and `right_step`. Frame t is at capture time

@@ -3,24 +3,29 @@
 #include <string>
 #include <vector>
 
+#include <cmath>
+#include <filesystem>
+
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "model/train/train_flags.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/eval/cross_validation.h"
+#include "model/eval/evaluate.h"
+#include "model/eval/gait_trials.h"
 #include "model/eval/novelty.h"
 #include "model/io/dataset.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
-#include "model/eval/cross_validation.h"
-#include "model/eval/evaluate.h"
 #include "model/train/train.h"
+#include "model/train/train_flags.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
 ABSL_FLAG(std::string, data, "",
           "train, eval: dataset folder (manifest.json + BVH/C3D + labels); eval also takes one .c3d file whose "
-          "heel-strike events are the ground truth (gait_steps rule, model/io/gait.h)");
+          "heel-strike events are the ground truth (gait_steps rule, model/io/gait.h), or a folder of C3D trials "
+          "with foot events (no manifest.json): their gait table, the model beside the Zeni rule");
 ABSL_FLAG(std::string, out, "", "train: model folder REPO/NAME to publish the final fit to");
 ABSL_FLAG(std::string, model, "", "eval: model package folder (REPO/NAME/VERSION)");
 ABSL_FLAG(std::string, noise_kind, "flip", "train: label noise kind, flip or jitter");
@@ -125,6 +130,53 @@ int64_t CountBoundaries(const std::vector<int>& labels) {
   return n;
 }
 
+namespace {
+
+// "R16 R50 P50 median bias" of one kind of event ("-" for a figure without its counts).
+std::string GaitFigures(const EventScore& e) {
+  if (e.truth == 0) return absl::StrFormat("%-30s", "(none marked)");
+  const auto share = [](double x) { return std::isnan(x) ? std::string("-") : absl::StrFormat("%.2f", x); };
+  const auto ms = [](double s) { return std::isnan(s) ? std::string("-") : absl::StrFormat("%.0f", 1000 * s); };
+  return absl::StrFormat("%4s %4s %4s %6s %6s   ", share(e.Recall(0)), share(e.Recall(1)), share(e.Precision(1)),
+                         ms(e.MedianAbsError()), ms(e.Bias()));
+}
+
+void PrintGaitRows(const std::string& trial, const GaitScore& model, const GaitScore& zeni, std::ostream& out) {
+  const std::string events = absl::StrFormat("%d+%d", model.strikes.truth, model.offs.truth);
+  // The model's step labels mark strikes only.
+  out << absl::StreamFormat("%-44s %-7s %-6s %s %s\n", trial, events, "model", GaitFigures(model.strikes),
+                            "(not predicted)");
+  out << absl::StreamFormat("%-44s %-7s %-6s %s %s\n", "", "", "Zeni", GaitFigures(zeni.strikes), GaitFigures(zeni.offs));
+}
+
+// Real trials against their lab's foot events, the model beside the Zeni
+// rule (model/eval/gait_score.h); a trial that cannot be scored is named and skipped.
+void PrintGaitTable(const Servable& servable, const std::vector<std::string>& trials, const std::string& folder,
+                    std::ostream& out) {
+  out << "gait events against the lab's: matched one-to-one per foot; R16/R50 recall at +-16/+-50 ms, P50 precision "
+         "at +-50 ms inside the labelled span; median |error| and bias (negative: early) in ms of the pairs at +-50 ms\n";
+  out << absl::StreamFormat("%-44s %-7s %-6s %-30s %s\n", "trial", "events", "by", "strikes: R16  R50  P50 median bias",
+                            "foot-offs: R16  R50  P50 median bias");
+  GaitScore model_all, zeni_all;
+  int scored = 0;
+  for (const std::string& path : trials) {
+    const std::string name = folder.empty() ? std::filesystem::path(path).filename().string()
+                                            : std::filesystem::relative(path, folder).string();
+    auto score = ScoreGaitTrial(servable, path);
+    if (!score.ok()) {
+      out << name << ": not scored: " << score.status().message() << "\n";
+      continue;
+    }
+    PrintGaitRows(name, score->model, score->zeni, out);
+    model_all.Add(score->model);
+    zeni_all.Add(score->zeni);
+    ++scored;
+  }
+  if (trials.size() > 1) PrintGaitRows(absl::StrCat("pooled (", scored, " trials)"), model_all, zeni_all, out);
+}
+
+}  // namespace
+
 // A C3D take scored against its own heel-strike events: frame metrics and
 // how far (ms) each true step boundary is from the nearest predicted one.
 absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& package_dir, const std::string& path,
@@ -190,6 +242,22 @@ absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& packag
   }
   out << "predicted: " << sequence << "\n\n";
   out << FormatConfusion(metrics, labels.names());
+  out << "\n";
+  PrintGaitTable(*servable, {path}, "", out);
+  return absl::OkStatus();
+}
+
+// Every C3D trial with foot events under `folder`: the gait table alone.
+absl::Status EvalGaitFolder(ModelBundle bundle, const std::string& package_dir, const std::string& folder,
+                            std::ostream& out) {
+  ASSIGN_OR_RETURN(const std::vector<std::string> trials, GaitTrialsIn(folder));
+  if (trials.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(folder, " has no manifest.json (not a dataset) and no C3D file with foot events under it"));
+  }
+  ASSIGN_OR_RETURN(std::unique_ptr<Servable> servable, Servable::Create(std::move(bundle)));
+  out << package_dir << " on " << trials.size() << " trials under " << folder << "\n";
+  PrintGaitTable(*servable, trials, folder, out);
   return absl::OkStatus();
 }
 
@@ -238,6 +306,10 @@ absl::Status RunLocalEval(int threads, std::ostream& out) {
   ASSIGN_OR_RETURN(ModelBundle bundle, LoadPackage(package_dir));
   if (MotionFormatOf(data_dir).value_or(MotionFormat::kBvh) == MotionFormat::kC3d) {
     return EvalAgainstGaitEvents(std::move(bundle), package_dir, data_dir, out);
+  }
+  if (std::error_code ec; std::filesystem::is_directory(data_dir, ec) &&
+                          !std::filesystem::exists(std::filesystem::path(data_dir) / "manifest.json", ec)) {
+    return EvalGaitFolder(std::move(bundle), package_dir, data_dir, out);
   }
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
   const std::vector<std::string> novel = absl::GetFlag(FLAGS_novel_labels);

@@ -69,6 +69,14 @@ grep -q "^frame accuracy" "$work/gait.txt" || fail "eval: $(cat "$work/gait.txt"
 grep -q "skeleton map plug-in-gait" "$work/gait-walk.txt" || fail "eval walk: $(head -2 "$work/gait-walk.txt")"
 "$trainer" eval --model "$work/repo/anybody/1" --data "$lost_ends" >"$work/gait-ends.txt" || fail "eval sample09: $(cat "$work/gait-ends.txt")"
 grep -Eq "^[0-9]+ frames without data \(no lower body\) left out" "$work/gait-ends.txt" || fail "eval sample09: $(head -3 "$work/gait-ends.txt")"
+# One trial's gait table: its 4 strikes and 3 foot-offs, the model and the Zeni rule scored alike.
+grep -Eq "^Qualisys.c3d +4\+3 +model +[0-9.]+ [0-9.]+ " "$work/gait.txt" || fail "gait table: $(tail -4 "$work/gait.txt")"
+grep -Eq "^ +Zeni +[0-9.]+ [0-9.]+ [0-9.]+ " "$work/gait.txt" || fail "gait table: $(tail -4 "$work/gait.txt")"
+# A folder of trials (no manifest.json): every trial with foot events, then the pooled rows.
+"$trainer" eval --model "$work/repo/anybody/1" --data "$gait_dir" >"$work/gait-all.txt" || fail "eval folder: $(cat "$work/gait-all.txt")"
+[[ $(grep -c " Zeni " "$work/gait-all.txt") == 11 ]] || fail "eval folder: $(cat "$work/gait-all.txt")"
+grep -Eq "^pooled \(10 trials\) +70\+63 +model" "$work/gait-all.txt" || fail "eval folder: $(tail -3 "$work/gait-all.txt")"
+grep -q "^kineticstoolkit/walk.c3d " "$work/gait-all.txt" || fail "eval folder names: $(cat "$work/gait-all.txt")"
 
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 [[ -n "$server_port" ]] || fail "server did not start: $(cat "$work/server.log")"

@@ -1,0 +1,56 @@
+#include "model/eval/gait_trials.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "model/encode/body.h"
+#include "model/eval/zeni.h"
+#include "model/io/c3d.h"
+#include "model/io/motion_file.h"
+#include "model/util/status_macros.h"
+
+namespace dtfcn {
+
+absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path) {
+  ASSIGN_OR_RETURN(const C3dFile file, ReadC3dFile(path));
+  const FootEvents truth = FootEventsOf(file.events);
+  if (truth.size() == 0) return absl::InvalidArgumentError(absl::StrCat(path, ": no foot events"));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(path));
+  const double first_time = static_cast<double>(file.first_frame - 1) / file.point_rate;
+  GaitTrialScore score;
+  score.path = path;
+  score.frames = motion.num_frames;
+  score.frame_rate = motion.frame_rate;
+  auto predicted = servable.Segment(motion, /*want_probabilities=*/false);
+  if (!predicted.ok()) return absl::Status(predicted.status().code(), absl::StrCat(path, ": ", predicted.status().message()));
+  score.skeleton_map = predicted->skeleton_map;
+  std::vector<int> labels = predicted->labels;
+  for (size_t t = 0; t < predicted->no_data.size() && t < labels.size(); ++t) {
+    if (predicted->no_data[t]) labels[t] = -1;  // no step ends into a stretch without data
+  }
+  const std::vector<std::string> names(servable.card().label_names().begin(), servable.card().label_names().end());
+  score.model = ScoreGait(truth, StrikesFromLabels(labels, names, first_time, motion.frame_rate));
+  auto canonical = MapToCanonicalBody(motion, nullptr);
+  if (!canonical.ok()) return absl::Status(canonical.status().code(), absl::StrCat(path, ": ", canonical.status().message()));
+  score.zeni = ScoreGait(truth, ZeniEvents(*canonical, first_time));
+  return score;
+}
+
+absl::StatusOr<std::vector<std::string>> GaitTrialsIn(const std::string& folder) {
+  std::error_code ec;
+  std::vector<std::string> trials;
+  for (auto it = std::filesystem::recursive_directory_iterator(folder, ec); !ec && it != std::filesystem::end(it);
+       it.increment(ec)) {
+    if (!it->is_regular_file() || MotionFormatOf(it->path().string()).value_or(MotionFormat::kBvh) != MotionFormat::kC3d) {
+      continue;
+    }
+    auto file = ReadC3dFile(it->path().string());
+    if (file.ok() && FootEventsOf(file->events).size() > 0) trials.push_back(it->path().string());
+  }
+  if (ec) return absl::NotFoundError(absl::StrCat("cannot read folder ", folder, ": ", ec.message()));
+  std::sort(trials.begin(), trials.end());
+  return trials;
+}
+
+}  // namespace dtfcn

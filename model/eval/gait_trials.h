@@ -1,0 +1,34 @@
+// Real walking trials scored against their lab's foot events: a model's
+// strikes (where its steps end) and the Zeni rule's strikes and foot-offs,
+// by the same scoring (gait_score.h).
+#ifndef DTFCN_MODEL_EVAL_GAIT_TRIALS_H_
+#define DTFCN_MODEL_EVAL_GAIT_TRIALS_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "model/eval/gait_score.h"
+#include "model/package/servable.h"
+
+namespace dtfcn {
+
+struct GaitTrialScore {
+  std::string path;
+  int64_t frames = 0;
+  double frame_rate = 0;
+  std::string skeleton_map;  // the map the model read the trial with
+  GaitScore model, zeni;
+};
+
+// The trial at `path` (a C3D with foot events) segmented by `servable` and
+// run through the Zeni rule. INVALID_ARGUMENT if the file has no foot
+// events; the reader's and the model's errors otherwise, naming the file.
+absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path);
+
+// The C3D files under `folder` (recursively, sorted) that carry foot events.
+absl::StatusOr<std::vector<std::string>> GaitTrialsIn(const std::string& folder);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_EVAL_GAIT_TRIALS_H_
