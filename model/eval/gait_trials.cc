@@ -11,7 +11,6 @@
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
-
 absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path) {
   ASSIGN_OR_RETURN(const C3dFile file, ReadC3dFile(path));
   const FootEvents truth = FootEventsOf(file.events);
@@ -31,7 +30,7 @@ absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const st
   }
   const std::vector<std::string> names(servable.card().label_names().begin(), servable.card().label_names().end());
   score.model = ScoreGait(truth, StrikesFromLabels(labels, names, first_time, motion.frame_rate));
-  auto canonical = MapToCanonicalBody(motion, nullptr);
+  auto canonical = OnCanonicalBodyWithHeels(motion);
   if (!canonical.ok()) return absl::Status(canonical.status().code(), absl::StrCat(path, ": ", canonical.status().message()));
   score.zeni = ScoreGait(truth, ZeniEvents(*canonical, first_time));
   return score;

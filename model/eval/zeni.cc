@@ -3,7 +3,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <string>
 #include <vector>
+
+#include "model/encode/body.h"
+#include "model/util/status_macros.h"
 
 namespace dtfcn {
 namespace {
@@ -33,6 +37,23 @@ std::vector<int64_t> Maxima(const std::vector<double>& value, int64_t window, do
 }
 
 }  // namespace
+
+absl::StatusOr<Motion> OnCanonicalBodyWithHeels(const Motion& motion) {
+  std::string map_name;
+  ASSIGN_OR_RETURN(Motion plain, MapToCanonicalBody(motion, nullptr, &map_name));
+  const auto& points = CanonicalPoints();
+  const size_t left = std::find(points.begin(), points.end(), "left_ankle") - points.begin();
+  const size_t right = std::find(points.begin(), points.end(), "right_ankle") - points.begin();
+  for (const SkeletonMap& built_in : BuiltInSkeletonMaps()) {
+    if (built_in.name != map_name) continue;
+    SkeletonMap heels = built_in;
+    heels.sources[left].insert(heels.sources[left].begin(), {{"LHEE"}, {"L_FCC"}});
+    heels.sources[right].insert(heels.sources[right].begin(), {{"RHEE"}, {"R_FCC"}});
+    if (auto mapped = MapToCanonicalBody(motion, &heels); mapped.ok()) return mapped;
+  }
+  return plain;
+}
+
 
 FootEvents ZeniEvents(const Motion& canonical, double time_of_first_frame) {
   FootEvents out;

@@ -82,7 +82,7 @@ TEST(Zeni, FindsTheLabsFootEventsOnRealTrials) {
     if (truth.size() == 0) continue;
     auto motion = ReadMotionFile(path);
     ASSERT_OK(motion);
-    auto canonical = MapToCanonicalBody(*motion, nullptr);
+    auto canonical = OnCanonicalBodyWithHeels(*motion);
     ASSERT_OK(canonical);
     const GaitScore s = ScoreGait(truth, ZeniEvents(*canonical, (file->first_frame - 1) / file->point_rate));
     std::cout << absl::StreamFormat("%-45s strikes %2d: recall %.2f/%.2f precision %.2f median %.0f ms bias %+.0f ms; "
@@ -101,9 +101,9 @@ TEST(Zeni, FindsTheLabsFootEventsOnRealTrials) {
                                   pooled.offs.Recall(1), pooled.offs.Precision(1), 1000 * pooled.offs.MedianAbsError(),
                                   1000 * pooled.offs.Bias());
   EXPECT_GE(pooled.strikes.truth, 70);
-  // The rule on the ankle (the canonical body has no heel): foot-offs nearly
-  // all within 50 ms, strikes mostly, about 30 ms early. A guard against
-  // regressions of the reader, the map or the rule, below what it reaches.
+  // Foot-offs nearly all within 50 ms, strikes mostly, about 30 ms early
+  // (docs/results/README.md). A guard against regressions of the reader, the
+  // maps or the rule, below what it reaches.
   EXPECT_GE(pooled.strikes.Recall(1), 0.65);
   EXPECT_GE(pooled.offs.Recall(1), 0.90);
   EXPECT_LE(pooled.offs.MedianAbsError(), 0.016);
