@@ -250,6 +250,7 @@ absl::Status Train(const Operands& operands) {
   options.spec.set_dataset(absl::GetFlag(FLAGS_data));
   options.spec.set_model_name(absl::GetFlag(FLAGS_model));
   options.spec.set_body(dtfcn::BodyFromFlags());
+  options.spec.set_init_from(dtfcn::InitFromFlag());
   dtfcn::v1::PublishPolicy::Mode mode;
   if (!dtfcn::v1::PublishPolicy::Mode_Parse(absl::AsciiStrToUpper(absl::GetFlag(FLAGS_publish)), &mode)) {
     return dtfcn::cli::UsageError("--publish must be never, always or if_better");

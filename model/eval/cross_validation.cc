@@ -8,7 +8,10 @@
 #include "model/encode/body.h"
 #include "model/eval/calibration.h"
 #include "model/eval/evaluate.h"
+#include "model/eval/gait_table.h"
+#include "model/eval/gait_trials.h"
 #include "model/eval/novelty.h"
+#include "model/train/fine_tune.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -20,7 +23,11 @@ absl::StatusOr<v1::FoldResult> TrainAndEvaluateFold(const Dataset& dataset, cons
   ASSIGN_OR_RETURN(const FoldData d, PrepareFold(dataset, options, fold));
   ASSIGN_OR_RETURN(TrainedFold trained, TrainFold(d, dataset, progress));
   ASSIGN_OR_RETURN(v1::FoldResult result, EvaluateFold(d, dataset, &trained.bundle, trained.seconds));
-  if (bundle != nullptr) *bundle = std::move(trained.bundle);
+  if (bundle != nullptr) {
+    *bundle = std::move(trained.bundle);
+  } else {
+    RETURN_IF_ERROR(ScoreGaitTrialsOfFold(dataset, d.test, std::move(trained.bundle), &result));
+  }
   return result;
 }
 
@@ -32,6 +39,12 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
   // messages; this catches the rest (data preparation, the card), so no
   // exception of model code reaches a service's thread.
   try {
+    if (!options.init_from.empty() && options.parent == nullptr) {
+      TrainOptions adopted = options;
+      Dataset aligned = dataset;
+      RETURN_IF_ERROR(AdoptParent(&adopted, &aligned));
+      return RunFold(aligned, adopted, fold, progress, bundle);
+    }
     if (options.body == kCanonicalBody) {
       TrainOptions completed = options;
       RETURN_IF_ERROR(CompleteTrainOptions(&completed));
@@ -98,6 +111,13 @@ void AggregateFolds(v1::CrossValidation* cv) {
       *cv->mutable_novelty() = *std::move(thresholds);
     }
   }
+  // Real walking trials of every fold, pooled.
+  cv->clear_gait();
+  std::vector<const v1::GaitTrialMetrics*> trials;
+  for (const v1::FoldResult& f : cv->folds()) {
+    for (const v1::GaitTrialMetrics& t : f.gait_trials()) trials.push_back(&t);
+  }
+  if (!trials.empty()) *cv->mutable_gait() = PoolGaitTrials(trials);
   // Provisional labels: the same delays in every fold (one TrainingParams).
   cv->clear_mean_provisional();
   int delays = cv->folds_size() > 0 ? cv->folds(0).provisional_size() : 0;
@@ -115,16 +135,23 @@ void AggregateFolds(v1::CrossValidation* cv) {
 absl::StatusOr<CrossValidationOutcome> RunCrossValidation(const Dataset& dataset, const TrainOptions& raw_options,
                                                           const ProgressCallback& progress) {
   TrainOptions options = raw_options;
+  Dataset aligned;
+  const Dataset* data = &dataset;
+  if (!options.init_from.empty() && options.parent == nullptr) {  // adopted once for every fold
+    aligned = dataset;
+    RETURN_IF_ERROR(AdoptParent(&options, &aligned));
+    data = &aligned;
+  }
   RETURN_IF_ERROR(CompleteTrainOptions(&options));
   CrossValidationOutcome outcome;
   for (int fold = 0; fold < options.training.folds(); ++fold) {
-    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(dataset, options, fold, progress));
+    ASSIGN_OR_RETURN(v1::FoldResult result, RunFold(*data, options, fold, progress));
     *outcome.cross_validation.add_folds() = std::move(result);
   }
   AggregateFolds(&outcome.cross_validation);
   if (options.training.final_fit()) {
     ModelBundle bundle;
-    RETURN_IF_ERROR(RunFold(dataset, options, -1, progress, &bundle).status());
+    RETURN_IF_ERROR(RunFold(*data, options, -1, progress, &bundle).status());
     *bundle.card.mutable_cross_validation() = outcome.cross_validation;
     ClearFoldStatistics(bundle.card.mutable_cross_validation());
     outcome.final_model = std::move(bundle);

@@ -238,9 +238,7 @@ absl::StatusOr<std::vector<EncodedTake>> BundleExamples(const ModelBundle& bundl
     mapped.sequences.push_back(std::move(seq));
   }
   const double rate = bundle.card.frame_rate();
-  if (absl::Status s = CheckResampling(dataset.frame_rate, rate); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
-  }
+  RETURN_IF_ERROR(CheckDatasetResampling(mapped, rate));
   return EncodeTakes(mapped, positions, Resampled(mapped, positions, rate), bundle.stats, rate);
 }
 

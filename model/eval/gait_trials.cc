@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/encode/body.h"
+#include "model/eval/gait_table.h"
 #include "model/eval/zeni.h"
 #include "model/io/c3d.h"
 #include "model/io/motion_file.h"
@@ -36,16 +37,39 @@ absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const st
   return score;
 }
 
+namespace {
+
+bool HasFootEvents(const std::string& path) {
+  if (MotionFormatOf(path).value_or(MotionFormat::kBvh) != MotionFormat::kC3d) return false;
+  auto file = ReadC3dFile(path);
+  return file.ok() && FootEventsOf(file->events).size() > 0;
+}
+
+}  // namespace
+
+absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int>& test, ModelBundle model,
+                                   v1::FoldResult* result) {
+  std::vector<std::string> trials;
+  for (int i : test) {
+    if (HasFootEvents(dataset.sequences[i].motion_path)) trials.push_back(dataset.sequences[i].motion_path);
+  }
+  if (trials.empty()) return absl::OkStatus();
+  ASSIGN_OR_RETURN(const std::unique_ptr<Servable> servable, Servable::Create(std::move(model)));
+  for (const std::string& path : trials) {
+    ASSIGN_OR_RETURN(const GaitTrialScore score, ScoreGaitTrial(*servable, path));
+    const std::string name = dataset.root.empty() ? path : std::filesystem::path(path).lexically_relative(dataset.root).string();
+    *result->add_gait_trials() = GaitTrialToProto(name, score.model, score.zeni);
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::vector<std::string>> GaitTrialsIn(const std::string& folder) {
   std::error_code ec;
   std::vector<std::string> trials;
   for (auto it = std::filesystem::recursive_directory_iterator(folder, ec); !ec && it != std::filesystem::end(it);
        it.increment(ec)) {
-    if (!it->is_regular_file() || MotionFormatOf(it->path().string()).value_or(MotionFormat::kBvh) != MotionFormat::kC3d) {
-      continue;
-    }
-    auto file = ReadC3dFile(it->path().string());
-    if (file.ok() && FootEventsOf(file->events).size() > 0) trials.push_back(it->path().string());
+    if (!it->is_regular_file()) continue;
+    if (HasFootEvents(it->path().string())) trials.push_back(it->path().string());
   }
   if (ec) return absl::NotFoundError(absl::StrCat("cannot read folder ", folder, ": ", ec.message()));
   std::sort(trials.begin(), trials.end());

@@ -8,7 +8,10 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "dtfcn/v1/model.pb.h"
 #include "model/eval/gait_score.h"
+#include "model/io/dataset.h"
+#include "model/package/package.h"
 #include "model/package/servable.h"
 
 namespace dtfcn {
@@ -25,6 +28,12 @@ struct GaitTrialScore {
 // run through the Zeni rule. INVALID_ARGUMENT if the file has no foot
 // events; the reader's and the model's errors otherwise, naming the file.
 absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path);
+
+// A fold's test takes that are C3D trials with foot events, scored by the
+// fold's model (`model`) into result->gait_trials, each named by its path in
+// the dataset folder. Nothing is built when the fold has no such take.
+absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int>& test, ModelBundle model,
+                                   v1::FoldResult* result);
 
 // The C3D files under `folder` (recursively, sorted) that carry foot events.
 absl::StatusOr<std::vector<std::string>> GaitTrialsIn(const std::string& folder);

@@ -135,12 +135,6 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& dir) {
     if (absl::Status s = ValidateMotion(seq.motion); !s.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
     }
-    if (std::abs(seq.motion.frame_rate - dataset.frame_rate) > 1e-3 * dataset.frame_rate) {
-      return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": frame rate ",
-                                                     seq.motion.frame_rate,
-                                                     " differs from the manifest's ",
-                                                     dataset.frame_rate));
-    }
     if (entry.labels_from_events().empty()) {
       ASSIGN_OR_RETURN(seq.labels, ReadFrameLabelsFile(seq.labels_path, dataset.labels, seq.motion.num_frames));
     } else {

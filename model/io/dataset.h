@@ -26,6 +26,9 @@ struct Dataset {
   std::string name;
   std::string root;
   LabelSet labels;
+  // The manifest's: the rate a model of this data trains at unless told
+  // otherwise. Each sequence keeps its own (motion.frame_rate); training
+  // resamples the takes recorded at another rate, as lab trials are.
   double frame_rate = 0.0;
   std::vector<LabeledSequence> sequences;
   // sha256 over the manifest and every listed file (see DatasetFingerprint).
@@ -37,7 +40,8 @@ struct Dataset {
 inline constexpr char kManifestFileName[] = "manifest.json";
 
 // Loads and validates a dataset folder: every listed file exists and parses,
-// every recording's frame rate equals the manifest's, every label file has
+// every recording's frame rate is positive (it may differ from the
+// manifest's: recordings of several labs mix), every label file has
 // exactly one label per frame with names from the manifest's label set.
 // Errors name the file (and line) that is wrong.
 // OK when every sequence has the first one's joint names (in order), which a

@@ -634,6 +634,31 @@ Tensor NormalizedRelu(const Tensor& x) {
   return r / (std::get<0>(r.max(/*dim=*/1, /*keepdim=*/true)) + 1e-5);
 }
 
+absl::Status CopyWeights(Network& from, Network& to) {
+  torch::NoGradGuard no_grad;
+  auto copy = [](const torch::OrderedDict<std::string, Tensor>& source,
+                 torch::OrderedDict<std::string, Tensor>& target, const char* kind) -> absl::Status {
+    if (source.size() != target.size()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("the networks differ: ", source.size(), " against ", target.size(), " ", kind));
+    }
+    for (auto& item : target) {
+      const Tensor* value = source.find(item.key());
+      if (value == nullptr || value->sizes() != item.value().sizes()) {
+        return absl::FailedPreconditionError(absl::StrCat("the networks differ at ", kind, " ", item.key()));
+      }
+      item.value().copy_(*value);
+    }
+    return absl::OkStatus();
+  };
+  auto source_parameters = from.module()->named_parameters(true);
+  auto target_parameters = to.module()->named_parameters(true);
+  RETURN_IF_ERROR(copy(source_parameters, target_parameters, "parameters"));
+  auto source_buffers = from.module()->named_buffers(true);
+  auto target_buffers = to.module()->named_buffers(true);
+  return copy(source_buffers, target_buffers, "buffers");
+}
+
 void InitializeWeights(Network& network, at::Generator& generator) {
   torch::NoGradGuard no_grad;
   // kaiming_uniform_(weight, a = sqrt(5)), then bias ~ U(+-1/sqrt(fan_in)):

@@ -151,6 +151,11 @@ at::Tensor NormalizedRelu(const at::Tensor& x);
 // bit for bit. Training uses it, so no fold borrows the global generator.
 void InitializeWeights(Network& network, at::Generator& generator);
 
+// Sets every parameter and buffer of `to` to `from`'s (fine-tuning starts
+// from a published model). FAILED_PRECONDITION naming the first tensor whose
+// name or shape differs: the two must be built from one architecture config.
+absl::Status CopyWeights(Network& from, Network& to);
+
 // While one lives, dropout in this thread's Forward() calls draws from
 // `generator` instead of LibTorch's global generator, so that each training
 // job owns its random stream and concurrent jobs stay reproducible.

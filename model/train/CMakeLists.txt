@@ -2,7 +2,7 @@
 # the epoch loop and its checkpoints. Evaluation and cross-validation are
 # model/eval's dtfcn_evaluation.
 find_package(Torch REQUIRED CONFIG)
-add_library(dtfcn_train train.cc fold_data.cc checkpoint.cc)
+add_library(dtfcn_train train.cc fold_data.cc checkpoint.cc fine_tune.cc)
 target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_io dtfcn_encode dtfcn_version dtfcn_util absl::time PRIVATE ${TORCH_LIBRARIES})
 dtfcn_torch_pch(dtfcn_train)
 
@@ -11,4 +11,4 @@ dtfcn_torch_pch(dtfcn_train)
 # conversion to the spec's messages, no LibTorch, so the tool can link it.
 add_library(dtfcn_train_flags train_flags.cc)
 target_include_directories(dtfcn_train_flags PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dtfcn_train_flags PUBLIC dtfcn_proto absl::flags)
+target_link_libraries(dtfcn_train_flags PUBLIC dtfcn_proto absl::flags absl::flags_parse)

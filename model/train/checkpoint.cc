@@ -25,7 +25,9 @@ std::vector<double> ToVector(const torch::Tensor& t) {
 std::string CheckpointSignature(const TrainOptions& options, const Dataset& dataset, int fold) {
   return Sha256Hex(absl::StrCat(options.architecture.SerializeAsString(), "|", options.training.SerializeAsString(),
                                 "|", static_cast<int>(options.noise_kind), "|", static_cast<int>(options.body_frame), "|",
-                                options.frame_rate, "|", options.body, "|", dataset.fingerprint, "|", fold))
+                                options.frame_rate, "|", options.body, "|", dataset.fingerprint, "|", fold, "|",
+                                options.parent ? options.parent->card.created_at() + options.parent->card.dataset_fingerprint()
+                                               : std::string()))
       .substr(0, 15);
 }
 

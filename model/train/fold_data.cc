@@ -28,10 +28,20 @@ std::vector<EncodedTake> EncodeTakes(const Dataset& dataset, const std::vector<i
     e.joints = image.joints;
     e.frames = image.frames;
     e.image = std::move(image.data);
-    e.labels = ResampleLabels(dataset.sequences[indices[k]].labels, dataset.frame_rate, rate, motions[k].num_frames);
+    const LabeledSequence& seq = dataset.sequences[indices[k]];
+    e.labels = ResampleLabels(seq.labels, seq.motion.frame_rate, rate, motions[k].num_frames);
     examples.push_back(std::move(e));
   }
   return examples;
+}
+
+absl::Status CheckDatasetResampling(const Dataset& dataset, double rate) {
+  for (const LabeledSequence& seq : dataset.sequences) {
+    if (absl::Status s = CheckResampling(seq.motion.frame_rate, rate); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(seq.motion_path, ": ", s.message()));
+    }
+  }
+  return absl::OkStatus();
 }
 
 namespace {
@@ -71,9 +81,7 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
   arch.set_num_joints(dataset.sequences.front().motion.num_joints());
   arch.set_num_classes(dataset.labels.size());
   d.rate = TrainingRate(dataset, d.options);
-  if (absl::Status s = CheckResampling(dataset.frame_rate, d.rate); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("the dataset's ", s.message()));
-  }
+  RETURN_IF_ERROR(CheckDatasetResampling(dataset, d.rate));
   RETURN_IF_ERROR(ResolveLookaheadBudget(&arch, d.rate));
   RETURN_IF_ERROR(CompleteArchitecture(&arch));
   if (tp.provisional_delay_seconds_size() > 0) {
@@ -85,7 +93,11 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
     }
   }
   const std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
-  ASSIGN_OR_RETURN(d.stats, FitStats(train_motions, dataset.sequences.front().motion.joint_names, d.options));
+  if (d.options.parent != nullptr) {
+    d.stats = d.options.parent->stats;  // fine-tuning: the inputs the parent's weights know
+  } else {
+    ASSIGN_OR_RETURN(d.stats, FitStats(train_motions, dataset.sequences.front().motion.joint_names, d.options));
+  }
   d.train_set = EncodeTakes(dataset, d.train, train_motions, d.stats, d.rate);
   d.test_set = EncodeTakes(dataset, d.test, Resampled(dataset, d.test, d.rate), d.stats, d.rate);
   // Noisy labels are drawn once per fold and sequence.

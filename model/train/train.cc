@@ -13,6 +13,7 @@
 #include "model/encode/body.h"
 #include "model/nets/networks.h"
 #include "model/train/checkpoint.h"
+#include "model/train/fine_tune.h"
 #include "model/util/clock.h"
 #include "model/util/crash_point.h"
 #include "model/util/random.h"
@@ -273,6 +274,7 @@ void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Netwo
   *card.mutable_training() = d.options.training;
   card.set_dataset_fingerprint(dataset.fingerprint);
   card.set_dataset_name(dataset.name);
+  if (d.options.parent != nullptr) *card.mutable_fine_tuned_from() = ParentOf(d.options);
   (*card.mutable_library_versions())["libtorch"] = TORCH_VERSION;
   (*card.mutable_library_versions())["dtfcn"] = ProductVersion();
   card.set_created_at(NowRfc3339());
@@ -290,7 +292,9 @@ absl::StatusOr<TrainedFold> TrainFold(const FoldData& d, const Dataset& dataset,
   // LibTorch's global one seeded alike), so concurrent folds neither wait on
   // each other nor move each other's draws.
   ASSIGN_OR_RETURN(std::unique_ptr<Network> net, CreateNetwork(d.options.architecture));
-  {
+  if (d.options.parent != nullptr) {
+    RETURN_IF_ERROR(CopyWeights(*d.options.parent->network, *net));  // fine-tuning
+  } else {
     at::Generator init = at::make_generator<at::CPUGeneratorImpl>(fold_seed);
     InitializeWeights(*net, init);
   }

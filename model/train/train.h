@@ -13,6 +13,7 @@
 
 #include <atomic>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,6 +50,12 @@ struct TrainOptions {
   // progress is dropped (the checkpoint stays that of the last whole epoch,
   // so a run again resumes exactly) and RunFold returns CANCELLED.
   const std::atomic<bool>* interrupt = nullptr;
+  // Fine-tuning (fine_tune.h): the published package (REPO/NAME/VERSION)
+  // whose weights training starts from; empty = fresh random weights.
+  std::string init_from;
+  // That package, loaded by AdoptParent, which also made the fields above
+  // the parent's; its weights and normalisation are the starting point.
+  std::shared_ptr<const ModelBundle> parent;
 };
 
 // training.upper_body_dropout when unset and the body is canonical: a
@@ -94,6 +101,9 @@ struct EncodedTake {
   std::vector<int> labels;  // clean labels, one per frame
 };
 
+// OK when every take can be resampled to `rate` (CheckResampling); else
+// INVALID_ARGUMENT naming the take.
+absl::Status CheckDatasetResampling(const Dataset& dataset, double rate);
 // The takes `indices` of the dataset, resampled to `rate`.
 std::vector<Motion> Resampled(const Dataset& dataset, const std::vector<int>& indices, double rate);
 // `motions` are the takes `indices`, already at `rate`; encoded with `stats`.

@@ -5,9 +5,12 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
+#include "absl/flags/internal/parse.h"
 #include "absl/strings/numbers.h"
 
-ABSL_FLAG(std::string, arch, "dtfcn", "train: the architecture (an unknown name is refused with the list of known ones)");
+ABSL_FLAG(std::string, arch, "dtfcn",
+          "train: the architecture (an unknown name is refused with the list of known ones; with --init_from, the "
+          "parent's)");
 ABSL_FLAG(int, channels, 0, "train: hidden channels (0 = the architecture's default)");
 ABSL_FLAG(int, kernel_width, 0, "train: temporal kernel width w (0 = default; dtfcn 2..5)");
 ABSL_FLAG(int, layers, 0, "train: dilated / recurrent layers (0 = default)");
@@ -35,15 +38,22 @@ ABSL_FLAG(double, upper_body_dropout, -1,
 ABSL_FLAG(std::vector<std::string>, provisional_delays, {},
           "train: also score the test folds on provisional labels this many seconds after each frame (what a "
           "stream gives before the lookahead has arrived), e.g. 0,0.25,0.5");
+ABSL_FLAG(std::string, init_from, "",
+          "train: fine-tune: start from the weights of this published model, keeping its architecture, body, rate, "
+          "normalisation and labels (dtfcn-trainer train: a package folder REPO/NAME/VERSION; dtfcn train submit: "
+          "NAME/VERSION of the trainer's repository)");
 ABSL_FLAG(double, max_grad_norm, 0.0, "train: clip gradients to this L2 norm (0 = default 1.0, negative = off)");
 
 namespace dtfcn {
 
 std::string BodyFromFlags() { return absl::GetFlag(FLAGS_body); }
 
+std::string InitFromFlag() { return absl::GetFlag(FLAGS_init_from); }
+
 v1::ArchitectureConfig ArchitectureFromFlags() {
   v1::ArchitectureConfig a;
-  a.set_name(absl::GetFlag(FLAGS_arch));
+  // Unset unless given, so that a fine-tuning (--init_from) keeps its parent's.
+  if (absl::flags_internal::WasPresentOnCommandLine("arch")) a.set_name(absl::GetFlag(FLAGS_arch));
   a.set_channels(absl::GetFlag(FLAGS_channels));
   a.set_kernel_width(absl::GetFlag(FLAGS_kernel_width));
   a.set_num_layers(absl::GetFlag(FLAGS_layers));

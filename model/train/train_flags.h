@@ -18,7 +18,7 @@ namespace dtfcn {
 // The file defining the flags, for absl::FlagsUsageConfig::contains_help_flags.
 inline constexpr char kTrainFlagsFile[] = "model/train/train_flags.cc";
 
-// --arch, --channels, --kernel_width, --layers, --dropout, --bidirectional,
+// --arch (unset unless given), --channels, --kernel_width, --layers, --dropout, --bidirectional,
 // --lookahead_seconds / --lookahead_frames.
 v1::ArchitectureConfig ArchitectureFromFlags();
 // --folds, --epochs, --batch_size, --lr, --weight_decay, --seed,
@@ -27,6 +27,8 @@ v1::ArchitectureConfig ArchitectureFromFlags();
 v1::TrainingParams TrainingFromFlags();
 // --body: "" (the dataset's own joints) or "canonical".
 std::string BodyFromFlags();
+// --init_from: the model a fine-tuning starts from ("" = none).
+std::string InitFromFlag();
 
 }  // namespace dtfcn
 

@@ -136,7 +136,9 @@ absl::StatusOr<v1::Job> JobManager::Submit(v1::JobSpec spec) {
                                                    " sequences, fewer than spec.training.folds = ",
                                                    spec.training().folds()));
   }
-  RETURN_IF_ERROR(CheckModelBudget(spec, dataset.num_joints(), dataset.label_names_size(),
+  RETURN_IF_ERROR(CheckParent(options_.model_repository, spec,
+                              {dataset.label_names().begin(), dataset.label_names().end()}));
+  RETURN_IF_ERROR(CheckModelBudget(options_.model_repository, spec, dataset.num_joints(), dataset.label_names_size(),
                                    options_.max_model_parameters));
   v1::Job job;
   job.set_id(NewJobId());

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "model/encode/body.h"
@@ -10,6 +11,7 @@
 #include "model/io/dataset.h"
 #include "model/nets/networks.h"
 #include "model/package/package.h"
+#include "model/train/fine_tune.h"
 #include "model/util/crash_point.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -27,7 +29,41 @@ TrainOptions OptionsOf(const v1::JobSpec& spec, const JobEnvironment& env) {
   options.checkpoint_dir = env.checkpoint_dir;
   options.body = spec.body();
   options.interrupt = env.interrupt;
+  options.init_from = ParentPackageOf(env.model_repository, spec);
   return options;
+}
+
+absl::Status CheckPublishPolicy(const v1::PublishPolicy& p) {
+  if (p.min_accuracy() < 0 || p.min_accuracy() > 100) {
+    return absl::InvalidArgumentError("spec.publish.min_accuracy must be a percentage in [0, 100]");
+  }
+  return absl::OkStatus();
+}
+
+// The card of spec.init_from; NOT_FOUND naming it when the repository lacks it.
+absl::StatusOr<v1::ModelCard> ParentCard(const std::string& model_repository, const v1::JobSpec& spec) {
+  const std::string path = (fs::path(ParentPackageOf(model_repository, spec)) / kModelCardFile).string();
+  auto json = ReadFile(path);
+  if (!json.ok()) {
+    return absl::NotFoundError(absl::StrCat("spec.init_from '", spec.init_from(),
+                                            "': the trainer's model repository has no such version"));
+  }
+  return CardFromJson(*json, path);
+}
+
+// init_from is NAME/VERSION: a model folder of the repository and a version number.
+absl::Status CheckInitFromName(absl::string_view init_from) {
+  const size_t slash = init_from.find('/');
+  const absl::string_view name = init_from.substr(0, slash);
+  const absl::string_view version = slash == absl::string_view::npos ? "" : init_from.substr(slash + 1);
+  int64_t number = 0;
+  if (slash == absl::string_view::npos || !absl::SimpleAtoi(version, &number) || number < 1 ||
+      version.find_first_not_of("0123456789") != absl::string_view::npos) {
+    return absl::InvalidArgumentError(absl::StrCat("spec.init_from '", init_from,
+                                                   "' must be NAME/VERSION of the trainer's model repository, e.g. "
+                                                   "walks/3"));
+  }
+  return CheckFolderName("spec.init_from's model name", name);
 }
 
 std::optional<v1::ModelCard> LatestCard(const std::string& model_dir) {
@@ -82,6 +118,16 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   if (std::error_code ec; !fs::exists(dir / kManifestFileName, ec)) {
     return absl::NotFoundError(absl::StrCat("no dataset '", spec->dataset(), "' under the trainer's data root"));
   }
+  if (!spec->init_from().empty()) {
+    // The architecture is the parent's: checked against it (CheckParent) when the job is submitted.
+    RETURN_IF_ERROR(CheckInitFromName(spec->init_from()));
+    TrainOptions options;
+    options.training = spec->training();
+    options.body = spec->body();
+    RETURN_IF_ERROR(CompleteTrainOptions(&options));
+    *spec->mutable_training() = options.training;
+    return CheckPublishPolicy(spec->publish());
+  }
   if (spec->architecture().name().empty()) spec->mutable_architecture()->set_name(kDefaultArchitecture);
   TrainOptions options;
   options.architecture = spec->architecture();
@@ -98,11 +144,18 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
   RETURN_IF_ERROR(ResolveLookaheadBudget(&probe, 60));
   RETURN_IF_ERROR(CompleteArchitecture(&probe));
   *spec->mutable_training() = options.training;
-  const v1::PublishPolicy& p = spec->publish();
-  if (p.min_accuracy() < 0 || p.min_accuracy() > 100) {
-    return absl::InvalidArgumentError("spec.publish.min_accuracy must be a percentage in [0, 100]");
-  }
-  return absl::OkStatus();
+  return CheckPublishPolicy(spec->publish());
+}
+
+std::string ParentPackageOf(const std::string& model_repository, const v1::JobSpec& spec) {
+  return spec.init_from().empty() ? std::string() : (fs::path(model_repository) / spec.init_from()).string();
+}
+
+absl::Status CheckParent(const std::string& model_repository, const v1::JobSpec& spec,
+                         const std::vector<std::string>& labels) {
+  if (spec.init_from().empty()) return absl::OkStatus();
+  ASSIGN_OR_RETURN(const v1::ModelCard card, ParentCard(model_repository, spec));
+  return CheckParentFits(card, spec.init_from(), spec.architecture(), spec.body(), labels);
 }
 
 v1::Dataset DatasetSummary(const std::string& name, const Dataset& dataset) {
@@ -176,7 +229,12 @@ absl::StatusOr<v1::FoldResult> RunJobFold(const JobEnvironment& env, const Datas
   return RunFold(dataset, OptionsOf(spec, env), fold, on_epoch);
 }
 
-absl::Status CheckModelBudget(const v1::JobSpec& spec, int num_joints, int num_labels, int64_t max_parameters) {
+absl::Status CheckModelBudget(const std::string& model_repository, const v1::JobSpec& spec, int num_joints,
+                              int num_labels, int64_t max_parameters) {
+  if (!spec.init_from().empty()) {
+    ASSIGN_OR_RETURN(const v1::ModelCard parent, ParentCard(model_repository, spec));
+    return CheckParameterBudget(parent.architecture(), max_parameters, kMaxModelParametersFlag);
+  }
   v1::ArchitectureConfig probe = spec.architecture();
   probe.set_num_joints(spec.body() == kCanonicalBody ? static_cast<int>(CanonicalPoints().size()) : num_joints);
   probe.set_num_classes(std::max(num_labels, 2));
@@ -228,7 +286,8 @@ absl::Status RunJob(const JobEnvironment& env, v1::Job* job, const JobHooks& hoo
   ASSIGN_OR_RETURN(const Dataset dataset, LoadJobDataset(env, job->spec()));
   // Again here: a job queued under a larger budget, before a restart.
   const int joints = dataset.sequences.empty() ? 0 : dataset.sequences.front().motion.num_joints();
-  RETURN_IF_ERROR(CheckModelBudget(job->spec(), joints, dataset.labels.size(), env.max_model_parameters));
+  RETURN_IF_ERROR(
+      CheckModelBudget(env.model_repository, job->spec(), joints, dataset.labels.size(), env.max_model_parameters));
   v1::CrossValidation* cv = job->mutable_cross_validation();
   for (int fold = cv->folds_size(); fold < job->spec().training().folds(); ++fold) {
     ASSIGN_OR_RETURN(v1::FoldResult result, RunJobFold(env, dataset, job->spec(), fold, hooks.on_epoch));

@@ -25,7 +25,8 @@ namespace dtfcn::server {
 absl::Status CheckFolderName(absl::string_view field, absl::string_view name);
 
 // Checks a submitted spec and fills its defaults (TrainingParams as
-// CompleteTrainOptions; architecture "dtfcn"): the dataset must be a folder
+// CompleteTrainOptions; architecture "dtfcn", unless the job fine-tunes a
+// parent, init_from NAME/VERSION, whose architecture it keeps): the dataset must be a folder
 // with a manifest under `data_root` (NOT_FOUND otherwise), names safe,
 // hyper-parameters in range (INVALID_ARGUMENT naming the field).
 absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec);
@@ -70,7 +71,18 @@ inline constexpr int64_t kDefaultMaxModelParameters = 20'000'000;
 
 // The architecture `spec` trains on `dataset`, completed, checked against
 // `max_parameters` (CheckParameterBudget; 0 = no limit). Builds nothing.
-absl::Status CheckModelBudget(const v1::JobSpec& spec, int num_joints, int num_labels, int64_t max_parameters);
+// A fine-tuning (spec.init_from) is checked with its parent's architecture.
+absl::Status CheckModelBudget(const std::string& model_repository, const v1::JobSpec& spec, int num_joints,
+                              int num_labels, int64_t max_parameters);
+
+// spec.init_from's package folder in the repository ("" when unset).
+std::string ParentPackageOf(const std::string& model_repository, const v1::JobSpec& spec);
+// A fine-tuning's parent against the spec and its dataset's labels: NOT_FOUND
+// when the repository has no such version; INVALID_ARGUMENT (CheckParentFits)
+// when the spec's architecture or body, or a label, disagrees with it. OK
+// without init_from.
+absl::Status CheckParent(const std::string& model_repository, const v1::JobSpec& spec,
+                         const std::vector<std::string>& labels);
 
 // Loads <data_root>/<name>; PERMISSION_DENIED if the folder or a file it lists
 // resolves (through a symlink) outside the data root.

@@ -12,11 +12,13 @@
 #include "google/protobuf/util/json_util.h"
 #include "model/eval/cross_validation.h"
 #include "model/eval/evaluate.h"
+#include "model/eval/gait_table.h"
 #include "model/eval/gait_trials.h"
 #include "model/eval/novelty.h"
 #include "model/io/dataset.h"
 #include "model/io/motion_file.h"
 #include "model/package/servable.h"
+#include "model/train/fine_tune.h"
 #include "model/train/train.h"
 #include "model/train/train_flags.h"
 #include "model/util/file_util.h"
@@ -33,7 +35,8 @@ ABSL_FLAG(std::string, body_frame, "body", "train: normalisation frame, body or 
 ABSL_FLAG(double, train_fps, 0.0, "train: frame rate to train at (0 = the dataset's)");
 ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out)");
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
-ABSL_FLAG(std::string, results, "", "train: write the cross-validation results as JSON here");
+ABSL_FLAG(std::string, results, "",
+          "train: write the cross-validation results as JSON here; eval on gait trials: the gait table's figures");
 ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
 ABSL_FLAG(bool, without_upper_body, false,
           "eval: mark every take's upper body absent, as a lower-body marker set gives it (canonical-body models)");
@@ -61,21 +64,25 @@ absl::StatusOr<TrainOptions> TrainOptionsFromFlags(int threads) {
   t.frame_rate = absl::GetFlag(FLAGS_train_fps);
   t.checkpoint_dir = absl::GetFlag(FLAGS_checkpoint_dir);
   t.body = BodyFromFlags();
+  t.init_from = InitFromFlag();
   const std::string noise = absl::GetFlag(FLAGS_noise_kind), frame = absl::GetFlag(FLAGS_body_frame);
   if (noise != "flip" && noise != "jitter") return absl::InvalidArgumentError("--noise_kind must be flip or jitter");
   if (frame != "body" && frame != "root") return absl::InvalidArgumentError("--body_frame must be body or root");
   t.noise_kind = noise == "flip" ? LabelNoise::kFrameFlips : LabelNoise::kBoundaryJitter;
   t.body_frame = frame == "body" ? BodyFrame::kBodyFrame : BodyFrame::kRootRelative;
-  RETURN_IF_ERROR(CompleteTrainOptions(&t));
-  return t;
+  // Checked now, before the data is read; a fine-tuning is completed once it
+  // has its parent's architecture (RunLocalTrain).
+  TrainOptions completed = t;
+  RETURN_IF_ERROR(CompleteTrainOptions(&completed));
+  return t.init_from.empty() ? completed : t;
 }
 
-absl::Status WriteResults(const v1::CrossValidation& cv, const std::string& path, std::ostream& out) {
+absl::Status WriteJson(const google::protobuf::Message& message, const std::string& path, std::ostream& out) {
   std::string json;
   google::protobuf::util::JsonPrintOptions print;
   print.add_whitespace = true;
   print.preserve_proto_field_names = true;
-  if (!google::protobuf::util::MessageToJsonString(cv, &json, print).ok()) {
+  if (!google::protobuf::util::MessageToJsonString(message, &json, print).ok()) {
     return absl::InternalError("cannot print the results as JSON");
   }
   RETURN_IF_ERROR(WriteFileAtomically(path, json));
@@ -88,11 +95,14 @@ absl::Status WriteResults(const v1::CrossValidation& cv, const std::string& path
 absl::Status RunLocalTrain(int threads, int fold, std::ostream& out) {
   const std::string data_dir = absl::GetFlag(FLAGS_data), publish_dir = absl::GetFlag(FLAGS_out);
   if (data_dir.empty()) return absl::InvalidArgumentError("train needs --data DIR");
-  ASSIGN_OR_RETURN(const TrainOptions train, TrainOptionsFromFlags(threads));
-  ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(data_dir));
-  out << absl::StreamFormat("training %s on %s: %d sequences, %d frames, %d folds x %d epochs, %d threads\n",
+  ASSIGN_OR_RETURN(TrainOptions train, TrainOptionsFromFlags(threads));
+  ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
+  RETURN_IF_ERROR(AdoptParent(&train, &dataset));
+  RETURN_IF_ERROR(CompleteTrainOptions(&train));
+  out << absl::StreamFormat("training %s on %s: %d sequences, %d frames, %d folds x %d epochs, %d threads%s\n",
                             train.architecture.name(), dataset.name, dataset.sequences.size(), dataset.num_frames(),
-                            train.training.folds(), train.training.epochs(), train.training.threads());
+                            train.training.folds(), train.training.epochs(), train.training.threads(),
+                            train.init_from.empty() ? "" : absl::StrCat(", from ", train.init_from));
   const bool quiet = absl::GetFlag(FLAGS_quiet);
   ProgressCallback progress = [&](const EpochReport& r) {
     if (!quiet || r.epoch == r.epochs || r.resumed) out << FormatEpochLine(r) << std::endl;
@@ -112,7 +122,7 @@ absl::Status RunLocalTrain(int threads, int fold, std::ostream& out) {
   ASSIGN_OR_RETURN(CrossValidationOutcome outcome, RunCrossValidation(dataset, train, progress));
   out << "\n" << FormatCrossValidation(outcome.cross_validation);
   if (const std::string path = absl::GetFlag(FLAGS_results); !path.empty()) {
-    RETURN_IF_ERROR(WriteResults(outcome.cross_validation, path, out));
+    RETURN_IF_ERROR(WriteJson(outcome.cross_validation, path, out));
   }
   if (!publish_dir.empty() && outcome.final_model) {
     ASSIGN_OR_RETURN(int64_t version, PublishPackage(publish_dir, *outcome.final_model));
@@ -132,47 +142,32 @@ int64_t CountBoundaries(const std::vector<int>& labels) {
 
 namespace {
 
-// "R16 R50 P50 median bias" of one kind of event ("-" for a figure without its counts).
-std::string GaitFigures(const EventScore& e) {
-  if (e.truth == 0) return absl::StrFormat("%-30s", "(none marked)");
-  const auto share = [](double x) { return std::isnan(x) ? std::string("-") : absl::StrFormat("%.2f", x); };
-  const auto ms = [](double s) { return std::isnan(s) ? std::string("-") : absl::StrFormat("%.0f", 1000 * s); };
-  return absl::StrFormat("%4s %4s %4s %6s %6s   ", share(e.Recall(0)), share(e.Recall(1)), share(e.Precision(1)),
-                         ms(e.MedianAbsError()), ms(e.Bias()));
-}
-
-void PrintGaitRows(const std::string& trial, const GaitScore& model, const GaitScore& zeni, std::ostream& out) {
-  const std::string events = absl::StrFormat("%d+%d", model.strikes.truth, model.offs.truth);
-  // The model's step labels mark strikes only.
-  out << absl::StreamFormat("%-44s %-7s %-6s %s %s\n", trial, events, "model", GaitFigures(model.strikes),
-                            "(not predicted)");
-  out << absl::StreamFormat("%-44s %-7s %-6s %s %s\n", "", "", "Zeni", GaitFigures(zeni.strikes), GaitFigures(zeni.offs));
-}
-
 // Real trials against their lab's foot events, the model beside the Zeni
-// rule (model/eval/gait_score.h); a trial that cannot be scored is named and skipped.
-void PrintGaitTable(const Servable& servable, const std::vector<std::string>& trials, const std::string& folder,
-                    std::ostream& out) {
-  out << "gait events against the lab's: matched one-to-one per foot; R16/R50 recall at +-16/+-50 ms, P50 precision "
-         "at +-50 ms inside the labelled span; median |error| and bias (negative: early) in ms of the pairs at +-50 ms\n";
-  out << absl::StreamFormat("%-44s %-7s %-6s %-30s %s\n", "trial", "events", "by", "strikes: R16  R50  P50 median bias",
-                            "foot-offs: R16  R50  P50 median bias");
-  GaitScore model_all, zeni_all;
-  int scored = 0;
+// rule (model/eval/gait_score.h); a trial that cannot be scored is named and
+// skipped. With --results, the table's figures go there as JSON.
+absl::Status PrintGaitTable(const Servable& servable, const std::string& package_dir,
+                            const std::vector<std::string>& trials, const std::string& folder, std::ostream& out) {
+  v1::GaitEvaluation evaluation;
+  evaluation.set_model(package_dir);
   for (const std::string& path : trials) {
     const std::string name = folder.empty() ? std::filesystem::path(path).filename().string()
                                             : std::filesystem::relative(path, folder).string();
     auto score = ScoreGaitTrial(servable, path);
     if (!score.ok()) {
-      out << name << ": not scored: " << score.status().message() << "\n";
+      evaluation.add_not_scored(absl::StrCat(name, ": ", score.status().message()));
       continue;
     }
-    PrintGaitRows(name, score->model, score->zeni, out);
-    model_all.Add(score->model);
-    zeni_all.Add(score->zeni);
-    ++scored;
+    *evaluation.add_trials() = GaitTrialToProto(name, score->model, score->zeni);
   }
-  if (trials.size() > 1) PrintGaitRows(absl::StrCat("pooled (", scored, " trials)"), model_all, zeni_all, out);
+  std::vector<const v1::GaitTrialMetrics*> rows;
+  for (const v1::GaitTrialMetrics& t : evaluation.trials()) rows.push_back(&t);
+  *evaluation.mutable_pooled() = PoolGaitTrials(rows);
+  out << FormatGaitTable(rows);
+  for (const std::string& line : evaluation.not_scored()) out << "not scored: " << line << "\n";
+  if (const std::string path = absl::GetFlag(FLAGS_results); !path.empty()) {
+    RETURN_IF_ERROR(WriteJson(evaluation, path, out));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -243,8 +238,7 @@ absl::Status EvalAgainstGaitEvents(ModelBundle bundle, const std::string& packag
   out << "predicted: " << sequence << "\n\n";
   out << FormatConfusion(metrics, labels.names());
   out << "\n";
-  PrintGaitTable(*servable, {path}, "", out);
-  return absl::OkStatus();
+  return PrintGaitTable(*servable, package_dir, {path}, "", out);
 }
 
 // Every C3D trial with foot events under `folder`: the gait table alone.
@@ -257,8 +251,7 @@ absl::Status EvalGaitFolder(ModelBundle bundle, const std::string& package_dir, 
   }
   ASSIGN_OR_RETURN(std::unique_ptr<Servable> servable, Servable::Create(std::move(bundle)));
   out << package_dir << " on " << trials.size() << " trials under " << folder << "\n";
-  PrintGaitTable(*servable, trials, folder, out);
-  return absl::OkStatus();
+  return PrintGaitTable(*servable, package_dir, trials, folder, out);
 }
 
 namespace {

@@ -77,6 +77,45 @@ grep -Eq "^ +Zeni +[0-9.]+ [0-9.]+ [0-9.]+ " "$work/gait.txt" || fail "gait tabl
 [[ $(grep -c " Zeni " "$work/gait-all.txt") == 11 ]] || fail "eval folder: $(cat "$work/gait-all.txt")"
 grep -Eq "^pooled \(10 trials\) +70\+63 +model" "$work/gait-all.txt" || fail "eval folder: $(tail -3 "$work/gait-all.txt")"
 grep -q "^kineticstoolkit/walk.c3d " "$work/gait-all.txt" || fail "eval folder names: $(cat "$work/gait-all.txt")"
+# The same figures as JSON (GaitEvaluation).
+"$trainer" eval --model "$work/repo/anybody/1" --data "$gait_dir" --results "$work/gait-all.json" >/dev/null \
+  || fail "eval --results"
+/usr/bin/python3 -c "
+import json, sys
+g = json.load(open(sys.argv[1]))
+assert len(g['trials']) == 10 and g['pooled']['trial'] == 'pooled (10 trials)', g.get('pooled')
+assert int(g['pooled']['model_strikes']['truth']) == 70 and int(g['pooled']['zeni_offs']['truth']) == 63, g['pooled']
+assert sum(int(t['model_strikes']['truth']) for t in g['trials']) == 70
+assert len(g['pooled']['zeni_strikes']['errors_ms']) == int(g['pooled']['zeni_strikes']['matched_50ms'])
+" "$work/gait-all.json" || fail "gait JSON: $(head -c 400 "$work/gait-all.json")"
+
+# Fine-tuning on real trials of three labs at 60, 100 and 120 Hz, one left out per fold: the held-out
+# trials are scored against their events, and the card names the parent.
+mkdir -p "$work/real"
+ln -s "$lost_ends" "$work/real/sample09.c3d"
+ln -s "$walk" "$work/real/walk.c3d"
+ln -s "$gait_dir/btkdata/others__FunctionalWalk.c3d" "$work/real/functional.c3d"
+cat >"$work/real/manifest.json" <<'JSON'
+{"name": "real", "frame_rate": 100, "label_names": ["left_step", "right_step"],
+ "sequences": [{"motion": "sample09.c3d", "labels_from_events": "gait_steps"},
+               {"motion": "walk.c3d", "labels_from_events": "gait_steps"},
+               {"motion": "functional.c3d", "labels_from_events": "gait_steps"}]}
+JSON
+"$trainer" train --data "$work/real" --init_from "$work/repo/anybody/1" --folds 3 --epochs 1 --quiet \
+  --out "$work/tuned/lab" >"$work/tune.txt" || fail "fine-tune: $(tail -5 "$work/tune.txt")"
+grep -q "from $work/repo/anybody/1" "$work/tune.txt" || fail "fine-tune: $(head -2 "$work/tune.txt")"
+grep -Eq "^pooled \(3 trials\) +[0-9]+\+[0-9]+ +model" "$work/tune.txt" || fail "fine-tune table: $(tail -12 "$work/tune.txt")"
+grep -q "^walk.c3d " "$work/tune.txt" || fail "fine-tune table: $(tail -12 "$work/tune.txt")"
+/usr/bin/python3 -c "
+import json, sys
+card = json.load(open(sys.argv[1]))
+p = card['fine_tuned_from']
+assert p['package'] == sys.argv[2] and p['model_name'] == 'anybody' and int(p['version']) == 1, p
+assert card['dataset_name'] == 'real' and len(card['label_names']) == 10, card['label_names']
+" "$work/tuned/lab/1/model_card.json" "$work/repo/anybody/1" || fail "fine-tuned card"
+if "$trainer" train --data "$work/real" --init_from "$work/repo/anybody/1" --channels 32 --folds 3 --epochs 1 \
+  2>"$work/err.txt"; then fail "--channels against the parent accepted"; fi
+grep -q "architecture.channels is 32 but the parent" "$work/err.txt" || fail "unclear error: $(cat "$work/err.txt")"
 
 start server "$work/server.log" "$server" --model_repository "$work/repo"
 [[ -n "$server_port" ]] || fail "server did not start: $(cat "$work/server.log")"

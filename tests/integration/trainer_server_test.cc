@@ -124,6 +124,57 @@ TEST_F(TrainerServerTest, JobRunsPublishesAndTheServerAnswersWithTheNewVersion) 
   EXPECT_EQ(trainer->Stop(SIGTERM), 0) << trainer->output();
 }
 
+// JobSpec.init_from: a job starts from a version the trainer published,
+// keeps its architecture (the spec leaves it unset), and the new card names
+// the parent and its data. A parent that is not there, a malformed name, or
+// a spec that asks for another architecture is refused at submission.
+TEST_F(TrainerServerTest, AJobFineTunesAPublishedVersion) {
+  auto trainer = StartTrainer();
+  v1::Job parent;
+  ASSERT_TRUE(Submit(SmallSpec(1), &parent).ok());
+  grpc::Status watch;
+  ASSERT_EQ(Watch(parent.id(), &watch).back().job().state(), v1::Job::SUCCEEDED);
+  v1::JobSpec spec = SmallSpec(1);
+  spec.clear_architecture();
+  spec.set_model_name("walker_tuned");
+  spec.set_init_from("walker/1");
+  v1::Job job;
+  grpc::Status s = Submit(spec, &job);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  const std::vector<v1::JobEvent> events = Watch(job.id(), &watch);
+  ASSERT_TRUE(watch.ok()) << watch.error_message();
+  ASSERT_EQ(events.back().job().state(), v1::Job::SUCCEEDED) << events.back().job().error();
+  auto card = CardFromJson(*ReadFile((dir_ / "repo" / "walker_tuned" / "1" / kModelCardFile).string()), "card");
+  ASSERT_OK(card);
+  auto parent_card = CardFromJson(*ReadFile((dir_ / "repo" / "walker" / "1" / kModelCardFile).string()), "card");
+  ASSERT_OK(parent_card);
+  EXPECT_EQ(card->fine_tuned_from().package(), (dir_ / "repo" / "walker" / "1").string());
+  EXPECT_EQ(card->fine_tuned_from().model_name(), "walker");
+  EXPECT_EQ(card->fine_tuned_from().version(), 1);
+  EXPECT_EQ(card->fine_tuned_from().dataset_fingerprint(), parent_card->dataset_fingerprint());
+  EXPECT_EQ(card->architecture().channels(), 16);
+  EXPECT_EQ(card->normalization().SerializeAsString(), parent_card->normalization().SerializeAsString());
+
+  const std::pair<std::string, grpc::StatusCode> refusals[] = {
+      {"walker/9", grpc::StatusCode::NOT_FOUND},
+      {"walker", grpc::StatusCode::INVALID_ARGUMENT},
+      {"../walker/1", grpc::StatusCode::INVALID_ARGUMENT}};
+  for (const auto& [init_from, code] : refusals) {
+    spec.set_init_from(init_from);
+    s = Submit(spec, &job);
+    EXPECT_EQ(s.error_code(), code) << init_from << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find("init_from"), std::string::npos) << s.error_message();
+  }
+  spec.set_init_from("walker/1");
+  spec.mutable_architecture()->set_channels(32);
+  s = Submit(spec, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("architecture.channels is 32 but the parent walker/1 has 16"), std::string::npos)
+      << s.error_message();
+  stub_.reset();
+  EXPECT_EQ(trainer->Stop(SIGTERM), 0) << trainer->output();
+}
+
 TEST_F(TrainerServerTest, PublishGateBothWays) {
   auto trainer = StartTrainer();
   v1::JobSpec strict = SmallSpec(2, v1::PublishPolicy::IF_BETTER);

@@ -52,6 +52,8 @@ target_compile_definitions(dtfcn_test_models PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN
 dtfcn_unit_test(networks_test dtfcn_nets ${TORCH_LIBRARIES})
 dtfcn_unit_test(package_test dtfcn_package dtfcn_io dtfcn_test_models ${TORCH_LIBRARIES})
 dtfcn_unit_test(train_test dtfcn_evaluation dtfcn_synth ${TORCH_LIBRARIES})
+dtfcn_unit_test(fine_tune_test dtfcn_evaluation dtfcn_synth ${TORCH_LIBRARIES})
+dtfcn_torch_pch(fine_tune_test)
 dtfcn_torch_pch(dtfcn_test_models)
 dtfcn_torch_pch(networks_test)
 dtfcn_torch_pch(package_test)

@@ -102,9 +102,14 @@ TEST_F(DatasetTest, ManifestProblems) {
   EXPECT_NE(LoadDataset(dir_.string()).status().message().find("manifest.json"), std::string::npos);
   Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 50, \"sequences\": "
                          "[{\"motion\": \"seq_000.bvh\", \"labels\": \"seq_000.segments\"}]}");
-  EXPECT_NE(LoadDataset(dir_.string()).status().message().find("frame rate 60 differs from the manifest's 50"),
-            std::string::npos)
-      << LoadDataset(dir_.string()).status();
+  {
+    // A recording at another rate than the manifest's keeps its own; training resamples it.
+    auto other_rate = LoadDataset(dir_.string());
+    ASSERT_TRUE(other_rate.ok()) << other_rate.status();
+    EXPECT_DOUBLE_EQ(other_rate->frame_rate, 50);
+    EXPECT_DOUBLE_EQ(other_rate->sequences[0].motion.frame_rate, 60);
+    EXPECT_EQ(static_cast<int64_t>(other_rate->sequences[0].labels.size()), other_rate->sequences[0].motion.num_frames);
+  }
   Write("manifest.json", "{\"label_names\": [\"walk\", \"unknown\"], \"frame_rate\": 60, \"sequences\": "
                          "[{\"motion\": \"seq_000.bvh\", \"labels\": \"seq_000.segments\"}]}");
   const absl::Status reserved = LoadDataset(dir_.string()).status();

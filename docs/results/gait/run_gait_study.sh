@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Steps on real walking: the 11 real trials of tests/data/mocap (four labs,
+# 60-120 Hz, 74 foot strikes marked by the labs), each left out in turn and
+# scored against its lab's events, the Zeni rule beside every figure:
+#
+#   zero_shot   the README's canonical-body model of synthetic takes, as it is
+#   real_only   trained on the 10 other real trials alone, from fresh weights
+#   fine_tuned  that synthetic model, fine-tuned on the 10 other trials
+#               (--init_from); its final fit on all 11 is the lab model
+#
+#   bash docs/results/gait/run_gait_study.sh
+#
+# Outputs here: <run>.json (the gait figures per held-out trial and pooled:
+# CrossValidation.gait / GaitEvaluation) and <run>.log. Finished runs are
+# skipped. Environment: DTFCN, DTFCN_TRAINER (binaries, default build/...),
+# WORK (default build/gait_study: the synthetic data, the models, the real
+# dataset folder), EPOCHS (fine-tuning and real-only epochs, default 30).
+set -euo pipefail
+src=$(cd "$(dirname "$0")/../../.." && pwd)
+out=$src/docs/results/gait
+dtfcn=$(realpath -m "${DTFCN:-$src/build/client/cli/dtfcn}")
+trainer=$(realpath -m "${DTFCN_TRAINER:-$src/build/server/trainer/dtfcn-trainer}")
+work=$(realpath -m "${WORK:-$src/build/gait_study}")
+epochs=${EPOCHS:-30}
+mkdir -p "$work"
+
+# The parent: the README's recipe (70 synthetic takes, canonical body, 2 folds x 40 epochs).
+if [[ ! -d "$work/models/synth/1" ]]; then
+  [[ -f "$work/synth70/manifest.json" ]] || "$dtfcn" synth --out "$work/synth70" --sequences 70 --seed 1 >/dev/null
+  "$trainer" train --data "$work/synth70" --body canonical --folds 2 --epochs 40 --quiet \
+    --out "$work/models/synth" >"$out/parent.log" 2>&1
+fi
+parent=$work/models/synth/1
+
+# The real trials as one dataset: links into tests/data, steps from the labs' heel strikes.
+real=$work/real11
+rm -rf "$real" && mkdir -p "$real"
+sequences=()
+while IFS= read -r trial; do
+  name=$(echo "${trial#"$src/tests/data/mocap/"}" | tr / _)
+  ln -s "$trial" "$real/$name"
+  sequences+=("{\"motion\": \"$name\", \"labels_from_events\": \"gait_steps\"}")
+done < <(find "$src/tests/data/mocap/gait" "$src/tests/data/mocap/c3d/Qualisys.c3d" -name '*.c3d' | sort)
+{
+  echo '{"name": "real11", "frame_rate": 100, "label_names": ["left_step", "right_step"],'
+  echo '"source": "tests/data/mocap: gait/ and c3d/Qualisys.c3d, labels from each lab'"'"'s heel strikes",'
+  echo '"sequences": ['
+  (IFS=,; echo "${sequences[*]}")
+  echo ']}'
+} >"$real/manifest.json"
+folds=${#sequences[@]}
+
+if [[ ! -f "$out/zero_shot.json" ]]; then
+  "$trainer" eval --model "$parent" --data "$src/tests/data/mocap" --results "$out/zero_shot.json" >"$out/zero_shot.log" 2>&1
+fi
+if [[ ! -f "$out/real_only.json" ]]; then
+  "$trainer" train --data "$real" --body canonical --folds "$folds" --epochs "$epochs" --quiet \
+    --results "$out/real_only.json" >"$out/real_only.log" 2>&1
+fi
+if [[ ! -f "$out/fine_tuned.json" ]]; then
+  "$trainer" train --data "$real" --init_from "$parent" --folds "$folds" --epochs "$epochs" --lr 3e-4 --quiet \
+    --results "$out/fine_tuned.json" --out "$work/models/walker_real" >"$out/fine_tuned.log" 2>&1
+fi
+# The synthetic benchmark of the parent and of the fine-tuned model, on the parent's data.
+latest=$(ls "$work/models/walker_real" | sort -n | tail -1)
+"$trainer" eval --model "$parent" --data "$work/synth70" >"$out/synthetic_parent.log" 2>&1
+"$trainer" eval --model "$work/models/walker_real/$latest" --data "$work/synth70" >"$out/synthetic_fine_tuned.log" 2>&1
+grep -h "pooled" "$out"/*.log

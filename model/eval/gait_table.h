@@ -1,0 +1,30 @@
+// Gait scores as the results carry them (v1::GaitTrialMetrics) and as the
+// trainer prints them: a row per trial, the model's strikes beside the Zeni
+// rule's strikes and foot-offs (gait_score.h has the scoring).
+#ifndef DTFCN_MODEL_EVAL_GAIT_TABLE_H_
+#define DTFCN_MODEL_EVAL_GAIT_TABLE_H_
+
+#include <string>
+#include <vector>
+
+#include "dtfcn/v1/model.pb.h"
+#include "model/eval/gait_score.h"
+
+namespace dtfcn {
+
+v1::GaitEventMetrics ToProto(const EventScore& score);
+EventScore FromProto(const v1::GaitEventMetrics& metrics);
+
+// A trial's (or a pool's) model and Zeni scores.
+v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni);
+
+// Every trial of `trials` pooled, named "pooled (N trials)".
+v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics*>& trials);
+
+// The table: a header, two rows per trial (model, Zeni), and the pool's rows
+// when there is more than one trial.
+std::string FormatGaitTable(const std::vector<const v1::GaitTrialMetrics*>& trials);
+
+}  // namespace dtfcn
+
+#endif  // DTFCN_MODEL_EVAL_GAIT_TABLE_H_
