@@ -56,12 +56,22 @@ EventScore FromProto(const v1::GaitEventMetrics& m) {
   return score;
 }
 
-v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni) {
+v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni,
+                                      const GaitTrialEvents& events) {
   v1::GaitTrialMetrics t;
   t.set_trial(trial);
   *t.mutable_model_strikes() = ToProto(model.strikes);
   *t.mutable_zeni_strikes() = ToProto(zeni.strikes);
   *t.mutable_zeni_offs() = ToProto(zeni.offs);
+  auto times = [](const std::array<std::vector<double>, 2>& feet, v1::FootEventTimes* out) {
+    out->mutable_left_s()->Add(feet[0].begin(), feet[0].end());
+    out->mutable_right_s()->Add(feet[1].begin(), feet[1].end());
+  };
+  times(events.lab.strikes, t.mutable_lab_strikes());
+  times(events.lab.offs, t.mutable_lab_offs());
+  times(events.model.strikes, t.mutable_model_strike_times());
+  times(events.zeni.strikes, t.mutable_zeni_strike_times());
+  times(events.zeni.offs, t.mutable_zeni_off_times());
   return t;
 }
 

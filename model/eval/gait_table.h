@@ -15,8 +15,14 @@ namespace dtfcn {
 v1::GaitEventMetrics ToProto(const EventScore& score);
 EventScore FromProto(const v1::GaitEventMetrics& metrics);
 
-// A trial's (or a pool's) model and Zeni scores.
-v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni);
+// A trial's events: the lab's, the model's strikes, the Zeni rule's.
+struct GaitTrialEvents {
+  FootEvents lab, model, zeni;
+};
+
+// A trial's model and Zeni scores, and its events.
+v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni,
+                                      const GaitTrialEvents& events);
 
 // Every trial of `trials` pooled, named "pooled (N trials)".
 v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics*>& trials);

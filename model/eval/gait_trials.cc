@@ -30,10 +30,13 @@ absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const st
     if (predicted->no_data[t]) labels[t] = -1;  // no step ends into a stretch without data
   }
   const std::vector<std::string> names(servable.card().label_names().begin(), servable.card().label_names().end());
-  score.model = ScoreGait(truth, StrikesFromLabels(labels, names, first_time, motion.frame_rate));
+  score.events.lab = truth;
+  score.events.model = StrikesFromLabels(labels, names, first_time, motion.frame_rate);
+  score.model = ScoreGait(truth, score.events.model);
   auto canonical = OnCanonicalBodyWithHeels(motion);
   if (!canonical.ok()) return absl::Status(canonical.status().code(), absl::StrCat(path, ": ", canonical.status().message()));
-  score.zeni = ScoreGait(truth, ZeniEvents(*canonical, first_time));
+  score.events.zeni = ZeniEvents(*canonical, first_time);
+  score.zeni = ScoreGait(truth, score.events.zeni);
   return score;
 }
 
@@ -58,7 +61,7 @@ absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int
   for (const std::string& path : trials) {
     ASSIGN_OR_RETURN(const GaitTrialScore score, ScoreGaitTrial(*servable, path));
     const std::string name = dataset.root.empty() ? path : std::filesystem::path(path).lexically_relative(dataset.root).string();
-    *result->add_gait_trials() = GaitTrialToProto(name, score.model, score.zeni);
+    *result->add_gait_trials() = GaitTrialToProto(name, score.model, score.zeni, score.events);
   }
   return absl::OkStatus();
 }

@@ -10,6 +10,7 @@
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/model.pb.h"
 #include "model/eval/gait_score.h"
+#include "model/eval/gait_table.h"
 #include "model/io/dataset.h"
 #include "model/package/package.h"
 #include "model/package/servable.h"
@@ -22,6 +23,7 @@ struct GaitTrialScore {
   double frame_rate = 0;
   std::string skeleton_map;  // the map the model read the trial with
   GaitScore model, zeni;
+  GaitTrialEvents events;
 };
 
 // The trial at `path` (a C3D with foot events) segmented by `servable` and

@@ -100,7 +100,9 @@ TEST_F(DatasetTest, ManifestProblems) {
   EXPECT_NE(LoadDataset(dir_.string()).status().message().find("lists no sequences"), std::string::npos);
   Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 60, \"colour\": 1}");
   EXPECT_NE(LoadDataset(dir_.string()).status().message().find("manifest.json"), std::string::npos);
-  Write("manifest.json", "{\"label_names\": [\"a\"], \"frame_rate\": 50, \"sequences\": "
+  Write("manifest.json", "{\"label_names\": [\"standing\", \"left_step\", \"right_step\", \"begin_left_step\", "
+                         "\"end_left_step\", \"begin_right_step\", \"end_right_step\", \"reach\", \"retrieve\", "
+                         "\"turn\"], \"frame_rate\": 50, \"sequences\": "
                          "[{\"motion\": \"seq_000.bvh\", \"labels\": \"seq_000.segments\"}]}");
   {
     // A recording at another rate than the manifest's keeps its own; training resamples it.

@@ -358,7 +358,7 @@ TEST(TrainTest, ATrainingRateOverTwentyTimesTheDatasetsIsRefused) {
   options.frame_rate = 30 * kMaxUpsampling + 1;  // the dataset is at 30 Hz
   auto result = RunFold(TinyDataset(), options, 0, nullptr);
   EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(result.status().message().find("the dataset's frame rate 30 Hz is too low for a model at 601 Hz"),
+  EXPECT_NE(result.status().message().find("seq_000.bvh: frame rate 30 Hz is too low for a model at 601 Hz"),
             std::string::npos)
       << result.status();
 }
