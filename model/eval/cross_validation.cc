@@ -48,9 +48,14 @@ absl::StatusOr<v1::FoldResult> RunFold(const Dataset& dataset, const TrainOption
     if (options.body == kCanonicalBody) {
       TrainOptions completed = options;
       RETURN_IF_ERROR(CompleteTrainOptions(&completed));
-      ASSIGN_OR_RETURN(const Dataset canonical,
-                       OnCanonicalBody(dataset, completed.training.upper_body_dropout() > 0));
-      return TrainAndEvaluateFold(canonical, options, fold, progress, bundle);
+      const bool upper_body_optional = completed.training.upper_body_dropout() > 0;
+      ASSIGN_OR_RETURN(const Dataset canonical, OnCanonicalBody(dataset, upper_body_optional));
+      TrainOptions mapped = options;
+      if (options.replay != nullptr) {
+        ASSIGN_OR_RETURN(Dataset replay, OnCanonicalBody(*options.replay, upper_body_optional));
+        mapped.replay = std::make_shared<const Dataset>(std::move(replay));
+      }
+      return TrainAndEvaluateFold(canonical, mapped, fold, progress, bundle);
     }
     RETURN_IF_ERROR(CheckOneSkeleton(dataset));
     return TrainAndEvaluateFold(dataset, options, fold, progress, bundle);

@@ -27,7 +27,8 @@ std::string CheckpointSignature(const TrainOptions& options, const Dataset& data
                                 "|", static_cast<int>(options.noise_kind), "|", static_cast<int>(options.body_frame), "|",
                                 options.frame_rate, "|", options.body, "|", dataset.fingerprint, "|", fold, "|",
                                 options.parent ? options.parent->card.created_at() + options.parent->card.dataset_fingerprint()
-                                               : std::string()))
+                                               : std::string(),
+                                "|", options.replay ? options.replay->fingerprint : std::string()))
       .substr(0, 15);
 }
 

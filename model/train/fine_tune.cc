@@ -74,7 +74,10 @@ absl::Status CheckParentFits(const v1::ModelCard& card, const std::string& packa
 }
 
 absl::Status AdoptParent(TrainOptions* options, Dataset* dataset) {
-  if (options->init_from.empty()) return absl::OkStatus();
+  if (options->init_from.empty()) {
+    if (options->replay != nullptr) return absl::InvalidArgumentError("a replay dataset is for fine-tuning (init_from)");
+    return absl::OkStatus();
+  }
   const std::string& package = options->init_from;
   auto loaded = LoadPackage(package);
   if (!loaded.ok()) {
@@ -102,6 +105,14 @@ absl::Status AdoptParent(TrainOptions* options, Dataset* dataset) {
   ASSIGN_OR_RETURN(const LabelSet parent_labels,
                    LabelSet::Create({card.label_names().begin(), card.label_names().end()}));
   MapLabelsOnto(parent_labels, dataset);
+  if (options->replay != nullptr) {
+    if (absl::Status s = CheckParentFits(card, package, {}, "", options->replay->labels.names()); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("replay dataset ", options->replay->name, ": ", s.message()));
+    }
+    auto replay = std::make_shared<Dataset>(*options->replay);
+    MapLabelsOnto(parent_labels, replay.get());
+    options->replay = std::move(replay);
+  }
   const float dropout = options->architecture.dropout();
   options->architecture = card.architecture();
   if (dropout > 0) options->architecture.set_dropout(dropout);

@@ -32,6 +32,8 @@ namespace dtfcn {
 // - frame rate: the parent's (options->frame_rate 0 or the same).
 // - labels: every label of the dataset must be one of the parent's; the
 //   dataset's labels are renumbered in the parent's order.
+// - replay: its labels must be among the parent's too, and are renumbered
+//   alike (a replay without init_from is refused).
 // INVALID_ARGUMENT naming what disagrees; the package's own errors when it
 // does not load. A no-op when init_from is empty.
 absl::Status AdoptParent(TrainOptions* options, Dataset* dataset);

@@ -106,6 +106,20 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
         d.train_set[i].labels, tp.label_noise(), d.options.noise_kind, dataset.labels.size(),
         Rng::For(tp.seed(), 0x401e, static_cast<uint64_t>(fold + 1), d.train[i]).Next()));
   }
+  if (d.options.replay != nullptr) {  // fine-tuning: trained on in every fold, never tested
+    const Dataset& replay = *d.options.replay;
+    RETURN_IF_ERROR(CheckDatasetResampling(replay, d.rate));
+    std::vector<int> all(replay.sequences.size());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
+    for (EncodedTake& e : EncodeTakes(replay, all, Resampled(replay, all, d.rate), d.stats, d.rate)) {
+      if (e.joints != d.options.architecture.num_joints()) {
+        return absl::InvalidArgumentError(absl::StrCat("replay dataset ", replay.name, " has ", e.joints,
+                                                       " joints; the model takes ", d.options.architecture.num_joints()));
+      }
+      d.train_labels.push_back(e.labels);  // clean: the parent's own labels
+      d.train_set.push_back(std::move(e));
+    }
+  }
   return d;
 }
 

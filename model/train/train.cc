@@ -275,6 +275,10 @@ void FillBundle(const FoldData& d, const Dataset& dataset, std::unique_ptr<Netwo
   card.set_dataset_fingerprint(dataset.fingerprint);
   card.set_dataset_name(dataset.name);
   if (d.options.parent != nullptr) *card.mutable_fine_tuned_from() = ParentOf(d.options);
+  if (d.options.replay != nullptr) {
+    card.set_notes(absl::StrCat("fine-tuned with the takes of ", d.options.replay->name, " (sha256:",
+                                d.options.replay->fingerprint, ") replayed in every epoch"));
+  }
   (*card.mutable_library_versions())["libtorch"] = TORCH_VERSION;
   (*card.mutable_library_versions())["dtfcn"] = ProductVersion();
   card.set_created_at(NowRfc3339());

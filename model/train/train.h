@@ -56,6 +56,10 @@ struct TrainOptions {
   // That package, loaded by AdoptParent, which also made the fields above
   // the parent's; its weights and normalisation are the starting point.
   std::shared_ptr<const ModelBundle> parent;
+  // Fine-tuning: takes every fold also trains on (never tests on), e.g. some
+  // of the parent's own data, so that the model keeps the motions the new
+  // data lacks. AdoptParent maps its labels onto the parent's too.
+  std::shared_ptr<const Dataset> replay;
 };
 
 // training.upper_body_dropout when unset and the body is canonical: a
@@ -127,8 +131,9 @@ struct FoldData {
   double rate = 0;       // the training frame rate
   std::vector<int> train, test;  // sequence indices
   NormalizationStats stats;
+  // train_set: the training takes, then options.replay's (fine-tuning).
   std::vector<EncodedTake> train_set, test_set;
-  std::vector<std::vector<int>> train_labels;  // with label noise; test labels stay clean
+  std::vector<std::vector<int>> train_labels;  // with label noise; test and replay labels stay clean
 };
 // `dataset` has one skeleton (or is on the canonical body already).
 absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions& options, int fold);

@@ -37,6 +37,9 @@ ABSL_FLAG(bool, final_fit, false, "train: also fit on all data (implied by --out
 ABSL_FLAG(std::string, checkpoint_dir, "", "train: per-fold checkpoints; a rerun resumes from them");
 ABSL_FLAG(std::string, results, "",
           "train: write the cross-validation results as JSON here; eval on gait trials: the gait table's figures");
+ABSL_FLAG(std::string, replay_data, "",
+          "train, with --init_from: a dataset folder whose takes every fold also trains on (never tests on), e.g. "
+          "some of the parent's own data, so that the fine-tuned model keeps the motions the new data lacks");
 ABSL_FLAG(bool, quiet, false, "train: print only the last epoch of each fold");
 ABSL_FLAG(bool, without_upper_body, false,
           "eval: mark every take's upper body absent, as a lower-body marker set gives it (canonical-body models)");
@@ -97,6 +100,10 @@ absl::Status RunLocalTrain(int threads, int fold, std::ostream& out) {
   if (data_dir.empty()) return absl::InvalidArgumentError("train needs --data DIR");
   ASSIGN_OR_RETURN(TrainOptions train, TrainOptionsFromFlags(threads));
   ASSIGN_OR_RETURN(Dataset dataset, LoadDataset(data_dir));
+  if (const std::string replay = absl::GetFlag(FLAGS_replay_data); !replay.empty()) {
+    ASSIGN_OR_RETURN(Dataset loaded, LoadDataset(replay));
+    train.replay = std::make_shared<const Dataset>(std::move(loaded));
+  }
   RETURN_IF_ERROR(AdoptParent(&train, &dataset));
   RETURN_IF_ERROR(CompleteTrainOptions(&train));
   out << absl::StreamFormat("training %s on %s: %d sequences, %d frames, %d folds x %d epochs, %d threads%s\n",

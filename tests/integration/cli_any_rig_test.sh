@@ -89,8 +89,8 @@ assert sum(int(t['model_strikes']['truth']) for t in g['trials']) == 70
 assert len(g['pooled']['zeni_strikes']['errors_ms']) == int(g['pooled']['zeni_strikes']['matched_50ms'])
 " "$work/gait-all.json" || fail "gait JSON: $(head -c 400 "$work/gait-all.json")"
 
-# Fine-tuning on real trials of three labs at 60, 100 and 120 Hz, one left out per fold: the held-out
-# trials are scored against their events, and the card names the parent.
+# Fine-tuning on real trials of three labs at 60, 100 and 120 Hz, one left out per fold, the synthetic
+# takes replayed: the held-out trials are scored against their events, and the card names the parent.
 mkdir -p "$work/real"
 ln -s "$lost_ends" "$work/real/sample09.c3d"
 ln -s "$walk" "$work/real/walk.c3d"
@@ -101,8 +101,8 @@ cat >"$work/real/manifest.json" <<'JSON'
                {"motion": "walk.c3d", "labels_from_events": "gait_steps"},
                {"motion": "functional.c3d", "labels_from_events": "gait_steps"}]}
 JSON
-"$trainer" train --data "$work/real" --init_from "$work/repo/anybody/1" --folds 3 --epochs 1 --quiet \
-  --out "$work/tuned/lab" >"$work/tune.txt" || fail "fine-tune: $(tail -5 "$work/tune.txt")"
+"$trainer" train --data "$work/real" --init_from "$work/repo/anybody/1" --replay_data "$work/data" --folds 3 --epochs 1 \
+  --quiet --out "$work/tuned/lab" >"$work/tune.txt" || fail "fine-tune: $(tail -5 "$work/tune.txt")"
 grep -q "from $work/repo/anybody/1" "$work/tune.txt" || fail "fine-tune: $(head -2 "$work/tune.txt")"
 grep -Eq "^pooled \(3 trials\) +[0-9]+\+[0-9]+ +model" "$work/tune.txt" || fail "fine-tune table: $(tail -12 "$work/tune.txt")"
 grep -q "^walk.c3d " "$work/tune.txt" || fail "fine-tune table: $(tail -12 "$work/tune.txt")"
@@ -112,6 +112,7 @@ card = json.load(open(sys.argv[1]))
 p = card['fine_tuned_from']
 assert p['package'] == sys.argv[2] and p['model_name'] == 'anybody' and int(p['version']) == 1, p
 assert card['dataset_name'] == 'real' and len(card['label_names']) == 10, card['label_names']
+assert 'replayed in every epoch' in card['notes'], card['notes']
 " "$work/tuned/lab/1/model_card.json" "$work/repo/anybody/1" || fail "fine-tuned card"
 if "$trainer" train --data "$work/real" --init_from "$work/repo/anybody/1" --channels 32 --folds 3 --epochs 1 \
   2>"$work/err.txt"; then fail "--channels against the parent accepted"; fi

@@ -182,5 +182,50 @@ TEST(FineTuneTest, WhatDisagreesWithTheParentIsRefusedByName) {
   EXPECT_NE(label.message().find("the dataset's label 'jog' is not one of the parent"), std::string::npos) << label;
 }
 
+// A replay dataset (some of the parent's own takes) joins every fold's
+// training set and never its test set; its labels are renumbered like the
+// data's; without a parent it is refused.
+TEST(FineTuneTest, ReplayedTakesTrainInEveryFoldAndAreNeverTested) {
+  ParentPackage();  // writes the synthetic takes it learnt from
+  const Dataset real = RealTrials();
+  const fs::path synth = fs::path(::testing::TempDir()) / "fine_tune_test" / "synth";
+  auto replay = LoadDataset(synth.string());
+  ASSERT_OK(replay);
+  TrainOptions options = Tiny(1);
+  options.training.set_folds(3);
+  options.init_from = ParentPackage();
+  options.replay = std::make_shared<const Dataset>(*replay);
+  Dataset adopted = real;
+  ASSERT_OK(AdoptParent(&options, &adopted));
+  ASSERT_OK(CompleteTrainOptions(&options));
+  auto canonical = OnCanonicalBody(adopted, true);
+  ASSERT_OK(canonical);
+  auto replay_canonical = OnCanonicalBody(*options.replay, true);
+  ASSERT_OK(replay_canonical);
+  options.replay = std::make_shared<const Dataset>(*replay_canonical);
+  auto fold = PrepareFold(*canonical, options, 0);
+  ASSERT_OK(fold);
+  EXPECT_EQ(fold->test.size(), 1u);
+  EXPECT_EQ(fold->test_set.size(), 1u);
+  EXPECT_EQ(fold->train_set.size(), 2 + replay->sequences.size());
+  EXPECT_EQ(fold->train_labels.size(), fold->train_set.size());
+
+  TrainOptions alone = Tiny(1);
+  alone.replay = std::make_shared<const Dataset>(*replay);
+  Dataset copy = real;
+  EXPECT_NE(AdoptParent(&alone, &copy).message().find("a replay dataset is for fine-tuning"), std::string::npos);
+  Dataset other = *replay;
+  auto jog = LabelSet::Create({"jog"});
+  ASSERT_OK(jog);
+  other.labels = *jog;
+  TrainOptions foreign = Tiny(1);
+  foreign.init_from = ParentPackage();
+  foreign.replay = std::make_shared<const Dataset>(other);
+  copy = real;
+  const absl::Status refused = AdoptParent(&foreign, &copy);
+  EXPECT_NE(refused.message().find("replay dataset " + other.name + ": the dataset's label 'jog'"), std::string::npos)
+      << refused;
+}
+
 }  // namespace
 }  // namespace dtfcn

@@ -13,8 +13,8 @@
 # Outputs here: <run>.json (the gait figures per held-out trial and pooled:
 # CrossValidation.gait / GaitEvaluation) and <run>.log. Finished runs are
 # skipped. Environment: DTFCN, DTFCN_TRAINER (binaries, default build/...),
-# WORK (default build/gait_study: the synthetic data, the models, the real
-# dataset folder), EPOCHS (fine-tuning and real-only epochs, default 30).
+# WORK (default build/gait_study: the synthetic data and the models), EPOCHS
+# (fine-tuning and real-only epochs, default 30).
 set -euo pipefail
 src=$(cd "$(dirname "$0")/../../.." && pwd)
 out=$src/docs/results/gait
@@ -32,23 +32,10 @@ if [[ ! -d "$work/models/synth/1" ]]; then
 fi
 parent=$work/models/synth/1
 
-# The real trials as one dataset: links into tests/data, steps from the labs' heel strikes.
-real=$work/real11
-rm -rf "$real" && mkdir -p "$real"
-sequences=()
-while IFS= read -r trial; do
-  name=$(echo "${trial#"$src/tests/data/mocap/"}" | tr / _)
-  ln -s "$trial" "$real/$name"
-  sequences+=("{\"motion\": \"$name\", \"labels_from_events\": \"gait_steps\"}")
-done < <(find "$src/tests/data/mocap/gait" "$src/tests/data/mocap/c3d/Qualisys.c3d" -name '*.c3d' | sort)
-{
-  echo '{"name": "real11", "frame_rate": 100, "label_names": ["left_step", "right_step"],'
-  echo '"source": "tests/data/mocap: gait/ and c3d/Qualisys.c3d, labels from each lab'"'"'s heel strikes",'
-  echo '"sequences": ['
-  (IFS=,; echo "${sequences[*]}")
-  echo ']}'
-} >"$real/manifest.json"
-folds=${#sequences[@]}
+# The real trials as one dataset (real11/: links into tests/data/mocap and a manifest that labels
+# steps from each lab's heel strikes), in file order: fold i leaves trial i out.
+real=$out/real11
+folds=$(grep -o '"motion"' "$real/manifest.json" | wc -l)
 
 if [[ ! -f "$out/zero_shot.json" ]]; then
   "$trainer" eval --model "$parent" --data "$src/tests/data/mocap" --results "$out/zero_shot.json" >"$out/zero_shot.log" 2>&1
@@ -65,4 +52,5 @@ fi
 latest=$(ls "$work/models/walker_real" | sort -n | tail -1)
 "$trainer" eval --model "$parent" --data "$work/synth70" >"$out/synthetic_parent.log" 2>&1
 "$trainer" eval --model "$work/models/walker_real/$latest" --data "$work/synth70" >"$out/synthetic_fine_tuned.log" 2>&1
-grep -h "pooled" "$out"/*.log
+python3 "$out/summarize.py"
+python3 "$out/plot_trials.py"

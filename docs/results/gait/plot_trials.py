@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""Per-trial pictures of the gait study: on one time axis, for each foot, the
+lab's foot strikes, the Zeni rule's, the synthetic model's (zero_shot.json)
+and the fine-tuned model's on the trial it never trained on (the fold that
+held it out, fine_tuned.json). Writes trial_<name>.png here.
+
+  python3 docs/results/gait/plot_trials.py [TRIAL ...]   (default: three trials)
+"""
+import json
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT = ["kineticstoolkit_walk.c3d", "btkdata_others__FunctionalWalk.c3d", "c3d_Qualisys.c3d"]
+
+
+def times(event_times, foot):
+    return [float(t) for t in (event_times or {}).get(f"{foot}_s", [])]
+
+
+def trials_by_name():
+    """The held-out trials of the fine-tuning and the zero-shot trials, by file name."""
+    zero = json.load(open(os.path.join(HERE, "zero_shot.json")))
+    tuned = json.load(open(os.path.join(HERE, "fine_tuned.json")))
+    # zero_shot names trials by their path under tests/data/mocap; the study's dataset by that path with / as _.
+    zero_shot = {t["trial"].replace("/", "_"): t for t in zero["trials"]}
+    held_out = {t["trial"]: t for f in tuned["folds"] for t in f.get("gait_trials", [])}
+    return zero_shot, held_out
+
+
+def picture(name, zero, tuned):
+    rows = [  # (label, source, field)
+        ("lab", zero, "lab_strikes"), ("Zeni", zero, "zeni_strike_times"),
+        ("synthetic", zero, "model_strike_times"), ("fine-tuned", tuned, "model_strike_times")]
+    data, ytics, y = [], [], 0
+    for foot in ("right", "left"):
+        for label, source, field in rows:
+            y += 1
+            ytics.append(f'"{foot} {label}" {y}')
+            for t in times(source.get(field), foot):
+                data.append(f"{t:.4f} {y} {rows.index((label, source, field))}")
+        y += 0.5
+    everything = [float(d.split()[0]) for d in data] or [0, 1]
+    script = f"""
+set terminal pngcairo size 1000,420 font 'sans,10'
+set output '{os.path.join(HERE, "trial_" + os.path.splitext(name)[0] + ".png")}'
+set title "{name}: foot strikes, the lab's against the Zeni rule and the models (fine-tuned: this trial left out)"
+set xlabel 'capture time (s)'
+set ytics ({", ".join(ytics)})
+set yrange [0.3:{y + 0.2}]
+set xrange [{min(everything) - 0.2}:{max(everything) + 0.2}]
+set grid xtics
+unset key
+set palette defined (0 'black', 1 '#d95f02', 2 '#7570b3', 3 '#1b9e77')
+unset colorbox
+plot '-' using 1:2:3 with points pointtype 9 pointsize 1.6 palette
+{chr(10).join(data)}
+e
+"""
+    subprocess.run(["gnuplot"], input=script, text=True, check=True)
+
+
+def main():
+    zero_shot, held_out = trials_by_name()
+    for name in sys.argv[1:] or DEFAULT:
+        if name not in zero_shot or name not in held_out:
+            sys.exit(f"{name}: not a trial of both runs (known: {', '.join(sorted(held_out))})")
+        picture(name, zero_shot[name], held_out[name])
+
+
+if __name__ == "__main__":
+    main()
