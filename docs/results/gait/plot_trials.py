@@ -2,7 +2,7 @@
 """Per-trial pictures of the gait study: on one time axis, for each foot, the
 lab's foot strikes, the Zeni rule's, the synthetic model's (zero_shot.json)
 and the fine-tuned model's on the trial it never trained on (the fold that
-held it out, fine_tuned.json). Writes trial_<name>.png here.
+held it out, fine_tuned_replay.json: the lab model's recipe). Writes trial_<name>.png here.
 
   python3 docs/results/gait/plot_trials.py [TRIAL ...]   (default: three trials)
 """
@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT = ["kineticstoolkit_walk.c3d", "btkdata_others__FunctionalWalk.c3d", "c3d_Qualisys.c3d"]
+DEFAULT = ["gait_kineticstoolkit_walk.c3d", "gait_btkdata_others__FunctionalWalk.c3d", "c3d_Qualisys.c3d"]
 
 
 def times(event_times, foot):
@@ -22,7 +22,7 @@ def times(event_times, foot):
 def trials_by_name():
     """The held-out trials of the fine-tuning and the zero-shot trials, by file name."""
     zero = json.load(open(os.path.join(HERE, "zero_shot.json")))
-    tuned = json.load(open(os.path.join(HERE, "fine_tuned.json")))
+    tuned = json.load(open(os.path.join(HERE, "fine_tuned_replay.json")))
     # zero_shot names trials by their path under tests/data/mocap; the study's dataset by that path with / as _.
     zero_shot = {t["trial"].replace("/", "_"): t for t in zero["trials"]}
     held_out = {t["trial"]: t for f in tuned["folds"] for t in f.get("gait_trials", [])}
@@ -45,9 +45,9 @@ def picture(name, zero, tuned):
     script = f"""
 set terminal pngcairo size 1000,420 font 'sans,10'
 set output '{os.path.join(HERE, "trial_" + os.path.splitext(name)[0] + ".png")}'
-set title "{name}: foot strikes, the lab's against the Zeni rule and the models (fine-tuned: this trial left out)"
+set title "{name}: foot strikes, the lab's against the Zeni rule and the models (fine-tuned: this trial left out)" noenhanced
 set xlabel 'capture time (s)'
-set ytics ({", ".join(ytics)})
+set ytics noenhanced ({", ".join(ytics)})
 set yrange [0.3:{y + 0.2}]
 set xrange [{min(everything) - 0.2}:{max(everything) + 0.2}]
 set grid xtics

@@ -6,7 +6,10 @@
 #   zero_shot   the README's canonical-body model of synthetic takes, as it is
 #   real_only   trained on the 10 other real trials alone, from fresh weights
 #   fine_tuned  that synthetic model, fine-tuned on the 10 other trials
-#               (--init_from); its final fit on all 11 is the lab model
+#               (--init_from)
+#   fine_tuned_replay  the same with 20 other synthetic takes replayed in
+#               every epoch (--replay_data); its final fit on all 11 is the
+#               lab model of the README
 #
 #   bash docs/results/gait/run_gait_study.sh
 #
@@ -48,9 +51,19 @@ if [[ ! -f "$out/fine_tuned.json" ]]; then
   "$trainer" train --data "$real" --init_from "$parent" --folds "$folds" --epochs "$epochs" --lr 3e-4 --quiet \
     --results "$out/fine_tuned.json" --out "$work/models/walker_real" >"$out/fine_tuned.log" 2>&1
 fi
-# The synthetic benchmark of the parent and of the fine-tuned model, on the parent's data.
-latest=$(ls "$work/models/walker_real" | sort -n | tail -1)
-"$trainer" eval --model "$parent" --data "$work/synth70" >"$out/synthetic_parent.log" 2>&1
-"$trainer" eval --model "$work/models/walker_real/$latest" --data "$work/synth70" >"$out/synthetic_fine_tuned.log" 2>&1
+# The same, replaying 20 other synthetic takes in every epoch so that the model keeps the other
+# motions: the lab model (README).
+[[ -f "$work/synth20/manifest.json" ]] || "$dtfcn" synth --out "$work/synth20" --sequences 20 --seed 2 >/dev/null
+if [[ ! -f "$out/fine_tuned_replay.json" ]]; then
+  "$trainer" train --data "$real" --init_from "$parent" --replay_data "$work/synth20" --folds "$folds" \
+    --epochs "$epochs" --lr 3e-4 --quiet --results "$out/fine_tuned_replay.json" --out "$work/models/walker_lab" \
+    >"$out/fine_tuned_replay.log" 2>&1
+fi
+# The synthetic benchmark on 20 takes none of the models saw (seed 3).
+[[ -f "$work/synth20_test/manifest.json" ]] || "$dtfcn" synth --out "$work/synth20_test" --sequences 20 --seed 3 >/dev/null
+for model in "$parent" "$work/models/walker_real/$(ls "$work/models/walker_real" | sort -n | tail -1)" \
+             "$work/models/walker_lab/$(ls "$work/models/walker_lab" | sort -n | tail -1)"; do
+  "$trainer" eval --model "$model" --data "$work/synth20_test" | head -2
+done >"$out/synthetic.log" 2>&1
 python3 "$out/summarize.py"
 python3 "$out/plot_trials.py"

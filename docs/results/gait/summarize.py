@@ -2,7 +2,8 @@
 """The gait study's table (gait.md here): foot strikes of the 11 real trials,
 each trial scored by a model that never trained on it, pooled per lab and over
 all, for the three runs and the Zeni rule beside them. Reads zero_shot.json
-(GaitEvaluation), real_only.json and fine_tuned.json (CrossValidation).
+(GaitEvaluation), real_only.json, fine_tuned.json and fine_tuned_replay.json
+(CrossValidation).
 
   python3 docs/results/gait/summarize.py
 """
@@ -12,7 +13,8 @@ import statistics
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RUNS = [("synthetic only (zero-shot)", "zero_shot.json"), ("real only", "real_only.json"),
-        ("synthetic, then fine-tuned", "fine_tuned.json")]
+        ("synthetic, then fine-tuned", "fine_tuned.json"),
+        ("fine-tuned, synthetic replayed", "fine_tuned_replay.json")]
 TOLERANCES = ("16ms", "50ms")
 
 
