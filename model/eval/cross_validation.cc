@@ -118,10 +118,7 @@ void AggregateFolds(v1::CrossValidation* cv) {
   }
   // Real walking trials of every fold, pooled.
   cv->clear_gait();
-  std::vector<const v1::GaitTrialMetrics*> trials;
-  for (const v1::FoldResult& f : cv->folds()) {
-    for (const v1::GaitTrialMetrics& t : f.gait_trials()) trials.push_back(&t);
-  }
+  const std::vector<const v1::GaitTrialMetrics*> trials = GaitTrialsOf(*cv);
   if (!trials.empty()) *cv->mutable_gait() = PoolGaitTrials(trials);
   // Provisional labels: the same delays in every fold (one TrainingParams).
   cv->clear_mean_provisional();

@@ -75,6 +75,14 @@ v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore&
   return t;
 }
 
+std::vector<const v1::GaitTrialMetrics*> GaitTrialsOf(const v1::CrossValidation& cv) {
+  std::vector<const v1::GaitTrialMetrics*> trials;
+  for (const v1::FoldResult& f : cv.folds()) {
+    for (const v1::GaitTrialMetrics& t : f.gait_trials()) trials.push_back(&t);
+  }
+  return trials;
+}
+
 v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics*>& trials) {
   EventScore model, zeni_strikes, zeni_offs;
   for (const v1::GaitTrialMetrics* t : trials) {

@@ -24,6 +24,9 @@ struct GaitTrialEvents {
 v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni,
                                       const GaitTrialEvents& events);
 
+// Every fold's gait trials, in fold order.
+std::vector<const v1::GaitTrialMetrics*> GaitTrialsOf(const v1::CrossValidation& cv);
+
 // Every trial of `trials` pooled, named "pooled (N trials)".
 v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics*>& trials);
 

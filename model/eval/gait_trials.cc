@@ -15,7 +15,7 @@ namespace dtfcn {
 absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path) {
   ASSIGN_OR_RETURN(const C3dFile file, ReadC3dFile(path));
   const FootEvents truth = FootEventsOf(file.events);
-  if (truth.size() == 0) return absl::InvalidArgumentError(absl::StrCat(path, ": no foot events"));
+  if (truth.size() == 0) return absl::NotFoundError(absl::StrCat(path, ": no foot events"));
   ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(path));
   const double first_time = static_cast<double>(file.first_frame - 1) / file.point_rate;
   GaitTrialScore score;
@@ -52,16 +52,18 @@ bool HasFootEvents(const std::string& path) {
 
 absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int>& test, ModelBundle model,
                                    v1::FoldResult* result) {
-  std::vector<std::string> trials;
+  std::unique_ptr<Servable> servable;  // built for the first C3D take
   for (int i : test) {
-    if (HasFootEvents(dataset.sequences[i].motion_path)) trials.push_back(dataset.sequences[i].motion_path);
-  }
-  if (trials.empty()) return absl::OkStatus();
-  ASSIGN_OR_RETURN(const std::unique_ptr<Servable> servable, Servable::Create(std::move(model)));
-  for (const std::string& path : trials) {
-    ASSIGN_OR_RETURN(const GaitTrialScore score, ScoreGaitTrial(*servable, path));
+    const std::string& path = dataset.sequences[i].motion_path;
+    if (MotionFormatOf(path).value_or(MotionFormat::kBvh) != MotionFormat::kC3d) continue;
+    if (servable == nullptr) {
+      ASSIGN_OR_RETURN(servable, Servable::Create(std::move(model)));
+    }
+    auto score = ScoreGaitTrial(*servable, path);
+    if (absl::IsNotFound(score.status())) continue;  // a C3D without foot events
+    RETURN_IF_ERROR(score.status());
     const std::string name = dataset.root.empty() ? path : std::filesystem::path(path).lexically_relative(dataset.root).string();
-    *result->add_gait_trials() = GaitTrialToProto(name, score.model, score.zeni, score.events);
+    *result->add_gait_trials() = GaitTrialToProto(name, score->model, score->zeni, score->events);
   }
   return absl::OkStatus();
 }

@@ -27,13 +27,14 @@ struct GaitTrialScore {
 };
 
 // The trial at `path` (a C3D with foot events) segmented by `servable` and
-// run through the Zeni rule. INVALID_ARGUMENT if the file has no foot
+// run through the Zeni rule. NOT_FOUND if the file has no foot
 // events; the reader's and the model's errors otherwise, naming the file.
 absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path);
 
 // A fold's test takes that are C3D trials with foot events, scored by the
 // fold's model (`model`) into result->gait_trials, each named by its path in
-// the dataset folder. Nothing is built when the fold has no such take.
+// the dataset folder (C3D takes without foot events are skipped). Nothing
+// is built when the fold has no C3D take.
 absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int>& test, ModelBundle model,
                                    v1::FoldResult* result);
 

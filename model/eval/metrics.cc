@@ -193,11 +193,7 @@ std::string FormatCrossValidation(const v1::CrossValidation& cv) {
                           n.served_score(), 100 * n.known_fraction(), n.frames(), 100 * n.unknown_fraction());
   }
   if (!cv.gait().trial().empty()) {
-    std::vector<const v1::GaitTrialMetrics*> trials;
-    for (const v1::FoldResult& f : cv.folds()) {
-      for (const v1::GaitTrialMetrics& t : f.gait_trials()) trials.push_back(&t);
-    }
-    absl::StrAppend(&out, "\nreal walking trials of the test folds, ", FormatGaitTable(trials));
+    absl::StrAppend(&out, "\nreal walking trials of the test folds, ", FormatGaitTable(GaitTrialsOf(cv)));
   }
   if (cv.mean_provisional_size() > 0) {
     absl::StrAppendFormat(&out, "\nprovisional labels, mean over the test folds:\n%-8s %7s %9s %7s %7s\n", "delay",
