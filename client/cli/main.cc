@@ -211,8 +211,11 @@ absl::Status Stream(const Operands& operands) {
   options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
   options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
-  return RunOnOne(operands, "usage: dtfcn stream FILE.bvh|FILE.c3d [--rate HZ] [--server HOST:PORT]", options,
-                  dtfcn::cli::RunStream);
+  if (operands.empty()) {
+    return dtfcn::cli::UsageError("usage: dtfcn stream FILE.bvh|FILE.c3d... [--rate HZ] [--server HOST:PORT]");
+  }
+  if (absl::Status s = SetServer(&options); !s.ok()) return s;
+  return dtfcn::cli::RunStream(operands, options, std::cout);
 }
 
 absl::Status Schema(const Operands& operands) {
@@ -301,8 +304,9 @@ const std::vector<Command>& Commands() {
                          "lr", "weight_decay", "seed", "label_noise", "smoothing", "max_grad_norm",
                          "upper_body_dropout", "provisional_delays", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
        Train},
-      {"stream", "FILE.bvh|FILE.c3d [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
-       "replay a recording as a live capture session; segments as they close, label delay",
+      {"stream", "FILE.bvh|FILE.c3d... [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
+       "replay a recording as a live capture session (several: one capture of several performers); segments as "
+       "they close, label delay",
        WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map",
                          "no_unknown"}),
        Stream},

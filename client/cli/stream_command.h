@@ -4,6 +4,7 @@
 
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "client/lib/client.h"
@@ -29,7 +30,12 @@ struct StreamCommandOptions {
 // to its final label (p50 / p99, and beyond the model's lookahead). A lost
 // connection is resumed on a new stream (client/lib/resumable_session.h), so
 // the segments are those of an uninterrupted stream.
-absl::Status RunStream(const std::string& file, const StreamCommandOptions& options, std::ostream& out);
+//
+// Several files (or one whose joints carry two or more subject prefixes,
+// client/cli/capture_take.h) stream as one capture of several performers:
+// one message per frame holding them all, each performer's segments printed
+// with its name. Such a stream is not resumed after a lost connection.
+absl::Status RunStream(const std::vector<std::string>& files, const StreamCommandOptions& options, std::ostream& out);
 
 }  // namespace dtfcn::cli
 

@@ -152,6 +152,14 @@ bool LiveSession::Push(const float* positions, int64_t frames) {
   return stream_->Write(chunk);
 }
 
+bool LiveSession::PushChunk(v1::FrameChunk chunk, int64_t frames) {
+  v1::StreamSegmentRequest request;
+  chunk.set_first_frame(sent_);
+  *request.mutable_frames() = std::move(chunk);
+  sent_ += frames;
+  return stream_->Write(request);
+}
+
 absl::Status LiveSession::Finish() {
   finished_ = true;
   stream_->WritesDone();

@@ -67,6 +67,10 @@ class LiveSession {
   ~LiveSession();  // cancels the call if Finish() was not called
   // Frames [n, J, 3] in the config's joint order; false once the stream has ended.
   bool Push(const float* positions, int64_t frames);
+  // A chunk of `frames` frames built by the caller (a multi-performer
+  // capture: positions of the present performers and absent marks); its
+  // first_frame is set here.
+  bool PushChunk(v1::FrameChunk chunk, int64_t frames);
   // No more frames: waits for the last labels and returns the stream's status.
   absl::Status Finish();
 

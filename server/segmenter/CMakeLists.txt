@@ -3,7 +3,7 @@
 add_library(dtfcn_session_slots session_slots.cc)
 target_include_directories(dtfcn_session_slots PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_session_slots PUBLIC absl::status absl::strings absl::synchronization absl::flat_hash_map)
-add_library(dtfcn_stream_input stream_input.cc)
+add_library(dtfcn_stream_input stream_input.cc capture_input.cc)
 target_include_directories(dtfcn_stream_input PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_stream_input PUBLIC dtfcn_encode dtfcn_proto absl::status absl::statusor absl::strings)
 if(DTFCN_FUZZ)

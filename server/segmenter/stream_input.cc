@@ -15,7 +15,7 @@ namespace dtfcn::server {
 absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
                                                 const std::vector<std::string>& model_joints, double model_rate,
                                                 int64_t max_chunk_frames, absl::string_view body,
-                                                bool upper_body_optional) {
+                                                bool upper_body_optional, absl::string_view field) {
   if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
     return absl::InvalidArgumentError("config.frame_rate must be a positive number");
   }
@@ -29,15 +29,17 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
   if (body == kCanonicalBody) {
     std::optional<SkeletonMap> map;
     if (!config.skeleton_map().empty()) {
-      auto parsed = SkeletonMapFromSpec(config.skeleton_map(), "config.skeleton_map");
+      auto parsed = SkeletonMapFromSpec(config.skeleton_map(), absl::StrCat(field, ".skeleton_map"));
       if (!parsed.ok()) return parsed.status();
       map = *std::move(parsed);
     }
     auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
-    if (!mapper.ok()) return absl::InvalidArgumentError(absl::StrCat("config.joint_names: ", mapper.status().message()));
+    if (!mapper.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".joint_names: ", mapper.status().message()));
+    }
     if (!mapper->absent_points().empty() && !upper_body_optional) {
       return absl::InvalidArgumentError(absl::StrCat(
-          "config.joint_names give no ", absl::StrJoin(mapper->absent_point_names(), ", "), " (skeleton map '",
+          field, ".joint_names give no ", absl::StrJoin(mapper->absent_point_names(), ", "), " (skeleton map '",
           mapper->map_name(),
           "'), and this model was trained on whole bodies only (training.upper_body_dropout is 0)"));
     }
@@ -53,7 +55,7 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
     input.joint_map_[j] = static_cast<int>(it - names->begin());
   }
   if (!missing.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("config.joint_names lacks ", missing.size(),
+    return absl::InvalidArgumentError(absl::StrCat(field, ".joint_names lacks ", missing.size(),
                                                    " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
   }
   input.input_joints_ = config.joint_names_size();
@@ -88,16 +90,17 @@ absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>
     return absl::InvalidArgumentError(absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate));
   }
   pending->reserve(pending->size() + static_cast<size_t>(n) * joint_map_.size() * 3);
-  for (int64_t f = 0; f < n; ++f) {
-    const float* in = chunk.positions().data() + f * per_frame;
-    if (mapper_) {
-      mapper_->MapFrame(in, canonical_frame_.data());
-      in = canonical_frame_.data();
-    }
-    for (int j : joint_map_) pending->insert(pending->end(), in + j * 3, in + j * 3 + 3);
-  }
-  frames_in_ += n;
+  for (int64_t f = 0; f < n; ++f) AppendChecked(chunk.positions().data() + f * per_frame, pending);
   return absl::OkStatus();
+}
+
+void StreamInput::AppendChecked(const float* frame, std::vector<float>* pending) {
+  if (mapper_) {
+    mapper_->MapFrame(frame, canonical_frame_.data());
+    frame = canonical_frame_.data();
+  }
+  for (int j : joint_map_) pending->insert(pending->end(), frame + j * 3, frame + j * 3 + 3);
+  ++frames_in_;
 }
 
 }  // namespace dtfcn::server

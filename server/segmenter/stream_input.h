@@ -27,10 +27,13 @@ class StreamInput {
   // map (config.skeleton_map, or the built-in map that fits them best); a
   // rig without an upper body streams only to a model that accepts that
   // (`upper_body_optional`: AcceptsAbsentUpperBody), its upper body absent.
+  // `field` names the rig in errors ("config", or a performer's
+  // "config.performers[1] (actor2)"); `config`'s joint_names and
+  // skeleton_map are that rig's.
   static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
                                             const std::vector<std::string>& model_joints, double model_rate,
                                             int64_t max_chunk_frames, absl::string_view body = "",
-                                            bool upper_body_optional = false);
+                                            bool upper_body_optional = false, absl::string_view field = "config");
 
   // Checks the chunk and appends its frames, in the model's joint order
   // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a
@@ -38,8 +41,12 @@ class StreamInput {
   // ±kMaxCoordinate; RESOURCE_EXHAUSTED over the limit.
   // Nothing is appended unless the whole chunk is good.
   absl::Status Accept(const v1::FrameChunk& chunk, std::vector<float>* pending);
+  // One frame of input_joints() x 3 values already checked (CaptureInput
+  // checks a multi-performer chunk whole first), appended as Accept does.
+  void AppendChecked(const float* frame, std::vector<float>* pending);
 
   int64_t frames_in() const { return frames_in_; }
+  int input_joints() const { return input_joints_; }
   int model_joints() const { return static_cast<int>(joint_map_.size()); }
   // The skeleton map in use; empty for a model of its own skeleton.
   std::string skeleton_map() const { return mapper_ ? mapper_->map_name() : std::string(); }

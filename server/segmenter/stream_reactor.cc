@@ -43,7 +43,7 @@ void StreamReactor::Begin() {
   }
   {
     absl::MutexLock lock(&mu_);
-    counted_ = true;
+    slots_held_ = 1;
     metrics_->active_streams().Increment();
   }
   // Registered from the start, so that a client that never sends a config
@@ -58,51 +58,90 @@ void StreamReactor::Begin() {
   StartRead(&request_);
 }
 
-absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
-  auto served = repository_->Get(config.model(), config.version());
-  if (!served.ok()) return served.status();
+absl::StatusOr<StreamInput> StreamReactor::ConfigurePerformer(const v1::StreamConfig& config,
+                                                              const PerformerRig& rig, Performer* performer,
+                                                              v1::StreamReady* ready) {
+  // A performer's errors say whose they are; a one-performer stream's stay as they were.
+  const std::string whose = rig.name.empty() ? "" : absl::StrCat(rig.field, ": ");
+  auto served = repository_->Get(rig.model, rig.version);
+  if (!served.ok()) return absl::Status(served.status().code(), absl::StrCat(whose, served.status().message()));
   if ((*served)->streaming == nullptr) {
-    return absl::FailedPreconditionError(absl::StrCat("model '", (*served)->name, "' version ", (*served)->version,
-                                                      " (", (*served)->servable->card().architecture().name(),
+    return absl::FailedPreconditionError(absl::StrCat(whose, "model '", (*served)->name, "' version ",
+                                                      (*served)->version, " (",
+                                                      (*served)->servable->card().architecture().name(),
                                                       ") cannot stream; only dtfcn models do"));
   }
   const v1::ModelCard& card = (*served)->servable->card();
-  ASSIGN_OR_RETURN(input_, StreamInput::Create(config, {card.joint_names().begin(), card.joint_names().end()},
-                                               card.frame_rate(), limits_.max_chunk_frames, card.body(),
-                                               AcceptsAbsentUpperBody(card)));
-  served_ = *served;
-  want_provisional_ = config.provisional_labels();
-  flag_unknown_ = !config.disable_unknown() && served_->streaming->novelty() != nullptr;
-  v1::StreamSegmentResponse ready;
-  v1::StreamReady* r = ready.mutable_ready();
-  r->set_model(served_->name);
-  r->set_version(served_->version);
-  for (const std::string& label : card.label_names()) r->add_label_names(label);
-  if (flag_unknown_) r->add_label_names(kUnknownLabel);
+  ASSIGN_OR_RETURN(StreamInput input,
+                   StreamInput::Create(rig.rig, {card.joint_names().begin(), card.joint_names().end()},
+                                       card.frame_rate(), limits_.max_chunk_frames, card.body(),
+                                       AcceptsAbsentUpperBody(card), rig.field));
+  performer->name = rig.name;
+  performer->served = *served;
+  performer->flag_unknown = !config.disable_unknown() && performer->served->streaming->novelty() != nullptr;
+  ready->set_model(performer->served->name);
+  ready->set_version(performer->served->version);
+  for (const std::string& label : card.label_names()) ready->add_label_names(label);
+  if (performer->flag_unknown) ready->add_label_names(kUnknownLabel);
   // The model's context at the stream's rate, plus a frame of resampling
   // (and, before, the previous frame the encoding takes velocities from).
   const double to_stream_rate = config.frame_rate() / card.frame_rate();
   const int64_t after = card.architecture().lookahead_frames();
   const int64_t before = card.architecture().receptive_field_frames() - after;
-  r->set_lookahead_frames(static_cast<int64_t>(std::ceil(static_cast<double>(after) * to_stream_rate)) + 1);
-  r->set_history_frames(static_cast<int64_t>(std::ceil(static_cast<double>(before) * to_stream_rate)) + 1);
-  r->set_model_frame_rate(card.frame_rate());
-  r->set_skeleton_map(input_.skeleton_map());
-  for (const std::string& p : input_.absent_points()) r->add_absent_points(p);
+  ready->set_lookahead_frames(static_cast<int64_t>(std::ceil(static_cast<double>(after) * to_stream_rate)) + 1);
+  ready->set_history_frames(static_cast<int64_t>(std::ceil(static_cast<double>(before) * to_stream_rate)) + 1);
+  ready->set_model_frame_rate(card.frame_rate());
+  ready->set_skeleton_map(input.skeleton_map());
+  for (const std::string& p : input.absent_points()) ready->add_absent_points(p);
+  return input;
+}
+
+absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Configure(const v1::StreamConfig& config) {
+  ASSIGN_OR_RETURN(const std::vector<PerformerRig> rigs, PerformerRigs(config, limits_.max_performers));
+  multi_ = !config.performers().empty();
+  // Every performer is a session: it takes a slot as a one-performer stream does.
+  while (slots_held_ < static_cast<int>(rigs.size())) {
+    RETURN_IF_ERROR(slots_->Acquire(host_));
+    ++slots_held_;
+  }
+  std::vector<StreamInput> inputs;
+  std::vector<std::string> names;
+  v1::StreamSegmentResponse ready;
+  performers_.resize(rigs.size());
+  for (size_t p = 0; p < rigs.size(); ++p) {
+    v1::StreamReady* r = multi_ ? ready.mutable_ready()->add_performers() : ready.mutable_ready();
+    if (multi_) r->set_performer(rigs[p].name);
+    ASSIGN_OR_RETURN(StreamInput input, ConfigurePerformer(config, rigs[p], &performers_[p], r));
+    inputs.push_back(std::move(input));
+    names.push_back(rigs[p].name);
+  }
+  input_ = CaptureInput(std::move(inputs), std::move(names), limits_.max_chunk_frames);
+  buffers_.resize(performers_.size());
+  was_empty_.resize(performers_.size());
+  want_provisional_ = config.provisional_labels();
+  std::vector<std::unique_ptr<StreamSession>> sessions;
+  for (const Performer& performer : performers_) {
+    sessions.push_back(
+        std::make_unique<StreamSession>(performer.served->streaming, config.frame_rate(), performer.flag_unknown));
+  }
+  configured_ = true;
   Enqueue(std::move(ready));
-  return absl::OkStatus();
+  return sessions;
 }
 
 absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
-  const bool was_empty = pending_.empty();
-  RETURN_IF_ERROR(input_.Accept(chunk, &pending_));
-  if (was_empty && !pending_.empty()) pending_since_ = absl::Now();
+  for (size_t p = 0; p < buffers_.size(); ++p) was_empty_[p] = buffers_[p].pending.empty();
+  RETURN_IF_ERROR(input_.Accept(chunk, &buffers_));
+  const absl::Time now = absl::Now();
+  for (size_t p = 0; p < buffers_.size(); ++p) {
+    if (was_empty_[p] && !buffers_[p].pending.empty()) performers_[p].pending_since = now;
+  }
   return absl::OkStatus();
 }
 
 void StreamReactor::OnReadDone(bool ok) {
   GrpcCallbackScope callback(this);
-  std::unique_ptr<StreamSession> new_session;
+  std::vector<std::unique_ptr<StreamSession>> new_sessions;
   bool wake = false;
   {
     absl::MutexLock lock(&mu_);
@@ -110,24 +149,25 @@ void StreamReactor::OnReadDone(bool ok) {
     if (finished_) return;
     last_activity_ = absl::Now();
     if (!ok) {  // the client half-closed: flush the tail
-      if (served_ == nullptr) {
+      if (!configured_) {
         FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "stream ended before a config message"));
         return;
       }
       input_done_ = true;
       wake = true;
-    } else if (served_ == nullptr) {
+    } else if (!configured_) {
       // Guarded: an exception here (bad_alloc) would end the process from a gRPC thread.
       absl::Status s = request_.has_config()
                            ? Guarded("stream config", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
-                               return Configure(request_.config());  // mu_ is held: the lambda runs here
+                               // mu_ is held: the lambda runs here
+                               ASSIGN_OR_RETURN(new_sessions, Configure(request_.config()));
+                               return absl::OkStatus();
                              })
                            : absl::InvalidArgumentError("the first message of a stream must be a config");
       if (!s.ok()) {
         FinishOnce(ToGrpcStatus(s));
         return;
       }
-      new_session = std::make_unique<StreamSession>(served_->streaming, request_.config().frame_rate(), flag_unknown_);
     } else if (request_.has_frames()) {
       absl::Status s = Guarded("stream input", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
         return AcceptFrames(request_.frames());  // mu_ is held: the lambda runs here
@@ -144,7 +184,7 @@ void StreamReactor::OnReadDone(bool ok) {
   }
   // Hand-overs to the scheduler, outside mu_ (its queue lock is a leaf, but
   // there is no need to nest them).
-  if (new_session != nullptr) scheduler_->Attach(this, std::move(new_session));
+  if (!new_sessions.empty()) scheduler_->Attach(this, std::move(new_sessions));
   if (wake) scheduler_->Wake(this);
   absl::MutexLock lock(&mu_);
   MaybeReadMore();
@@ -157,39 +197,70 @@ absl::Status StreamReactor::Guarded(const char* where, absl::FunctionRef<absl::S
   return status;
 }
 
-void StreamReactor::FeedInput(StreamSession& session) {
+void StreamReactor::FeedInput(int p, StreamSession& session) {
   bool more = false;
   {
     absl::MutexLock lock(&mu_);
-    if (!pending_.empty()) {
-      const size_t per_frame = static_cast<size_t>(input_.model_joints()) * 3;
-      const size_t slice = std::min(pending_.size(), static_cast<size_t>(limits_.max_frames_per_step) * per_frame);
+    Performer& performer = performers_[static_cast<size_t>(p)];
+    std::vector<float>& pending = buffers_[static_cast<size_t>(p)].pending;
+    if (!pending.empty()) {
+      const size_t per_frame = static_cast<size_t>(input_.performer(p).model_joints()) * 3;
+      const size_t slice = std::min(pending.size(), static_cast<size_t>(limits_.max_frames_per_step) * per_frame);
       ThrowPoint("stream.feed");  // the fault tests' exception outside the engine's own catch
-      session.Push(std::span<const float>(pending_.data(), slice));
-      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(slice));
-      fed_since_ = pending_since_;  // the rest arrived no earlier
-      more = !pending_.empty();
+      session.Push(std::span<const float>(pending.data(), slice));
+      pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(slice));
+      performer.fed_since = performer.pending_since;  // the rest arrived no earlier
+      more = !pending.empty();
       MaybeReadMore();  // reads may have paused for the engine to catch up
     }
-    if (input_done_ && pending_.empty() && !session.finished()) session.Finish();
+    if (input_done_ && pending.empty() && !session.finished()) session.Finish();
   }
   if (more) scheduler_->Wake(this);  // the next slice in the next step
 }
 
-void StreamReactor::AfterStep(StreamSession& session) {
+void StreamReactor::AfterStep(int p, StreamSession& session) {
   absl::MutexLock lock(&mu_);
   if (finished_) return;
-  SendFinal(session);
-  if (session.done() && !all_final_) {
-    all_final_ = true;
-    if (flag_unknown_ && final_frames_ > 0) {
-      metrics_->RecordTakeUnknownFraction(served_->name, static_cast<double>(unknown_frames_) / final_frames_);
+  StageFinal(p, session);
+  Performer& performer = performers_[static_cast<size_t>(p)];
+  if (session.done() && !performer.done) {
+    performer.done = true;
+    if (performer.flag_unknown && performer.final_frames > 0) {
+      metrics_->RecordTakeUnknownFraction(performer.served->name,
+                                          static_cast<double>(performer.unknown_frames) / performer.final_frames);
     }
-    if (std::optional<ScoredSegment> last = runs_.Close(session.frames_final())) SendClose(*last);
-    if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
+    if (std::optional<ScoredSegment> last = performer.runs.Close(session.frames_final())) StageClose(p, *last);
     return;
   }
-  MaybeSendProvisional(session);
+  MaybeStageProvisional(p, session);
+}
+
+void StreamReactor::StepDone() {
+  absl::MutexLock lock(&mu_);
+  if (finished_) return;
+  if (!staged_labels_.empty()) {
+    if (!multi_) {
+      for (v1::LabelUpdate& update : staged_labels_) {
+        if (update.final() && JoinQueuedLabels(update)) continue;
+        v1::StreamSegmentResponse response;
+        *response.mutable_labels() = std::move(update);
+        Enqueue(std::move(response));
+      }
+    } else {
+      v1::StreamSegmentResponse response;
+      for (v1::LabelUpdate& update : staged_labels_) *response.mutable_label_updates()->add_updates() = std::move(update);
+      Enqueue(std::move(response));
+    }
+    staged_labels_.clear();
+  }
+  for (v1::StreamSegmentResponse& event : staged_events_) Enqueue(std::move(event));
+  staged_events_.clear();
+  if (all_final_) return;
+  for (const Performer& performer : performers_) {
+    if (!performer.done) return;
+  }
+  all_final_ = true;
+  if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
 }
 
 void StreamReactor::Fail(const absl::Status& status) {
@@ -197,83 +268,101 @@ void StreamReactor::Fail(const absl::Status& status) {
   FinishOnce(ToGrpcStatus(status));
 }
 
-void StreamReactor::SendFinal(StreamSession& session) {
+void StreamReactor::StageFinal(int p, StreamSession& session) {
   std::vector<int> labels;
   std::vector<float> confidence, novelty;
   std::vector<char> unknown;
   const int64_t first = session.TakeFinal(&labels, &confidence, nullptr, &novelty, &unknown);
   if (labels.empty()) return;
-  const v1::ModelCard& card = served_->servable->card();
-  EnqueueLabels(first, labels, confidence, novelty, unknown, /*final=*/true);
+  Performer& performer = performers_[static_cast<size_t>(p)];
+  const v1::ModelCard& card = performer.served->servable->card();
+  StageLabels(p, first, labels, confidence, novelty, unknown, /*final=*/true);
   for (size_t i = 0; i < labels.size(); ++i) {
     const int64_t frame = first + static_cast<int64_t>(i);
     const int label = SegmentLabel(labels[i], !unknown.empty() && unknown[i], card.label_names_size());
-    if (std::optional<ScoredSegment> closed = runs_.Add(frame, label, confidence[i])) SendClose(*closed);
-    if (runs_.opened()) {
+    if (std::optional<ScoredSegment> closed = performer.runs.Add(frame, label, confidence[i])) StageClose(p, *closed);
+    if (performer.runs.opened()) {
+      performer.run_start = buffers_[static_cast<size_t>(p)].frames.ToStream(frame);
       v1::StreamSegmentResponse open;
       open.mutable_event()->set_kind(v1::SegmentEvent::OPEN);
+      open.mutable_event()->set_performer(p);
       open.mutable_event()->mutable_segment()->set_label(SegmentLabelName(card, label));
-      open.mutable_event()->mutable_segment()->set_start_frame(frame);
-      Enqueue(std::move(open));
+      open.mutable_event()->mutable_segment()->set_start_frame(performer.run_start);
+      staged_events_.push_back(std::move(open));
     }
   }
-  metrics_->AddFramesSegmented(served_->name, served_->version, static_cast<int64_t>(labels.size()));
-  final_frames_ += static_cast<int64_t>(labels.size());
-  if (flag_unknown_) {
+  // The last frame stays mapped: the open run may end right after it.
+  buffers_[static_cast<size_t>(p)].frames.DropBefore(first + static_cast<int64_t>(labels.size()) - 1);
+  const int64_t n = static_cast<int64_t>(labels.size());
+  metrics_->AddFramesSegmented(performer.served->name, performer.served->version, n);
+  performer.final_frames += n;
+  if (performer.flag_unknown) {
     int64_t unknown_frames = 0;
     for (char u : unknown) unknown_frames += u != 0;
-    unknown_frames_ += unknown_frames;
-    metrics_->AddUnknownFrames(served_->name, served_->version, static_cast<int64_t>(labels.size()), unknown_frames,
+    performer.unknown_frames += unknown_frames;
+    metrics_->AddUnknownFrames(performer.served->name, performer.served->version, n, unknown_frames,
                                HeldOutUnknownFraction(card));
   }
-  if (fed_since_ != absl::InfiniteFuture()) metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - fed_since_));
+  if (performer.fed_since != absl::InfiniteFuture()) {
+    metrics_->RecordFinalLabelDelay(absl::ToDoubleSeconds(absl::Now() - performer.fed_since));
+  }
 }
 
 // Provisional labels cost a receptive-field window of work, so they go out
 // at a bounded rate, and not while the client is behind on reading.
-void StreamReactor::MaybeSendProvisional(const StreamSession& session) {
+void StreamReactor::MaybeStageProvisional(int p, const StreamSession& session) {
   if (!want_provisional_ || session.finished() || session.frames_final() == session.frames_received()) return;
   if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;
+  Performer& performer = performers_[static_cast<size_t>(p)];
   const absl::Time now = absl::Now();
-  if (now - last_provisional_ < limits_.provisional_interval) return;
-  last_provisional_ = now;
+  if (now - performer.last_provisional < limits_.provisional_interval) return;
+  performer.last_provisional = now;
   std::vector<int> labels;
   std::vector<float> confidence, novelty;
   std::vector<char> unknown;
   const absl::StatusOr<int64_t> first = session.Provisional(&labels, &confidence, &novelty, &unknown);
   if (!first.ok()) return FinishOnce(ToGrpcStatus(first.status()));
-  EnqueueLabels(*first, labels, confidence, novelty, unknown, /*final=*/false);
+  StageLabels(p, *first, labels, confidence, novelty, unknown, /*final=*/false);
 }
 
-void StreamReactor::EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
-                                  const std::vector<float>& novelty, const std::vector<char>& unknown, bool final) {
-  const v1::ModelCard& card = served_->servable->card();
-  auto append = [&](v1::LabelUpdate* u) {
-    for (size_t i = 0; i < labels.size(); ++i) {
-      u->add_labels(card.label_names(labels[i]));
-      u->add_confidences(confidence[i]);
-    }
-    u->mutable_novelty()->Add(novelty.begin(), novelty.end());
-    for (char flagged : unknown) u->add_unknown(flagged != 0);
-  };
-  // Final labels that directly follow the last update still queued (not the
-  // one being written) join it: a client that reads slower than steps come
-  // gets fewer, larger messages, in the same order. Up to a size, so that
-  // the count of queued messages still bounds what a slow reader makes us hold.
+void StreamReactor::StageLabels(int p, int64_t first, const std::vector<int>& labels,
+                                const std::vector<float>& confidence, const std::vector<float>& novelty,
+                                const std::vector<char>& unknown, bool final) {
+  const Performer& performer = performers_[static_cast<size_t>(p)];
+  const v1::ModelCard& card = performer.served->servable->card();
+  buffers_[static_cast<size_t>(p)].frames.ForEachRun(
+      first, static_cast<int64_t>(labels.size()),
+      [&](int64_t offset, int64_t stream_first, int64_t count) ABSL_NO_THREAD_SAFETY_ANALYSIS {
+        v1::LabelUpdate& u = staged_labels_.emplace_back();  // mu_ is held: the lambda runs here
+        u.set_first_frame(stream_first);
+        u.set_final(final);
+        if (multi_) u.set_performer(p);
+        for (int64_t i = offset; i < offset + count; ++i) {
+          u.add_labels(card.label_names(labels[static_cast<size_t>(i)]));
+          u.add_confidences(confidence[static_cast<size_t>(i)]);
+          if (!novelty.empty()) u.add_novelty(novelty[static_cast<size_t>(i)]);
+          if (!unknown.empty()) u.add_unknown(unknown[static_cast<size_t>(i)] != 0);
+        }
+      });
+}
+
+// Final labels that directly follow the last update still queued (not the
+// one being written) join it: a client that reads slower than steps come
+// gets fewer, larger messages, in the same order. Up to a size, so that
+// the count of queued messages still bounds what a slow reader makes us hold.
+bool StreamReactor::JoinQueuedLabels(v1::LabelUpdate& update) {
   constexpr int kMaxLabelsPerUpdate = 256;
-  if (final && writes_.size() > 1 && writes_.back().has_labels()) {
-    v1::LabelUpdate* last = writes_.back().mutable_labels();
-    if (last->final() && last->first_frame() + last->labels_size() == first &&
-        last->labels_size() + static_cast<int>(labels.size()) <= kMaxLabelsPerUpdate) {
-      return append(last);
-    }
+  if (writes_.size() <= 1 || !writes_.back().has_labels()) return false;
+  v1::LabelUpdate* last = writes_.back().mutable_labels();
+  if (!last->final() || last->first_frame() + last->labels_size() != update.first_frame() ||
+      last->labels_size() + update.labels_size() > kMaxLabelsPerUpdate) {
+    return false;
   }
-  v1::StreamSegmentResponse update;
-  v1::LabelUpdate* u = update.mutable_labels();
-  u->set_first_frame(first);
-  u->set_final(final);
-  append(u);
-  Enqueue(std::move(update));
+  last->mutable_labels()->MergeFrom(update.labels());
+  last->mutable_confidences()->MergeFrom(update.confidences());
+  last->mutable_novelty()->MergeFrom(update.novelty());
+  last->mutable_unknown()->MergeFrom(update.unknown());
+  return true;
 }
 
 void StreamReactor::CheckIdle(absl::Time now) {
@@ -290,15 +379,17 @@ void StreamReactor::Stop() {
                           "the server is shutting down and its grace period ended; reconnect elsewhere"));
 }
 
-void StreamReactor::SendClose(const ScoredSegment& segment) {
+void StreamReactor::StageClose(int p, const ScoredSegment& segment) {
+  const Performer& performer = performers_[static_cast<size_t>(p)];
   v1::StreamSegmentResponse close;
-  v1::Segment* s = close.mutable_event()->mutable_segment();
   close.mutable_event()->set_kind(v1::SegmentEvent::CLOSE);
-  s->set_label(SegmentLabelName(served_->servable->card(), segment.span.label));
-  s->set_start_frame(segment.span.start);
-  s->set_end_frame(segment.span.end);
+  close.mutable_event()->set_performer(p);
+  v1::Segment* s = close.mutable_event()->mutable_segment();
+  s->set_label(SegmentLabelName(performer.served->servable->card(), segment.span.label));
+  s->set_start_frame(performer.run_start);
+  s->set_end_frame(buffers_[static_cast<size_t>(p)].frames.ToStream(segment.span.end - 1) + 1);
   s->set_confidence(static_cast<float>(segment.confidence));
-  Enqueue(std::move(close));
+  staged_events_.push_back(std::move(close));
 }
 
 void StreamReactor::Enqueue(v1::StreamSegmentResponse response) {
@@ -335,9 +426,11 @@ void StreamReactor::MaybeReadMore() {
   // Back-pressure both ways: a client that does not read, or a server behind
   // on computing, stops our reads, and HTTP/2 flow control then stops the client.
   if (static_cast<int>(writes_.size()) >= limits_.max_pending_writes) return;
-  const int64_t pending_frames =
-      input_.model_joints() == 0 ? 0 : static_cast<int64_t>(pending_.size() / (input_.model_joints() * 3));
-  if (pending_frames >= limits_.max_pending_frames) return;
+  for (int p = 0; p < input_.num_performers(); ++p) {
+    const size_t per_frame = static_cast<size_t>(input_.performer(p).model_joints()) * 3;
+    const size_t pending = buffers_[static_cast<size_t>(p)].pending.size();
+    if (per_frame > 0 && static_cast<int64_t>(pending / per_frame) >= limits_.max_pending_frames) return;
+  }
   read_in_flight_ = true;
   BeforeGrpcOperation(this);
   StartRead(&request_);
@@ -348,9 +441,8 @@ void StreamReactor::FinishOnce(const grpc::Status& status) {
   finished_ = true;
   // The slot frees with the final status, so a client that saw its stream
   // end can open the next one at once (OnDone may come later).
-  if (counted_) {
-    counted_ = false;
-    slots_->Release(host_);
+  if (slots_held_ > 0) {
+    for (; slots_held_ > 0; --slots_held_) slots_->Release(host_);
     metrics_->active_streams().Decrement();
   }
   BeforeGrpcOperation(this);

@@ -1,7 +1,8 @@
 // One StreamSegment call: a config message, then frame chunks; final labels
-// and segment events go back as soon as the engine has them. Reads pause
-// while too many responses wait to be written, so a slow reader cannot make
-// the server buffer without bound.
+// and segment events go back as soon as the engine has them. A capture of
+// several performers is one engine session per performer, their labels of
+// a step in one message. Reads pause while too many responses wait to be
+// written, so a slow reader cannot make the server buffer without bound.
 #ifndef DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
 #define DTFCN_SERVER_SEGMENTER_STREAM_REACTOR_H_
 
@@ -15,8 +16,8 @@
 #include "model/io/labels.h"
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
+#include "server/segmenter/capture_input.h"
 #include "server/segmenter/session_slots.h"
-#include "server/segmenter/stream_input.h"
 #include "server/segmenter/stream_scheduler.h"
 
 namespace dtfcn::server {
@@ -26,6 +27,8 @@ struct StreamLimits {
   int max_sessions_per_host = 0;  // 0: no limit per client host
   int max_pending_writes = 64;
   int64_t max_chunk_frames = 1 << 16;
+  // Performers in one multi-performer stream (each also takes a session slot).
+  int max_performers = 128;
   // Frames received but not yet taken by the engine before reads pause.
   int64_t max_pending_frames = 1024;
   // Frames one step takes from a session: a session catching up is fed in
@@ -53,8 +56,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void OnCancel() override;
   void OnDone() override;
 
-  void FeedInput(StreamSession& session) override;
-  void AfterStep(StreamSession& session) override;
+  void FeedInput(int performer, StreamSession& session) override;
+  void AfterStep(int performer, StreamSession& session) override;
+  void StepDone() override;
   void Fail(const absl::Status& status) override;
   void CheckIdle(absl::Time now) override;
   void Stop() override;
@@ -62,45 +66,76 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
  private:
   StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
                 ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
+  // One performer of the capture (the only one of a one-performer stream).
+  struct Performer {
+    std::string name;
+    std::shared_ptr<const ServedVersion> served;
+    bool flag_unknown = false;  // the session labels unknown frames
+    absl::Time pending_since;   // arrival of the oldest frame not yet pushed
+    absl::Time fed_since = absl::InfiniteFuture();  // ... of the last input pushed
+    bool done = false;           // every final label taken, the stream finished
+    int64_t final_frames = 0;    // frames given final labels
+    int64_t unknown_frames = 0;  // ... of them unknown
+    absl::Time last_provisional = absl::InfinitePast();
+    SegmentTracker runs;        // the open run of one label, for segment events
+    int64_t run_start = 0;      // the stream frame the open run starts at
+  };
+
   // Takes a slot, registers with the scheduler, starts the first read.
   void Begin();
-  absl::Status Configure(const v1::StreamConfig& config) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The sessions of a valid config (one per performer), or its error.
+  absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> Configure(const v1::StreamConfig& config)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Resolves one performer's model and rig; its StreamReady into `ready`.
+  absl::StatusOr<StreamInput> ConfigurePerformer(const v1::StreamConfig& config, const PerformerRig& rig,
+                                                 Performer* performer, v1::StreamReady* ready)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // `body` with an exception it lets out turned into INTERNAL naming `where`, counted.
   absl::Status Guarded(const char* where, absl::FunctionRef<absl::Status()> body);
   absl::Status AcceptFrames(const v1::FrameChunk& chunk) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void SendClose(const ScoredSegment& segment) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void SendFinal(StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void MaybeSendProvisional(const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // One LabelUpdate of consecutive frames from `first`.
+  void StageClose(int p, const ScoredSegment& segment) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StageFinal(int p, StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void MaybeStageProvisional(int p, const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // LabelUpdates of the performer's consecutive frames from `first` (its own
+  // frames), one per run of them consecutive in the stream, into staged_labels_.
   // `novelty` and `unknown` are empty, or one per label.
-  void EnqueueLabels(int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
-                     const std::vector<float>& novelty, const std::vector<char>& unknown, bool final)
+  void StageLabels(int p, int64_t first, const std::vector<int>& labels, const std::vector<float>& confidence,
+                   const std::vector<float>& novelty, const std::vector<char>& unknown, bool final)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Moves one-performer final labels into the last queued update when they follow it.
+  bool JoinQueuedLabels(v1::LabelUpdate& update) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   grpc::CallbackServerContext* context_;
   ModelRepository* repository_;
   StreamScheduler* scheduler_;
   ServerMetrics* metrics_;
   SessionSlots* slots_;
-  const std::string host_;  // the client's, for its slot
+  const std::string host_;  // the client's, for its slots
   const StreamLimits limits_;
-  bool counted_ ABSL_GUARDED_BY(mu_) = false;  // holds a slot of *slots_ until FinishOnce
+  int slots_held_ ABSL_GUARDED_BY(mu_) = 0;  // of *slots_, until FinishOnce: one per performer
   bool registered_ = false;
   std::shared_ptr<StreamReactor> self_;  // from Start() to OnDone()
 
   v1::StreamSegmentRequest request_;  // the read in flight
   // Guards everything below. Taken by gRPC's callbacks and by the
-  // scheduler's calls (FeedInput/AfterStep/CheckIdle/Stop/Fail); held only
-  // for bookkeeping, never across a step. Before SessionSlots' lock.
+  // scheduler's calls (FeedInput/AfterStep/StepDone/CheckIdle/Stop/Fail);
+  // held only for bookkeeping, never across a step. Before SessionSlots' lock.
   absl::Mutex mu_;
-  std::shared_ptr<const ServedVersion> served_ ABSL_GUARDED_BY(mu_);
-  StreamInput input_ ABSL_GUARDED_BY(mu_);
-  std::vector<float> pending_ ABSL_GUARDED_BY(mu_);  // model-order positions not yet pushed
-  absl::Time pending_since_ ABSL_GUARDED_BY(mu_);  // arrival of the oldest frame in pending_
-  absl::Time fed_since_ ABSL_GUARDED_BY(mu_) = absl::InfiniteFuture();  // ... of the last input pushed
+  bool configured_ ABSL_GUARDED_BY(mu_) = false;
+  bool multi_ ABSL_GUARDED_BY(mu_) = false;  // StreamConfig.performers lists the performers
+  CaptureInput input_ ABSL_GUARDED_BY(mu_);
+  std::vector<char> was_empty_ ABSL_GUARDED_BY(mu_);  // scratch of AcceptFrames, per performer
+  std::vector<Performer> performers_ ABSL_GUARDED_BY(mu_);
+  // Per performer: frames not yet pushed, and their stream frames.
+  std::vector<PerformerBuffer> buffers_ ABSL_GUARDED_BY(mu_);
+  // What the steps since the last StepDone gave, sent by it: label updates
+  // (final, then provisional), then segment events.
+  std::vector<v1::LabelUpdate> staged_labels_ ABSL_GUARDED_BY(mu_);
+  std::vector<v1::StreamSegmentResponse> staged_events_ ABSL_GUARDED_BY(mu_);
+  bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
   bool input_done_ ABSL_GUARDED_BY(mu_) = false;
   bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   std::deque<v1::StreamSegmentResponse> writes_ ABSL_GUARDED_BY(mu_);
@@ -108,13 +143,6 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written
-  bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
-  bool flag_unknown_ ABSL_GUARDED_BY(mu_) = false;  // the session labels unknown frames
-  int64_t final_frames_ ABSL_GUARDED_BY(mu_) = 0;    // input frames given final labels
-  int64_t unknown_frames_ ABSL_GUARDED_BY(mu_) = 0;  // ... of them unknown
-  absl::Time last_provisional_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
-  // The open run of one label, for segment events.
-  SegmentTracker runs_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace dtfcn::server

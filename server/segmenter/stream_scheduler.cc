@@ -36,14 +36,16 @@ bool React(StreamClient* client, ServerMetrics* metrics, const char* where, absl
 
 // A step that fails (LibTorch threw) ends its sessions with INTERNAL; the
 // scheduler and every other session go on.
-void AdvanceAndNotify(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions,
+template <typename Stepped>
+void AdvanceAndNotify(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions,
                       ServerMetrics* metrics) {
   const absl::Status status = AdvanceSessions(sessions);
-  for (size_t i = 0; i < clients.size(); ++i) {
+  for (size_t i = 0; i < stepped.size(); ++i) {
+    StreamClient* client = stepped[i].client;
     if (status.ok()) {
-      React(clients[i], metrics, "stream output", [&] { clients[i]->AfterStep(*sessions[i]); });
+      React(client, metrics, "stream output", [&] { client->AfterStep(stepped[i].performer, *sessions[i]); });
     } else {
-      clients[i]->Fail(status);
+      client->Fail(status);
     }
   }
 }
@@ -72,9 +74,9 @@ void StreamScheduler::Add(std::shared_ptr<StreamClient> client) {
   commands_.push_back({.kind = Command::kAdd, .key = key, .client = std::move(client)});
 }
 
-void StreamScheduler::Attach(StreamClient* client, std::unique_ptr<StreamSession> session) {
+void StreamScheduler::Attach(StreamClient* client, std::vector<std::unique_ptr<StreamSession>> sessions) {
   absl::MutexLock lock(&queue_mu_);
-  commands_.push_back({.kind = Command::kAttach, .key = client, .session = std::move(session)});
+  commands_.push_back({.kind = Command::kAttach, .key = client, .sessions = std::move(sessions)});
 }
 
 void StreamScheduler::Remove(StreamClient* client) {
@@ -140,12 +142,12 @@ void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamCl
         entries_[c.key].client = std::move(c.client);
         break;
       case Command::kAttach:
-        if (auto it = entries_.find(c.key); it != entries_.end()) it->second.session = std::move(c.session);
+        if (auto it = entries_.find(c.key); it != entries_.end()) it->second.sessions = std::move(c.sessions);
         break;
       case Command::kWake:
         // Once per step, however many wakes; only clients with a session.
         if (auto it = entries_.find(c.key);
-            it != entries_.end() && it->second.session != nullptr && !it->second.wanted) {
+            it != entries_.end() && !it->second.sessions.empty() && !it->second.wanted) {
           it->second.wanted = true;
           woken->push_back(c.key);
         }
@@ -160,26 +162,36 @@ void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamCl
   }
 }
 
-// One batched step per model version over every session that asked.
+// One batched step per model version over every session that asked; a
+// stream's performers may use different versions.
 void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
-  std::map<const StreamingModel*, std::pair<std::vector<StreamClient*>, std::vector<StreamSession*>>> groups;
+  std::map<const StreamingModel*, std::pair<std::vector<Stepped>, std::vector<StreamSession*>>> groups;
+  std::vector<StreamClient*> stepped_clients;
   for (StreamClient* key : woken) {
     auto it = entries_.find(key);
     if (it == entries_.end()) continue;  // removed after its wake
     it->second.wanted = false;
-    StreamSession& session = *it->second.session;
-    if (!React(key, metrics_, "stream input", [&] { key->FeedInput(session); })) continue;  // not stepped
-    auto& [clients, sessions] = groups[&session.model()];
-    clients.push_back(key);
-    sessions.push_back(&session);
+    const auto& sessions = it->second.sessions;
+    bool fed = true;
+    for (size_t p = 0; p < sessions.size() && fed; ++p) {
+      fed = React(key, metrics_, "stream input", [&] { key->FeedInput(static_cast<int>(p), *sessions[p]); });
+    }
+    if (!fed) continue;  // failed: not stepped
+    for (size_t p = 0; p < sessions.size(); ++p) {
+      auto& [stepped, group_sessions] = groups[&sessions[p]->model()];
+      stepped.push_back({.client = key, .performer = static_cast<int>(p)});
+      group_sessions.push_back(sessions[p].get());
+    }
+    stepped_clients.push_back(key);
   }
   for (auto& [model, group] : groups) {
     if (metrics_ != nullptr) metrics_->RecordStreamStep(static_cast<int64_t>(group.second.size()));
     AdvanceGroup(group.first, group.second);
   }
+  for (StreamClient* client : stepped_clients) React(client, metrics_, "stream output", [&] { client->StepDone(); });
 }
 
-void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions) {
+void StreamScheduler::AdvanceGroup(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions) {
   const size_t parts = std::clamp<size_t>(sessions.size() / kMinSessionsPerThread, 1, threads_);
   const size_t share = (sessions.size() + parts - 1) / parts;
   {
@@ -188,14 +200,14 @@ void StreamScheduler::AdvanceGroup(std::span<StreamClient* const> clients, std::
   }
   for (size_t p = 1; p < parts; ++p) {
     const size_t from = p * share, n = std::min(share, sessions.size() - from);
-    auto part = [this, clients = clients.subspan(from, n), sessions = sessions.subspan(from, n)] {
-      AdvanceAndNotify(clients, sessions, metrics_);
+    auto part = [this, stepped = stepped.subspan(from, n), sessions = sessions.subspan(from, n)] {
+      AdvanceAndNotify(stepped, sessions, metrics_);
       absl::MutexLock lock(&parts_mu_);
       --parts_left_;
     };
     if (!helpers_.TrySchedule(part)) part();  // cannot happen: at most threads_ - 1 parts are queued
   }
-  AdvanceAndNotify(clients.first(std::min(share, clients.size())), sessions.first(std::min(share, sessions.size())),
+  AdvanceAndNotify(stepped.first(std::min(share, stepped.size())), sessions.first(std::min(share, sessions.size())),
                    metrics_);
   absl::MutexLock lock(&parts_mu_);
   parts_mu_.Await(absl::Condition(

@@ -26,16 +26,21 @@
 
 namespace dtfcn::server {
 
-// What a session hands the scheduler: frames to push, whether the stream
-// ended, and a callback that receives the engine session after the step.
-// Every call comes from a scheduler thread, never two at once for one client.
+// What a stream hands the scheduler: frames to push into each of its engine
+// sessions (one per performer of the capture), whether the stream ended, and
+// callbacks that receive the sessions after the step. Calls for one session
+// never overlap; calls for two sessions of one client may (a split step),
+// so a client guards its state.
 class StreamClient {
  public:
   virtual ~StreamClient() = default;
-  // Before a step: move pending input into `session`.
-  virtual void FeedInput(StreamSession& session) = 0;
-  // After the step.
-  virtual void AfterStep(StreamSession& session) = 0;
+  // Before a step: move pending input into the session of `performer`.
+  virtual void FeedInput(int performer, StreamSession& session) = 0;
+  // After the step, per session.
+  virtual void AfterStep(int performer, StreamSession& session) = 0;
+  // After every session of the client has had AfterStep in this step, on
+  // the scheduler thread: send what the step gave (one message for all performers).
+  virtual void StepDone() = 0;
   // The step failed (INTERNAL, with the reason): the session is lost; end the call.
   virtual void Fail(const absl::Status& status) = 0;
   // A few times a second, whether or not the client has a session yet.
@@ -64,11 +69,12 @@ class StreamScheduler {
   // Registers a client (for idle checks and Stop); the scheduler keeps a
   // reference until Remove().
   void Add(std::shared_ptr<StreamClient> client);
-  // Gives a registered client its engine session; steps start with Wake().
-  void Attach(StreamClient* client, std::unique_ptr<StreamSession> session);
+  // Gives a registered client its engine sessions, one per performer (in
+  // its order); steps start with Wake().
+  void Attach(StreamClient* client, std::vector<std::unique_ptr<StreamSession>> sessions);
   // The client ends: no call reaches it after the scheduler has seen this.
   void Remove(StreamClient* client);
-  // Asks for a step of this client's session soon (after new input or Finish).
+  // Asks for a step of this client's sessions soon (after new input or Finish).
   void Wake(StreamClient* client);
   // Calls Stop() on every registered client.
   void StopAll();
@@ -77,20 +83,25 @@ class StreamScheduler {
   struct Command {
     enum Kind { kAdd, kAttach, kWake, kRemove } kind;
     StreamClient* key;
-    std::shared_ptr<StreamClient> client;   // kAdd
-    std::unique_ptr<StreamSession> session;  // kAttach
+    std::shared_ptr<StreamClient> client;                // kAdd
+    std::vector<std::unique_ptr<StreamSession>> sessions;  // kAttach
   };
   struct Entry {
     std::shared_ptr<StreamClient> client;
-    std::unique_ptr<StreamSession> session;  // null until Attach()
-    bool wanted = false;                     // in the step being gathered
+    std::vector<std::unique_ptr<StreamSession>> sessions;  // empty until Attach()
+    bool wanted = false;                                   // in the step being gathered
+  };
+  // One session of a step: whose, and which of its performers.
+  struct Stepped {
+    StreamClient* client;
+    int performer;
   };
   void Loop();
   // Applies commands in order; the clients woken, once each, into `woken`.
   void Apply(std::vector<Command>& commands, std::vector<StreamClient*>* woken);
   void Step(const std::vector<StreamClient*>& woken);
   // Advances one model version's sessions, split over the helpers when large.
-  void AdvanceGroup(std::span<StreamClient* const> clients, std::span<StreamSession* const> sessions);
+  void AdvanceGroup(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions);
 
   const int threads_;
   const absl::Duration step_interval_;

@@ -68,6 +68,14 @@ chunk = lambda first, n: encode("StreamSegmentRequest", f"frames {{ first_frame:
 write("stream", "config_and_chunks.bin", framed([config, chunk(0, 2), chunk(2, 1), chunk(3, 4)]))
 write("stream", "gap.bin", framed([config, chunk(0, 1), chunk(5, 1)]))
 write("stream", "no_config.bin", framed([chunk(0, 1)]))
+# Two performers; in the second chunk's second frame performer "b" is absent.
+two = encode("StreamSegmentRequest", f'config {{ model: "walker" frame_rate: 120 '
+             f'performers {{ name: "a" {names} }} performers {{ name: "b" {names} }} }}')
+present = lambda first, absent: encode("StreamSegmentRequest", f"frames {{ first_frame: {first} " +
+                                       " ".join(f"absent: {'true' if a else 'false'}" for a in absent) + " " +
+                                       " ".join(f"positions: {0.1 * i}"
+                                                for i in range(absent.count(False) * len(joints) * 3)) + " }")
+write("stream", "two_performers.bin", framed([two, chunk(0, 1), present(1, [False, False, False, True])]))
 
 write("manifest", "synthetic.json", """{
  "name": "synth",

@@ -672,6 +672,217 @@ TEST_F(SegmenterServerTest, CanonicalBodyStreamEqualsSegment) {
   }
 }
 
+// One performer of a capture streamed with others: its take and the
+// frames of the stream it is absent from.
+struct CapturePerformer {
+  std::string name, model;  // model empty: the config's
+  Motion motion;            // one frame per stream frame it is present in
+  std::vector<char> absent;  // per stream frame
+};
+
+struct CaptureResult {
+  grpc::Status status;
+  v1::StreamReady ready;
+  // Per performer: (stream frame, final label), in arrival order.
+  std::vector<std::vector<std::pair<int64_t, std::string>>> labels;
+  std::vector<std::vector<v1::Segment>> closes;
+  int label_messages = 0;  // LabelUpdates messages (one per server step at most)
+  int single_labels = 0;   // one-performer `labels` messages: must be none
+};
+
+// Streams the performers as one capture in chunks of random size (1 to
+// max_chunk frames), every frame holding the performers present in it.
+CaptureResult StreamCapture(v1::Segmenter::Stub* stub, const std::vector<CapturePerformer>& performers,
+                            int64_t frames, uint64_t seed, int max_chunk) {
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+  auto stream = stub->StreamSegment(&ctx);
+  CaptureResult result;
+  result.labels.resize(performers.size());
+  result.closes.resize(performers.size());
+  std::thread reader([&] {
+    v1::StreamSegmentResponse r;
+    while (stream->Read(&r)) {
+      if (r.has_ready()) result.ready = r.ready();
+      if (r.has_labels()) ++result.single_labels;
+      if (r.has_label_updates()) ++result.label_messages;
+      for (const v1::LabelUpdate& u : r.label_updates().updates()) {
+        if (!u.final()) continue;
+        for (int i = 0; i < u.labels_size(); ++i) {
+          result.labels[static_cast<size_t>(u.performer())].emplace_back(u.first_frame() + i, u.labels(i));
+        }
+      }
+      if (r.has_event() && r.event().kind() == v1::SegmentEvent::CLOSE) {
+        result.closes[static_cast<size_t>(r.event().performer())].push_back(r.event().segment());
+      }
+    }
+  });
+  v1::StreamSegmentRequest config;
+  config.mutable_config()->set_model("walker");
+  config.mutable_config()->set_frame_rate(performers[0].motion.frame_rate);
+  for (const CapturePerformer& p : performers) {
+    v1::StreamPerformer* performer = config.mutable_config()->add_performers();
+    performer->set_name(p.name);
+    performer->set_model(p.model);
+    for (const std::string& j : p.motion.joint_names) performer->add_joint_names(j);
+  }
+  stream->Write(config);
+  std::vector<int64_t> next(performers.size(), 0);  // each performer's next own frame
+  uint64_t state = seed;
+  for (int64_t sent = 0; sent < frames;) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const int64_t n = std::min<int64_t>(1 + static_cast<int64_t>((state >> 33) % max_chunk), frames - sent);
+    v1::StreamSegmentRequest chunk;
+    chunk.mutable_frames()->set_first_frame(sent);
+    for (int64_t t = sent; t < sent + n; ++t) {
+      for (size_t p = 0; p < performers.size(); ++p) {
+        const bool absent = performers[p].absent[static_cast<size_t>(t)] != 0;
+        chunk.mutable_frames()->add_absent(absent);
+        if (absent) continue;
+        const int64_t per_frame = int64_t{performers[p].motion.num_joints()} * 3;
+        const auto at = performers[p].motion.positions.begin() + next[p]++ * per_frame;
+        chunk.mutable_frames()->mutable_positions()->Add(at, at + per_frame);
+      }
+    }
+    if (!stream->Write(chunk)) break;
+    sent += n;
+  }
+  stream->WritesDone();
+  reader.join();
+  result.status = stream->Finish();
+  return result;
+}
+
+// A capture of three performers in one stream — two on the config's model,
+// one on a model of its own that flags unknown motion — entering, leaving
+// and lost for single frames: each performer's final labels and segments are
+// Segment's on that performer's present frames, under the stream's frame
+// numbers, whatever the chunking (one frame per message included).
+TEST_F(SegmenterServerTest, AMultiPerformerStreamEqualsSegmentPerPerformer) {
+  auto walk = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_03.bvh"));
+  auto jumps = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_01.bvh"));
+  ASSERT_OK(walk);
+  ASSERT_OK(jumps);
+  constexpr int64_t kFrames = 1400;
+  std::vector<std::vector<char>> absent(3, std::vector<char>(kFrames, 0));
+  for (int64_t t = 300; t < 420; ++t) absent[1][t] = 1;  // leaves the volume and comes back
+  for (int64_t t : {700, 701, 1003}) absent[1][t] = 1;  // lost by the tracker
+  for (int64_t t = 0; t < 90; ++t) absent[2][t] = 1;    // walks in late
+  for (int64_t t = 1300; t < kFrames; ++t) absent[2][t] = 1;  // and leaves early
+  const struct {
+    const char* name;
+    const char* model;
+    const Motion* source;
+    int64_t offset;
+  } plan[] = {{"walker_a", "", &*walk, 0}, {"jumper", "", &*jumps, 0}, {"walker_b", "novel", &*walk, 1200}};
+  std::vector<CapturePerformer> performers;
+  for (size_t p = 0; p < 3; ++p) {
+    CapturePerformer& cp = performers.emplace_back();
+    cp.name = plan[p].name;
+    cp.model = plan[p].model;
+    cp.absent = absent[p];
+    cp.motion = *plan[p].source;
+    const int64_t present = std::count(absent[p].begin(), absent[p].end(), 0);
+    const int64_t per_frame = int64_t{cp.motion.num_joints()} * 3;
+    cp.motion.positions.assign(plan[p].source->positions.begin() + plan[p].offset * per_frame,
+                               plan[p].source->positions.begin() + (plan[p].offset + present) * per_frame);
+    cp.motion.num_frames = present;
+  }
+  // What Segment gives each performer's present frames, at the stream's frame numbers.
+  std::vector<std::vector<std::pair<int64_t, std::string>>> expected(3);
+  std::vector<std::vector<std::pair<int64_t, int64_t>>> expected_segments(3);
+  for (size_t p = 0; p < 3; ++p) {
+    std::vector<int64_t> stream_frame;
+    for (int64_t t = 0; t < kFrames; ++t) {
+      if (!absent[p][t]) stream_frame.push_back(t);
+    }
+    v1::SegmentRequest request;
+    request.set_model(*plan[p].model ? plan[p].model : "walker");
+    const Motion& m = performers[p].motion;
+    request.mutable_motion()->mutable_positions()->Assign(m.positions.begin(), m.positions.end());
+    for (const std::string& j : m.joint_names) request.mutable_motion()->add_joint_names(j);
+    request.mutable_motion()->set_frame_rate(m.frame_rate);
+    v1::SegmentResponse offline;
+    const grpc::Status s = Segment(request, &offline);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    ASSERT_EQ(offline.frame_labels_size(), static_cast<int>(stream_frame.size()));
+    for (int i = 0; i < offline.frame_labels_size(); ++i) expected[p].emplace_back(stream_frame[i], offline.frame_labels(i));
+    for (const v1::Segment& seg : offline.segments()) {
+      expected_segments[p].emplace_back(stream_frame[seg.start_frame()], stream_frame[seg.end_frame() - 1] + 1);
+    }
+  }
+  for (const auto& [seed, max_chunk] : {std::pair{1, 1}, std::pair{2, 40}, std::pair{3, 200}}) {
+    CaptureResult streamed = StreamCapture(stub_.get(), performers, kFrames, seed, max_chunk);
+    ASSERT_TRUE(streamed.status.ok()) << streamed.status.error_message();
+    EXPECT_EQ(streamed.single_labels, 0) << "a multi-performer stream sends label_updates only";
+    ASSERT_EQ(streamed.ready.performers_size(), 3);
+    EXPECT_EQ(streamed.ready.performers(2).performer(), "walker_b");
+    EXPECT_EQ(streamed.ready.performers(2).model(), "novel");
+    EXPECT_EQ(streamed.ready.performers(0).model(), "walker");
+    EXPECT_EQ(streamed.ready.performers(2).label_names().size(), streamed.ready.performers(0).label_names().size() + 1)
+        << "the novel model's performer also gets `unknown`";
+    for (size_t p = 0; p < 3; ++p) {
+      EXPECT_EQ(streamed.labels[p], expected[p]) << "performer " << p << ", chunks up to " << max_chunk;
+      std::vector<std::pair<int64_t, int64_t>> closes;
+      for (const v1::Segment& seg : streamed.closes[p]) closes.emplace_back(seg.start_frame(), seg.end_frame());
+      EXPECT_EQ(closes, expected_segments[p]) << "performer " << p << ", chunks up to " << max_chunk;
+    }
+    if (max_chunk == 1) {
+      // Every performer's labels of a step travel in one message.
+      EXPECT_LT(streamed.label_messages, kFrames + 300) << "about one message per frame, not one per performer";
+    }
+  }
+}
+
+// A multi-performer config is checked as a whole and per performer, with
+// errors that name the performer.
+TEST_F(SegmenterServerTest, AMultiPerformerConfigIsCheckedPerPerformer) {
+  auto walk = ReadMotionFromBvhFile(DTFCN_CMU_BVH("01_03.bvh"));
+  ASSERT_OK(walk);
+  auto refused = [&](const v1::StreamConfig& config) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    auto stream = stub_->StreamSegment(&ctx);
+    v1::StreamSegmentRequest request;
+    *request.mutable_config() = config;
+    stream->Write(request);
+    stream->WritesDone();
+    v1::StreamSegmentResponse r;
+    while (stream->Read(&r)) {
+    }
+    return stream->Finish();
+  };
+  v1::StreamConfig config;
+  config.set_model("walker");
+  config.set_frame_rate(120);
+  for (const char* name : {"a", "b"}) {
+    v1::StreamPerformer* p = config.add_performers();
+    p->set_name(name);
+    for (const std::string& j : walk->joint_names) p->add_joint_names(j);
+  }
+  v1::StreamConfig c = config;
+  c.mutable_performers(1)->set_joint_names(0, "Pelvis");
+  grpc::Status s = refused(c);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("config.performers[1] (b).joint_names lacks 1 joint(s) the model needs: Hips"),
+            std::string::npos) << s.error_message();
+  c = config;
+  c.mutable_performers(1)->set_name("a");
+  s = refused(c);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("config.performers[1].name 'a' is already"), std::string::npos) << s.error_message();
+  c = config;
+  c.mutable_performers(0)->set_model("runner");
+  s = refused(c);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_NE(s.error_message().find("config.performers[0] (a): "), std::string::npos) << s.error_message();
+  c = config;
+  c.add_joint_names("Hips");
+  s = refused(c);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("must be empty when config.performers"), std::string::npos) << s.error_message();
+}
+
 // Runs last (gtest keeps file order): SIGTERM drains and exits 0.
 TEST_F(SegmenterServerTest, ZzSigtermDrainsAndExitsZero) {
   EXPECT_EQ(server_->Stop(SIGTERM), 0) << server_->output();

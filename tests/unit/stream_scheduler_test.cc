@@ -4,6 +4,7 @@
 // removed while its step runs is released only after the step.
 #include "server/segmenter/stream_scheduler.h"
 
+#include <algorithm>
 #include <atomic>
 #include <memory>
 #include <string>
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
@@ -20,6 +22,13 @@
 
 namespace dtfcn::server {
 namespace {
+
+// A client's sessions, one per performer.
+std::vector<std::unique_ptr<StreamSession>> Sessions(std::vector<std::shared_ptr<const StreamingModel>> models) {
+  std::vector<std::unique_ptr<StreamSession>> sessions;
+  for (auto& model : models) sessions.push_back(std::make_unique<StreamSession>(std::move(model), 60.0));
+  return sessions;
+}
 
 // What happened to one client, kept beyond its lifetime.
 struct Record {
@@ -51,14 +60,15 @@ class TestClient : public StreamClient {
     record_->Add("destroyed");
     record_->destroyed.Notify();
   }
-  void FeedInput(StreamSession& session) override {
+  void FeedInput(int performer, StreamSession& session) override {
     if (block_feed_ != nullptr) {
       entered_feed_.Notify();
       block_feed_->WaitForNotification();
     }
     session.Push(frame_);
   }
-  void AfterStep(StreamSession& session) override {
+  void AfterStep(int performer, StreamSession& session) override {
+    record_->Add(absl::StrCat("after_step ", performer));
     std::vector<int> labels;
     std::vector<float> confidence;
     session.TakeFinal(&labels, &confidence);
@@ -67,7 +77,9 @@ class TestClient : public StreamClient {
       absl::MutexLock lock(&record_->mu);
       record_->after_step_thread = std::this_thread::get_id();
     }
-    record_->Add("after_step");
+  }
+  void StepDone() override {
+    record_->Add("step_done");
     ++record_->steps;
   }
   void Fail(const absl::Status& status) override { record_->Add("fail"); }
@@ -113,7 +125,7 @@ TEST_F(StreamSchedulerTest, EveryWokenSessionIsSteppedAndItsLabelsBecomeFinal) {
   auto client = std::make_shared<TestClient>(record, /*frames_per_wake=*/8, joints());
   StreamClient* key = client.get();
   scheduler.Add(client);
-  scheduler.Attach(key, std::make_unique<StreamSession>(model(), 60.0));
+  scheduler.Attach(key, Sessions({model()}));
   // Enough frames to pass the lookahead: some labels must come out final.
   const int wakes = static_cast<int>(model()->lookahead_frames()) / 8 + 20;
   for (int i = 0; i < wakes; ++i) {
@@ -127,6 +139,33 @@ TEST_F(StreamSchedulerTest, EveryWokenSessionIsSteppedAndItsLabelsBecomeFinal) {
   EXPECT_TRUE(Eventually([&] { return record->destroyed.HasBeenNotified(); }));
 }
 
+// A capture of three performers, two on one model version and one on
+// another: each session is stepped in its version's batch, and the client
+// hears StepDone once per step, after all three.
+TEST_F(StreamSchedulerTest, AClientsPerformersAreSteppedInTheirModelsBatchesThenStepDoneOnce) {
+  StreamScheduler scheduler({.threads = 1, .step_interval = absl::ZeroDuration()});
+  const std::shared_ptr<const StreamingModel> other = *StreamingModel::Create(testing::TinyCmuModel({.seed = 2}));
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, 8, joints());
+  StreamClient* key = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(key, Sessions({model(), other, model()}));
+  for (int i = 0; i < 3; ++i) {
+    const int before = record->steps.load();
+    scheduler.Wake(key);
+    ASSERT_TRUE(Eventually([&] { return record->steps.load() > before; }));
+  }
+  const std::vector<std::string> events = record->Events();
+  ASSERT_EQ(events.size(), 12u);
+  for (int step = 0; step < 3; ++step) {
+    std::vector<std::string> after(events.begin() + step * 4, events.begin() + step * 4 + 3);
+    std::sort(after.begin(), after.end());
+    EXPECT_EQ(after, (std::vector<std::string>{"after_step 0", "after_step 1", "after_step 2"})) << "step " << step;
+    EXPECT_EQ(events[static_cast<size_t>(step * 4 + 3)], "step_done");
+  }
+  scheduler.Remove(key);
+}
+
 TEST_F(StreamSchedulerTest, AClientRemovedDuringItsStepIsReleasedOnlyAfterTheStep) {
   StreamScheduler scheduler({.threads = 1, .step_interval = absl::ZeroDuration()});
   auto record = std::make_shared<Record>();
@@ -135,7 +174,7 @@ TEST_F(StreamSchedulerTest, AClientRemovedDuringItsStepIsReleasedOnlyAfterTheSte
   client->BlockFeedOn(&gate);
   TestClient* raw = client.get();
   scheduler.Add(client);
-  scheduler.Attach(raw, std::make_unique<StreamSession>(model(), 60.0));
+  scheduler.Attach(raw, Sessions({model()}));
   scheduler.Wake(raw);
   raw->entered_feed_.WaitForNotification();  // the step has begun with this client
   // As a reactor's OnDone does: tell the scheduler, drop our own reference.
@@ -144,7 +183,7 @@ TEST_F(StreamSchedulerTest, AClientRemovedDuringItsStepIsReleasedOnlyAfterTheSte
   EXPECT_FALSE(record->destroyed.HasBeenNotified()) << "released while its step was running";
   gate.Notify();
   ASSERT_TRUE(Eventually([&] { return record->destroyed.HasBeenNotified(); }));
-  EXPECT_EQ(record->Events(), (std::vector<std::string>{"after_step", "destroyed"}));
+  EXPECT_EQ(record->Events(), (std::vector<std::string>{"after_step 0", "step_done", "destroyed"}));
 }
 
 TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedOnce) {
@@ -156,7 +195,7 @@ TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedO
   blocker->BlockFeedOn(&gate);
   TestClient* blocker_key = blocker.get();
   scheduler.Add(std::move(blocker));
-  scheduler.Attach(blocker_key, std::make_unique<StreamSession>(model(), 60.0));
+  scheduler.Attach(blocker_key, Sessions({model()}));
   scheduler.Wake(blocker_key);
   blocker_key->entered_feed_.WaitForNotification();
 
@@ -168,7 +207,7 @@ TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedO
     auto client = std::make_shared<TestClient>(records.back(), 4, joints());
     keys.push_back(client.get());
     scheduler.Add(std::move(client));  // the scheduler holds the only reference
-    scheduler.Attach(keys.back(), std::make_unique<StreamSession>(model(), 60.0));
+    scheduler.Attach(keys.back(), Sessions({model()}));
     scheduler.Wake(keys.back());
     scheduler.Wake(keys.back());  // twice in one step: stepped once
   }
@@ -189,7 +228,7 @@ TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedO
   scheduler.StopAll();
   ASSERT_TRUE(Eventually([&] {
     for (auto& r : records) {
-      if (r->Events().back() != "stop") return false;
+      if (r->Events().empty() || r->Events().back() != "stop") return false;
     }
     return true;
   }));
