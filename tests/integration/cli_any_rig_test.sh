@@ -146,6 +146,19 @@ rows() { grep -E '^ +[0-9]+ +[0-9]+ ' "$1" | awk '{print $1, $2, $3, $4, $5}'; }
 diff <(rows "$work/c3d.txt") <(rows "$work/stream.txt") >"$work/stream.diff" || fail "stream != segment: $(head "$work/stream.diff")"
 diff <(rows "$work/walk.txt") <(rows "$work/walk-stream.txt") >"$work/walk-stream.diff" \
   || fail "lower-body stream != segment: $(head "$work/walk-stream.diff")"
+# Two performers in one capture (the take side by side with itself), one
+# message per frame: each performer's segments are the take's.
+"$dtfcn" stream "$qualisys" "$qualisys" $S --rate 0 >"$work/capture.txt" || fail "capture: $(tail -3 "$work/capture.txt")"
+grep -q "capture of 2 performers at 200 frames/s, 340 frames" "$work/capture.txt" || fail "capture: $(head -3 "$work/capture.txt")"
+grep -q "Qualisys_2: model anybody version 1, skeleton map qualisys" "$work/capture.txt" || fail "capture: $(head -3 "$work/capture.txt")"
+grep -q "final labels: Qualisys 340 Qualisys_2 340" "$work/capture.txt" || fail "capture: $(tail -2 "$work/capture.txt")"
+for p in Qualisys Qualisys_2; do
+  diff <(rows "$work/c3d.txt") <(awk -v p=$p '$1 == p {print $2, $3, $4, $5, $6}' "$work/capture.txt") >"$work/capture.diff" \
+    || fail "capture performer $p != segment: $(head "$work/capture.diff")"
+done
+if "$dtfcn" stream "$qualisys" "$walk" $S 2>"$work/err.txt"; then fail "takes of two rates streamed as one capture"; fi
+grep -q "walk.c3d is at 100 frames/s but .*Qualisys.c3d at 200: the performers of one capture share its rate" "$work/err.txt" \
+  || fail "unclear error: $(cat "$work/err.txt")"
 # The user's own map file, and a map that does not fit.
 "$dtfcn" segment "$qualisys" $S --skeleton_map "$work/lateral.map" | grep -q "skeleton map lateral-knee" \
   || fail "--skeleton_map FILE not used"

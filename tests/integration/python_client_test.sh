@@ -53,5 +53,38 @@ try:
 except grpc.RpcError as e:
     assert e.code() == grpc.StatusCode.NOT_FOUND, e.code()
 print("python client: %d segments, model %s version %d" % (len(response.segments), response.model, response.version))
+
+# A capture of two performers, one frame per message as capture systems send
+# it; "b" leaves the volume for frames 100..149. Each performer's final
+# labels cover exactly its present frames, in LabelUpdates messages.
+joints = list(card.joint_names)
+frames = 300
+absent_b = set(range(100, 150))
+def capture():
+    config = segmenter_pb2.StreamConfig(model="walker", frame_rate=120)
+    for name in ("a", "b"):
+        config.performers.add(name=name, joint_names=joints)
+    yield segmenter_pb2.StreamSegmentRequest(config=config)
+    for t in range(frames):
+        chunk = segmenter_pb2.FrameChunk(first_frame=t)
+        chunk.absent.extend([False, t in absent_b])
+        for p in (0, 1):
+            if p == 1 and t in absent_b:
+                continue
+            chunk.positions.extend([0.01 * (t + 50 * p + j) for j in range(len(joints) * 3)])
+        yield segmenter_pb2.StreamSegmentRequest(frames=chunk)
+final = {0: [], 1: []}
+ready = None
+for r in stub.StreamSegment(capture(), timeout=60):
+    if r.HasField("ready"):
+        ready = r.ready
+    assert not r.HasField("labels"), "a multi-performer stream sends label_updates"
+    for u in r.label_updates.updates:
+        if u.final:
+            final[u.performer].extend(range(u.first_frame, u.first_frame + len(u.labels)))
+assert [p.performer for p in ready.performers] == ["a", "b"], ready
+assert final[0] == list(range(frames)), final[0][:5]
+assert final[1] == [t for t in range(frames) if t not in absent_b], len(final[1])
+print("python client: a capture of 2 performers, %d and %d final labels" % (len(final[0]), len(final[1])))
 PY
 echo "python_client_test: OK"
