@@ -101,6 +101,30 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
            .Help("Streaming: from the arrival of the frames that made labels final to sending those labels.")
            .Register(r)
            .Add({}, prometheus::Histogram::BucketBoundaries{0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1});
+  m->step_seconds_ =
+      &prometheus::BuildHistogram()
+           .Name("dtfcn_stream_step_seconds")
+           .Help("Wall time of one streaming step on the scheduler thread (all model versions' batches).")
+           .Register(r)
+           .Add({}, prometheus::Histogram::BucketBoundaries{0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025,
+                                                            0.05, 0.1});
+  m->stream_load_ = &prometheus::BuildGauge()
+                         .Name("dtfcn_stream_load")
+                         .Help("Share of the last second the stream scheduler spent stepping (1: at capacity).")
+                         .Register(r)
+                         .Add({});
+  m->stream_backlog_ = &prometheus::BuildGauge()
+                            .Name("dtfcn_stream_backlog_seconds")
+                            .Help("Longest wait of a session with new frames for its step, over the last second.")
+                            .Register(r)
+                            .Add({});
+  auto& admissions = prometheus::BuildCounter()
+                         .Name("dtfcn_stream_admissions_total")
+                         .Help("Engine sessions (performers) stream configs asked for, by result: admitted, or "
+                               "refused because the measured load would pass its bound.")
+                         .Register(r);
+  m->admitted_ = &admissions.Add({{"result", "admitted"}});
+  m->refused_ = &admissions.Add({{"result", "refused"}});
   prometheus::BuildGauge()
       .Name("dtfcn_build_info")
       .Help("Always 1; the labels say what is running.")
@@ -203,5 +227,16 @@ void ServerMetrics::RecordInternalError(const std::string& where) { internal_err
 void ServerMetrics::RecordStreamStep(int64_t sessions) { step_sessions_->Observe(static_cast<double>(sessions)); }
 
 void ServerMetrics::RecordFinalLabelDelay(double seconds) { final_label_delay_->Observe(seconds); }
+
+void ServerMetrics::RecordStreamStepSeconds(double seconds) { step_seconds_->Observe(seconds); }
+
+void ServerMetrics::SetStreamLoad(double busy, double backlog_seconds) {
+  stream_load_->Set(busy);
+  stream_backlog_->Set(backlog_seconds);
+}
+
+void ServerMetrics::RecordStreamAdmission(bool admitted, int64_t sessions) {
+  (admitted ? admitted_ : refused_)->Increment(static_cast<double>(sessions));
+}
 
 }  // namespace dtfcn::server

@@ -58,6 +58,13 @@ class ServerMetrics {
   void RecordInternalError(const std::string& where);
   // Sessions advanced together in one streaming step (the batch size).
   void RecordStreamStep(int64_t sessions);
+  // Wall time of one streaming step on the scheduler thread.
+  void RecordStreamStepSeconds(double seconds);
+  // The scheduler's load over its last window (StreamLoad): the share of
+  // it spent stepping, and the longest a woken session waited for its step.
+  void SetStreamLoad(double busy, double backlog_seconds);
+  // Sessions (performers) a stream config asked for: admitted or refused by load.
+  void RecordStreamAdmission(bool admitted, int64_t sessions);
   // From the arrival of the input that made labels final to sending them.
   void RecordFinalLabelDelay(double seconds);
   prometheus::Gauge& active_streams() { return *active_streams_; }
@@ -93,6 +100,11 @@ class ServerMetrics {
   prometheus::Gauge* active_streams_ = nullptr;
   prometheus::Histogram* step_sessions_ = nullptr;
   prometheus::Histogram* final_label_delay_ = nullptr;
+  prometheus::Histogram* step_seconds_ = nullptr;
+  prometheus::Gauge* stream_load_ = nullptr;
+  prometheus::Gauge* stream_backlog_ = nullptr;
+  prometheus::Counter* admitted_ = nullptr;
+  prometheus::Counter* refused_ = nullptr;
 };
 
 }  // namespace dtfcn::server

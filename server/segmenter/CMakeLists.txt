@@ -10,8 +10,12 @@ if(DTFCN_FUZZ)
   return()
 endif()
 
+add_library(dtfcn_stream_admission stream_admission.cc)
+target_include_directories(dtfcn_stream_admission PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dtfcn_stream_admission PUBLIC absl::status absl::str_format absl::time)
+
 add_library(dtfcn_segmenter segmenter_service.cc stream_reactor.cc stream_scheduler.cc)
-target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_session_slots dtfcn_stream_input dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc
+target_link_libraries(dtfcn_segmenter PUBLIC dtfcn_session_slots dtfcn_stream_input dtfcn_stream_admission dtfcn_server_common dtfcn_repository dtfcn_io dtfcn_proto_grpc
                                        absl::flat_hash_map)
 
 add_executable(dtfcn-server server_main.cc)

@@ -49,7 +49,14 @@ ABSL_FLAG(int64_t, max_frames, 10 * 60 * 240, "longest take accepted, in frames"
 ABSL_FLAG(int, max_message_mb, 256, "largest request message, MiB (1..2047: gRPC counts bytes in an int)");
 ABSL_FLAG(int, max_queued_mb, 1024,
           "MiB the queued Segment calls' requests may hold together before RESOURCE_EXHAUSTED (0 = no bound)");
-ABSL_FLAG(int, max_streams, 2000, "live StreamSegment sessions before RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, max_streams, 2000,
+          "live stream sessions (a performer is one) before RESOURCE_EXHAUSTED, a backstop: the measured load "
+          "(--stream_max_load) refuses new sessions first");
+ABSL_FLAG(double, stream_max_load, 0.8,
+          "refuse new stream sessions (RESOURCE_EXHAUSTED) that would load the stream scheduler past this share "
+          "of its time, as measured (0 = admit up to --max_streams)");
+ABSL_FLAG(double, stream_max_backlog_ms, 20,
+          "refuse new stream sessions while sessions wait longer than this for their steps (ms)");
 ABSL_FLAG(int, max_streams_per_peer, 0, "live sessions one client host may hold (0 = only --max_streams applies)");
 ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
@@ -71,6 +78,7 @@ struct Options {
   int max_queued_mb = 1024;
   int max_streams = 2000;
   int max_streams_per_peer = 0;
+  double stream_max_load = 0.8, stream_max_backlog_ms = 20;
   double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
   int64_t max_frames = 0;
 };
@@ -106,7 +114,9 @@ absl::Status Run(const Options& o) {
   SegmenterService service(repository.get(), &pool, metrics.get(), SegmenterLimits{.max_frames = o.max_frames},
                            StreamLimits{.max_sessions = o.max_streams,
                                         .max_sessions_per_host = o.max_streams_per_peer,
-                                        .idle_timeout = absl::Seconds(o.stream_idle_seconds)},
+                                        .idle_timeout = absl::Seconds(o.stream_idle_seconds),
+                                        .admission = {.max_load = o.stream_max_load,
+                                                      .max_backlog = absl::Milliseconds(o.stream_max_backlog_ms)}},
                            StreamSchedulerOptions{.threads = o.stream_threads,
                                                   .step_interval = absl::Milliseconds(o.stream_step_ms)});
 
@@ -210,6 +220,8 @@ int main(int argc, char** argv) {
   o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);
   o.max_streams_per_peer = absl::GetFlag(FLAGS_max_streams_per_peer);
+  o.stream_max_load = absl::GetFlag(FLAGS_stream_max_load);
+  o.stream_max_backlog_ms = absl::GetFlag(FLAGS_stream_max_backlog_ms);
   o.tls = dtfcn::server::TlsFilesFromFlags();
   const absl::Status status = dtfcn::server::Run(o);
   if (!status.ok()) dtfcn::LogLine(std::cerr, absl::StrCat("dtfcn-server: ", status.message()));

@@ -115,6 +115,16 @@ absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Confi
     inputs.push_back(std::move(input));
     names.push_back(rigs[p].name);
   }
+  // Last, so that a bad config hears what is wrong with it, not the load.
+  const int64_t adding = static_cast<int64_t>(rigs.size());
+  if (absl::Status admitted = AdmitSessions(scheduler_->Load(), slots_->live() - slots_held_, adding, limits_.admission);
+      !admitted.ok()) {
+    metrics_->RecordStreamAdmission(false, adding);
+    context_->AddTrailingMetadata("dtfcn-retry-after-ms",
+                                  absl::StrCat(absl::ToInt64Milliseconds(limits_.admission.retry_after)));
+    return admitted;
+  }
+  metrics_->RecordStreamAdmission(true, adding);
   input_ = CaptureInput(std::move(inputs), std::move(names), limits_.max_chunk_frames);
   buffers_.resize(performers_.size());
   was_empty_.resize(performers_.size());

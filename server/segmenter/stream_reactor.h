@@ -18,6 +18,7 @@
 #include "server/common/metrics.h"
 #include "server/segmenter/capture_input.h"
 #include "server/segmenter/session_slots.h"
+#include "server/segmenter/stream_admission.h"
 #include "server/segmenter/stream_scheduler.h"
 
 namespace dtfcn::server {
@@ -39,6 +40,9 @@ struct StreamLimits {
   absl::Duration idle_timeout = absl::Seconds(60);
   // Provisional labels (when asked for) at most this often per session.
   absl::Duration provisional_interval = absl::Milliseconds(100);
+  // New sessions are refused while the measured load says they would make
+  // the admitted ones lag (stream_admission.h).
+  StreamAdmissionOptions admission;
 };
 
 class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>,

@@ -12,6 +12,9 @@
 namespace dtfcn::server {
 namespace {
 constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
+// Load is measured over windows this long: short enough that admission
+// sees a burst of new sessions soon, long enough to hold many steps.
+constexpr absl::Duration kLoadWindow = absl::Milliseconds(500);
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
@@ -86,13 +89,36 @@ void StreamScheduler::Remove(StreamClient* client) {
 
 // Called for every message received: one short append.
 void StreamScheduler::Wake(StreamClient* client) {
+  const absl::Time at = absl::Now();
   absl::MutexLock lock(&queue_mu_);
-  commands_.push_back({.kind = Command::kWake, .key = client});
+  commands_.push_back({.kind = Command::kWake, .key = client, .at = at});
 }
 
 void StreamScheduler::StopAll() {
   absl::MutexLock lock(&queue_mu_);
   stop_all_ = true;
+}
+
+StreamLoad StreamScheduler::Load() const {
+  absl::MutexLock lock(&load_mu_);
+  return load_;
+}
+
+void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
+  const absl::Duration length = now - window_start_;
+  if (length < kLoadWindow) return;
+  StreamLoad load{.busy = std::min(1.0, absl::FDivDuration(window_busy_, length)), .sessions = window_sessions_, .backlog = window_backlog_};
+  if (window_sessions_ > 0) busy_per_session_ = load.busy / static_cast<double>(window_sessions_);
+  load.busy_per_session = busy_per_session_;
+  {
+    absl::MutexLock lock(&load_mu_);
+    load_ = load;
+  }
+  if (metrics_ != nullptr) metrics_->SetStreamLoad(load.busy, absl::ToDoubleSeconds(load.backlog));
+  ++window_id_;
+  window_start_ = now;
+  window_busy_ = window_backlog_ = absl::ZeroDuration();
+  window_sessions_ = 0;
 }
 
 void StreamScheduler::Loop() {
@@ -124,10 +150,15 @@ void StreamScheduler::Loop() {
       for (auto& [key, entry] : entries_) entry.client->Stop();
     }
     if (!woken.empty()) {
-      next_step = absl::Now() + step_interval_;
+      const absl::Time step_start = absl::Now();
+      next_step = step_start + step_interval_;
       Step(woken);
+      const absl::Duration took = absl::Now() - step_start;
+      window_busy_ += took;
+      if (metrics_ != nullptr) metrics_->RecordStreamStepSeconds(absl::ToDoubleSeconds(took));
     }
     const absl::Time now = absl::Now();
+    MaybeCloseLoadWindow(now);
     if (now >= next_idle_check) {
       for (auto& [key, entry] : entries_) entry.client->CheckIdle(now);
       next_idle_check = now + kIdleCheckInterval;
@@ -149,6 +180,7 @@ void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamCl
         if (auto it = entries_.find(c.key);
             it != entries_.end() && !it->second.sessions.empty() && !it->second.wanted) {
           it->second.wanted = true;
+          it->second.woken_at = c.at;
           woken->push_back(c.key);
         }
         break;
@@ -167,10 +199,16 @@ void StreamScheduler::Apply(std::vector<Command>& commands, std::vector<StreamCl
 void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
   std::map<const StreamingModel*, std::pair<std::vector<Stepped>, std::vector<StreamSession*>>> groups;
   std::vector<StreamClient*> stepped_clients;
+  const absl::Time now = absl::Now();
   for (StreamClient* key : woken) {
     auto it = entries_.find(key);
     if (it == entries_.end()) continue;  // removed after its wake
     it->second.wanted = false;
+    window_backlog_ = std::max(window_backlog_, now - it->second.woken_at);
+    if (it->second.window != window_id_) {
+      it->second.window = window_id_;
+      window_sessions_ += static_cast<int64_t>(it->second.sessions.size());
+    }
     const auto& sessions = it->second.sessions;
     bool fed = true;
     for (size_t p = 0; p < sessions.size() && fed; ++p) {

@@ -23,6 +23,7 @@
 #include "model/stream/stream_engine.h"
 #include "server/common/metrics.h"
 #include "server/common/work_pool.h"
+#include "server/segmenter/stream_admission.h"
 
 namespace dtfcn::server {
 
@@ -78,6 +79,8 @@ class StreamScheduler {
   void Wake(StreamClient* client);
   // Calls Stop() on every registered client.
   void StopAll();
+  // The load measured over the last full window (half a second); any thread.
+  StreamLoad Load() const;
 
  private:
   struct Command {
@@ -85,11 +88,14 @@ class StreamScheduler {
     StreamClient* key;
     std::shared_ptr<StreamClient> client;                // kAdd
     std::vector<std::unique_ptr<StreamSession>> sessions;  // kAttach
+    absl::Time at;                                         // kWake: when asked
   };
   struct Entry {
     std::shared_ptr<StreamClient> client;
     std::vector<std::unique_ptr<StreamSession>> sessions;  // empty until Attach()
     bool wanted = false;                                   // in the step being gathered
+    absl::Time woken_at;                                   // the first wake of that step
+    int64_t window = -1;                                   // the last load window it stepped in
   };
   // One session of a step: whose, and which of its performers.
   struct Stepped {
@@ -102,6 +108,8 @@ class StreamScheduler {
   void Step(const std::vector<StreamClient*>& woken);
   // Advances one model version's sessions, split over the helpers when large.
   void AdvanceGroup(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions);
+  // Closes the load window when it is due: publishes what it measured.
+  void MaybeCloseLoadWindow(absl::Time now);
 
   const int threads_;
   const absl::Duration step_interval_;
@@ -118,8 +126,18 @@ class StreamScheduler {
   absl::Mutex parts_mu_;
   size_t parts_left_ ABSL_GUARDED_BY(parts_mu_) = 0;
 
+  // The last full window's load.
+  mutable absl::Mutex load_mu_;
+  StreamLoad load_ ABSL_GUARDED_BY(load_mu_);
+
   // The scheduler thread's own: no lock.
   absl::flat_hash_map<StreamClient*, Entry> entries_;
+  // The load window being measured.
+  int64_t window_id_ = 0;
+  absl::Time window_start_ = absl::Now();
+  absl::Duration window_busy_, window_backlog_;
+  int64_t window_sessions_ = 0;
+  double busy_per_session_ = 0;
   std::thread thread_;
 };
 

@@ -1,12 +1,15 @@
 // dtfcn-server lifecycle, each test on its own real server process: health
-// following the repository, session limits, idle streams, the end of the
-// drain grace period, TLS and mutual TLS, and memory across repeated reloads.
+// following the repository, session limits (performers of a capture
+// included), admission by measured load, idle streams, the end of the drain
+// grace period, TLS and mutual TLS, and memory across repeated reloads.
 #include <signal.h>
 
+#include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "dtfcn/v1/segmenter.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
@@ -177,6 +180,93 @@ TEST_F(SegmenterLifecycleTest, SessionsOverTheLimitAreResourceExhausted) {
     }
     EXPECT_TRUE(s->Finish().ok());
   }
+}
+
+// A performer of a capture is a session: three do not fit in two slots.
+TEST_F(SegmenterLifecycleTest, EveryPerformerOfACaptureTakesASlot) {
+  Publish();
+  auto server = Start({"--max_streams", "2"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  auto capture = [&](int performers) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    auto stream = stub->StreamSegment(&ctx);
+    v1::StreamSegmentRequest config;
+    config.mutable_config()->set_model("walker");
+    config.mutable_config()->set_frame_rate(motion_.frame_rate);
+    for (int p = 0; p < performers; ++p) {
+      v1::StreamPerformer* performer = config.mutable_config()->add_performers();
+      performer->set_name(absl::StrCat("actor", p));
+      for (const std::string& j : motion_.joint_names) performer->add_joint_names(j);
+    }
+    stream->Write(config);
+    stream->WritesDone();
+    v1::StreamSegmentResponse r;
+    while (stream->Read(&r)) {
+    }
+    return stream->Finish();
+  };
+  EXPECT_TRUE(capture(2).ok());
+  const grpc::Status refused = capture(3);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("2 live sessions"), std::string::npos) << refused.error_message();
+  EXPECT_TRUE(capture(2).ok()) << "a refused capture gives its slots back";
+}
+
+// Admission by measured load: with a bound no session fits under, the
+// first stream (nothing measured yet) is admitted and keeps going; once
+// its steps have been measured, a new one is refused with the load and a
+// retry hint, and the refusal is counted.
+TEST_F(SegmenterLifecycleTest, NewSessionsPastTheMeasuredLoadAreRefusedAndAdmittedOnesGoOn) {
+  Publish();
+  auto server = Start({"--stream_max_load", "0.000001"});
+  ASSERT_TRUE(server->started());
+  auto stub = InsecureStub(*server);
+  grpc::ClientContext a_ctx, b_ctx;
+  for (grpc::ClientContext* ctx : {&a_ctx, &b_ctx}) {
+    ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  }
+  auto a = stub->StreamSegment(&a_ctx);
+  v1::StreamSegmentResponse r;
+  ASSERT_TRUE(a->Write(Config()));
+  ASSERT_TRUE(a->Read(&r) && r.has_ready());
+  std::atomic<int64_t> final_labels{0};
+  std::thread reader([&] {
+    v1::StreamSegmentResponse response;
+    while (a->Read(&response)) {
+      if (response.has_labels() && response.labels().final()) final_labels += response.labels().labels_size();
+    }
+  });
+  // 1.2 s of frames at 120 Hz, a few per message: two load windows close with a's steps in them.
+  int64_t sent = 0;
+  for (; sent < 144; sent += 4) {
+    ASSERT_TRUE(a->Write(Frames(sent, 4)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(33));
+  }
+  auto b = stub->StreamSegment(&b_ctx);
+  b->Write(Config());
+  while (b->Read(&r)) {
+  }
+  const grpc::Status refused = b->Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("live streams are at capacity: 1 more session(s) beside 1 would load"),
+            std::string::npos) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("retry in 2s"), std::string::npos) << refused.error_message();
+  const auto& trailers = b_ctx.GetServerTrailingMetadata();
+  auto hint = trailers.find("dtfcn-retry-after-ms");
+  ASSERT_NE(hint, trailers.end());
+  EXPECT_EQ(std::string(hint->second.data(), hint->second.size()), "2000");
+  // The admitted stream is untouched: every frame gets its final label.
+  for (; sent < 300; sent += 4) ASSERT_TRUE(a->Write(Frames(sent, 4)));
+  a->WritesDone();
+  reader.join();
+  EXPECT_TRUE(a->Finish().ok());
+  EXPECT_EQ(final_labels.load(), sent);
+  const std::string page = testing::HttpGet(server->metrics_port(), "/metrics");
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_stream_admissions_total{result=\"refused\"}"), 1) << page;
+  EXPECT_EQ(testing::MetricValue(page, "dtfcn_stream_admissions_total{result=\"admitted\"}"), 1) << page;
+  EXPECT_GT(testing::MetricValue(page, "dtfcn_stream_step_seconds_count"), 0) << page;
 }
 
 TEST_F(SegmenterLifecycleTest, SessionsPerClientHostAreLimited) {

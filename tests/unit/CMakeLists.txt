@@ -64,6 +64,7 @@ dtfcn_torch_pch(stream_engine_test)
 dtfcn_unit_test(repository_test dtfcn_repository dtfcn_io dtfcn_test_models ${TORCH_LIBRARIES})
 dtfcn_torch_pch(repository_test)
 dtfcn_unit_test(stream_scheduler_test dtfcn_segmenter dtfcn_test_models ${TORCH_LIBRARIES})
+dtfcn_unit_test(stream_admission_test dtfcn_stream_admission)
 
 # The trainer's dataset summaries (server/trainer/dataset_catalog.h).
 dtfcn_unit_test(dataset_catalog_test dtfcn_trainer dtfcn_synth)

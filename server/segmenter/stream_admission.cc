@@ -1,0 +1,29 @@
+#include "server/segmenter/stream_admission.h"
+
+#include "absl/strings/str_format.h"
+
+namespace dtfcn::server {
+
+absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t adding,
+                           const StreamAdmissionOptions& options) {
+  if (options.max_load <= 0) return absl::OkStatus();
+  const std::string retry = absl::StrFormat("; retry in %s or on another replica",
+                                            absl::FormatDuration(options.retry_after));
+  if (load.backlog > options.max_backlog) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "live streams are at capacity: sessions wait up to %s for their steps (bound %s; the scheduler is busy "
+        "%.0f%% of the time with %d sessions)%s",
+        absl::FormatDuration(absl::Trunc(load.backlog, absl::Microseconds(100))),
+        absl::FormatDuration(options.max_backlog), 100 * load.busy, load.sessions, retry));
+  }
+  const double predicted = load.busy_per_session * static_cast<double>(others + adding);
+  if (predicted > options.max_load) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "live streams are at capacity: %d more session(s) beside %d would load the scheduler to %.2f, over its "
+        "bound of %.2f (now %.2f, with %d sessions stepping)%s",
+        adding, others, predicted, options.max_load, load.busy, load.sessions, retry));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dtfcn::server

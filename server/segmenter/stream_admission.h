@@ -1,0 +1,46 @@
+// Admission of live sessions by measured load, not by a fixed count: the
+// stream scheduler measures how busy it is and how long woken sessions
+// wait for their step (StreamLoad); a stream config that would push the
+// sessions already admitted past their delay bound is refused with
+// RESOURCE_EXHAUSTED naming the load and when to retry, so that overload
+// sheds new work instead of making every session lag.
+#ifndef DTFCN_SERVER_SEGMENTER_STREAM_ADMISSION_H_
+#define DTFCN_SERVER_SEGMENTER_STREAM_ADMISSION_H_
+
+#include <cstdint>
+
+#include "absl/status/status.h"
+#include "absl/time/time.h"
+
+namespace dtfcn::server {
+
+// The stream scheduler's load over its last full window.
+struct StreamLoad {
+  double busy = 0;                // share of the window the scheduler thread spent stepping
+  int64_t sessions = 0;           // distinct engine sessions stepped in the window
+  absl::Duration backlog;         // the longest a woken session waited for its step
+  // busy / sessions of the last window that stepped any; kept through idle
+  // windows, so the cost of a session is known before the next burst.
+  double busy_per_session = 0;
+};
+
+struct StreamAdmissionOptions {
+  // The load the admitted sessions may reach (0: no admission by load).
+  // Below 1: a step's time varies, and a scheduler always at work lags.
+  double max_load = 0.8;
+  // Sessions already wait this long for their steps: admit nobody more.
+  absl::Duration max_backlog = absl::Milliseconds(20);
+  // The retry hint of a refusal.
+  absl::Duration retry_after = absl::Seconds(2);
+};
+
+// OK if `adding` sessions beside `others` admitted ones keep the predicted
+// load (busy_per_session × all of them) within max_load and the backlog
+// within max_backlog; else RESOURCE_EXHAUSTED saying which, with the load,
+// and "retry in N s". A load never measured admits.
+absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t adding,
+                           const StreamAdmissionOptions& options);
+
+}  // namespace dtfcn::server
+
+#endif  // DTFCN_SERVER_SEGMENTER_STREAM_ADMISSION_H_

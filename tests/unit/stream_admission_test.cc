@@ -1,0 +1,43 @@
+// AdmitSessions: new sessions are admitted while the predicted load stays
+// within its bound, refused by name (load, backlog, retry hint) past it.
+#include "server/segmenter/stream_admission.h"
+
+#include <string>
+
+#include "gtest/gtest.h"
+
+namespace dtfcn::server {
+namespace {
+
+TEST(StreamAdmissionTest, AdmitsWhileThePredictedLoadStaysWithinItsBound) {
+  // 100 sessions keep the scheduler busy 40 % of the time: 0.004 each.
+  const StreamLoad load{.busy = 0.4, .sessions = 100, .backlog = absl::Milliseconds(2), .busy_per_session = 0.004};
+  const StreamAdmissionOptions options{.max_load = 0.8};
+  EXPECT_TRUE(AdmitSessions(load, 100, 1, options).ok());
+  EXPECT_TRUE(AdmitSessions(load, 100, 100, options).ok()) << "0.8 exactly is within";
+  const absl::Status refused = AdmitSessions(load, 100, 101, options);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(refused.message(),
+            "live streams are at capacity: 101 more session(s) beside 100 would load the scheduler to 0.80, over its "
+            "bound of 0.80 (now 0.40, with 100 sessions stepping); retry in 2s or on another replica");
+  // Eight performers of one capture count as eight sessions.
+  EXPECT_EQ(AdmitSessions(load, 195, 8, options).code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_TRUE(AdmitSessions(load, 190, 8, options).ok());
+}
+
+TEST(StreamAdmissionTest, ABacklogRefusesEveryNewSession) {
+  const StreamLoad late{.busy = 0.3, .sessions = 50, .backlog = absl::Milliseconds(35), .busy_per_session = 0.006};
+  const absl::Status refused = AdmitSessions(late, 50, 1, {.max_backlog = absl::Milliseconds(20)});
+  EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(std::string(refused.message()).find("sessions wait up to 35ms for their steps (bound 20ms"),
+            std::string::npos) << refused.message();
+}
+
+TEST(StreamAdmissionTest, AnUnmeasuredLoadOrAZeroBoundAdmits) {
+  EXPECT_TRUE(AdmitSessions(StreamLoad{}, 5000, 100, {}).ok()) << "no session has stepped yet: nothing to predict from";
+  const StreamLoad full{.busy = 1, .sessions = 10, .backlog = absl::Seconds(1), .busy_per_session = 0.1};
+  EXPECT_TRUE(AdmitSessions(full, 10, 1, {.max_load = 0}).ok());
+}
+
+}  // namespace
+}  // namespace dtfcn::server
