@@ -35,6 +35,7 @@ SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, 
       limits_(limits),
       stream_limits_(stream_limits),
       slots_(stream_limits.max_sessions, stream_limits.max_sessions_per_host),
+      admission_(stream_limits.admission),
       scheduler_(stream_scheduling, metrics) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
@@ -139,7 +140,7 @@ grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* Se
     return new RefusedCall<grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>>(
         grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
   }
-  return StreamReactor::Start(context, repository_, &scheduler_, metrics_, &slots_, stream_limits_);
+  return StreamReactor::Start(context, repository_, &scheduler_, metrics_, &slots_, &admission_, stream_limits_);
 }
 
 grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,

@@ -52,6 +52,7 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   SegmenterLimits limits_;
   StreamLimits stream_limits_;
   SessionSlots slots_;  // before scheduler_, as the constructor initialises them
+  StreamAdmission admission_;
   StreamScheduler scheduler_;
   std::atomic<bool> draining_{false};
 };

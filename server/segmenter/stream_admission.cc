@@ -1,6 +1,9 @@
 #include "server/segmenter/stream_admission.h"
 
+#include <algorithm>
+
 #include "absl/strings/str_format.h"
+#include "model/util/status_macros.h"
 
 namespace dtfcn::server {
 
@@ -23,6 +26,25 @@ absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t addin
         "bound of %.2f (now %.2f, with %d sessions stepping)%s",
         adding, others, predicted, options.max_load, load.busy, load.sessions, retry));
   }
+  return absl::OkStatus();
+}
+
+absl::Status StreamAdmission::Admit(const StreamLoad& load, int64_t others, int64_t adding) {
+  RETURN_IF_ERROR(AdmitSessions(load, others, adding, options_));
+  if (options_.max_load <= 0) return absl::OkStatus();
+  absl::MutexLock lock(&mu_);
+  if (load.window != window_) {
+    window_ = load.window;
+    admitted_ = 0;
+  }
+  const int64_t allowed = std::max(options_.min_sessions_per_window, load.sessions);
+  if (admitted_ > 0 && admitted_ + adding > allowed) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "live streams are starting up: %d session(s) were admitted in the last %s, at most %d until their load is "
+        "measured; retry in %s",
+        admitted_, absl::FormatDuration(kStreamLoadWindow), allowed, absl::FormatDuration(options_.retry_after)));
+  }
+  admitted_ += adding;
   return absl::OkStatus();
 }
 

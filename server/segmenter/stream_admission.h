@@ -9,10 +9,17 @@
 
 #include <cstdint>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 
 namespace dtfcn::server {
+
+// The stream scheduler measures its load over windows this long: short
+// enough that admission sees a burst of new sessions soon, long enough to
+// hold many steps.
+inline constexpr absl::Duration kStreamLoadWindow = absl::Milliseconds(500);
 
 // The stream scheduler's load over its last full window.
 struct StreamLoad {
@@ -22,6 +29,7 @@ struct StreamLoad {
   // busy / sessions of the last window that stepped any; kept through idle
   // windows, so the cost of a session is known before the next burst.
   double busy_per_session = 0;
+  int64_t window = -1;  // which window (counts up); -1 before the first
 };
 
 struct StreamAdmissionOptions {
@@ -32,6 +40,11 @@ struct StreamAdmissionOptions {
   absl::Duration max_backlog = absl::Milliseconds(20);
   // The retry hint of a refusal.
   absl::Duration retry_after = absl::Seconds(2);
+  // Slow start: sessions admitted per load window at most max(this, the
+  // sessions the last window stepped), so the measured load catches up with
+  // a burst of new sessions (a cold server has measured nothing) before the
+  // next burst is admitted. The first config of a window always passes this test.
+  int64_t min_sessions_per_window = 64;
 };
 
 // OK if `adding` sessions beside `others` admitted ones keep the predicted
@@ -40,6 +53,20 @@ struct StreamAdmissionOptions {
 // and "retry in N s". A load never measured admits.
 absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t adding,
                            const StreamAdmissionOptions& options);
+
+// AdmitSessions plus the slow start, for the configs of every stream (any thread).
+class StreamAdmission {
+ public:
+  explicit StreamAdmission(StreamAdmissionOptions options) : options_(options) {}
+  absl::Status Admit(const StreamLoad& load, int64_t others, int64_t adding);
+  const StreamAdmissionOptions& options() const { return options_; }
+
+ private:
+  const StreamAdmissionOptions options_;
+  absl::Mutex mu_;
+  int64_t window_ ABSL_GUARDED_BY(mu_) = -2;  // the window admitted_ counts in
+  int64_t admitted_ ABSL_GUARDED_BY(mu_) = 0;
+};
 
 }  // namespace dtfcn::server
 

@@ -14,21 +14,22 @@ namespace dtfcn::server {
 
 StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository,
                              StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
-                             StreamLimits limits)
+                             StreamAdmission* admission, StreamLimits limits)
     : context_(context),
       repository_(repository),
       scheduler_(scheduler),
       metrics_(metrics),
       slots_(slots),
+      admission_(admission),
       host_(PeerHost(context->peer())),
       limits_(limits),
       last_activity_(absl::Now()) {}
 
 StreamReactor* StreamReactor::Start(grpc::CallbackServerContext* context, ModelRepository* repository,
                                     StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
-                                    StreamLimits limits) {
+                                    StreamAdmission* admission, StreamLimits limits) {
   std::shared_ptr<StreamReactor> reactor(
-      new StreamReactor(context, repository, scheduler, metrics, slots, limits));
+      new StreamReactor(context, repository, scheduler, metrics, slots, admission, limits));
   reactor->self_ = reactor;
   StreamReactor* call = reactor.get();
   call->Begin();
@@ -117,11 +118,11 @@ absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Confi
   }
   // Last, so that a bad config hears what is wrong with it, not the load.
   const int64_t adding = static_cast<int64_t>(rigs.size());
-  if (absl::Status admitted = AdmitSessions(scheduler_->Load(), slots_->live() - slots_held_, adding, limits_.admission);
+  if (absl::Status admitted = admission_->Admit(scheduler_->Load(), slots_->live() - slots_held_, adding);
       !admitted.ok()) {
     metrics_->RecordStreamAdmission(false, adding);
     context_->AddTrailingMetadata("dtfcn-retry-after-ms",
-                                  absl::StrCat(absl::ToInt64Milliseconds(limits_.admission.retry_after)));
+                                  absl::StrCat(absl::ToInt64Milliseconds(admission_->options().retry_after)));
     return admitted;
   }
   metrics_->RecordStreamAdmission(true, adding);
@@ -279,12 +280,13 @@ void StreamReactor::Fail(const absl::Status& status) {
 }
 
 void StreamReactor::StageFinal(int p, StreamSession& session) {
-  std::vector<int> labels;
-  std::vector<float> confidence, novelty;
-  std::vector<char> unknown;
+  Performer& performer = performers_[static_cast<size_t>(p)];
+  std::vector<int>& labels = performer.labels;
+  std::vector<float>& confidence = performer.confidence;
+  std::vector<float>& novelty = performer.novelty;
+  std::vector<char>& unknown = performer.unknown;
   const int64_t first = session.TakeFinal(&labels, &confidence, nullptr, &novelty, &unknown);
   if (labels.empty()) return;
-  Performer& performer = performers_[static_cast<size_t>(p)];
   const v1::ModelCard& card = performer.served->servable->card();
   StageLabels(p, first, labels, confidence, novelty, unknown, /*final=*/true);
   for (size_t i = 0; i < labels.size(); ++i) {
@@ -327,12 +329,11 @@ void StreamReactor::MaybeStageProvisional(int p, const StreamSession& session) {
   const absl::Time now = absl::Now();
   if (now - performer.last_provisional < limits_.provisional_interval) return;
   performer.last_provisional = now;
-  std::vector<int> labels;
-  std::vector<float> confidence, novelty;
-  std::vector<char> unknown;
-  const absl::StatusOr<int64_t> first = session.Provisional(&labels, &confidence, &novelty, &unknown);
+  const absl::StatusOr<int64_t> first =
+      session.Provisional(&performer.labels, &performer.confidence, &performer.novelty, &performer.unknown);
   if (!first.ok()) return FinishOnce(ToGrpcStatus(first.status()));
-  StageLabels(p, *first, labels, confidence, novelty, unknown, /*final=*/false);
+  StageLabels(p, *first, performer.labels, performer.confidence, performer.novelty, performer.unknown,
+              /*final=*/false);
 }
 
 void StreamReactor::StageLabels(int p, int64_t first, const std::vector<int>& labels,

@@ -41,7 +41,7 @@ struct StreamLimits {
   // Provisional labels (when asked for) at most this often per session.
   absl::Duration provisional_interval = absl::Milliseconds(100);
   // New sessions are refused while the measured load says they would make
-  // the admitted ones lag (stream_admission.h).
+  // the admitted ones lag (stream_admission.h; SegmenterService holds the StreamAdmission).
   StreamAdmissionOptions admission;
 };
 
@@ -53,7 +53,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   // with a reactor whose call has ended.
   static StreamReactor* Start(grpc::CallbackServerContext* context, ModelRepository* repository,
                               StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
-                              StreamLimits limits);
+                              StreamAdmission* admission, StreamLimits limits);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -69,7 +69,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
 
  private:
   StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
-                ServerMetrics* metrics, SessionSlots* slots, StreamLimits limits);
+                ServerMetrics* metrics, SessionSlots* slots, StreamAdmission* admission, StreamLimits limits);
   // One performer of the capture (the only one of a one-performer stream).
   struct Performer {
     std::string name;
@@ -83,6 +83,11 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
     absl::Time last_provisional = absl::InfinitePast();
     SegmentTracker runs;        // the open run of one label, for segment events
     int64_t run_start = 0;      // the stream frame the open run starts at
+    // Scratch for the labels a step takes: TakeFinal swaps buffers with
+    // these, so in a steady stream neither side allocates.
+    std::vector<int> labels;
+    std::vector<float> confidence, novelty;
+    std::vector<char> unknown;
   };
 
   // Takes a slot, registers with the scheduler, starts the first read.
@@ -117,6 +122,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   StreamScheduler* scheduler_;
   ServerMetrics* metrics_;
   SessionSlots* slots_;
+  StreamAdmission* admission_;
   const std::string host_;  // the client's, for its slots
   const StreamLimits limits_;
   int slots_held_ ABSL_GUARDED_BY(mu_) = 0;  // of *slots_, until FinishOnce: one per performer

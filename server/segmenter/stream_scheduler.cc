@@ -12,9 +12,6 @@
 namespace dtfcn::server {
 namespace {
 constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
-// Load is measured over windows this long: short enough that admission
-// sees a burst of new sessions soon, long enough to hold many steps.
-constexpr absl::Duration kLoadWindow = absl::Milliseconds(500);
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
@@ -106,8 +103,11 @@ StreamLoad StreamScheduler::Load() const {
 
 void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   const absl::Duration length = now - window_start_;
-  if (length < kLoadWindow) return;
-  StreamLoad load{.busy = std::min(1.0, absl::FDivDuration(window_busy_, length)), .sessions = window_sessions_, .backlog = window_backlog_};
+  if (length < kStreamLoadWindow) return;
+  StreamLoad load{.busy = std::min(1.0, absl::FDivDuration(window_busy_, length)),
+                  .sessions = window_sessions_,
+                  .backlog = window_backlog_,
+                  .window = window_id_};
   if (window_sessions_ > 0) busy_per_session_ = load.busy / static_cast<double>(window_sessions_);
   load.busy_per_session = busy_per_session_;
   {

@@ -44,6 +44,11 @@ target_link_libraries(segment_bench PRIVATE dtfcn_load)
 add_dependencies(segment_bench dtfcn)
 dtfcn_server_bench(stream_load_bench --sessions 4 --seconds 1 --engine_sessions 4 --latency_sessions 2)
 target_link_libraries(stream_load_bench PRIVATE dtfcn_load dtfcn_stream)
+# Captures of several performers, one frame per message.
+add_test(NAME stream_load_bench_performers_smoke
+         COMMAND stream_load_bench --performers 4 --sessions 8 --chunk_frames 1 --seconds 1 --engine_sessions 4
+                 --latency_sessions 0)
+set_tests_properties(stream_load_bench_performers_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
 
 # Service overhead of dtfcn-trainer against an in-process cross-validation.
 add_executable(trainer_bench trainer_bench.cc)

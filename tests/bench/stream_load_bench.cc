@@ -5,6 +5,13 @@
 //
 //   build/tests/bench/stream_load_bench [--sessions 250,500,750,1000,1250,1500]
 //       [--chunk_frames 4] [--seconds 8] [--pin] [--latency_sessions 100]
+//       [--performers 8] [--server_flags=--stream_max_load=0]
+//
+// Sessions are engine sessions: with --performers P, streams of P
+// performers each (a capture, every message holding all of them). The
+// server admits by measured load (--stream_max_load): a count past its
+// capacity shows admitted and refused sessions; refused streams are opened
+// again after the retry hint during the warm-up, as a client would.
 //
 // Engine-only capacity: the server's sessions without the server — the same
 // model in this process, every session given one chunk per step, the
@@ -72,6 +79,10 @@ ABSL_FLAG(bool, pin, false, "load generator on CPU 0, server (and the engine-onl
 ABSL_FLAG(int, engine_sessions, 512, "sessions in the engine-only run");
 ABSL_FLAG(bool, transport_only, true, "also measure the echo service's capacity (gRPC alone, no engine)");
 ABSL_FLAG(bool, serve_echo, false, "run as the echo service (what --transport_only starts)");
+ABSL_FLAG(int, performers, 1,
+          "performers per stream (> 1: captures of that many, every message holding all; --sessions then counts "
+          "performers, and the transport-only run is skipped)");
+ABSL_FLAG(std::string, server_flags, "", "more flags for the server, comma-separated (e.g. --stream_max_load=0)");
 ABSL_FLAG(int, latency_sessions, 100,
           "sessions per model in the label-delay comparison of the 2 s and the 0.5 s lookahead model (0 = skip)");
 
@@ -84,6 +95,9 @@ constexpr double kRate = 120;
 struct Result {
   load::Percentiles from_capture, from_send, from_frame;
   size_t labels;
+  int admitted = 0, refused = 0;  // performers, at the end of the warm-up's retries
+  double refused_max_ms = 0;      // the slowest refusal of a config
+  int retries = 0;
   double replies_per_chunk;  // messages the server sent per message it received
   int failed;
   double server_cores;
@@ -92,18 +106,30 @@ struct Result {
 
 // `warmup_ms`: the first final labels come after the lookahead (about 2 s
 // for the server); measure after that.
+// `sessions` counts performers: streams of --performers each. A stream
+// refused at its config (RESOURCE_EXHAUSTED) is opened again after the
+// server's retry hint, as a client would, until the warm-up ends.
 Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take, int sessions,
            pid_t server_pid, const std::string& model = "bench", int warmup_ms = 4000) {
-  load::LiveLoad shared{.take = &take, .model = model, .rate = kRate, .chunk_frames = absl::GetFlag(FLAGS_chunk_frames)};
+  const int performers = std::max(1, absl::GetFlag(FLAGS_performers));
+  load::LiveLoad shared{.take = &take,
+                        .model = model,
+                        .rate = kRate,
+                        .chunk_frames = absl::GetFlag(FLAGS_chunk_frames),
+                        .performers = performers};
+  const int streams = (sessions + performers - 1) / performers;
   const double chunk_seconds = shared.chunk_frames / kRate;
   const Clock::time_point begin = Clock::now();
   shared.measure_from = begin + std::chrono::milliseconds(warmup_ms);
   shared.measure_until = shared.measure_from + std::chrono::milliseconds(static_cast<int64_t>(absl::GetFlag(FLAGS_seconds) * 1000));
-  std::vector<std::unique_ptr<load::LiveSession>> all;
-  for (int i = 0; i < sessions; ++i) {
-    const auto phase = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(chunk_seconds * i / sessions));
+  const auto retry_after = std::chrono::seconds(2);
+  std::vector<std::unique_ptr<load::LiveSession>> all, ended;
+  std::vector<Clock::time_point> refused_seen(streams, Clock::time_point::max());
+  for (int i = 0; i < streams; ++i) {
+    const auto phase = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(chunk_seconds * i / streams));
     all.push_back(std::make_unique<load::LiveSession>(stubs[i % stubs.size()].get(), &shared, begin + phase));
   }
+  Result result{};
   double cpu_from = -1, cpu_until = -1, own_from = -1, own_until = -1;
   while (Clock::now() < shared.measure_until + std::chrono::milliseconds(500)) {
     const Clock::time_point now = Clock::now();
@@ -115,7 +141,19 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
       cpu_until = load::CpuSeconds(server_pid);
       own_until = load::CpuSeconds(getpid());
     }
-    for (auto& s : all) s->Tick(now, false);
+    for (size_t i = 0; i < all.size(); ++i) {
+      all[i]->Tick(now, false);
+      if (!all[i]->refused()) continue;
+      if (refused_seen[i] == Clock::time_point::max()) {
+        refused_seen[i] = now;
+        result.refused_max_ms = std::max(result.refused_max_ms, all[i]->refused_after_ms());
+      } else if (now - refused_seen[i] >= retry_after && now + retry_after < shared.measure_from) {
+        ended.push_back(std::move(all[i]));
+        all[i] = std::make_unique<load::LiveSession>(stubs[i % stubs.size()].get(), &shared, now);
+        refused_seen[i] = Clock::time_point::max();
+        ++result.retries;
+      }
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   for (auto& s : all) s->Tick(Clock::now(), true);
@@ -136,13 +174,24 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
     delays.insert(delays.end(), s->delays_ms().begin(), s->delays_ms().end());
     send_delays.insert(send_delays.end(), s->send_delays_ms().begin(), s->send_delays_ms().end());
     label_delays.insert(label_delays.end(), s->label_delays_ms().begin(), s->label_delays_ms().end());
-    if (!s->status().ok()) {
+    if (s->refused()) {
+      result.refused += performers;
+      result.refused_max_ms = std::max(result.refused_max_ms, s->refused_after_ms());
+    } else if (!s->status().ok()) {
       if (failed++ == 0) std::fprintf(stderr, "a session failed: %s\n", s->status().error_message().c_str());
+    } else {
+      result.admitted += performers;
     }
   }
-  return {load::Summarize(delays), load::Summarize(send_delays), load::Summarize(label_delays), delays.size(),
-          sent == 0 ? 0 : static_cast<double>(received) / sent, failed,
-          (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds), (own_until - own_from) / absl::GetFlag(FLAGS_seconds)};
+  result.from_capture = load::Summarize(delays);
+  result.from_send = load::Summarize(send_delays);
+  result.from_frame = load::Summarize(label_delays);
+  result.labels = delays.size();
+  result.replies_per_chunk = sent == 0 ? 0 : static_cast<double>(received) / sent;
+  result.failed = failed * performers;
+  result.server_cores = (cpu_until - cpu_from) / absl::GetFlag(FLAGS_seconds);
+  result.generator_cores = (own_until - own_from) / absl::GetFlag(FLAGS_seconds);
+  return result;
 }
 
 void PinTo(int cpu) {
@@ -207,22 +256,26 @@ std::vector<std::unique_ptr<v1::Segmenter::Stub>> Connect(const std::string& add
 }
 
 // One row per session count, in order, until one misses the bound; the
-// largest count within it (0 if none).
+// most sessions admitted within it (0 if none). With admission, a count
+// past capacity stays within the bound: the server refuses the rest.
 int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take,
                  const std::vector<int>& counts, pid_t server_pid, const std::string& model, int warmup_ms) {
-  std::printf("%9s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "sessions", "labels", "cap p50", "cap p99",
-              "cap max", "send p50", "send p99", "send max", "out/in", "failed", "server", "gen", "cap p99 <= 50 ms, none failed");
+  std::printf("%9s %9s %8s %8s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "offered", "admitted", "refused",
+              "retries", "labels", "cap p50", "cap p99", "cap max", "send p50", "send p99", "send max", "out/in",
+              "failed", "server", "gen", "admitted: cap p99 <= 50 ms, none failed");
   int capacity = 0;
   for (int n : counts) {
     const Result r = Run(stubs, take, n, server_pid, model, warmup_ms);
     const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
-    std::printf("%9d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s\n", n, r.labels,
-                r.from_capture.p50, r.from_capture.p99, r.from_capture.max, r.from_send.p50, r.from_send.p99,
-                r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores, r.generator_cores,
-                within ? "yes" : "no");
+    std::printf("%9d %9d %8d %8d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s", n, r.admitted,
+                r.refused, r.retries, r.labels, r.from_capture.p50, r.from_capture.p99, r.from_capture.max,
+                r.from_send.p50, r.from_send.p99, r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores,
+                r.generator_cores, within ? "yes" : "no");
+    if (r.refused > 0) std::printf(" (slowest refusal %.1f ms)", r.refused_max_ms);
+    std::printf("\n");
     std::fflush(stdout);
     if (!within) break;
-    capacity = std::max(capacity, n);
+    capacity = std::max(capacity, r.admitted);
   }
   return capacity;
 }
@@ -262,13 +315,16 @@ int Main() {
   std::vector<std::string> argv = {absl::GetFlag(FLAGS_server_binary), "--model_repository", repo.string(),
                                    "--port", "0", "--metrics_port", "0", "--repository_poll_seconds", "0",
                                    "--max_streams", "10000", "--stream_threads", std::to_string(server_cores)};
+  for (absl::string_view f : absl::StrSplit(absl::GetFlag(FLAGS_server_flags), ',', absl::SkipEmpty())) {
+    argv.emplace_back(f);
+  }
   if (pin) argv.insert(argv.begin(), {"/usr/bin/taskset", "-c", "1"});
   testing::ServerProcess server(argv);
   if (!server.started()) return std::fprintf(stderr, "server did not start:\n%s\n", server.output().c_str()), 1;
   std::this_thread::sleep_for(std::chrono::seconds(1));
   const std::vector<std::unique_ptr<v1::Segmenter::Stub>> stubs = Connect(server.address());
-  std::printf("StreamSegment load: 120 Hz sessions, %d frames per message, DTFCN w=3 C=128 at 60 Hz, "
-              "lookahead 121 model frames (~2.03 s), %s\n", chunk,
+  std::printf("StreamSegment load: 120 Hz sessions (%d performer(s) per stream), %d frames per message, DTFCN w=3 "
+              "C=128 at 60 Hz, lookahead 121 model frames (~2.03 s), %s\n", absl::GetFlag(FLAGS_performers), chunk,
               pin ? "generator on CPU 0, server on CPU 1" : "generator and server on the same cores");
   std::printf("final-label delay beyond the lookahead, ms, from the capture time / from the send time of the frame "
               "that makes the label final\n");
@@ -289,7 +345,7 @@ int Main() {
   std::filesystem::remove_all(repo);
 
   int transport = 0;
-  if (absl::GetFlag(FLAGS_transport_only)) {
+  if (absl::GetFlag(FLAGS_transport_only) && absl::GetFlag(FLAGS_performers) <= 1) {
     testing::ServerProcess echo(load::EchoServiceArgv("--serve_echo", pin ? 1 : -1));
     if (!echo.started()) return std::fprintf(stderr, "echo service did not start:\n%s\n", echo.output().c_str()), 1;
     std::printf("\ntransport only: the same sessions against an echo service (each chunk answered at once with its "
@@ -297,7 +353,7 @@ int Main() {
     transport = CapacityRuns(Connect(echo.address()), *motion, counts, echo.pid(), "echo", 1000);
     echo.Stop(SIGKILL);
   }
-  std::printf("\ncapacity (largest count tried within the bound): end to end %d sessions, engine only %.0f: %.0f %%",
+  std::printf("\ncapacity (most sessions admitted within the bound): end to end %d sessions, engine only %.0f: %.0f %%",
               capacity, engine, 100 * capacity / engine);
   if (transport > 0) {
     std::printf("; transport only %d: %.0f %% of the engine's, the server at %.0f %% of it", transport,

@@ -15,7 +15,15 @@ LiveSession::LiveSession(v1::Segmenter::Stub* stub, const LiveLoad* load, Clock:
   v1::StreamSegmentRequest config;
   v1::StreamConfig* c = config.mutable_config();
   c->set_model(load->model);
-  for (const std::string& j : load->take->joint_names) c->add_joint_names(j);
+  if (load->performers <= 1) {
+    for (const std::string& j : load->take->joint_names) c->add_joint_names(j);
+  } else {
+    for (int p = 0; p < load->performers; ++p) {
+      v1::StreamPerformer* performer = c->add_performers();
+      performer->set_name("performer" + std::to_string(p));
+      for (const std::string& j : load->take->joint_names) performer->add_joint_names(j);
+    }
+  }
   c->set_frame_rate(load->rate);
   stub->async()->StreamSegment(&context_, this);
   std::lock_guard lock(mu_);
@@ -41,8 +49,11 @@ void LiveSession::Tick(Clock::time_point now, bool last) {
     chunk.mutable_frames()->set_first_frame(sent_);
     auto* positions = chunk.mutable_frames()->mutable_positions();
     for (int64_t i = 0; i < n; ++i) {
-      const int64_t f = (sent_ + i) % load_->take->num_frames;
-      positions->Add(load_->take->positions.begin() + f * per_frame, load_->take->positions.begin() + (f + 1) * per_frame);
+      for (int p = 0; p < std::max(1, load_->performers); ++p) {
+        const int64_t f = (sent_ + i + int64_t{p} * 397) % load_->take->num_frames;  // performers out of step
+        positions->Add(load_->take->positions.begin() + f * per_frame,
+                       load_->take->positions.begin() + (f + 1) * per_frame);
+      }
     }
     sent_ += n;
     ++messages_sent_;
@@ -70,31 +81,39 @@ void LiveSession::OnReadDone(bool ok) {
     std::lock_guard lock(mu_);
     ++messages_received_;
   }
-  if (response_.has_ready()) lookahead_ = response_.ready().lookahead_frames();
-  if (response_.has_labels() && response_.labels().final()) {
+  if (response_.has_ready()) {
+    lookahead_ = response_.ready().performers().empty() ? response_.ready().lookahead_frames()
+                                                        : response_.ready().performers(0).lookahead_frames();
+  }
+  {
     std::lock_guard lock(mu_);
-    final_labels_ += response_.labels().labels_size();
-    if (now >= load_->measure_from && now < load_->measure_until) {
-      const int64_t first = response_.labels().first_frame();
-      for (int i = 0; i < response_.labels().labels_size(); ++i) {
-        // The frame that makes this label final (the last frame, for the flushed tail).
-        const int64_t needed = std::min(first + i + lookahead_, sent_ - 1);
-        const double due = static_cast<double>(needed) / load_->rate;
-        const double delay = std::chrono::duration<double>(now - start_).count() - due;
-        delays_ms_.push_back(std::max(0.0, delay * 1000));
-        const double captured = static_cast<double>(first + i) / load_->rate;
-        label_delays_ms_.push_back(1000 * (std::chrono::duration<double>(now - start_).count() - captured));
-        // Chunks are whole except perhaps the last, so the chunk index is needed / chunk_frames.
-        const size_t chunk = static_cast<size_t>(needed / load_->chunk_frames);
-        if (chunk < chunk_sent_at_.size()) {
-          send_delays_ms_.push_back(
-              std::max(0.0, std::chrono::duration<double, std::milli>(now - chunk_sent_at_[chunk]).count()));
-        }
-      }
-    }
+    if (response_.has_labels()) TimeLabels(response_.labels(), now);
+    for (const v1::LabelUpdate& u : response_.label_updates().updates()) TimeLabels(u, now);
   }
   BeforeGrpcOperation(this);
   StartRead(&response_);
+}
+
+void LiveSession::TimeLabels(const v1::LabelUpdate& update, Clock::time_point now) {
+  if (!update.final()) return;
+  final_labels_ += update.labels_size();
+  if (now < load_->measure_from || now >= load_->measure_until) return;
+  const int64_t first = update.first_frame();
+  for (int i = 0; i < update.labels_size(); ++i) {
+    // The frame that makes this label final (the last frame, for the flushed tail).
+    const int64_t needed = std::min(first + i + lookahead_, sent_ - 1);
+    const double due = static_cast<double>(needed) / load_->rate;
+    const double delay = std::chrono::duration<double>(now - start_).count() - due;
+    delays_ms_.push_back(std::max(0.0, delay * 1000));
+    const double captured = static_cast<double>(first + i) / load_->rate;
+    label_delays_ms_.push_back(1000 * (std::chrono::duration<double>(now - start_).count() - captured));
+    // Chunks are whole except perhaps the last, so the chunk index is needed / chunk_frames.
+    const size_t chunk = static_cast<size_t>(needed / load_->chunk_frames);
+    if (chunk < chunk_sent_at_.size()) {
+      send_delays_ms_.push_back(
+          std::max(0.0, std::chrono::duration<double, std::milli>(now - chunk_sent_at_[chunk]).count()));
+    }
+  }
 }
 
 void LiveSession::OnDone(const grpc::Status& status) {
@@ -102,6 +121,11 @@ void LiveSession::OnDone(const grpc::Status& status) {
   std::lock_guard lock(mu_);
   status_ = status;
   done_ = true;
+  if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && final_labels_ == 0) {
+    refused_ = true;
+    refused_after_ms_ = std::chrono::duration<double, std::milli>(Clock::now() - called_at_).count();
+    closed_ = true;  // Tick sends nothing more
+  }
 }
 
 void LiveSession::MaybeWrite() {

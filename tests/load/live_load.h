@@ -26,6 +26,9 @@ struct LiveLoad {
   std::string model;
   double rate = 120;             // frames per second
   int chunk_frames = 4;          // frames per message
+  // > 1: a capture of this many performers in each stream (the take at a
+  // different phase for each), every message holding all of them.
+  int performers = 1;
   // Final labels arriving in [measure_from, measure_until) are timed.
   Clock::time_point measure_from, measure_until = Clock::time_point::max();
 };
@@ -41,6 +44,10 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   void Cancel() { context_.TryCancel(); }
   bool done() { return Read(done_); }
   grpc::Status status() { return Read(status_); }
+  // Refused at its config (RESOURCE_EXHAUSTED before any label), and how
+  // long after the call started the refusal came.
+  bool refused() { return Read(refused_); }
+  double refused_after_ms() { return Read(refused_after_ms_); }
   int64_t final_labels() { return Read(final_labels_); }
   // Messages sent (config and chunks) and received so far.
   int64_t messages_sent() { return Read(messages_sent_); }
@@ -59,6 +66,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
 
  private:
   void MaybeWrite();  // under mu_
+  void TimeLabels(const v1::LabelUpdate& update, Clock::time_point now);  // under mu_
   // A copy of a field the reactor's callbacks write, taken under mu_.
   template <class T>
   T Read(const T& field) {
@@ -79,6 +87,9 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   bool writing_ = false, closed_ = false, writes_done_ = false, done_ = false;
   int64_t sent_ = 0, final_labels_ = 0, messages_sent_ = 0, messages_received_ = 0;
   grpc::Status status_;
+  const Clock::time_point called_at_ = Clock::now();
+  bool refused_ = false;
+  double refused_after_ms_ = 0;
 };
 
 struct Percentiles {

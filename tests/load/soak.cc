@@ -184,14 +184,24 @@ int Main() {
 
   std::vector<std::pair<double, int64_t>> rss;  // (seconds, bytes)
   Clock::time_point next_sample = begin;
+  // A session refused by the server's admission (RESOURCE_EXHAUSTED at its
+  // config) is opened again after the retry hint, as a client would.
+  std::vector<Clock::time_point> retry_at(live_sessions.size(), Clock::time_point::max());
+  int64_t refused = 0;
   while (Clock::now() < end) {
     const Clock::time_point now = Clock::now();
-    for (auto& s : live_sessions) {
+    for (size_t i = 0; i < live_sessions.size(); ++i) {
+      auto& s = live_sessions[i];
       s->Tick(now, false);
-      if (s->done()) {
-        retire(s);
-        s = std::make_unique<load::LiveSession>(stubs[rng() % stubs.size()].get(), &live, now, frames());
+      if (!s->done()) continue;
+      if (s->refused() && retry_at[i] == Clock::time_point::max()) {
+        ++refused;
+        retry_at[i] = now + std::chrono::seconds(2);
       }
+      if (s->refused() && now < retry_at[i]) continue;
+      if (!s->refused()) retire(s);
+      retry_at[i] = Clock::time_point::max();
+      s = std::make_unique<load::LiveSession>(stubs[rng() % stubs.size()].get(), &live, now, frames());
     }
     if (now >= next_sample) {
       rss.emplace_back(Since(begin), server.ResidentBytes());
@@ -213,7 +223,7 @@ int Main() {
     while (!s->done() && Clock::now() < give_up) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     if (!s->done()) s->Cancel();
     while (!s->done()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    retire(s);
+    if (!s->refused()) retire(s);
   }
 
   // RSS after the warm-up: the mean of its first and of its last 10 % of samples.
@@ -237,6 +247,7 @@ int Main() {
 
   std::printf("calls by outcome:\n");
   outcomes.Print();
+  std::printf("streams refused by admission and opened again 2 s later: %lld\n", static_cast<long long>(refused));
   const load::Percentiles seg = load::Summarize(segment_ms), delay = load::Summarize(label_delays);
   std::printf("Segment latency: p50 %.1f ms, p99 %.1f ms, max %.1f ms (%zu calls)\n", seg.p50, seg.p99, seg.max,
               segment_ms.size());

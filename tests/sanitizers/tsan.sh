@@ -12,7 +12,8 @@ set -euo pipefail
 src=$(cd "$(dirname "$0")/../.." && pwd)
 build=${BUILD_DIR:-$src/build-tsan}
 tests=(session_slots_test repository_test stream_engine_test stream_scheduler_test segmenter_server_test
-       segmenter_lifecycle_test trainer_server_test segmenter_faults_test soak_smoke stream_load_bench_smoke)
+       segmenter_lifecycle_test trainer_server_test segmenter_faults_test soak_smoke stream_load_bench_smoke
+       stream_load_bench_performers_smoke)
 
 cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_TSAN=ON -DDTFCN_FAULT_POINTS=ON >/dev/null
 cmake --build "$build" --target dtfcn-server dtfcn-trainer dtfcn session_slots_test repository_test \

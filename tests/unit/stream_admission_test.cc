@@ -39,5 +39,27 @@ TEST(StreamAdmissionTest, AnUnmeasuredLoadOrAZeroBoundAdmits) {
   EXPECT_TRUE(AdmitSessions(full, 10, 1, {.max_load = 0}).ok());
 }
 
+// A cold server has measured nothing: it admits one window's worth of new
+// sessions (64, or as many as the last window stepped), then waits for the
+// next window's measurement; one config always passes in a fresh window.
+TEST(StreamAdmissionTest, ABurstOfNewSessionsIsAdmittedInStepsTheLoadIsMeasuredBetween) {
+  StreamAdmission admission({.min_sessions_per_window = 64});
+  StreamLoad cold{.window = 0};
+  for (int i = 0; i < 8; ++i) EXPECT_TRUE(admission.Admit(cold, 8 * i, 8).ok()) << "stream " << i;
+  const absl::Status refused = admission.Admit(cold, 64, 8);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ(refused.message(),
+            "live streams are starting up: 64 session(s) were admitted in the last 500ms, at most 64 until their load "
+            "is measured; retry in 2s");
+  // The next window stepped those 64 cheaply: up to 64 more.
+  StreamLoad measured{.busy = 0.064, .sessions = 64, .busy_per_session = 0.001, .window = 1};
+  EXPECT_TRUE(admission.Admit(measured, 64, 64).ok());
+  EXPECT_FALSE(admission.Admit(measured, 128, 1).ok());
+  // A capture larger than the slow start's step still passes alone in a fresh window.
+  StreamLoad next = measured;
+  next.window = 2;
+  EXPECT_TRUE(admission.Admit(next, 128, 100).ok());
+}
+
 }  // namespace
 }  // namespace dtfcn::server
