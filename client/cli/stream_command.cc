@@ -68,19 +68,22 @@ std::string SentAt(double rate) {
   return rate > 0 ? absl::StrFormat("%.1f frames/s", rate) : std::string("full speed");
 }
 
-absl::Status StreamOneTake(const std::string& file, const Motion& motion, const StreamCommandOptions& options,
-                           std::ostream& out);
+// What every stream of the command asks for, at the take's rate.
+v1::StreamConfig BaseConfig(const StreamCommandOptions& options, double frame_rate) {
+  v1::StreamConfig config;
+  config.set_model(options.model);
+  config.set_version(options.version);
+  config.set_frame_rate(frame_rate);
+  config.set_disable_unknown(options.no_unknown);
+  return config;
+}
 
 // The performers of a capture in one stream, one message per --chunk_frames
 // frames holding every performer present in them.
 absl::Status StreamCapture(const CaptureTake& take, const StreamCommandOptions& options, std::ostream& out) {
   const double rate = options.rate < 0 ? take.frame_rate : options.rate;
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
-  v1::StreamConfig config;
-  config.set_model(options.model);
-  config.set_version(options.version);
-  config.set_frame_rate(take.frame_rate);
-  config.set_disable_unknown(options.no_unknown);
+  v1::StreamConfig config = BaseConfig(options, take.frame_rate);
   AddPerformers(take, &config);
   for (v1::StreamPerformer& p : *config.mutable_performers()) p.set_skeleton_map(options.skeleton_map);
 
@@ -146,28 +149,12 @@ absl::Status StreamCapture(const CaptureTake& take, const StreamCommandOptions& 
   return absl::OkStatus();
 }
 
-}  // namespace
-
-absl::Status RunStream(const std::vector<std::string>& files, const StreamCommandOptions& options, std::ostream& out) {
-  if (files.empty()) return UsageError("usage: dtfcn stream FILE... (one take, or several performers side by side)");
-  if (options.chunk_frames < 1) return UsageError("--chunk_frames must be at least 1");
-  ASSIGN_OR_RETURN(CaptureTake take, ReadCapture(files));
-  if (take.performers.size() > 1) return StreamCapture(take, options, out);
-  return StreamOneTake(files[0], take.performers[0].motion, options, out);
-}
-
-namespace {
-
 absl::Status StreamOneTake(const std::string& file, const Motion& motion, const StreamCommandOptions& options,
                            std::ostream& out) {
   const double rate = options.rate < 0 ? motion.frame_rate : options.rate;
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));
-  v1::StreamConfig config;
-  config.set_model(options.model);
-  config.set_version(options.version);
-  config.set_frame_rate(motion.frame_rate);
+  v1::StreamConfig config = BaseConfig(options, motion.frame_rate);
   config.set_skeleton_map(options.skeleton_map);
-  config.set_disable_unknown(options.no_unknown);
   for (const std::string& j : motion.joint_names) config.add_joint_names(j);
 
   // Touched by the session's reader thread only, one callback at a time; read here after it ends.
@@ -207,4 +194,13 @@ absl::Status StreamOneTake(const std::string& file, const Motion& motion, const 
 }
 
 }  // namespace
+
+absl::Status RunStream(const std::vector<std::string>& files, const StreamCommandOptions& options, std::ostream& out) {
+  if (files.empty()) return UsageError("usage: dtfcn stream FILE... (one take, or several performers side by side)");
+  if (options.chunk_frames < 1) return UsageError("--chunk_frames must be at least 1");
+  ASSIGN_OR_RETURN(CaptureTake take, ReadCapture(files));
+  if (take.performers.size() > 1) return StreamCapture(take, options, out);
+  return StreamOneTake(files[0], take.performers[0].motion, options, out);
+}
+
 }  // namespace dtfcn::cli

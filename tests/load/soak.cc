@@ -5,6 +5,10 @@
 //
 //   build/tests/load/soak [--sessions 200] [--seconds 600] [--reload_seconds 5]
 //       [--segment_per_second 10] [--warmup_seconds 60] [--max_rss_growth_percent 5]
+//       [--performers 8 --chunk_frames 1]
+//
+// Streams refused by the server's admission (RESOURCE_EXHAUSTED at the
+// config) are opened again 2 s later, as clients would, and counted apart.
 //
 // Prints the server's RSS over time, then calls and errors by status code,
 // Segment latency and final-label delay percentiles, and exits 1 if any call
@@ -33,7 +37,9 @@
 #include "tests/load/live_load.h"
 #include "tests/unit/test_models.h"
 
-ABSL_FLAG(int, sessions, 200, "live 120 Hz sessions at all times");
+ABSL_FLAG(int, sessions, 200, "live 120 Hz streams at all times");
+ABSL_FLAG(int, performers, 1, "performers per stream (a capture of that many, every message holding all)");
+ABSL_FLAG(int, chunk_frames, 4, "frames per message");
 ABSL_FLAG(double, seconds, 600, "length of the run");
 ABSL_FLAG(double, reload_seconds, 5, "a new model version every this many seconds");
 ABSL_FLAG(double, segment_per_second, 10, "unary Segment calls per second (one caller, paced)");
@@ -164,7 +170,11 @@ int Main() {
   });
 
   // Live sessions: each streams a take of 10-60 s, then a new one takes its place.
-  load::LiveLoad live{.take = &*take, .model = "soak", .rate = 120, .chunk_frames = 4,
+  load::LiveLoad live{.take = &*take,
+                      .model = "soak",
+                      .rate = 120,
+                      .chunk_frames = absl::GetFlag(FLAGS_chunk_frames),
+                      .performers = absl::GetFlag(FLAGS_performers),
                       .measure_from = begin + std::chrono::seconds(5)};
   std::mt19937 rng(7);
   auto frames = [&] { return std::uniform_int_distribution<int64_t>(10 * 120, 60 * 120)(rng); };
@@ -256,8 +266,8 @@ int Main() {
   std::printf("versions published: %d\n", published.load());
   std::printf("server RSS: %.1f MB after the %.0f s warm-up, %.1f MB at the end (%+.2f %%), max %.1f MB\n",
               rss_start / 1e6, warmup, rss_end / 1e6, growth, rss_max / 1e6);
-  std::printf("server RSS per live session (after the warm-up, less the RSS before any session): %.1f kB\n",
-              (rss_start - idle_rss) / sessions / 1e3);
+  std::printf("server RSS per live performer (after the warm-up, less the RSS before any session): %.1f kB\n",
+              (rss_start - idle_rss) / (sessions * std::max(1, absl::GetFlag(FLAGS_performers))) / 1e3);
   server.Stop(SIGTERM);
   fs::remove_all(repo);
 
