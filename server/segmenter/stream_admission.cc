@@ -12,7 +12,9 @@ absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t addin
   if (options.max_load <= 0) return absl::OkStatus();
   const std::string retry = absl::StrFormat("; retry in %s or on another replica",
                                             absl::FormatDuration(options.retry_after));
-  if (load.backlog > options.max_backlog) {
+  // A backlog with the scheduler mostly idle is one slow step or the machine
+  // pausing the process, not sessions out-running it: it refuses only with load.
+  if (load.backlog > options.max_backlog && load.busy >= options.max_load / 2) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "live streams are at capacity: sessions wait up to %s for their steps (bound %s; the scheduler is busy "
         "%.0f%% of the time with %d sessions)%s",

@@ -36,7 +36,8 @@ struct StreamAdmissionOptions {
   // The load the admitted sessions may reach (0: no admission by load).
   // Below 1: a step's time varies, and a scheduler always at work lags.
   double max_load = 0.8;
-  // Sessions already wait this long for their steps: admit nobody more.
+  // Sessions already wait this long for their steps, with the scheduler
+  // busy at least half of max_load: admit nobody more.
   absl::Duration max_backlog = absl::Milliseconds(20);
   // The retry hint of a refusal.
   absl::Duration retry_after = absl::Seconds(2);
@@ -49,7 +50,7 @@ struct StreamAdmissionOptions {
 
 // OK if `adding` sessions beside `others` admitted ones keep the predicted
 // load (busy_per_session × all of them) within max_load and the backlog
-// within max_backlog; else RESOURCE_EXHAUSTED saying which, with the load,
+// within max_backlog (when busy is at least half of max_load); else RESOURCE_EXHAUSTED saying which, with the load,
 // and "retry in N s". A load never measured admits.
 absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t adding,
                            const StreamAdmissionOptions& options);

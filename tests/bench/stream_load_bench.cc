@@ -290,7 +290,9 @@ int Main() {
   }
   auto motion = ReadMotionFromBvhFile(std::string(DTFCN_TEST_BVH_DIR) + "/01_01.bvh");
   if (!motion.ok()) return std::fprintf(stderr, "%s\n", motion.status().ToString().c_str()), 1;
-  const std::filesystem::path repo = std::filesystem::temp_directory_path() / "stream_load_bench_repo";
+  // Of this process: two runs (the smoke tests) may overlap.
+  const std::filesystem::path repo =
+      std::filesystem::temp_directory_path() / ("stream_load_bench_repo_" + std::to_string(getpid()));
   std::filesystem::remove_all(repo);
   // The reference model of stream_bench: DTFCN w=3, C=128, K=10 at 60 Hz.
   ModelBundle bundle = testing::TinyCmuModel({.channels = 128, .num_labels = 10, .frame_rate = 60});

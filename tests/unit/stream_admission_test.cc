@@ -25,12 +25,15 @@ TEST(StreamAdmissionTest, AdmitsWhileThePredictedLoadStaysWithinItsBound) {
   EXPECT_TRUE(AdmitSessions(load, 190, 8, options).ok());
 }
 
-TEST(StreamAdmissionTest, ABacklogRefusesEveryNewSession) {
-  const StreamLoad late{.busy = 0.3, .sessions = 50, .backlog = absl::Milliseconds(35), .busy_per_session = 0.006};
+TEST(StreamAdmissionTest, ABacklogUnderLoadRefusesEveryNewSession) {
+  const StreamLoad late{.busy = 0.45, .sessions = 50, .backlog = absl::Milliseconds(35), .busy_per_session = 0.009};
   const absl::Status refused = AdmitSessions(late, 50, 1, {.max_backlog = absl::Milliseconds(20)});
   EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(std::string(refused.message()).find("sessions wait up to 35ms for their steps (bound 20ms"),
             std::string::npos) << refused.message();
+  // The same wait with the scheduler nearly idle (one slow step, the process paused) admits.
+  const StreamLoad paused{.busy = 0.05, .sessions = 1, .backlog = absl::Milliseconds(560), .busy_per_session = 0.05};
+  EXPECT_TRUE(AdmitSessions(paused, 1, 1, {.max_backlog = absl::Milliseconds(20)}).ok());
 }
 
 TEST(StreamAdmissionTest, AnUnmeasuredLoadOrAZeroBoundAdmits) {
