@@ -110,12 +110,13 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                                                             0.05, 0.1});
   m->stream_load_ = &prometheus::BuildGauge()
                          .Name("dtfcn_stream_load")
-                         .Help("Share of the last second the stream scheduler spent stepping (1: at capacity).")
+                         .Help("Streaming load over the last half second, as admission reads it: the larger of the stream "
+                               "scheduler's busy share and the process's CPU share of its cores (1: at capacity).")
                          .Register(r)
                          .Add({});
   m->stream_backlog_ = &prometheus::BuildGauge()
                             .Name("dtfcn_stream_backlog_seconds")
-                            .Help("Longest wait of a session with new frames for its step, over the last second.")
+                            .Help("Longest wait of a session with new frames for its step, over the last half second.")
                             .Register(r)
                             .Add({});
   auto& admissions = prometheus::BuildCounter()

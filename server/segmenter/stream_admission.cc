@@ -16,22 +16,24 @@ absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t addin
   // pausing the process, not sessions out-running it: it refuses only with load.
   if (load.backlog > options.max_backlog && load.busy >= options.max_load / 2) {
     return absl::ResourceExhaustedError(absl::StrFormat(
-        "live streams are at capacity: sessions wait up to %s for their steps (bound %s; the scheduler is busy "
-        "%.0f%% of the time with %d sessions)%s",
+        "live streams are at capacity: sessions wait up to %s for their steps (bound %s; the server is loaded to "
+        "%.2f with %d sessions)%s",
         absl::FormatDuration(absl::Trunc(load.backlog, absl::Microseconds(100))),
-        absl::FormatDuration(options.max_backlog), 100 * load.busy, load.sessions, retry));
+        absl::FormatDuration(options.max_backlog), load.busy, load.sessions, retry));
   }
   const double predicted = load.busy_per_session * static_cast<double>(others + adding);
   if (predicted > options.max_load) {
     return absl::ResourceExhaustedError(absl::StrFormat(
-        "live streams are at capacity: %d more session(s) beside %d would load the scheduler to %.2f, over its "
+        "live streams are at capacity: %d more session(s) beside %d would load the server to %.2f, over its "
         "bound of %.2f (now %.2f, with %d sessions stepping)%s",
         adding, others, predicted, options.max_load, load.busy, load.sessions, retry));
   }
   return absl::OkStatus();
 }
 
-absl::Status StreamAdmission::Admit(const StreamLoad& load, int64_t others, int64_t adding) {
+absl::Status StreamAdmission::Admit(const StreamLoad& load, int64_t others, int64_t adding,
+                                    absl::Duration* retry_after) {
+  *retry_after = options_.retry_after;
   RETURN_IF_ERROR(AdmitSessions(load, others, adding, options_));
   if (options_.max_load <= 0) return absl::OkStatus();
   absl::MutexLock lock(&mu_);
@@ -39,12 +41,13 @@ absl::Status StreamAdmission::Admit(const StreamLoad& load, int64_t others, int6
     window_ = load.window;
     admitted_ = 0;
   }
-  const int64_t allowed = std::max(options_.min_sessions_per_window, load.sessions);
+  const int64_t allowed = std::max(options_.min_sessions_per_window, load.warm_sessions);
   if (admitted_ > 0 && admitted_ + adding > allowed) {
+    *retry_after = kStreamLoadWindow;
     return absl::ResourceExhaustedError(absl::StrFormat(
         "live streams are starting up: %d session(s) were admitted in the last %s, at most %d until their load is "
         "measured; retry in %s",
-        admitted_, absl::FormatDuration(kStreamLoadWindow), allowed, absl::FormatDuration(options_.retry_after)));
+        admitted_, absl::FormatDuration(kStreamLoadWindow), allowed, absl::FormatDuration(*retry_after)));
   }
   admitted_ += adding;
   return absl::OkStatus();

@@ -23,11 +23,18 @@ inline constexpr absl::Duration kStreamLoadWindow = absl::Milliseconds(500);
 
 // The stream scheduler's load over its last full window.
 struct StreamLoad {
-  double busy = 0;                // share of the window the scheduler thread spent stepping
+  // The larger of the share of the window the scheduler thread spent
+  // stepping and the process's CPU time over the window on the cores it
+  // may use (gRPC's threads and the inference pool share those cores).
+  double busy = 0;
+  double scheduler_busy = 0, cpu = 0;  // the two parts
   int64_t sessions = 0;           // distinct engine sessions stepped in the window
+  int64_t warm_sessions = 0;      // ... of them past their lookahead (sending final labels)
   absl::Duration backlog;         // the longest a woken session waited for its step
-  // busy / sessions of the last window that stepped any; kept through idle
-  // windows, so the cost of a session is known before the next burst.
+  // The cost of a session: busy / sessions of each window that stepped
+  // any, rising at once and falling slowly (a session costs less before
+  // its lookahead has filled and it sends no labels yet), kept through idle
+  // windows, so it is known before the next burst.
   double busy_per_session = 0;
   int64_t window = -1;  // which window (counts up); -1 before the first
 };
@@ -39,12 +46,14 @@ struct StreamAdmissionOptions {
   // Sessions already wait this long for their steps, with the scheduler
   // busy at least half of max_load: admit nobody more.
   absl::Duration max_backlog = absl::Milliseconds(20);
-  // The retry hint of a refusal.
+  // The retry hint of a refusal by load; one by the slow start below says
+  // one window (the next admits more).
   absl::Duration retry_after = absl::Seconds(2);
   // Slow start: sessions admitted per load window at most max(this, the
-  // sessions the last window stepped), so the measured load catches up with
-  // a burst of new sessions (a cold server has measured nothing) before the
-  // next burst is admitted. The first config of a window always passes this test.
+  // warm sessions of the last window), so the measured load catches up with
+  // a burst of new sessions (a cold server has measured nothing, and a new
+  // session shows its whole cost only once it sends labels) before the next
+  // burst is admitted. The first config of a window always passes this test.
   int64_t min_sessions_per_window = 64;
 };
 
@@ -59,7 +68,8 @@ absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t addin
 class StreamAdmission {
  public:
   explicit StreamAdmission(StreamAdmissionOptions options) : options_(options) {}
-  absl::Status Admit(const StreamLoad& load, int64_t others, int64_t adding);
+  // As AdmitSessions; a refusal sets `retry_after` to the delay its message names.
+  absl::Status Admit(const StreamLoad& load, int64_t others, int64_t adding, absl::Duration* retry_after);
   const StreamAdmissionOptions& options() const { return options_; }
 
  private:

@@ -118,11 +118,11 @@ absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Confi
   }
   // Last, so that a bad config hears what is wrong with it, not the load.
   const int64_t adding = static_cast<int64_t>(rigs.size());
-  if (absl::Status admitted = admission_->Admit(scheduler_->Load(), slots_->live() - slots_held_, adding);
+  absl::Duration retry_after;
+  if (absl::Status admitted = admission_->Admit(scheduler_->Load(), slots_->live() - slots_held_, adding, &retry_after);
       !admitted.ok()) {
     metrics_->RecordStreamAdmission(false, adding);
-    context_->AddTrailingMetadata("dtfcn-retry-after-ms",
-                                  absl::StrCat(absl::ToInt64Milliseconds(admission_->options().retry_after)));
+    context_->AddTrailingMetadata("dtfcn-retry-after-ms", absl::StrCat(absl::ToInt64Milliseconds(retry_after)));
     return admitted;
   }
   metrics_->RecordStreamAdmission(true, adding);

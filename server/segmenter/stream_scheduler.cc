@@ -1,5 +1,8 @@
 #include "server/segmenter/stream_scheduler.h"
 
+#include <sched.h>
+#include <time.h>
+
 #include <algorithm>
 #include <map>
 #include <span>
@@ -11,6 +14,21 @@
 
 namespace dtfcn::server {
 namespace {
+
+// CPU time (user + system) of every thread of the process so far.
+absl::Duration ProcessCpuTime() {
+  timespec t{};
+  if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0) return absl::ZeroDuration();
+  return absl::DurationFromTimespec(t);
+}
+
+// Cores the process may run on (taskset, a container's cpuset).
+int UsableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
+  return std::max(1, CPU_COUNT(&set));
+}
 constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
@@ -56,6 +74,8 @@ StreamScheduler::StreamScheduler(StreamSchedulerOptions options, ServerMetrics* 
       step_interval_(std::max(options.step_interval, absl::ZeroDuration())),
       metrics_(metrics),
       helpers_(threads_ - 1, threads_),
+      window_cpu_start_(ProcessCpuTime()),
+      cores_(UsableCores()),
       thread_([this] { Loop(); }) {}
 
 StreamScheduler::~StreamScheduler() {
@@ -104,11 +124,22 @@ StreamLoad StreamScheduler::Load() const {
 void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   const absl::Duration length = now - window_start_;
   if (length < kStreamLoadWindow) return;
-  StreamLoad load{.busy = std::min(1.0, absl::FDivDuration(window_busy_, length)),
+  const absl::Duration cpu_now = ProcessCpuTime();
+  const double scheduler_busy = std::min(1.0, absl::FDivDuration(window_busy_, length));
+  const double cpu = std::min(1.0, absl::FDivDuration(cpu_now - window_cpu_start_, length * cores_));
+  StreamLoad load{.busy = std::max(scheduler_busy, cpu),
+                  .scheduler_busy = scheduler_busy,
+                  .cpu = cpu,
                   .sessions = window_sessions_,
+                  .warm_sessions = window_warm_sessions_,
                   .backlog = window_backlog_,
                   .window = window_id_};
-  if (window_sessions_ > 0) busy_per_session_ = load.busy / static_cast<double>(window_sessions_);
+  window_cpu_start_ = cpu_now;
+  if (window_sessions_ > 0) {
+    // Up at once, down by 3 % of the gap per window (a half-life of ~12 s).
+    const double measured = load.busy / static_cast<double>(window_sessions_);
+    busy_per_session_ = std::max(measured, 0.97 * busy_per_session_ + 0.03 * measured);
+  }
   load.busy_per_session = busy_per_session_;
   {
     absl::MutexLock lock(&load_mu_);
@@ -118,7 +149,7 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   ++window_id_;
   window_start_ = now;
   window_busy_ = window_backlog_ = absl::ZeroDuration();
-  window_sessions_ = 0;
+  window_sessions_ = window_warm_sessions_ = 0;
 }
 
 void StreamScheduler::Loop() {
@@ -208,6 +239,7 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
     if (it->second.window != window_id_) {
       it->second.window = window_id_;
       window_sessions_ += static_cast<int64_t>(it->second.sessions.size());
+      for (const auto& session : it->second.sessions) window_warm_sessions_ += session->frames_final() > 0;
     }
     const auto& sessions = it->second.sessions;
     bool fed = true;

@@ -136,8 +136,10 @@ class StreamScheduler {
   int64_t window_id_ = 0;
   absl::Time window_start_ = absl::Now();
   absl::Duration window_busy_, window_backlog_;
-  int64_t window_sessions_ = 0;
+  int64_t window_sessions_ = 0, window_warm_sessions_ = 0;
   double busy_per_session_ = 0;
+  absl::Duration window_cpu_start_;  // the process's CPU time at window_start_
+  const int cores_;                  // the process may run on
   std::thread thread_;
 };
 

@@ -96,6 +96,7 @@ struct Result {
   load::Percentiles from_capture, from_send, from_frame;
   size_t labels;
   int admitted = 0, refused = 0;  // performers, at the end of the warm-up's retries
+  int starved = 0;                // admitted performers without a final label in the measured seconds
   double refused_max_ms = 0;      // the slowest refusal of a config
   int retries = 0;
   double replies_per_chunk;  // messages the server sent per message it received
@@ -108,7 +109,8 @@ struct Result {
 // for the server); measure after that.
 // `sessions` counts performers: streams of --performers each. A stream
 // refused at its config (RESOURCE_EXHAUSTED) is opened again after the
-// server's retry hint, as a client would, until the warm-up ends.
+// server's retry hint, as a client would, until the warm-up ends (a stream
+// admitted late in it has fewer labels measured: its lookahead fills later).
 Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take, int sessions,
            pid_t server_pid, const std::string& model = "bench", int warmup_ms = 4000) {
   const int performers = std::max(1, absl::GetFlag(FLAGS_performers));
@@ -122,7 +124,6 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
   const Clock::time_point begin = Clock::now();
   shared.measure_from = begin + std::chrono::milliseconds(warmup_ms);
   shared.measure_until = shared.measure_from + std::chrono::milliseconds(static_cast<int64_t>(absl::GetFlag(FLAGS_seconds) * 1000));
-  const auto retry_after = std::chrono::seconds(2);
   std::vector<std::unique_ptr<load::LiveSession>> all, ended;
   std::vector<Clock::time_point> refused_seen(streams, Clock::time_point::max());
   for (int i = 0; i < streams; ++i) {
@@ -147,7 +148,7 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
       if (refused_seen[i] == Clock::time_point::max()) {
         refused_seen[i] = now;
         result.refused_max_ms = std::max(result.refused_max_ms, all[i]->refused_after_ms());
-      } else if (now - refused_seen[i] >= retry_after && now + retry_after < shared.measure_from) {
+      } else if (now - refused_seen[i] >= all[i]->retry_after() && now < shared.measure_from) {
         ended.push_back(std::move(all[i]));
         all[i] = std::make_unique<load::LiveSession>(stubs[i % stubs.size()].get(), &shared, now);
         refused_seen[i] = Clock::time_point::max();
@@ -181,6 +182,7 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
       if (failed++ == 0) std::fprintf(stderr, "a session failed: %s\n", s->status().error_message().c_str());
     } else {
       result.admitted += performers;
+      if (s->delays_ms().empty()) result.starved += performers;
     }
   }
   result.from_capture = load::Summarize(delays);
@@ -260,15 +262,15 @@ std::vector<std::unique_ptr<v1::Segmenter::Stub>> Connect(const std::string& add
 // past capacity stays within the bound: the server refuses the rest.
 int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take,
                  const std::vector<int>& counts, pid_t server_pid, const std::string& model, int warmup_ms) {
-  std::printf("%9s %9s %8s %8s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "offered", "admitted", "refused",
-              "retries", "labels", "cap p50", "cap p99", "cap max", "send p50", "send p99", "send max", "out/in",
-              "failed", "server", "gen", "admitted: cap p99 <= 50 ms, none failed");
+  std::printf("%9s %9s %8s %8s %8s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "offered", "admitted",
+              "refused", "retries", "starved", "labels", "cap p50", "cap p99", "cap max", "send p50", "send p99", "send max", "out/in",
+              "failed", "server", "gen", "admitted: cap p99 <= 50 ms, none failed or starved");
   int capacity = 0;
   for (int n : counts) {
     const Result r = Run(stubs, take, n, server_pid, model, warmup_ms);
-    const bool within = r.failed == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
-    std::printf("%9d %9d %8d %8d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s", n, r.admitted,
-                r.refused, r.retries, r.labels, r.from_capture.p50, r.from_capture.p99, r.from_capture.max,
+    const bool within = r.failed == 0 && r.starved == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
+    std::printf("%9d %9d %8d %8d %8d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s", n,
+                r.admitted, r.refused, r.retries, r.starved, r.labels, r.from_capture.p50, r.from_capture.p99, r.from_capture.max,
                 r.from_send.p50, r.from_send.p99, r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores,
                 r.generator_cores, within ? "yes" : "no");
     if (r.refused > 0) std::printf(" (slowest refusal %.1f ms)", r.refused_max_ms);

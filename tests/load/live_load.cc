@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 #include "server/common/tsan_handoff.h"
@@ -125,6 +126,10 @@ void LiveSession::OnDone(const grpc::Status& status) {
     refused_ = true;
     refused_after_ms_ = std::chrono::duration<double, std::milli>(Clock::now() - called_at_).count();
     closed_ = true;  // Tick sends nothing more
+    const auto& trailers = context_.GetServerTrailingMetadata();
+    if (auto hint = trailers.find("dtfcn-retry-after-ms"); hint != trailers.end()) {
+      retry_after_ = std::chrono::milliseconds(std::atoll(std::string(hint->second.data(), hint->second.size()).c_str()));
+    }
   }
 }
 

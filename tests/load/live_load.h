@@ -48,6 +48,8 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   // long after the call started the refusal came.
   bool refused() { return Read(refused_); }
   double refused_after_ms() { return Read(refused_after_ms_); }
+  // The server's retry hint of a refusal (trailer dtfcn-retry-after-ms; 2 s if none).
+  std::chrono::milliseconds retry_after() { return Read(retry_after_); }
   int64_t final_labels() { return Read(final_labels_); }
   // Messages sent (config and chunks) and received so far.
   int64_t messages_sent() { return Read(messages_sent_); }
@@ -90,6 +92,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   const Clock::time_point called_at_ = Clock::now();
   bool refused_ = false;
   double refused_after_ms_ = 0;
+  std::chrono::milliseconds retry_after_{2000};
 };
 
 struct Percentiles {

@@ -8,7 +8,8 @@
 //       [--performers 8 --chunk_frames 1]
 //
 // Streams refused by the server's admission (RESOURCE_EXHAUSTED at the
-// config) are opened again 2 s later, as clients would, and counted apart.
+// config) are opened again after its retry hint, as clients would, and
+// counted apart.
 //
 // Prints the server's RSS over time, then calls and errors by status code,
 // Segment latency and final-label delay percentiles, and exits 1 if any call
@@ -206,7 +207,7 @@ int Main() {
       if (!s->done()) continue;
       if (s->refused() && retry_at[i] == Clock::time_point::max()) {
         ++refused;
-        retry_at[i] = now + std::chrono::seconds(2);
+        retry_at[i] = now + s->retry_after();
       }
       if (s->refused() && now < retry_at[i]) continue;
       if (!s->refused()) retire(s);
@@ -257,7 +258,8 @@ int Main() {
 
   std::printf("calls by outcome:\n");
   outcomes.Print();
-  std::printf("streams refused by admission and opened again 2 s later: %lld\n", static_cast<long long>(refused));
+  std::printf("streams refused by admission and opened again after the retry hint: %lld\n",
+              static_cast<long long>(refused));
   const load::Percentiles seg = load::Summarize(segment_ms), delay = load::Summarize(label_delays);
   std::printf("Segment latency: p50 %.1f ms, p99 %.1f ms, max %.1f ms (%zu calls)\n", seg.p50, seg.p99, seg.max,
               segment_ms.size());

@@ -18,7 +18,7 @@ TEST(StreamAdmissionTest, AdmitsWhileThePredictedLoadStaysWithinItsBound) {
   const absl::Status refused = AdmitSessions(load, 100, 101, options);
   EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
   EXPECT_EQ(refused.message(),
-            "live streams are at capacity: 101 more session(s) beside 100 would load the scheduler to 0.80, over its "
+            "live streams are at capacity: 101 more session(s) beside 100 would load the server to 0.80, over its "
             "bound of 0.80 (now 0.40, with 100 sessions stepping); retry in 2s or on another replica");
   // Eight performers of one capture count as eight sessions.
   EXPECT_EQ(AdmitSessions(load, 195, 8, options).code(), absl::StatusCode::kResourceExhausted);
@@ -48,20 +48,31 @@ TEST(StreamAdmissionTest, AnUnmeasuredLoadOrAZeroBoundAdmits) {
 TEST(StreamAdmissionTest, ABurstOfNewSessionsIsAdmittedInStepsTheLoadIsMeasuredBetween) {
   StreamAdmission admission({.min_sessions_per_window = 64});
   StreamLoad cold{.window = 0};
-  for (int i = 0; i < 8; ++i) EXPECT_TRUE(admission.Admit(cold, 8 * i, 8).ok()) << "stream " << i;
-  const absl::Status refused = admission.Admit(cold, 64, 8);
+  absl::Duration retry;
+  for (int i = 0; i < 8; ++i) EXPECT_TRUE(admission.Admit(cold, 8 * i, 8, &retry).ok()) << "stream " << i;
+  const absl::Status refused = admission.Admit(cold, 64, 8, &retry);
   EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted);
   EXPECT_EQ(refused.message(),
             "live streams are starting up: 64 session(s) were admitted in the last 500ms, at most 64 until their load "
-            "is measured; retry in 2s");
-  // The next window stepped those 64 cheaply: up to 64 more.
-  StreamLoad measured{.busy = 0.064, .sessions = 64, .busy_per_session = 0.001, .window = 1};
-  EXPECT_TRUE(admission.Admit(measured, 64, 64).ok());
-  EXPECT_FALSE(admission.Admit(measured, 128, 1).ok());
+            "is measured; retry in 500ms");
+  EXPECT_EQ(retry, absl::Milliseconds(500)) << "the next window admits more";
+  // The next window stepped those 64, which send labels now: up to 64 more.
+  StreamLoad measured{.busy = 0.064, .sessions = 64, .warm_sessions = 64, .busy_per_session = 0.001, .window = 1};
+  EXPECT_TRUE(admission.Admit(measured, 64, 64, &retry).ok());
+  EXPECT_FALSE(admission.Admit(measured, 128, 1, &retry).ok());
   // A capture larger than the slow start's step still passes alone in a fresh window.
   StreamLoad next = measured;
   next.window = 2;
-  EXPECT_TRUE(admission.Admit(next, 128, 100).ok());
+  EXPECT_TRUE(admission.Admit(next, 128, 100, &retry).ok());
+  // A refusal by load names its own, longer, hint.
+  StreamLoad full{.busy = 0.8, .sessions = 800, .warm_sessions = 800, .busy_per_session = 0.001, .window = 3};
+  // Sessions still filling their lookahead do not widen the slow start.
+  StreamAdmission fresh({.min_sessions_per_window = 64});
+  StreamLoad filling{.busy = 0.1, .sessions = 200, .warm_sessions = 0, .busy_per_session = 0.0005, .window = 7};
+  EXPECT_TRUE(fresh.Admit(filling, 200, 60, &retry).ok());
+  EXPECT_FALSE(fresh.Admit(filling, 260, 10, &retry).ok());
+  EXPECT_FALSE(admission.Admit(full, 800, 8, &retry).ok());
+  EXPECT_EQ(retry, absl::Seconds(2));
 }
 
 }  // namespace
