@@ -70,7 +70,8 @@ absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files) {
     if (take.performers.empty()) {
       take.frame_rate = motion.frame_rate;
       first_file = file;
-    } else if (std::abs(motion.frame_rate - take.frame_rate) > 1e-6 * take.frame_rate) {
+    } else if (std::abs(motion.frame_rate - take.frame_rate) > 1e-3 * take.frame_rate) {
+      // 0.1 % of slack: files of one rate whose frame times were written with fewer digits.
       return absl::InvalidArgumentError(absl::StrFormat(
           "%s is at %g frames/s but %s at %g: the performers of one capture share its rate", file, motion.frame_rate,
           first_file, take.frame_rate));
