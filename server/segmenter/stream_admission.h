@@ -27,7 +27,6 @@ struct StreamLoad {
   // stepping and the process's CPU time over the window on the cores it
   // may use (gRPC's threads and the inference pool share those cores).
   double busy = 0;
-  double scheduler_busy = 0, cpu = 0;  // the two parts
   int64_t sessions = 0;           // distinct engine sessions stepped in the window
   int64_t warm_sessions = 0;      // ... of them past their lookahead (sending final labels)
   absl::Duration backlog;         // the longest a woken session waited for its step

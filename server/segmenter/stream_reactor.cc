@@ -77,7 +77,6 @@ absl::StatusOr<StreamInput> StreamReactor::ConfigurePerformer(const v1::StreamCo
                    StreamInput::Create(rig.rig, {card.joint_names().begin(), card.joint_names().end()},
                                        card.frame_rate(), limits_.max_chunk_frames, card.body(),
                                        AcceptsAbsentUpperBody(card), rig.field));
-  performer->name = rig.name;
   performer->served = *served;
   performer->flag_unknown = !config.disable_unknown() && performer->served->streaming->novelty() != nullptr;
   ready->set_model(performer->served->name);

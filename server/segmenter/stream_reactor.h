@@ -72,7 +72,6 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
                 ServerMetrics* metrics, SessionSlots* slots, StreamAdmission* admission, StreamLimits limits);
   // One performer of the capture (the only one of a one-performer stream).
   struct Performer {
-    std::string name;
     std::shared_ptr<const ServedVersion> served;
     bool flag_unknown = false;  // the session labels unknown frames
     absl::Time pending_since;   // arrival of the oldest frame not yet pushed

@@ -128,8 +128,6 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   const double scheduler_busy = std::min(1.0, absl::FDivDuration(window_busy_, length));
   const double cpu = std::min(1.0, absl::FDivDuration(cpu_now - window_cpu_start_, length * cores_));
   StreamLoad load{.busy = std::max(scheduler_busy, cpu),
-                  .scheduler_busy = scheduler_busy,
-                  .cpu = cpu,
                   .sessions = window_sessions_,
                   .warm_sessions = window_warm_sessions_,
                   .backlog = window_backlog_,
