@@ -61,10 +61,10 @@ add_test(NAME deploy_test
                  $<TARGET_FILE:dtfcn-server> $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(deploy_test PROPERTIES LABELS integration TIMEOUT 120)
 
-# The wire contract from Python (python3-grpcio, grpc_python_plugin).
+# The Python client package, pip-installed into a venv, and its pytest suite.
 add_test(NAME python_client_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
-                 ${PROJECT_SOURCE_DIR}/proto $<TARGET_FILE:dtfcn-trainer>)
+                 ${PROJECT_SOURCE_DIR} $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 300)
 
 # The README's main job, on this build tree (serial: it re-runs cmake on it).
