@@ -1,19 +1,27 @@
-# dtfcn images: a build stage with the full toolchain, and a slim runtime
-# stage with only the shared libraries. Both use deploy/install-deps.sh, so
-# the container and the CI machine have the same packages.
+# dtfcn images: a build stage with the toolchain, and a runtime stage with
+# the binaries and only the shared libraries they load. deploy/image.sh
+# builds it (podman or docker); deploy/README.md has its sizes.
 FROM debian:bookworm-slim AS build
+# What the base image has: the runtime stage copies only what it lacks.
+RUN dpkg-query -W -f '${Package}\n' > /base-packages.txt
 COPY deploy/install-deps.sh /src/deploy/install-deps.sh
-RUN bash /src/deploy/install-deps.sh
+RUN bash /src/deploy/install-deps.sh --build
 COPY . /src
-RUN cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_BUILD_TESTS=OFF \
+# ccache's folder outlives the build, so a rebuild after a small change is quick.
+RUN --mount=type=cache,target=/root/.cache/ccache \
+    cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_BUILD_TESTS=OFF \
  && cmake --build /build \
- && cmake --install /build --prefix /opt/dtfcn
+ && cmake --install /build --prefix /opt/dtfcn --strip \
+ && bash /src/deploy/runtime-libs.sh /base-packages.txt /opt/dtfcn/lib /opt/dtfcn/bin/*
 
 FROM debian:bookworm-slim
-COPY deploy/install-deps.sh /tmp/install-deps.sh
-RUN bash /tmp/install-deps.sh --runtime && rm -rf /var/lib/apt/lists/* /tmp/install-deps.sh \
- && useradd --system --uid 10001 --home /var/lib/dtfcn --create-home dtfcn
 COPY --from=build /opt/dtfcn /opt/dtfcn
+# dtfcn render draws text with cairo: fontconfig's settings and one font.
+COPY --from=build /etc/fonts /etc/fonts
+COPY --from=build /usr/share/fonts/truetype/dejavu /usr/share/fonts/truetype/dejavu
+RUN echo /opt/dtfcn/lib > /etc/ld.so.conf.d/dtfcn.conf && ldconfig \
+ && useradd --system --uid 10001 --home /var/lib/dtfcn --create-home dtfcn \
+ && dtfcn-server --help >/dev/null && dtfcn-trainer --help >/dev/null && dtfcn --help >/dev/null
 ENV PATH=/opt/dtfcn/bin:$PATH
 USER dtfcn
 WORKDIR /var/lib/dtfcn

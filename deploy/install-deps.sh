@@ -4,7 +4,9 @@
 # Dockerfile all call it). Fails loudly on the first error.
 #
 #   deploy/install-deps.sh            build + test + run dependencies
+#   deploy/install-deps.sh --build    what a build without tests needs (the image's build stage)
 #   deploy/install-deps.sh --runtime  only the shared libraries the binaries need
+#   deploy/install-deps.sh --image    the tools that build and run the image (podman, debootstrap)
 set -euo pipefail
 
 if [[ $(id -u) -ne 0 ]]; then
@@ -24,12 +26,16 @@ runtime_packages=(
 
 build_packages=(
   build-essential cmake ninja-build ccache pkg-config git
-  clang lld libclang-rt-14-dev
   libtorch-dev
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   prometheus-cpp-dev libabsl-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libpng-dev zlib1g-dev libcairo2-dev
+)
+
+test_packages=(
+  # The sanitizer and fuzzer builds.
+  clang lld libclang-rt-14-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
   # Real CMU recordings used by the tests and the quickstart.
   assimp-testmodels
   # Tools used by tests: HTTP scrapes, certificates, the Python ecosystem check, promtool.
@@ -42,10 +48,18 @@ build_packages=(
   gnuplot-nox python3-torch
 )
 
+# deploy/image.sh and tests/deploy/image_test.sh; runc where crun cannot set
+# rlimits (deploy/README.md).
+image_packages=(podman runc debootstrap uidmap curl python3-yaml python3-grpcio)
+
 packages=("${runtime_packages[@]}")
-if [[ "${1:-}" != "--runtime" ]]; then
-  packages+=("${build_packages[@]}")
-fi
+case "${1:-}" in
+  --runtime) ;;
+  --image) packages=("${image_packages[@]}") ;;
+  --build) packages+=("${build_packages[@]}") ;;
+  "") packages+=("${build_packages[@]}" "${test_packages[@]}") ;;
+  *) echo "install-deps.sh: unknown option $1 (--build, --runtime, --image or none)" >&2; exit 2 ;;
+esac
 
 # Skip the slow apt-get update when everything is already installed.
 missing=()

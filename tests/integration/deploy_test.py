@@ -144,13 +144,21 @@ class MonitoringTest(unittest.TestCase):
 
 
 class DockerfileTest(unittest.TestCase):
-    def test_both_stages_install_through_the_script(self):
+    def test_the_build_installs_through_the_script_and_the_runtime_copies_what_the_binaries_load(self):
         with open(os.path.join(SOURCE, "Dockerfile")) as f:
             text = f.read()
         self.assertEqual(text.count("FROM debian:bookworm-slim"), 2)
-        self.assertIn("RUN bash /src/deploy/install-deps.sh\n", text)
-        self.assertIn("install-deps.sh --runtime", text)
-        self.assertIn("USER dtfcn", text)
+        self.assertIn("RUN bash /src/deploy/install-deps.sh --build\n", text)
+        self.assertIn("deploy/runtime-libs.sh /base-packages.txt /opt/dtfcn/lib", text)
+        runtime = text[text.rindex("FROM debian:bookworm-slim"):]
+        self.assertNotIn("apt-get", runtime, "the runtime stage installs no packages")
+        self.assertIn("USER dtfcn", runtime)
+
+    def test_the_build_context_leaves_out_build_trees_and_history(self):
+        with open(os.path.join(SOURCE, ".dockerignore")) as f:
+            patterns = [line.strip() for line in f if line.strip() and not line.startswith("#")]
+        for wanted in (".git", "build*/", "**/build/", "**/__pycache__/"):
+            self.assertIn(wanted, patterns)
 
 
 if __name__ == "__main__":
