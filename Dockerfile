@@ -19,10 +19,11 @@ COPY --from=build /opt/dtfcn /opt/dtfcn
 # dtfcn render draws text with cairo: fontconfig's settings and one font.
 COPY --from=build /etc/fonts /etc/fonts
 COPY --from=build /usr/share/fonts/truetype/dejavu /usr/share/fonts/truetype/dejavu
+ENV PATH=/opt/dtfcn/bin:$PATH
+# Every binary must start: a library the copy missed fails the build here.
 RUN echo /opt/dtfcn/lib > /etc/ld.so.conf.d/dtfcn.conf && ldconfig \
  && useradd --system --uid 10001 --home /var/lib/dtfcn --create-home dtfcn \
  && dtfcn-server --help >/dev/null && dtfcn-trainer --help >/dev/null && dtfcn --help >/dev/null
-ENV PATH=/opt/dtfcn/bin:$PATH
 USER dtfcn
 WORKDIR /var/lib/dtfcn
 # gRPC and Prometheus /metrics of dtfcn-server (8500, 9090) and of

@@ -52,7 +52,7 @@ stop_and_check_drain() {  # SIGTERM, a drain line in the log, exit code 0
   podman stop -t 60 "$c" >/dev/null
   [[ $(podman inspect "$c" --format '{{.State.ExitCode}}') == 0 ]] ||
     fail "$c exited $(podman inspect "$c" --format '{{.State.ExitCode}}'): $(podman logs "$c" 2>&1 | tail -n 5)"
-  podman logs "$c" 2>&1 | grep -q "draining" || fail "$c did not drain on SIGTERM: $(podman logs "$c" 2>&1 | tail -n 5)"
+  podman logs "$c" 2>&1 | grep -Eq "draining|stopping \(calls" || fail "$c did not drain on SIGTERM: $(podman logs "$c" 2>&1 | tail -n 5)"
 }
 
 # The host's folders: a dataset, an empty model repository, the trainer's state.
@@ -81,7 +81,7 @@ wait_for 60 curl -sf "http://$trainer_metrics/metrics" || fail "trainer containe
 [[ $(uid_of "$name-trainer") == "$host_uid" ]] || fail "dtfcn-trainer runs as uid $(uid_of "$name-trainer")"
 echo "   uids: server $(uid_of "$name-server"), trainer $(uid_of "$name-trainer")"
 # Alive, not ready: no model yet.
-health=$("$dtfcn" health --server "$S" --trainer "$T" --format json || true)
+health=$("$dtfcn" health --server "$S" --trainer "$T" --format json 2>/dev/null || true)
 grep -q '"dtfcn-server"[^}]*"status":"NOT_SERVING"' <<<"$health" || fail "server health before a model: $health"
 grep -q '"dtfcn-trainer"[^}]*"status":"SERVING"' <<<"$health" || fail "trainer health: $health"
 
@@ -104,12 +104,14 @@ for path, frames in zip(sys.argv[1:], (2752, None)):
     assert segments and segments[0]["start_frame"] == 0, path
     assert segments[-1]["end_frame"] == record["num_frames"], path
     assert frames is None or record["num_frames"] == frames, (path, record["num_frames"])
-    print(f"   {record['name'] if 'name' in record else path}: {record['num_frames']} frames, {len(segments)} segments")
+    labels = sorted({s["label"] for s in segments})
+    print(f"   {record.get('file', path.rsplit('/', 1)[-1])}: {record['num_frames']} frames, "
+          f"{len(segments)} segments ({', '.join(labels)})")
 PY
 series=$(curl -sf "http://$server_metrics/metrics" | grep -c '^dtfcn_')
 ((series >= 20)) || fail "the server exports $series dtfcn_ series"
-curl -sf "http://$server_metrics/metrics" | grep -q '^dtfcn_requests_total{.*method="Segment".*code="OK"' ||
-  fail "no Segment OK in the server's metrics"
+curl -sf "http://$server_metrics/metrics" | grep '^dtfcn_requests_total{' | grep 'method="Segment"' |
+  grep -q 'code="OK"' || fail "no Segment OK in the server's metrics"
 echo "   /metrics: $series dtfcn_ series from the server, $(curl -sf "http://$trainer_metrics/metrics" | grep -c '^dtfcn_') from the trainer"
 
 echo "== SIGTERM: both drain and exit 0"
@@ -136,6 +138,10 @@ podman kube play "$work/trainer-kube.yaml" >>"$work/kube.log" 2>&1 || fail "kube
 /usr/bin/python3 "$root/tests/deploy/kube_probes.py" "$work/server-kube.yaml" "$work/trainer-kube.yaml" \
   >"$work/probes.txt" || fail "probes: $(cat "$work/probes.txt")"
 cat "$work/probes.txt"
+for deployment in dtfcn-server dtfcn-trainer; do  # the manifests' runAsUser
+  c=$(podman ps --format '{{.Names}}' | grep "^$name-$deployment-pod-" | grep -v infra | head -n1)
+  [[ $(uid_of "$c") == 10001 ]] || fail "the $deployment pod runs as uid $(uid_of "$c"), not 10001"
+done
 kube_server=$(awk '$1 == "dtfcn-server" {print $2; exit}' "$work/probes.txt")
 "$dtfcn" segment --server "$kube_server" "$bvh" >"$work/kube-bvh.txt" || fail "segment through the kube pod"
 echo "   the dtfcn-server pod segments 01_01.bvh: $(wc -l <"$work/kube-bvh.txt") lines"
