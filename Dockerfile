@@ -12,7 +12,7 @@ RUN --mount=type=cache,target=/root/.cache/ccache \
     cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DDTFCN_BUILD_TESTS=OFF \
  && cmake --build /build \
  && cmake --install /build --prefix /opt/dtfcn --strip \
- && bash /src/deploy/runtime-libs.sh /base-packages.txt /opt/dtfcn/lib /opt/dtfcn/bin/*
+ && python3 /src/deploy/runtime-libs.py /base-packages.txt /opt/dtfcn/lib /opt/dtfcn/bin/*
 
 FROM debian:bookworm-slim
 COPY --from=build /opt/dtfcn /opt/dtfcn

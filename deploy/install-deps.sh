@@ -30,6 +30,8 @@ build_packages=(
   libgrpc++-dev libgrpc-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   prometheus-cpp-dev libabsl-dev
   libsqlite3-dev libpng-dev zlib1g-dev libcairo2-dev
+  # The image's runtime stage: deploy/runtime-libs.py picks and trims the libraries it copies.
+  python3 patchelf
 )
 
 test_packages=(

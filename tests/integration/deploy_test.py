@@ -149,7 +149,7 @@ class DockerfileTest(unittest.TestCase):
             text = f.read()
         self.assertEqual(text.count("FROM debian:bookworm-slim"), 2)
         self.assertIn("RUN bash /src/deploy/install-deps.sh --build\n", text)
-        self.assertIn("deploy/runtime-libs.sh /base-packages.txt /opt/dtfcn/lib", text)
+        self.assertIn("deploy/runtime-libs.py /base-packages.txt /opt/dtfcn/lib", text)
         runtime = text[text.rindex("FROM debian:bookworm-slim"):]
         self.assertNotIn("apt-get", runtime, "the runtime stage installs no packages")
         self.assertIn("USER dtfcn", runtime)

@@ -143,6 +143,7 @@ class Client:
         config = segmenter_pb2.StreamConfig(model=model or "", version=version, joint_names=list(joint_names),
                                             frame_rate=frame_rate, provisional_labels=provisional,
                                             skeleton_map=skeleton_map or "", disable_unknown=disable_unknown)
+
         def chunks():
             first = 0
             for item in frames:
