@@ -44,6 +44,8 @@ test_packages=(
   curl openssl python3 python3-grpcio python3-protobuf python3-yaml prometheus
   # The JSON output schema check, the SQLite ingest check and the guide's jq line (tests/integration).
   python3-jsonschema sqlite3 jq
+  # dtfcn view's pages in a real browser (tests/integration/view_test.sh).
+  chromium chromium-driver python3-selenium
   # The Python client package: installed with pip into a venv, tested with pytest.
   python3-numpy python3-pip python3-venv python3-setuptools python3-wheel python3-pytest
   # The study plots (docs/results) and the PyTorch-from-Python comparison benchmark.

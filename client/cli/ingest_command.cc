@@ -22,19 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
-std::vector<std::string> ListTakes(const std::string& dir) {
-  std::vector<std::string> files;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator(); it.increment(ec)) {
-    if (it->is_regular_file(ec) && IsMotionFile(it->path().string())) {
-      files.push_back(it->path().string());
-    }
-  }
-  std::sort(files.begin(), files.end());
-  return files;
-}
-
 // The output and the progress line, shared by the workers.
 class IngestProgress {
  public:
@@ -96,6 +83,19 @@ class IngestProgress {
 };
 
 }  // namespace
+
+// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
+std::vector<std::string> ListTakes(const std::string& dir) {
+  std::vector<std::string> files;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->is_regular_file(ec) && IsMotionFile(it->path().string())) {
+      files.push_back(it->path().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
 
 absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out) {
   if (options.out_path.empty()) return UsageError("ingest needs --out FILE.jsonl (or FILE.sqlite)");

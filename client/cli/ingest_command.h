@@ -4,6 +4,7 @@
 
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "client/lib/client.h"
@@ -29,6 +30,9 @@ struct IngestCommandOptions {
 // already in `out_path` from an earlier run. Failures are listed at the end
 // and make the command fail; results of the others are kept.
 absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out);
+
+// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
+std::vector<std::string> ListTakes(const std::string& dir);
 
 }  // namespace dtfcn::cli
 

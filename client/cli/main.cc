@@ -3,7 +3,7 @@
 //   dtfcn synth --out DIR [--sequences 70] [--seed 1] [--fps 60] [--template FILE.bvh]
 //   dtfcn inspect FILE.bvh|FILE.c3d...
 //   dtfcn dataset DIR
-//   dtfcn segment|stream|ingest|render|models|health ... [--server HOST:PORT]
+//   dtfcn segment|stream|ingest|render|view|models|health ... [--server HOST:PORT]
 //   dtfcn train submit|watch|list|cancel ... [--trainer HOST:PORT]
 //   dtfcn schema
 //
@@ -41,6 +41,7 @@
 #include "client/cli/ingest_command.h"
 #include "client/cli/moved_commands.h"
 #include "client/cli/render_command.h"
+#include "client/cli/view_command.h"
 #include "client/cli/schema_command.h"
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
@@ -50,7 +51,8 @@
 #include "model/util/status_macros.h"
 
 ABSL_FLAG(std::string, out, "",
-          "synth: output dataset folder; ingest: JSON-lines file, or SQLite (.sqlite, .sqlite3, .db)");
+          "synth: output dataset folder; ingest: JSON-lines file, or SQLite (.sqlite, .sqlite3, .db); view: the "
+          "pages' folder");
 ABSL_FLAG(int, sequences, 70, "synth: number of sequences");
 ABSL_FLAG(double, fps, 60.0, "synth: frame rate of the generated recordings");
 ABSL_FLAG(int64_t, min_frames, 600, "synth: shortest sequence, in frames");
@@ -73,7 +75,8 @@ ABSL_FLAG(std::string, format, "table",
 ABSL_FLAG(double, rate, -1, "stream: frames sent per second (-1 = the file's rate, 0 = as fast as possible)");
 ABSL_FLAG(std::string, labels, "",
           "render: .segments or .frames file of the take's true labels, or \"events\": a C3D's heel-strike events "
-          "(heel strike to heel strike steps)");
+          "(heel strike to heel strike steps); view: one take's .segments or .frames file (default: a C3D's "
+          "foot events)");
 ABSL_FLAG(std::string, o, "", "render: output PNG (same as --out)");
 ABSL_FLAG(int, jobs, 4, "ingest: files segmented at once");
 ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
@@ -202,6 +205,16 @@ absl::Status Render(const Operands& operands) {
                   dtfcn::cli::RunRender);
 }
 
+absl::Status View(const Operands& operands) {
+  dtfcn::cli::ViewCommandOptions options;
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
+  options.out_dir = absl::GetFlag(FLAGS_out);
+  options.labels_path = absl::GetFlag(FLAGS_labels);
+  options.model = absl::GetFlag(FLAGS_model);
+  if (absl::Status s = SetServer(&options); !s.ok()) return s;
+  return dtfcn::cli::RunView(operands, options, std::cout);
+}
+
 absl::Status Stream(const Operands& operands) {
   dtfcn::cli::StreamCommandOptions options;
   ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
@@ -316,6 +329,10 @@ const std::vector<Command>& Commands() {
       {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},
+      {"view", "FILE.bvh|FILE.c3d...|FOLDER|DB.sqlite --out DIR [--model NAME] [--labels FILE] [--server HOST:PORT]",
+       "a self-contained HTML page per take: the take in 3-D, played, over its labels, confidence, unknown runs "
+       "and true labels; an index page of a folder or an ingested database",
+       WithConnectFlags({"out", "labels", "model", "server", "skeleton_map"}), View},
       {"models", "[NAME] [--server HOST:PORT] [--format table|json|csv]", "models and versions, or one model card",
        WithConnectFlags({"server", "format"}), Models},
       {"health", "[--server HOST:PORT] [--trainer HOST:PORT] [--format table|json|csv]",

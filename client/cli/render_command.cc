@@ -86,28 +86,6 @@ absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const 
   return predicted;
 }
 
-// The true per-frame labels from a .segments or .frames file of the take's `frames` frames.
-absl::StatusOr<std::vector<int>> TrueLabels(const std::string& file, const std::string& labels_path, int64_t frames,
-                                            const LabelSet& label_set) {
-  ASSIGN_OR_RETURN(const std::string text, ReadFile(labels_path));
-  std::vector<int> truth;
-  if (absl::EndsWith(labels_path, ".frames")) {
-    ASSIGN_OR_RETURN(truth, ParseFramesText(text, labels_path, label_set));
-  } else {
-    ASSIGN_OR_RETURN(auto segments, ParseSegmentsText(text, labels_path, label_set));
-    auto expanded = SegmentsToFrames(segments, frames, label_set.size());
-    if (!expanded.ok()) {
-      return absl::Status(expanded.status().code(), absl::StrCat(labels_path, ": ", expanded.status().message(),
-                                                                 " (are these the labels of ", file, "?)"));
-    }
-    truth = *std::move(expanded);
-  }
-  if (static_cast<int64_t>(truth.size()) != frames) {
-    return absl::InvalidArgumentError(absl::StrCat(labels_path, " has ", truth.size(), " frames, ", file, " has ", frames));
-  }
-  return truth;
-}
-
 // The motion image (Fig. 4): a row band per joint, a column per (sampled)
 // frame, the root-relative position's axes as RGB, each axis scaled to [0, 1] over the take.
 void DrawMotionImage(cairo_surface_t* surface, const Motion& motion, int columns) {
@@ -169,6 +147,28 @@ void DrawLegend(cairo_t* cr, const LabelSet& label_set, double top, int width) {
 
 }  // namespace
 
+// The true per-frame labels from a .segments or .frames file of the take's `frames` frames.
+absl::StatusOr<std::vector<int>> ReadTrueLabels(const std::string& file, const std::string& labels_path, int64_t frames,
+                                                const LabelSet& label_set) {
+  ASSIGN_OR_RETURN(const std::string text, ReadFile(labels_path));
+  std::vector<int> truth;
+  if (absl::EndsWith(labels_path, ".frames")) {
+    ASSIGN_OR_RETURN(truth, ParseFramesText(text, labels_path, label_set));
+  } else {
+    ASSIGN_OR_RETURN(auto segments, ParseSegmentsText(text, labels_path, label_set));
+    auto expanded = SegmentsToFrames(segments, frames, label_set.size());
+    if (!expanded.ok()) {
+      return absl::Status(expanded.status().code(), absl::StrCat(labels_path, ": ", expanded.status().message(),
+                                                                 " (are these the labels of ", file, "?)"));
+    }
+    truth = *std::move(expanded);
+  }
+  if (static_cast<int64_t>(truth.size()) != frames) {
+    return absl::InvalidArgumentError(absl::StrCat(labels_path, " has ", truth.size(), " frames, ", file, " has ", frames));
+  }
+  return truth;
+}
+
 absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
   if (options.out_path.empty()) return UsageError("render needs -o FILE.png (or --out)");
   ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
@@ -186,7 +186,7 @@ absl::Status RunRender(const std::string& file, const RenderCommandOptions& opti
   if (options.labels_path == kLabelsFromEvents) {
     ASSIGN_OR_RETURN(truth, GaitStepLabelsOfFile(file, label_set));
   } else if (!options.labels_path.empty()) {
-    ASSIGN_OR_RETURN(truth, TrueLabels(file, options.labels_path, T, label_set));
+    ASSIGN_OR_RETURN(truth, ReadTrueLabels(file, options.labels_path, T, label_set));
   }
 
   const int columns = static_cast<int>(std::min<int64_t>(T, options.max_width));

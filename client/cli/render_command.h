@@ -5,7 +5,12 @@
 #include <ostream>
 #include <string>
 
+#include <cstdint>
+#include <vector>
+
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "model/io/labels.h"
 #include "client/lib/client.h"
 
 namespace dtfcn::cli {
@@ -29,6 +34,11 @@ struct RenderCommandOptions {
 // joint's x/y/z relative to the root, each axis scaled over the take), with
 // colour bars of the true and predicted labels and a legend.
 absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out);
+
+// The true per-frame labels of `file` (`frames` frames) from a .segments or
+// .frames file, as indices of `label_set`.
+absl::StatusOr<std::vector<int>> ReadTrueLabels(const std::string& file, const std::string& labels_path, int64_t frames,
+                                                const LabelSet& label_set);
 
 }  // namespace dtfcn::cli
 

@@ -485,11 +485,9 @@ std::vector<std::string> BodyMapper::absent_point_names() const {
   return names;
 }
 
-void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) const {
-  constexpr int kPoints = 18;
+void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) const {
   constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-  float p[3 * kPoints];
-  for (int i = 0; i < kPoints; ++i) {
+  for (size_t i = 0; i < sources_.size(); ++i) {
     // The first formula whose inputs all have data in this frame.
     const std::vector<int>* formula = nullptr;
     for (const std::vector<int>& f : sources_[i]) {
@@ -508,6 +506,12 @@ void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) c
     }
     for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a] / formula->size());
   }
+}
+
+void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) const {
+  constexpr int kPoints = 18;
+  float p[3 * kPoints];
+  RigPoints(in, present, p);
   auto point = [&](int index) { return p + index * 3; };
   auto distance = [](const float* a, const float* b) {
     return std::sqrt(double(a[0] - b[0]) * (a[0] - b[0]) + double(a[1] - b[1]) * (a[1] - b[1]) +

@@ -103,6 +103,10 @@ class BodyMapper {
   // every point when a hip, knee or ankle is missing (the scale needs them).
   void MapFrame(const float* in, const uint8_t* present, float* out) const;
   void MapFrame(const float* in, float* out) const { MapFrame(in, nullptr, out); }
+  // The canonical points as MapFrame finds them, before the frame is turned
+  // upright and scaled: in the rig's own coordinates and units (where a
+  // viewer draws them over the markers). NaN as above, per point only.
+  void RigPoints(const float* in, const uint8_t* present, float* out) const;
 
  private:
   std::string map_name_;

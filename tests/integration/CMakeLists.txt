@@ -67,6 +67,13 @@ add_test(NAME python_client_test
                  ${PROJECT_SOURCE_DIR} $<TARGET_FILE:dtfcn-trainer>)
 set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 300)
 
+# dtfcn view's pages in headless Chromium (chromedriver, python3-selenium);
+# the screenshots stay in the build tree.
+add_test(NAME view_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/view_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
+                 $<TARGET_FILE:dtfcn-trainer> ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/view_screenshots)
+set_tests_properties(view_test PROPERTIES LABELS integration TIMEOUT 300)
+
 # The README's main job, on this build tree (serial: it re-runs cmake on it).
 # A test that dies takes its services with it (server_process.cc). Serial: it
 # runs segmenter_server_test, whose folder another run of it would share.
