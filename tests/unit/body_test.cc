@@ -259,6 +259,33 @@ TEST(CanonicalBody, AMarkerThatDropsOutIsReplacedFrameByFrame) {
   EXPECT_NEAR(without->at(70, knee, 1), 0.5 * (without->at(49, knee, 1) + without->at(90, knee, 1)), 0.02);
 }
 
+TEST(CanonicalBody, RigPointsAreTheMarkersMeansInTheRigsOwnCoordinates) {
+  // Qualisys.c3d through its map: each point is the mean of its formula's
+  // markers, untouched by the upright turn and the leg scale MapFrame applies.
+  const Motion motion = Read(C3d("Qualisys.c3d"));
+  auto map = SkeletonMapFromSpec("qualisys", "test");
+  ASSERT_TRUE(map.ok()) << map.status();
+  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, &*map);
+  ASSERT_TRUE(mapper.ok()) << mapper.status();
+  const int J = motion.num_joints();
+  std::vector<float> points(CanonicalPoints().size() * 3), canonical(CanonicalPoints().size() * 3);
+  const int64_t t = motion.num_frames / 2;
+  mapper->RigPoints(motion.positions.data() + t * J * 3, nullptr, points.data());
+  mapper->MapFrame(motion.positions.data() + t * J * 3, canonical.data());
+  const int knee = Point("left_knee");
+  const auto& formula = map->sources[knee][0];
+  double mean[3] = {0, 0, 0};
+  for (const std::string& name : formula) {
+    const int j = motion.FindJoint(name);
+    ASSERT_GE(j, 0) << name;
+    for (int a = 0; a < 3; ++a) mean[a] += motion.at(t, j, a) / formula.size();
+  }
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(points[knee * 3 + a], mean[a], 1e-3 * (1 + std::abs(mean[a]))) << a;
+  // The canonical frame is another one: in leg units, not the rig's.
+  EXPECT_GT(std::abs(points[knee * 3] - canonical[knee * 3]) + std::abs(points[knee * 3 + 2] - canonical[knee * 3 + 2]),
+            1.0);
+}
+
 TEST(CanonicalBody, LowerBodyMarkerSetsGiveTheLowerBody) {
   // kineticstoolkit's walk: lower-body Plug-in Gait.
   const Motion motion = Read(Gait("kineticstoolkit/walk.c3d"));
