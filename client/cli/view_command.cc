@@ -229,7 +229,10 @@ absl::StatusOr<TakePage> MakeTakePage(const std::string& file, const std::string
   ASSIGN_OR_RETURN(const LabelSet label_set, LabelSet::Create(names));
   absl::StatusOr<std::vector<int>> true_labels = absl::NotFoundError("none");
   std::string truth_source;
-  if (use_labels_path && !options.labels_path.empty()) {
+  if (use_labels_path && options.labels_path == kLabelsFromEvents) {
+    ASSIGN_OR_RETURN(true_labels, GaitStepLabelsOfFile(file, label_set));  // asked for: its errors count
+    truth_source = "the file's foot events";
+  } else if (use_labels_path && !options.labels_path.empty()) {
     true_labels = ReadTrueLabels(file, options.labels_path, T, label_set);
     if (!true_labels.ok()) return true_labels.status();
     truth_source = options.labels_path;

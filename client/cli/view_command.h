@@ -19,8 +19,9 @@ struct ViewCommandOptions {
   std::string model;     // "" = the server's only model
   client::ConnectOptions server;
   std::string skeleton_map;  // as segment's --skeleton_map
-  // One take only: its true labels (.segments or .frames). Without it, a
-  // C3D's foot events are the truth where the take has them.
+  // One take only: its true labels (.segments or .frames), or "events"
+  // (kLabelsFromEvents: a C3D's foot events, an error when it has none).
+  // Without it, a C3D's foot events are the truth where the take has them.
   std::string labels_path;
 };
 

@@ -39,6 +39,15 @@ printf 'HIERARCHY\n' >"$work/bad.bvh"
 if "$dtfcn" view "$work/bad.bvh" --out "$work/bad" --server "$S" 2>"$work/err.txt"; then fail "a bad BVH viewed"; fi
 grep -q "bad.bvh" "$work/err.txt" || fail "the error does not name the file: $(cat "$work/err.txt")"
 
+# --labels events: a C3D's events make its truth; a BVH has none, and says so.
+"$dtfcn" view "$work/takes/gait/walk.c3d" --labels events --out "$work/events" --server "$S" >/dev/null ||
+  fail "view --labels events of a C3D with events"
+grep -q '"truth":{"source"' "$work/events/walk.c3d.html" || fail "no truth in the page of a C3D viewed with its events"
+if "$dtfcn" view "$work/takes/01_01.bvh" --labels events --out "$work/events" --server "$S" 2>"$work/err.txt"; then
+  fail "--labels events accepted for a BVH"
+fi
+grep -q "01_01.bvh" "$work/err.txt" || fail "the error does not name the file: $(cat "$work/err.txt")"
+
 mkdir -p "$shots"
 /usr/bin/python3 "$(dirname "$0")/view_browser_test.py" "$work/pages" "$work/records" "$shots" ||
   fail "the browser test"
