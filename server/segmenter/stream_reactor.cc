@@ -376,11 +376,27 @@ bool StreamReactor::JoinQueuedLabels(v1::LabelUpdate& update) {
 }
 
 void StreamReactor::CheckIdle(absl::Time now) {
-  absl::MutexLock lock(&mu_);
-  if (finished_ || input_done_ || now - last_activity_ < limits_.idle_timeout) return;
-  FinishOnce(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
-                          absl::StrCat("no message read or written for ", absl::FormatDuration(limits_.idle_timeout),
-                                       " (the server's --stream_idle_seconds)")));
+  bool wake = false;
+  {
+    absl::MutexLock lock(&mu_);
+    if (finished_) return;
+    // A safety net (every 250 ms): under load a stream was seen to stall
+    // with its input read and no step coming, the cause not yet found. A
+    // stream with frames waiting, or half-closed and not final, is stepped
+    // again, and a read that back-pressure paused is started again.
+    if (configured_ && !all_final_) {
+      for (const PerformerBuffer& buffer : buffers_) wake = wake || !buffer.pending.empty();
+      wake = wake || input_done_;
+    }
+    MaybeReadMore();
+    if (!input_done_ && now - last_activity_ >= limits_.idle_timeout) {
+      FinishOnce(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                              absl::StrCat("no message read or written for ", absl::FormatDuration(limits_.idle_timeout),
+                                           " (the server's --stream_idle_seconds)")));
+      return;
+    }
+  }
+  if (wake) scheduler_->Wake(this);
 }
 
 void StreamReactor::Stop() {

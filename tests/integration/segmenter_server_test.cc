@@ -51,7 +51,10 @@ class SegmenterServerTest : public ::testing::Test {
     EXPECT_OK(PublishPackage((*repo_ / "novel").string(), novel));
     server_ = new testing::ServerProcess({DTFCN_SERVER_BINARY, "--model_repository", repo_->string(), "--port", "0",
                                           "--metrics_port", "0", "--repository_poll_seconds", "0.2",
-                                          "--max_frames", "4000", "--deadlock_detection"});
+                                          "--max_frames", "4000", "--deadlock_detection",
+                                          // Admission by load has its own tests (segmenter_lifecycle_test);
+                                          // here a loaded test machine must not refuse streams.
+                                          "--stream_max_load", "0"});
   }
   static void TearDownTestSuite() {
     delete server_;
