@@ -66,6 +66,14 @@ groups:
         labels: {severity: ticket}
         annotations:
           summary: "{{ $labels.instance }} failed to load a version of {{ $labels.model }}; the previous one keeps serving"
+      - alert: DtfcnStreamWakeLost
+        # The idle check (every 250 ms) found a stream whose input no step had
+        # taken since the last check: a lost wake-up, or a scheduler that far
+        # behind. The stream went on; labels came up to 250 ms late.
+        expr: increase(dtfcn_stream_idle_rescues_total[15m]) > 0
+        labels: {severity: ticket}
+        annotations:
+          summary: "{{ $labels.instance }}: a stream waited a whole idle check (250 ms) for its step"
   - name: dtfcn-trainer
     rules:
       - alert: DtfcnTrainerDown

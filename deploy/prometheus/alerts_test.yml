@@ -121,6 +121,22 @@ tests:
             exp_annotations:
               summary: "a training job failed on t1:9091 in the last hour"
 
+  - name: a stream the idle check had to step
+    interval: 1m
+    input_series:
+      - series: 'dtfcn_stream_idle_rescues_total{instance="s1:9090"}'
+        values: '0 0 0 1 1'
+    alert_rule_test:
+      - eval_time: 2m
+        alertname: DtfcnStreamWakeLost
+        exp_alerts: []
+      - eval_time: 4m
+        alertname: DtfcnStreamWakeLost
+        exp_alerts:
+          - exp_labels: {severity: ticket, instance: "s1:9090"}
+            exp_annotations:
+              summary: "s1:9090: a stream waited a whole idle check (250 ms) for its step"
+
   - name: unknown motion 3x the held-out share
     interval: 1m
     input_series:

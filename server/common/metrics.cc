@@ -126,6 +126,12 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                          .Register(r);
   m->admitted_ = &admissions.Add({{"result", "admitted"}});
   m->refused_ = &admissions.Add({{"result", "refused"}});
+  m->idle_rescues_ = &prometheus::BuildCounter()
+                          .Name("dtfcn_stream_idle_rescues_total")
+                          .Help("Streams the 250 ms idle check stepped because their input had waited a whole check "
+                                "with no step taking it: a lost wake-up (a bug), or a scheduler that far behind.")
+                          .Register(r)
+                          .Add({});
   prometheus::BuildGauge()
       .Name("dtfcn_build_info")
       .Help("Always 1; the labels say what is running.")
@@ -235,6 +241,8 @@ void ServerMetrics::SetStreamLoad(double busy, double backlog_seconds) {
   stream_load_->Set(busy);
   stream_backlog_->Set(backlog_seconds);
 }
+
+void ServerMetrics::RecordStreamIdleRescue() { idle_rescues_->Increment(); }
 
 void ServerMetrics::RecordStreamAdmission(bool admitted, int64_t sessions) {
   (admitted ? admitted_ : refused_)->Increment(static_cast<double>(sessions));

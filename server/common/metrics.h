@@ -65,6 +65,9 @@ class ServerMetrics {
   void SetStreamLoad(double busy, double backlog_seconds);
   // Sessions (performers) a stream config asked for: admitted or refused by load.
   void RecordStreamAdmission(bool admitted, int64_t sessions);
+  // A stream the idle check had to step: its input had waited a whole check
+  // interval with no step taking it.
+  void RecordStreamIdleRescue();
   // From the arrival of the input that made labels final to sending them.
   void RecordFinalLabelDelay(double seconds);
   prometheus::Gauge& active_streams() { return *active_streams_; }
@@ -105,6 +108,7 @@ class ServerMetrics {
   prometheus::Gauge* stream_backlog_ = nullptr;
   prometheus::Counter* admitted_ = nullptr;
   prometheus::Counter* refused_ = nullptr;
+  prometheus::Counter* idle_rescues_ = nullptr;
 };
 
 }  // namespace dtfcn::server

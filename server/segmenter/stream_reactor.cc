@@ -151,7 +151,6 @@ absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
 
 void StreamReactor::OnReadDone(bool ok) {
   GrpcCallbackScope callback(this);
-  std::vector<std::unique_ptr<StreamSession>> new_sessions;
   bool wake = false;
   {
     absl::MutexLock lock(&mu_);
@@ -167,6 +166,7 @@ void StreamReactor::OnReadDone(bool ok) {
       wake = true;
     } else if (!configured_) {
       // Guarded: an exception here (bad_alloc) would end the process from a gRPC thread.
+      std::vector<std::unique_ptr<StreamSession>> new_sessions;
       absl::Status s = request_.has_config()
                            ? Guarded("stream config", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
                                // mu_ is held: the lambda runs here
@@ -178,6 +178,13 @@ void StreamReactor::OnReadDone(bool ok) {
         FinishOnce(ToGrpcStatus(s));
         return;
       }
+      PausePoint("stream.configured");  // the fault tests' slow configuring thread
+      // Attached before mu_ is released: once it is, OnWriteDone (of the
+      // ready message) or CheckIdle may start the next read, and that read's
+      // Wake must reach the scheduler after the sessions do, or the scheduler
+      // drops it (a client without sessions has nothing to step) and the
+      // frames wait for a wake that may never come.
+      scheduler_->Attach(this, std::move(new_sessions));
     } else if (request_.has_frames()) {
       absl::Status s = Guarded("stream input", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
         return AcceptFrames(request_.frames());  // mu_ is held: the lambda runs here
@@ -191,10 +198,9 @@ void StreamReactor::OnReadDone(bool ok) {
       FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "a second config message in one stream"));
       return;
     }
+    if (wake && unstepped_since_ == absl::InfiniteFuture()) unstepped_since_ = last_activity_;
   }
-  // Hand-overs to the scheduler, outside mu_ (its queue lock is a leaf, but
-  // there is no need to nest them).
-  if (!new_sessions.empty()) scheduler_->Attach(this, std::move(new_sessions));
+  // A wake needs no order beyond "after Attach": outside mu_.
   if (wake) scheduler_->Wake(this);
   absl::MutexLock lock(&mu_);
   MaybeReadMore();
@@ -265,6 +271,11 @@ void StreamReactor::StepDone() {
   }
   for (v1::StreamSegmentResponse& event : staged_events_) Enqueue(std::move(event));
   staged_events_.clear();
+  // Input this step left (a slice at a time) has its own wake queued; it
+  // starts a new wait.
+  bool left = false;
+  for (const PerformerBuffer& buffer : buffers_) left = left || !buffer.pending.empty();
+  unstepped_since_ = left ? absl::Now() : absl::InfiniteFuture();
   if (all_final_) return;
   for (const Performer& performer : performers_) {
     if (!performer.done) return;
@@ -380,13 +391,17 @@ void StreamReactor::CheckIdle(absl::Time now) {
   {
     absl::MutexLock lock(&mu_);
     if (finished_) return;
-    // A safety net (every 250 ms): under load a stream was seen to stall
-    // with its input read and no step coming, the cause not yet found. A
-    // stream with frames waiting, or half-closed and not final, is stepped
-    // again, and a read that back-pressure paused is started again.
+    // A safety net: a stream with frames waiting, or half-closed and not
+    // final, is stepped again, and a read that back-pressure paused is
+    // started again. Every wake-up should have come already; input that
+    // waited a whole check is counted, as a lost wake-up would be.
     if (configured_ && !all_final_) {
       for (const PerformerBuffer& buffer : buffers_) wake = wake || !buffer.pending.empty();
       wake = wake || input_done_;
+      if (wake && now - unstepped_since_ >= kStreamIdleCheckInterval) {
+        metrics_->RecordStreamIdleRescue();
+        unstepped_since_ = now;
+      }
     }
     MaybeReadMore();
     if (!input_done_ && now - last_activity_ >= limits_.idle_timeout) {

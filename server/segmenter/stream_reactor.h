@@ -131,7 +131,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   v1::StreamSegmentRequest request_;  // the read in flight
   // Guards everything below. Taken by gRPC's callbacks and by the
   // scheduler's calls (FeedInput/AfterStep/StepDone/CheckIdle/Stop/Fail);
-  // held only for bookkeeping, never across a step. Before SessionSlots' lock.
+  // held only for bookkeeping, never across a step. Before SessionSlots' lock
+  // and the scheduler's queue lock (Attach is queued under it).
   absl::Mutex mu_;
   bool configured_ ABSL_GUARDED_BY(mu_) = false;
   bool multi_ ABSL_GUARDED_BY(mu_) = false;  // StreamConfig.performers lists the performers
@@ -152,6 +153,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written
+  // Arrival of the oldest input (frames, the half-close) no step has seen yet.
+  absl::Time unstepped_since_ ABSL_GUARDED_BY(mu_) = absl::InfiniteFuture();
 };
 
 }  // namespace dtfcn::server

@@ -29,7 +29,6 @@ int UsableCores() {
   if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
   return std::max(1, CPU_COUNT(&set));
 }
-constexpr absl::Duration kIdleCheckInterval = absl::Milliseconds(250);
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
@@ -151,7 +150,7 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
 }
 
 void StreamScheduler::Loop() {
-  absl::Time next_idle_check = absl::Now() + kIdleCheckInterval;
+  absl::Time next_idle_check = absl::Now() + kStreamIdleCheckInterval;
   auto has_work = +[](StreamScheduler* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->queue_mu_) {
     return s->exit_ || s->stop_all_ || !s->commands_.empty();
   };
@@ -190,7 +189,7 @@ void StreamScheduler::Loop() {
     MaybeCloseLoadWindow(now);
     if (now >= next_idle_check) {
       for (auto& [key, entry] : entries_) entry.client->CheckIdle(now);
-      next_idle_check = now + kIdleCheckInterval;
+      next_idle_check = now + kStreamIdleCheckInterval;
     }
   }
 }

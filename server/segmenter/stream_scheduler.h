@@ -44,11 +44,13 @@ class StreamClient {
   virtual void StepDone() = 0;
   // The step failed (INTERNAL, with the reason): the session is lost; end the call.
   virtual void Fail(const absl::Status& status) = 0;
-  // A few times a second, whether or not the client has a session yet.
+  // Every kStreamIdleCheckInterval, whether or not the client has a session yet.
   virtual void CheckIdle(absl::Time now) = 0;
   // The server stops: end the call now.
   virtual void Stop() = 0;
 };
+
+inline constexpr absl::Duration kStreamIdleCheckInterval = absl::Milliseconds(250);
 
 struct StreamSchedulerOptions {
   // > 1 splits large steps (many sessions of one version) across that many
@@ -71,7 +73,9 @@ class StreamScheduler {
   // reference until Remove().
   void Add(std::shared_ptr<StreamClient> client);
   // Gives a registered client its engine sessions, one per performer (in
-  // its order); steps start with Wake().
+  // its order); steps start with Wake(). A Wake queued before the Attach is
+  // dropped (there is nothing to step yet), so a client attaches before
+  // anything can wake it.
   void Attach(StreamClient* client, std::vector<std::unique_ptr<StreamSession>> sessions);
   // The client ends: no call reaches it after the scheduler has seen this.
   void Remove(StreamClient* client);

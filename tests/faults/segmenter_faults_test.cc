@@ -157,6 +157,26 @@ TEST_F(SegmenterFaultsTest, AnExceptionInModelCodeEndsThatCallAndTheServerGoesOn
   }
 }
 
+// A stream's first messages can all be read while the thread that took its
+// config is still on its way to the scheduler (here it pauses 300 ms after
+// configuring): the frames' and the half-close's wake-ups must not be lost.
+// They were once (a wake queued before the sessions were attached was
+// dropped); the idle check's safety net then stepped the stream a quarter
+// of a second later, so the test reads the net's counter, not the outcome.
+TEST_F(SegmenterFaultsTest, AStreamWhoseInputArrivesWhileItIsConfiguredIsStepped) {
+  PlaceVersion(1, [](const fs::path&) {});
+  auto server = Start(0, {"DTFCN_PAUSE_AT=stream.configured:0.3"});
+  for (int i = 0; i < 3; ++i) {
+    int64_t labels = 0;
+    const grpc::Status s = StreamTake(*server, 400, &labels);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(labels, 400) << "stream " << i;
+  }
+  EXPECT_EQ(Metric(*server, "dtfcn_stream_idle_rescues_total"), 0)
+      << "a stream waited for the idle check: a wake-up was lost";
+  EXPECT_EQ(server->Stop(SIGTERM), 0) << server->output();
+}
+
 // An exception outside model code's own catches (std::bad_alloc building a
 // response, resampling a stream's input) ends that call with INTERNAL and is
 // counted; the server and the next call go on.
