@@ -50,6 +50,16 @@ EventScore ScoreKind(const std::array<std::vector<double>, 2>& truth, const std:
   return score;
 }
 
+// The foot whose step each label names ("left_step", "begin_left_step", ...): 0 left, 1 right, -1 none.
+std::vector<int> FootOfLabels(const std::vector<std::string>& label_names) {
+  std::vector<int> foot_of(label_names.size(), -1);
+  for (size_t k = 0; k < label_names.size(); ++k) {
+    if (absl::StrContains(label_names[k], "left_step")) foot_of[k] = 0;
+    if (absl::StrContains(label_names[k], "right_step")) foot_of[k] = 1;
+  }
+  return foot_of;
+}
+
 std::vector<double> AbsErrors(const std::vector<double>& errors) {
   std::vector<double> out;
   for (double e : errors) out.push_back(std::abs(e));
@@ -110,12 +120,7 @@ GaitScore ScoreGait(const FootEvents& truth, const FootEvents& predicted) {
 
 FootEvents StrikesFromLabels(const std::vector<int>& labels, const std::vector<std::string>& label_names,
                              double time_of_first_frame, double rate) {
-  // The foot whose step a label names: 0 left, 1 right, -1 none.
-  std::vector<int> foot_of(label_names.size(), -1);
-  for (size_t k = 0; k < label_names.size(); ++k) {
-    if (absl::StrContains(label_names[k], "left_step")) foot_of[k] = 0;
-    if (absl::StrContains(label_names[k], "right_step")) foot_of[k] = 1;
-  }
+  const std::vector<int> foot_of = FootOfLabels(label_names);
   FootEvents out;
   for (size_t t = 1; t < labels.size(); ++t) {
     const int before = labels[t - 1], now = labels[t];
@@ -123,6 +128,42 @@ FootEvents StrikesFromLabels(const std::vector<int>& labels, const std::vector<s
     if (static_cast<size_t>(before) >= foot_of.size()) continue;
     const int foot = foot_of[static_cast<size_t>(before)];
     if (foot >= 0) out.strikes[foot].push_back(time_of_first_frame + static_cast<double>(t) / rate);
+  }
+  return out;
+}
+
+FootEvents StrikesFromProbabilities(const std::vector<float>& probabilities, const std::vector<char>& no_data,
+                                    const std::vector<std::string>& label_names, double time_of_first_frame,
+                                    double rate, double source_rate) {
+  const std::vector<int> foot_of = FootOfLabels(label_names);
+  const int64_t k = static_cast<int64_t>(label_names.size());
+  const int64_t frames = k > 0 ? static_cast<int64_t>(probabilities.size()) / k : 0;
+  std::vector<int> labels(static_cast<size_t>(frames));
+  for (int64_t t = 0; t < frames; ++t) {
+    const float* row = probabilities.data() + t * k;
+    labels[t] = static_cast<int>(std::max_element(row, row + k) - row);
+    if (static_cast<size_t>(t) < no_data.size() && no_data[t]) labels[t] = -1;
+  }
+  // A label's weight in frame t, its foot's step labels summed.
+  auto weight = [&](int label, int64_t t) {
+    const float* row = probabilities.data() + t * k;
+    if (foot_of[label] < 0) return static_cast<double>(row[label]);
+    double sum = 0;
+    for (int64_t j = 0; j < k; ++j) sum += foot_of[j] == foot_of[label] ? row[j] : 0.0f;
+    return sum;
+  };
+  FootEvents out;
+  for (int64_t t = 1; t < frames; ++t) {
+    const int before = labels[t - 1], now = labels[t];
+    if (before < 0 || now < 0 || before == now) continue;
+    const int foot = foot_of[before];
+    if (foot < 0 || foot_of[now] == foot) continue;
+    // Where the foot's step gives way: its margin over the next label, from
+    // frame t - 1 to frame t, crosses zero (half-way if it does not).
+    const double was = weight(before, t - 1) - weight(now, t - 1), is = weight(before, t) - weight(now, t);
+    const double crossing = was > 0 && is < 0 ? was / (was - is) : 0.5;
+    out.strikes[foot].push_back(time_of_first_frame + (static_cast<double>(t - 1) + crossing) / rate +
+                                0.5 / source_rate);
   }
   return out;
 }

@@ -51,6 +51,21 @@ GaitScore ScoreGait(const FootEvents& truth, const FootEvents& predicted);
 FootEvents StrikesFromLabels(const std::vector<int>& labels, const std::vector<std::string>& label_names,
                              double time_of_first_frame, double rate);
 
+// The same strikes read off a model's own frames, finer than a frame:
+// `probabilities` [T, K] at the model's `rate` (row t at
+// time_of_first_frame + t / rate), `no_data` per frame (or empty).
+//  - Where the most likely label leaves a step of a foot for anything but
+//    another step of that foot (left_step to end_left_step is no strike),
+//    the strike is where that foot's step probability (its step labels
+//    summed) falls below the next label's, interpolated linearly between
+//    the two frames.
+//  - The truth the models learn from puts a strike on the nearest frame of
+//    the recording (`source_rate`), so the boundary they learn lies half a
+//    source frame before it; that half frame is added back.
+FootEvents StrikesFromProbabilities(const std::vector<float>& probabilities, const std::vector<char>& no_data,
+                                    const std::vector<std::string>& label_names, double time_of_first_frame,
+                                    double rate, double source_rate);
+
 }  // namespace dtfcn
 
 #endif  // DTFCN_MODEL_EVAL_GAIT_SCORE_H_

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/encode/body.h"
+#include "model/encode/encode.h"
 #include "model/eval/gait_table.h"
 #include "model/eval/zeni.h"
 #include "model/io/c3d.h"
@@ -22,16 +23,27 @@ absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const st
   score.path = path;
   score.frames = motion.num_frames;
   score.frame_rate = motion.frame_rate;
-  auto predicted = servable.Segment(motion, /*want_probabilities=*/false);
-  if (!predicted.ok()) return absl::Status(predicted.status().code(), absl::StrCat(path, ": ", predicted.status().message()));
-  score.skeleton_map = predicted->skeleton_map;
-  std::vector<int> labels = predicted->labels;
-  for (size_t t = 0; t < predicted->no_data.size() && t < labels.size(); ++t) {
-    if (predicted->no_data[t]) labels[t] = -1;  // no step ends into a stretch without data
+  // The model's own frames, not the labels at the file's rate: a strike is
+  // placed finer than a model frame (gait_score.h).
+  EncodeReport report;
+  auto image = servable.Encode(motion, nullptr, &report);
+  if (!image.ok()) return absl::Status(image.status().code(), absl::StrCat(path, ": ", image.status().message()));
+  auto probabilities = servable.Probabilities(*image);
+  if (!probabilities.ok()) {
+    return absl::Status(probabilities.status().code(), absl::StrCat(path, ": ", probabilities.status().message()));
+  }
+  score.skeleton_map = report.skeleton_map;
+  const double model_rate = servable.card().frame_rate();
+  std::vector<char> no_data;  // per model frame: no step ends into a stretch without data
+  if (!report.no_data.empty()) {
+    for (int64_t m = 0; m < image->frames; ++m) {
+      no_data.push_back(report.no_data[NearestSourceFrameOf(m, motion.frame_rate, model_rate, motion.num_frames)]);
+    }
   }
   const std::vector<std::string> names(servable.card().label_names().begin(), servable.card().label_names().end());
   score.events.lab = truth;
-  score.events.model = StrikesFromLabels(labels, names, first_time, motion.frame_rate);
+  score.events.model =
+      StrikesFromProbabilities(*probabilities, no_data, names, first_time, model_rate, motion.frame_rate);
   score.model = ScoreGait(truth, score.events.model);
   auto canonical = OnCanonicalBodyWithHeels(motion);
   if (!canonical.ok()) return absl::Status(canonical.status().code(), absl::StrCat(path, ": ", canonical.status().message()));

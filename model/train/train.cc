@@ -75,22 +75,27 @@ struct Batch {
 // `absent_upper` (per member, or empty): members whose upper body is marked
 // absent (kAbsentFeature on the rows after the lower body), as a lower-body
 // marker set gives it.
+// `windows` (per member, or empty: whole takes): the frames each member trains on.
 Batch Collate(const std::vector<EncodedTake>& examples, const std::vector<std::vector<int>>& labels,
-              const std::vector<int>& members, const std::vector<char>& absent_upper = {}) {
+              const std::vector<int>& members, const std::vector<char>& absent_upper = {},
+              const std::vector<FrameWindow>& windows = {}) {
   int64_t longest = 0;
-  for (int m : members) longest = std::max(longest, examples[m].frames);
+  for (size_t i = 0; i < members.size(); ++i) {
+    longest = std::max(longest, windows.empty() ? examples[members[i]].frames : windows[i].frames);
+  }
   const int64_t n = static_cast<int64_t>(members.size()), j = examples[members[0]].joints;
   Batch b{torch::zeros({n, 3, j, longest}), torch::zeros({n, 1, longest}), torch::full({n, longest}, kIgnore, torch::kLong)};
   for (int64_t i = 0; i < n; ++i) {
     const EncodedTake& e = examples[members[i]];
-    const int64_t t = e.frames;
-    b.x[i].narrow(2, 0, t).copy_(ImageOf(e));
+    const int64_t from = windows.empty() ? 0 : windows[i].first;
+    const int64_t t = windows.empty() ? e.frames : windows[i].frames;
+    b.x[i].narrow(2, 0, t).copy_(ImageOf(e).narrow(2, from, t));
     if (!absent_upper.empty() && absent_upper[i]) {
       b.x[i].narrow(1, kLowerBodyPoints, j - kLowerBodyPoints).narrow(2, 0, t).fill_(kAbsentFeature);
     }
     b.mask[i].narrow(1, 0, t).fill_(1.0);
     const std::vector<int>& y = labels[members[i]];
-    b.y[i].narrow(0, 0, t).copy_(torch::tensor(std::vector<int64_t>(y.begin(), y.end()), torch::kLong));
+    b.y[i].narrow(0, 0, t).copy_(torch::tensor(std::vector<int64_t>(y.begin() + from, y.begin() + from + t), torch::kLong));
   }
   return b;
 }
@@ -132,6 +137,9 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (t.folds() < 2 || t.folds() > 100) return absl::InvalidArgumentError("training.folds must be 2..100");
   if (t.label_noise() < 0 || t.label_noise() > 1) return absl::InvalidArgumentError("training.label_noise must be in [0, 1]");
   if (t.smoothing_weight() < 0 || t.smoothing_weight() > 10) return absl::InvalidArgumentError("training.smoothing_weight must be in [0, 10]");
+  if (!(t.crop_share() >= 0 && t.crop_share() <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("training.crop_share must be in [0, 1], got ", t.crop_share()));
+  }
   if (t.threads() < 1 || t.threads() > 256) return absl::InvalidArgumentError("training.threads must be 1..256");
   if (o->frame_rate < 0 || !std::isfinite(o->frame_rate)) return absl::InvalidArgumentError("frame_rate must be >= 0");
   for (const double delay : t.provisional_delay_seconds()) {
@@ -151,6 +159,12 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
                                                    kCanonicalBody, "); this model keeps its own skeleton"));
   }
   return absl::OkStatus();
+}
+
+FrameWindow TrainingWindow(int64_t frames, double share, Rng& rng) {
+  if (frames < 2 || !rng.Chance(share)) return {0, frames};
+  const int64_t length = rng.UniformInt(static_cast<int>((frames + 1) / 2), static_cast<int>(frames));
+  return {rng.UniformInt(0, static_cast<int>(frames - length)), length};
 }
 
 std::vector<int> FoldTestSequences(int n, int folds, int fold) {
@@ -186,6 +200,7 @@ std::optional<EpochTotals> TrainOneEpoch(const FoldData& d, int epoch, Network& 
   // Canonical body: a share of the takes, drawn anew each epoch, without their upper body.
   const bool drop_upper = d.options.body == kCanonicalBody && tp.upper_body_dropout() > 0;
   Rng dropout_rng = Rng::For(tp.seed(), 0xab5e, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch));
+  Rng crop_rng = Rng::For(tp.seed(), 0xc409, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch));
   for (size_t b = 0; b < order.size(); b += tp.batch_size()) {
     if (Interrupted(d.options)) return std::nullopt;
     PausePoint("fold.batch");  // the fault tests' slow batch
@@ -194,7 +209,11 @@ std::optional<EpochTotals> TrainOneEpoch(const FoldData& d, int epoch, Network& 
     if (drop_upper) {
       for (size_t i = 0; i < members.size(); ++i) absent_upper.push_back(dropout_rng.Chance(tp.upper_body_dropout()));
     }
-    Batch batch = Collate(d.train_set, d.train_labels, members, absent_upper);
+    std::vector<FrameWindow> windows;
+    if (tp.crop_share() > 0) {
+      for (int m : members) windows.push_back(TrainingWindow(d.train_set[m].frames, tp.crop_share(), crop_rng));
+    }
+    Batch batch = Collate(d.train_set, d.train_labels, members, absent_upper, windows);
     Tensor logits = net.Forward(batch.x, batch.mask);
     Tensor loss = torch::nn::functional::cross_entropy(
         logits, batch.y, torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnore));

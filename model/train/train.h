@@ -22,6 +22,7 @@
 #include "dtfcn/v1/model.pb.h"
 #include "model/encode/encode.h"
 #include "model/io/dataset.h"
+#include "model/util/random.h"
 #include "model/package/package.h"
 
 namespace dtfcn {
@@ -93,6 +94,14 @@ std::string FormatEpochLine(const EpochReport& report);
 // kFrameFlips changes exactly round(fraction x T) frames to another label.
 std::vector<int> ApplyLabelNoise(const std::vector<int>& labels, double fraction, LabelNoise kind, int num_classes,
                                  uint64_t seed);
+
+// The frames of a take one training pass uses.
+struct FrameWindow {
+  int64_t first = 0, frames = 0;
+};
+// With probability `share` (training.crop_share), a random window of half
+// to all of a take's `frames` (any start); else the whole take.
+FrameWindow TrainingWindow(int64_t frames, double share, Rng& rng);
 
 // The test sequence indices of `fold` of `folds` over n sequences.
 std::vector<int> FoldTestSequences(int n, int folds, int fold);

@@ -29,6 +29,9 @@ ABSL_FLAG(double, weight_decay, 0.0, "train: Adam weight decay");
 ABSL_FLAG(uint64_t, seed, 1, "train, synth: random seed (same seed, same weights or data)");
 ABSL_FLAG(double, label_noise, 0.0, "train: fraction of training labels corrupted (0..1)");
 ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss (MS-TCN uses 0.15)");
+ABSL_FLAG(double, crop_share, 0.0,
+          "train: share of the training takes, drawn each epoch, cut to a random window (half to all of their "
+          "frames); short lab trials need it (0 = off)");
 ABSL_FLAG(std::string, body, "",
           "train: \"canonical\" maps every take onto the canonical body first (the model then serves any rig a "
           "skeleton map covers); empty = the dataset's own joints");
@@ -74,6 +77,7 @@ v1::TrainingParams TrainingFromFlags() {
   t.set_seed(absl::GetFlag(FLAGS_seed));
   t.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
   t.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
+  t.set_crop_share(static_cast<float>(absl::GetFlag(FLAGS_crop_share)));
   t.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
   if (const double share = absl::GetFlag(FLAGS_upper_body_dropout); share >= 0 || std::isnan(share)) {
     t.set_upper_body_dropout(static_cast<float>(share));  // CompleteTrainOptions checks the range

@@ -1,5 +1,6 @@
 #include "model/eval/gait_score.h"
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -61,6 +62,48 @@ TEST(GaitScore, StrikesEndEachStepOfThatFootButNotTheTakeOrAStretchWithoutData) 
   EXPECT_TRUE(e.offs[0].empty() && e.offs[1].empty());
   const FootEvents cut = StrikesFromLabels({1, 1, -1, -1, 2}, names, 0.0, 10.0);
   EXPECT_TRUE(cut.strikes[0].empty() && cut.strikes[1].empty());
+}
+
+// Rows of [T, 3] probabilities over {standing, left_step, right_step}.
+std::vector<float> Rows(const std::vector<std::array<float, 3>>& rows) {
+  std::vector<float> out;
+  for (const auto& r : rows) out.insert(out.end(), r.begin(), r.end());
+  return out;
+}
+
+TEST(GaitScore, StrikesFromProbabilitiesFallWhereTheStepGivesWayFinerThanAFrame) {
+  const std::vector<std::string> names = {"standing", "left_step", "right_step"};
+  // At 10 Hz from 1.0 s: the left step's margin over the right step goes
+  // +0.6 (frame 2) to -0.2 (frame 3): it crosses 3/4 of the way, at 1.275 s;
+  // plus half a frame of the 100 Hz recording, 1.280 s.
+  const FootEvents e = StrikesFromProbabilities(Rows({{0, 1, 0}, {0, 0.9f, 0.1f}, {0, 0.8f, 0.2f}, {0, 0.4f, 0.6f},
+                                                      {0, 0.1f, 0.9f}, {0, 0, 1}, {1, 0, 0}}),
+                                                {}, names, 1.0, 10.0, 100.0);
+  ASSERT_EQ(e.strikes[0].size(), 1u);
+  EXPECT_NEAR(e.strikes[0][0], 1.280, 1e-6);
+  // The right step gives way to standing between frames 5 and 6 with no
+  // crossing to interpolate (1.0 against 0.0, then 0.0 against 1.0): half-way.
+  ASSERT_EQ(e.strikes[1].size(), 1u);
+  EXPECT_NEAR(e.strikes[1][0], 1.0 + 5.5 / 10.0 + 0.005, 1e-6);
+}
+
+TEST(GaitScore, StrikesFromProbabilitiesNeedAnotherLabelAfterTheStepAndData) {
+  const std::vector<std::string> names = {"standing", "left_step", "right_step", "end_left_step"};
+  const std::array<float, 4> left = {0, 1, 0, 0}, right = {0, 0, 1, 0}, end_left = {0, 0, 0, 1};
+  // At 100 Hz: left 30 frames, its last step 20, then the right foot's 40.
+  std::vector<float> p;
+  for (int t = 0; t < 90; ++t) {
+    const auto& row = t < 30 ? left : t < 50 ? end_left : right;
+    p.insert(p.end(), row.begin(), row.end());
+  }
+  const FootEvents e = StrikesFromProbabilities(p, {}, names, 0.0, 100.0, 100.0);
+  ASSERT_EQ(e.strikes[0].size(), 1u) << "left_step to end_left_step is the same foot's step";
+  EXPECT_NEAR(e.strikes[0][0], 0.50, 1e-6);  // 49.5 frames, plus half a 100 Hz frame
+  EXPECT_TRUE(e.strikes[1].empty()) << "no strike at the end of the take";
+  std::vector<char> no_data(90, 0);
+  for (size_t t = 50; t < no_data.size(); ++t) no_data[t] = 1;
+  const FootEvents cut = StrikesFromProbabilities(p, no_data, names, 0.0, 100.0, 100.0);
+  EXPECT_TRUE(cut.strikes[0].empty() && cut.strikes[1].empty()) << "no strike into frames without data";
 }
 
 // Every real trial with foot events, on the canonical body.

@@ -81,6 +81,30 @@ TEST(TrainTest, LossFallsAndModelBeatsTheMajorityClass) {
   EXPECT_EQ(result->test_sequences_size(), 2);
 }
 
+// Training on random windows still learns, and is another run than
+// training on whole takes (the windows reach the batches).
+TEST(TrainTest, TrainingOnCroppedTakesLearnsToo) {
+  auto run = [](float crop_share, std::vector<double>* losses) {
+    TrainOptions options = Tiny(30);
+    options.architecture.set_channels(32);
+    options.training.set_batch_size(1);
+    options.training.set_learning_rate(1e-2f);
+    options.training.set_crop_share(crop_share);
+    return RunFold(TinyDataset(), options, 0, [losses](const EpochReport& r) {
+      losses->push_back(r.loss);
+      return true;
+    });
+  };
+  std::vector<double> whole, cropped;
+  ASSERT_OK(run(0.0f, &whole));
+  auto result = run(0.5f, &cropped);
+  ASSERT_OK(result);
+  EXPECT_NE(whole, cropped);
+  EXPECT_LT(cropped.back(), 0.7 * cropped.front());
+  const double baseline = MajorityBaseline(TinyDataset(), FoldTestSequences(6, 3, 0));
+  EXPECT_GT(result->test().frame_accuracy(), baseline + 3) << "majority baseline " << baseline;
+}
+
 TEST(TrainTest, ResumedRunEqualsUninterruptedRun) {
   const fs::path ckpt = fs::path(::testing::TempDir()) / "train_test_ckpt";
   fs::remove_all(ckpt);
@@ -361,6 +385,32 @@ TEST(TrainTest, ATrainingRateOverTwentyTimesTheDatasetsIsRefused) {
   EXPECT_NE(result.status().message().find("seq_000.bvh: frame rate 30 Hz is too low for a model at 601 Hz"),
             std::string::npos)
       << result.status();
+}
+
+// training.crop_share: that share of the takes trains on a window of half
+// to all of its frames, anywhere in it; the rest whole.
+TEST(TrainTest, CroppedTakesAreWindowsOfAtLeastHalfTheirFrames) {
+  Rng rng(7);
+  int cropped = 0, starts_inside = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const FrameWindow w = TrainingWindow(101, 0.5, rng);
+    ASSERT_GE(w.first, 0);
+    ASSERT_GE(w.frames, 51);
+    ASSERT_LE(w.first + w.frames, 101);
+    cropped += w.frames < 101;
+    starts_inside += w.first > 0;
+  }
+  EXPECT_NEAR(cropped, 1000, 120) << "about half the draws are cut";
+  EXPECT_GT(starts_inside, 500) << "windows start anywhere, not only at frame 0";
+  for (int i = 0; i < 100; ++i) {
+    const FrameWindow whole = TrainingWindow(101, 0.0, rng);
+    EXPECT_EQ(whole.first, 0);
+    EXPECT_EQ(whole.frames, 101);
+  }
+  TrainOptions bad;
+  bad.training.set_crop_share(1.5f);
+  EXPECT_NE(CompleteTrainOptions(&bad).message().find("training.crop_share must be in [0, 1], got 1.5"),
+            std::string::npos);
 }
 
 TEST(TrainOptionsTest, NonsenseIsRefusedByField) {
