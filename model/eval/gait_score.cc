@@ -118,20 +118,6 @@ GaitScore ScoreGait(const FootEvents& truth, const FootEvents& predicted) {
           ScoreKind(truth.offs, predicted.offs, first - widen, last + widen)};
 }
 
-FootEvents StrikesFromLabels(const std::vector<int>& labels, const std::vector<std::string>& label_names,
-                             double time_of_first_frame, double rate) {
-  const std::vector<int> foot_of = FootOfLabels(label_names);
-  FootEvents out;
-  for (size_t t = 1; t < labels.size(); ++t) {
-    const int before = labels[t - 1], now = labels[t];
-    if (before < 0 || now < 0 || before == now) continue;
-    if (static_cast<size_t>(before) >= foot_of.size()) continue;
-    const int foot = foot_of[static_cast<size_t>(before)];
-    if (foot >= 0) out.strikes[foot].push_back(time_of_first_frame + static_cast<double>(t) / rate);
-  }
-  return out;
-}
-
 FootEvents StrikesFromProbabilities(const std::vector<float>& probabilities, const std::vector<char>& no_data,
                                     const std::vector<std::string>& label_names, double time_of_first_frame,
                                     double rate, double source_rate) {

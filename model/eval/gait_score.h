@@ -42,26 +42,20 @@ struct GaitScore {
 // `predicted` against `truth` (both per foot), as described above.
 GaitScore ScoreGait(const FootEvents& truth, const FootEvents& predicted);
 
-// The strikes a segmentation implies: a step of a foot (a label naming
-// `left_step` or `right_step`: the step, its begin or end) ends when that foot
-// lands, so the first frame after such a run is that foot's strike, unless the
-// take ends there or the next frame has no label (`labels[t] < 0`, no data).
-// Frame t is at time_of_first_frame + t / rate. No foot-offs: the step labels
-// do not mark them.
-FootEvents StrikesFromLabels(const std::vector<int>& labels, const std::vector<std::string>& label_names,
-                             double time_of_first_frame, double rate);
-
-// The same strikes read off a model's own frames, finer than a frame:
-// `probabilities` [T, K] at the model's `rate` (row t at
-// time_of_first_frame + t / rate), `no_data` per frame (or empty).
+// The strikes a model implies, read off its own frames, finer than a
+// frame. A step of a foot (a label naming `left_step` or `right_step`: the
+// step, its begin or end) ends when that foot lands. `probabilities` [T, K]
+// are at the model's `rate` (row t at time_of_first_frame + t / rate),
+// `no_data` per frame (or empty).
 //  - Where the most likely label leaves a step of a foot for anything but
 //    another step of that foot (left_step to end_left_step is no strike),
 //    the strike is where that foot's step probability (its step labels
 //    summed) falls below the next label's, interpolated linearly between
-//    the two frames.
+//    the two frames; not at the take's end, nor into frames without data.
 //  - The truth the models learn from puts a strike on the nearest frame of
 //    the recording (`source_rate`), so the boundary they learn lies half a
 //    source frame before it; that half frame is added back.
+// No foot-offs: the step labels do not mark them.
 FootEvents StrikesFromProbabilities(const std::vector<float>& probabilities, const std::vector<char>& no_data,
                                     const std::vector<std::string>& label_names, double time_of_first_frame,
                                     double rate, double source_rate);

@@ -22,8 +22,8 @@
 #include "dtfcn/v1/model.pb.h"
 #include "model/encode/encode.h"
 #include "model/io/dataset.h"
-#include "model/util/random.h"
 #include "model/package/package.h"
+#include "model/util/random.h"
 
 namespace dtfcn {
 

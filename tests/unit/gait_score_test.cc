@@ -53,17 +53,6 @@ TEST(GaitScore, FeetAreNotMixed) {
   EXPECT_DOUBLE_EQ(s.strikes.Precision(1), 0.0);
 }
 
-TEST(GaitScore, StrikesEndEachStepOfThatFootButNotTheTakeOrAStretchWithoutData) {
-  const std::vector<std::string> names = {"standing", "left_step", "right_step", "begin_left_step"};
-  // At 10 Hz from 1.0 s: a begin step of the left foot, a right step, a left step to the end.
-  const FootEvents e = StrikesFromLabels({0, 0, 3, 3, 3, 2, 2, 2, 1, 1}, names, 1.0, 10.0);
-  EXPECT_EQ(e.strikes[0], std::vector<double>({1.5}));
-  EXPECT_EQ(e.strikes[1], std::vector<double>({1.8}));
-  EXPECT_TRUE(e.offs[0].empty() && e.offs[1].empty());
-  const FootEvents cut = StrikesFromLabels({1, 1, -1, -1, 2}, names, 0.0, 10.0);
-  EXPECT_TRUE(cut.strikes[0].empty() && cut.strikes[1].empty());
-}
-
 // Rows of [T, 3] probabilities over {standing, left_step, right_step}.
 std::vector<float> Rows(const std::vector<std::array<float, 3>>& rows) {
   std::vector<float> out;
