@@ -273,9 +273,7 @@ void StreamReactor::StepDone() {
   staged_events_.clear();
   // Input this step left (a slice at a time) has its own wake queued; it
   // starts a new wait.
-  bool left = false;
-  for (const PerformerBuffer& buffer : buffers_) left = left || !buffer.pending.empty();
-  unstepped_since_ = left ? absl::Now() : absl::InfiniteFuture();
+  unstepped_since_ = HasPendingFrames() ? absl::Now() : absl::InfiniteFuture();
   if (all_final_) return;
   for (const Performer& performer : performers_) {
     if (!performer.done) return;
@@ -396,8 +394,7 @@ void StreamReactor::CheckIdle(absl::Time now) {
     // started again. Every wake-up should have come already; input that
     // waited a whole check is counted, as a lost wake-up would be.
     if (configured_ && !all_final_) {
-      for (const PerformerBuffer& buffer : buffers_) wake = wake || !buffer.pending.empty();
-      wake = wake || input_done_;
+      wake = HasPendingFrames() || input_done_;
       if (wake && now - unstepped_since_ >= kStreamIdleCheckInterval) {
         metrics_->RecordStreamIdleRescue();
         unstepped_since_ = now;
@@ -412,6 +409,13 @@ void StreamReactor::CheckIdle(absl::Time now) {
     }
   }
   if (wake) scheduler_->Wake(this);
+}
+
+bool StreamReactor::HasPendingFrames() const {
+  for (const PerformerBuffer& buffer : buffers_) {
+    if (!buffer.pending.empty()) return true;
+  }
+  return false;
 }
 
 void StreamReactor::Stop() {

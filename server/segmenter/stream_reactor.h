@@ -104,6 +104,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Some performer has frames not yet pushed into its session.
+  bool HasPendingFrames() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void StageClose(int p, const ScoredSegment& segment) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void StageFinal(int p, StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeStageProvisional(int p, const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
