@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # The main job, from a fresh Debian bookworm machine (as root): installs the
-# dependencies, builds, starts dtfcn-trainer and dtfcn-server, trains a DTFCN
-# on the synthetic benchmark through the trainer (a short job, about a
-# minute), lets the server pick up the published version by itself, and
-# segments a real CMU recording (01_01.bvh from Debian's assimp-testmodels).
+# dependencies, builds, starts dtfcn-trainer and dtfcn-server, trains a
+# canonical-body DTFCN on synthetic takes through the trainer (a short job,
+# about a minute), lets the server pick up the published version by itself,
+# and segments a real CMU recording (01_01.bvh from Debian's
+# assimp-testmodels: walking and forward jumps). The takes hold the
+# generator's extended motions (jump, run, sit down) beside the paper's ten,
+# so that 01_01's jumps come back as jumps.
 #   bash deploy/quickstart.sh        (BUILD_DIR, WORK_DIR, EPOCHS may be set)
 set -euo pipefail
 src=$(cd "$(dirname "$0")/.." && pwd)
@@ -19,9 +22,9 @@ dtfcn=$build/client/cli/dtfcn
 cmu=/usr/share/assimp/models/BVH/01_01.bvh
 mkdir -p "$work/datasets" "$work/models"
 
-echo "== Synthetic training data (70 labelled takes on the CMU skeleton, seed 1)"
-[[ -f "$work/datasets/synth70/manifest.json" ]] ||
-  "$dtfcn" synth --out "$work/datasets/synth70" --sequences 70 --seed 1 | head -2
+echo "== Synthetic training data (70 labelled takes on the CMU skeleton, seed 1, with jump, run, sit_down)"
+[[ -f "$work/datasets/synth70x/manifest.json" ]] ||
+  "$dtfcn" synth --out "$work/datasets/synth70x" --sequences 70 --seed 1 --motions jump,run,sit_down | head -2
 
 pids=()
 cleanup() { for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done; }
@@ -49,8 +52,9 @@ T="--trainer 127.0.0.1:$trainer_port"
 S="--server 127.0.0.1:$server_port"
 
 if ! "$dtfcn" models walker $S >/dev/null 2>&1; then
-  echo "== Training DTFCN through dtfcn-trainer: 2-fold CV x $epochs epochs, then a final fit, published as 'walker'"
-  "$dtfcn" train submit $T --data synth70 --model walker --folds 2 --epochs "$epochs" --publish always --watch |
+  echo "== Training DTFCN (canonical body) through dtfcn-trainer: 2-fold CV x $epochs epochs, then a final fit, published as 'walker'"
+  "$dtfcn" train submit $T --data synth70x --model walker --body canonical --folds 2 --epochs "$epochs" \
+    --publish always --watch |
     grep -E "^job-|done:|^fold +train|^mean|^std|published"
   echo "== Waiting for dtfcn-server to load it"
   for _ in $(seq 1 100); do "$dtfcn" models $S 2>/dev/null | grep -q "READY" && break; sleep 0.2; done
