@@ -88,14 +88,17 @@ left_wrist = L_UHE L_RSP
 right_wrist = R_UHE R_RSP
 )",
     R"(name plug-in-gait
-# Vicon Plug-in Gait marker sets, full body or lower body (hip from the iliac spines: the set has no trochanter marker)
+# Vicon Plug-in Gait marker sets, full body or lower body (hip joint centres from the iliac spines: the set has no trochanter marker)
 # A sacrum marker may stand for the two posterior ones; where a marker drops
 # out, the joint centres Plug-in Gait itself computed (LKJC, LFEO = knee; LAJC,
-# LTIO = ankle) take its place.
+# LTIO = ankle) take its place. A hip has no such stand-in: the mean of a
+# side's iliac spines sits a tenth of a leg above the joint, and a frame
+# switching to it would jump, so a frame without the pelvis markers is
+# bridged instead.
 up z
 pelvis = LASI RASI LPSI RPSI | LASI RASI SACR | PELO
-left_hip = LASI LPSI | LASI SACR
-right_hip = RASI RPSI | RASI SACR
+left_hip = hip_centre(LASI RASI LPSI RPSI) | hip_centre(LASI RASI SACR)
+right_hip = hip_centre(LASI RASI LPSI RPSI) | hip_centre(LASI RASI SACR)
 left_knee = LKNE | LKJC | LFEO
 right_knee = RKNE | RKJC | RFEO
 left_ankle = LANK | LAJC | LTIO
@@ -221,8 +224,8 @@ int EditDistance(absl::string_view a, absl::string_view b) {
 int ExactMatches(const SkeletonMap& map, const std::vector<std::string>& joint_names) {
   int n = 0;
   for (const auto& formulas : map.sources) {
-    for (const auto& names : formulas) {
-      for (const std::string& name : names) {
+    for (const PointFormula& formula : formulas) {
+      for (const std::string& name : formula.names) {
         n += std::any_of(joint_names.begin(), joint_names.end(),
                          [&](const std::string& j) { return absl::EqualsIgnoreCase(j, name); });
       }
@@ -241,6 +244,80 @@ constexpr const char* kAxisNames[] = {"-z", "-y", "-x", "auto", "x", "y", "z"};
 
 // Indices in CanonicalPoints().
 enum : int { kPelvis = 0, kLeftHip = 1, kRightHip = 2, kLeftKnee = 3, kRightKnee = 4, kLeftAnkle = 5, kRightAnkle = 6, kHead = 11 };
+
+constexpr absl::string_view kHipCentre = "hip_centre";
+
+// One formula of a map line: names to average, or hip_centre(NAMES).
+absl::StatusOr<PointFormula> ParseFormula(absl::string_view part, int point) {
+  const std::string& name = CanonicalPoints()[point];
+  PointFormula formula;
+  absl::string_view names = absl::StripAsciiWhitespace(part);
+  // hip_centre followed by '(' (a marker may be called hip_centre_L).
+  if (absl::StartsWith(names, kHipCentre) &&
+      absl::StartsWith(absl::StripLeadingAsciiWhitespace(names.substr(kHipCentre.size())), "(")) {
+    names = absl::StripLeadingAsciiWhitespace(names.substr(kHipCentre.size()));
+    names.remove_prefix(1);
+    if (!absl::ConsumeSuffix(&names, ")")) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("'", name, "': write hip_centre(LEFT_ASIS RIGHT_ASIS POSTERIOR...), in parentheses"));
+    }
+    if (point != kLeftHip && point != kRightHip) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("'", name, "': hip_centre(...) estimates a hip joint, so it gives left_hip or right_hip only"));
+    }
+    formula.kind = PointFormula::Kind::kHipCentre;
+  }
+  std::optional<std::vector<std::string>> split = SplitSources(names);
+  if (!split) return absl::InvalidArgumentError(absl::StrCat("'", name, "': a quoted name has no closing '\"'"));
+  formula.names = *std::move(split);
+  if (formula.kind == PointFormula::Kind::kHipCentre && (formula.names.size() < 3 || formula.names.size() > 4)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "'", name, "': hip_centre(...) takes the left and right anterior iliac spines, then one or two posterior "
+        "pelvis markers (3 or 4 names), not ", formula.names.size()));
+  }
+  return formula;
+}
+
+// The hip joint centre of `side` (+1 left, -1 right) from the anterior
+// iliac spines and the mean of the posterior markers (PointFormula::kHipCentre).
+// The regression's millimetre constants are taken as fractions of a 230 mm
+// pelvis width, which keeps the formula free of the rig's units. NaN for a
+// pelvis without width or depth.
+void HipJointCentre(const double lasi[3], const double rasi[3], const double posterior[3], double side,
+                    float out[3]) {
+  double mid[3], lateral[3], forward[3];
+  for (int a = 0; a < 3; ++a) {
+    mid[a] = 0.5 * (lasi[a] + rasi[a]);
+    lateral[a] = lasi[a] - rasi[a];
+    forward[a] = mid[a] - posterior[a];
+  }
+  auto dot = [](const double* u, const double* v) { return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]; };
+  const double width = std::sqrt(dot(lateral, lateral));
+  if (!(width > 0)) {
+    out[0] = out[1] = out[2] = std::numeric_limits<float>::quiet_NaN();
+    return;
+  }
+  for (double& v : lateral) v /= width;
+  const double along = dot(forward, lateral);
+  for (int a = 0; a < 3; ++a) forward[a] -= along * lateral[a];
+  const double depth = std::sqrt(dot(forward, forward));
+  if (!(depth > 0)) {
+    out[0] = out[1] = out[2] = std::numeric_limits<float>::quiet_NaN();
+    return;
+  }
+  for (double& v : forward) v /= depth;
+  // forward x left = up.
+  const double up[3] = {forward[1] * lateral[2] - forward[2] * lateral[1],
+                        forward[2] * lateral[0] - forward[0] * lateral[2],
+                        forward[0] * lateral[1] - forward[1] * lateral[0]};
+  constexpr double kMillimetre = 1 / 230.0;  // of the pelvis width
+  const double ahead = -0.24 * depth - 9.9 * kMillimetre * width;
+  const double aside = side * (0.33 + 7.3 * kMillimetre) * width;
+  const double above = -(0.30 + 10.9 * kMillimetre) * width;
+  for (int a = 0; a < 3; ++a) {
+    out[a] = static_cast<float>(mid[a] + ahead * forward[a] + aside * lateral[a] + above * up[a]);
+  }
+}
 
 }  // namespace
 
@@ -287,15 +364,15 @@ absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::strin
       const std::vector<absl::string_view> formulas = SplitFormulas(line.substr(eq + 1));
       for (absl::string_view part : formulas) {
         ++formula;
-        std::optional<std::vector<std::string>> names = SplitSources(part);
-        if (!names) return error(absl::StrCat("'", point, "': a quoted name has no closing '\"'"));
-        if (names->empty()) {
+        absl::StatusOr<PointFormula> parsed = ParseFormula(part, index);
+        if (!parsed.ok()) return error(std::string(parsed.status().message()));
+        if (parsed->names.empty()) {
           return error(formula == 1 && !absl::StrContains(line, '|')
                            ? absl::StrCat("'", point, "' has no joint or marker names after '='")
                            : absl::StrCat("'", point, "': formula ", formula, " of ", formulas.size(),
                                           " has no names"));
         }
-        map.sources[index].push_back(*std::move(names));
+        map.sources[index].push_back(*std::move(parsed));
       }
       defined_on[index] = line_number;
       continue;
@@ -331,10 +408,19 @@ std::string FormatSkeletonMap(const SkeletonMap& map) {
     if (map.sources[i].empty()) continue;
     absl::StrAppend(&out, CanonicalPoints()[i], " =");
     for (size_t f = 0; f < map.sources[i].size(); ++f) {
+      const PointFormula& formula = map.sources[i][f];
       if (f > 0) out.append(" |");
-      for (const std::string& name : map.sources[i][f]) {
-        absl::StrAppend(&out, " ", absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ? absl::StrCat("\"", name, "\"") : name);
+      const bool hip_centre = formula.kind == PointFormula::Kind::kHipCentre;
+      if (hip_centre) absl::StrAppend(&out, " ", kHipCentre, "(");
+      for (size_t n = 0; n < formula.names.size(); ++n) {
+        const std::string& name = formula.names[n];
+        // Quoted where a bare name would read otherwise: blanks, or a mean's
+        // first name that starts like a hip_centre(...) formula.
+        const bool quoted = absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ||
+                            (!hip_centre && n == 0 && absl::StartsWith(name, kHipCentre));
+        absl::StrAppend(&out, hip_centre && n == 0 ? "" : " ", quoted ? absl::StrCat("\"", name, "\"") : name);
       }
+      if (hip_centre) out.push_back(')');
     }
     out.push_back('\n');
   }
@@ -350,7 +436,7 @@ const std::vector<SkeletonMap>& BuiltInSkeletonMaps() {
       out->push_back(*std::move(map));
     }
     SkeletonMap identity{.name = "canonical", .description = "the canonical points by their own names"};
-    for (const std::string& p : CanonicalPoints()) identity.sources.push_back({{p}});
+    for (const std::string& p : CanonicalPoints()) identity.sources.push_back({PointFormula{.names = {p}}});
     out->push_back(std::move(identity));
     return out;
   }();
@@ -376,7 +462,7 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
   for (size_t i = 0; i < joint_names.size(); ++i) index.try_emplace(MatchKey(joint_names[i]), static_cast<int>(i));
   // One map resolved against the rig: per point, the formulas whose names it all has.
   struct Resolved {
-    std::vector<std::vector<std::vector<int>>> sources;
+    std::vector<std::vector<Formula>> sources;
     std::vector<int> lacking;  // lower-body points no formula gives
     std::vector<int> absent;   // upper-body points no formula gives
     int given() const {
@@ -389,14 +475,14 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
     Resolved r;
     r.sources.resize(m.sources.size());
     for (size_t p = 0; p < m.sources.size(); ++p) {
-      for (const std::vector<std::string>& formula : m.sources[p]) {
+      for (const PointFormula& formula : m.sources[p]) {
         std::vector<int> inputs;
-        for (const std::string& name : formula) {
+        for (const std::string& name : formula.names) {
           auto it = index.find(MatchKey(name));
           if (it == index.end()) break;
           inputs.push_back(it->second);
         }
-        if (inputs.size() == formula.size()) r.sources[p].push_back(std::move(inputs));
+        if (inputs.size() == formula.names.size()) r.sources[p].push_back({formula.kind, std::move(inputs)});
       }
       if (r.sources[p].empty()) (static_cast<int>(p) < kLowerBodyPoints ? r.lacking : r.absent).push_back(static_cast<int>(p));
     }
@@ -427,8 +513,8 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
     std::vector<std::string> parts;
     for (int p : chosen.lacking) {
       std::vector<std::string> wanted, why, closest;
-      for (const std::vector<std::string>& formula : best->sources[p]) {
-        for (const std::string& name : formula) {
+      for (const PointFormula& formula : best->sources[p]) {
+        for (const std::string& name : formula.names) {
           if (index.contains(MatchKey(name))) continue;
           if (std::find(wanted.begin(), wanted.end(), name) != wanted.end()) continue;
           wanted.push_back(name);
@@ -489,9 +575,10 @@ void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) co
   constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
   for (size_t i = 0; i < sources_.size(); ++i) {
     // The first formula whose inputs all have data in this frame.
-    const std::vector<int>* formula = nullptr;
-    for (const std::vector<int>& f : sources_[i]) {
-      if (present == nullptr || std::all_of(f.begin(), f.end(), [&](int j) { return present[j] != 0; })) {
+    const Formula* formula = nullptr;
+    for (const Formula& f : sources_[i]) {
+      if (present == nullptr ||
+          std::all_of(f.inputs.begin(), f.inputs.end(), [&](int j) { return present[j] != 0; })) {
         formula = &f;
         break;
       }
@@ -500,11 +587,27 @@ void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) co
       p[i * 3] = p[i * 3 + 1] = p[i * 3 + 2] = kNan;
       continue;
     }
-    double sum[3] = {0, 0, 0};
-    for (int j : *formula) {
-      for (int a = 0; a < 3; ++a) sum[a] += in[j * 3 + a];
+    // The mean of the inputs from `first` on.
+    auto mean = [&](size_t first, double out[3]) {
+      out[0] = out[1] = out[2] = 0;
+      for (size_t k = first; k < formula->inputs.size(); ++k) {
+        for (int a = 0; a < 3; ++a) out[a] += in[formula->inputs[k] * 3 + a];
+      }
+      for (int a = 0; a < 3; ++a) out[a] /= static_cast<double>(formula->inputs.size() - first);
+    };
+    if (formula->kind == PointFormula::Kind::kHipCentre) {
+      double lasi[3], rasi[3], posterior[3];
+      for (int a = 0; a < 3; ++a) {
+        lasi[a] = in[formula->inputs[0] * 3 + a];
+        rasi[a] = in[formula->inputs[1] * 3 + a];
+      }
+      mean(2, posterior);
+      HipJointCentre(lasi, rasi, posterior, static_cast<int>(i) == kLeftHip ? 1.0 : -1.0, p + i * 3);
+      continue;
     }
-    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a] / formula->size());
+    double sum[3];
+    mean(0, sum);
+    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a]);
   }
 }
 

@@ -16,6 +16,11 @@
 //                                ... or the first of several such formulas
 //                                that the take can give
 //   pelvis = "Bip01 Pelvis"      a name with blanks in it is quoted
+//   left_hip = hip_centre(LASI RASI LPSI RPSI)
+//                                the hip joint centre, estimated from the
+//                                pelvis markers (left and right anterior
+//                                iliac spines, then one or two posterior
+//                                markers): only for left_hip and right_hip
 // Each canonical point is given at most once. The lower body (pelvis, hips,
 // knees, ankles, toes) must be given: the body frame, heading and scale come
 // from it. Upper-body points may be left out (lower-body marker sets).
@@ -54,15 +59,33 @@ const std::vector<std::string>& CanonicalPoints();
 // the lower body every take must give; the rest are the upper body.
 inline constexpr int kLowerBodyPoints = 9;
 
+// One way a map gets a canonical point from a rig's joints or markers.
+struct PointFormula {
+  enum class Kind {
+    kMean,       // the mean of `names`
+    // The hip joint centre of the point's side from the pelvis markers
+    // `names`: the left and right anterior superior iliac spines, then one or
+    // two posterior markers (PSIS, or a sacrum marker). Harrington et al.
+    // (J Biomech 2007): in the pelvis frame from the mid-ASIS, -0.24 PD - 9.9
+    // mm forward, 0.33 PW + 7.3 mm sideways, -0.30 PW - 10.9 mm up (PW: the
+    // ASIS distance, PD: the mid-ASIS to mid-posterior depth). Marker means
+    // put a hip at the iliac spines' height, well above the joint, where no
+    // skeleton (nor the generator) has it.
+    kHipCentre,
+  };
+  Kind kind = Kind::kMean;
+  std::vector<std::string> names;
+  bool operator==(const PointFormula&) const = default;
+};
+
 struct SkeletonMap {
   std::string name;
   std::string description;  // what rig it is for (built-in maps)
   // up axis: 0 = detect from the first frame, else ±1, ±2, ±3 for ±X, ±Y, ±Z.
   int up = 0;
   // Per canonical point (CanonicalPoints() order): its formulas in order of
-  // preference, each the names averaged; none for an upper-body point the
-  // map does not give.
-  std::vector<std::vector<std::vector<std::string>>> sources;
+  // preference; none for an upper-body point the map does not give.
+  std::vector<std::vector<PointFormula>> sources;
 };
 
 // Parses a map file's text; errors read "<source>:<line>: <what>".
@@ -112,8 +135,12 @@ class BodyMapper {
   std::string map_name_;
   int num_inputs_ = 0;
   int up_ = 0;
-  // Per canonical point, its formulas the rig has, as input indices.
-  std::vector<std::vector<std::vector<int>>> sources_;
+  // Per canonical point, its formulas the rig has, with input indices.
+  struct Formula {
+    PointFormula::Kind kind;
+    std::vector<int> inputs;
+  };
+  std::vector<std::vector<Formula>> sources_;
   std::vector<int> absent_;
 };
 

@@ -47,8 +47,8 @@ absl::StatusOr<Motion> OnCanonicalBodyWithHeels(const Motion& motion) {
   for (const SkeletonMap& built_in : BuiltInSkeletonMaps()) {
     if (built_in.name != map_name) continue;
     SkeletonMap heels = built_in;
-    heels.sources[left].insert(heels.sources[left].begin(), {{"LHEE"}, {"L_FCC"}});
-    heels.sources[right].insert(heels.sources[right].begin(), {{"RHEE"}, {"R_FCC"}});
+    heels.sources[left].insert(heels.sources[left].begin(), {{.names = {"LHEE"}}, {.names = {"L_FCC"}}});
+    heels.sources[right].insert(heels.sources[right].begin(), {{.names = {"RHEE"}}, {.names = {"R_FCC"}}});
     if (auto mapped = MapToCanonicalBody(motion, &heels); mapped.ok()) return mapped;
   }
   return plain;

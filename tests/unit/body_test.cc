@@ -4,6 +4,7 @@
 #include "model/encode/body.h"
 
 #include <cmath>
+#include <numbers>
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
@@ -190,8 +191,8 @@ TEST(SkeletonMaps, FormulasWithAlternativesAndAnOptionalUpperBody) {
                             "right_toe = T2\n";
   auto map = ParseSkeletonMap(lower, "legs.map");
   ASSERT_TRUE(map.ok()) << map.status();
-  EXPECT_EQ(map->sources[0], (std::vector<std::vector<std::string>>{{"A", "B"}, {"C"}}));
-  EXPECT_EQ(map->sources[5], (std::vector<std::vector<std::string>>{{"A1"}, {"Left Ankle"}}));
+  EXPECT_EQ(map->sources[0], (std::vector<PointFormula>{{.names = {"A", "B"}}, {.names = {"C"}}}));
+  EXPECT_EQ(map->sources[5], (std::vector<PointFormula>{{.names = {"A1"}}, {.names = {"Left Ankle"}}}));
   EXPECT_TRUE(map->sources[Point("head")].empty());  // the upper body may be left out
   auto again = ParseSkeletonMap(FormatSkeletonMap(*map), "again");
   ASSERT_TRUE(again.ok()) << again.status();
@@ -229,6 +230,137 @@ TEST(CanonicalBody, SacrumStandsForThePosteriorSpines) {
   EXPECT_NEAR(canonical->at(9, Point("pelvis"), 1) / canonical->at(9, Point("left_knee"), 1),
               pelvis_z / motion.at(9, lkne, 2), 1e-4);
   ExpectCanonicalFrame(*canonical, 9, "test_small");
+}
+
+TEST(SkeletonMaps, HipCentreParsesRoundTripsAndIsOnlyForHips) {
+  const std::string legs = "name legs\npelvis = LA RA LP RP\nleft_hip = hip_centre(LA RA LP RP) | LA LP\n"
+                           "right_hip = hip_centre( LA RA SACR )\nleft_knee = K1\nright_knee = K2\nleft_ankle = A1\n"
+                           "right_ankle = A2\nleft_toe = T1\nright_toe = T2\n";
+  auto map = ParseSkeletonMap(legs, "legs.map");
+  ASSERT_TRUE(map.ok()) << map.status();
+  using Kind = PointFormula::Kind;
+  EXPECT_EQ(map->sources[Point("left_hip")],
+            (std::vector<PointFormula>{{.kind = Kind::kHipCentre, .names = {"LA", "RA", "LP", "RP"}},
+                                       {.names = {"LA", "LP"}}}));
+  EXPECT_EQ(map->sources[Point("right_hip")],
+            (std::vector<PointFormula>{{.kind = Kind::kHipCentre, .names = {"LA", "RA", "SACR"}}}));
+  const std::string text = FormatSkeletonMap(*map);
+  EXPECT_NE(text.find("left_hip = hip_centre(LA RA LP RP) | LA LP\n"), std::string::npos) << text;
+  auto again = ParseSkeletonMap(text, "again");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->sources, map->sources);
+  // A marker whose name starts so is a marker, and stays one when written out.
+  std::string named = legs;
+  named.replace(named.find("left_toe = T1"), 13, "left_toe = hip_centre_T1");
+  auto marker = ParseSkeletonMap(named, "named.map");
+  ASSERT_TRUE(marker.ok()) << marker.status();
+  EXPECT_EQ(marker->sources[Point("left_toe")], (std::vector<PointFormula>{{.names = {"hip_centre_T1"}}}));
+  auto marker_again = ParseSkeletonMap(FormatSkeletonMap(*marker), "again");
+  ASSERT_TRUE(marker_again.ok()) << marker_again.status();
+  EXPECT_EQ(marker_again->sources, marker->sources);
+  // Errors name the line, the point and what is wrong.
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string t = legs;
+    t.replace(t.find(from), from.size(), to);
+    return ParseSkeletonMap(t, "legs.map").status();
+  };
+  const absl::Status knee = with("left_knee = K1", "left_knee = hip_centre(LA RA LP)");
+  EXPECT_EQ(knee.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(knee.message().find("legs.map:5: 'left_knee': hip_centre(...) estimates a hip joint"), std::string::npos)
+      << knee;
+  const absl::Status two = with("hip_centre( LA RA SACR )", "hip_centre(LA RA)");
+  EXPECT_NE(two.message().find("legs.map:4: 'right_hip': hip_centre(...) takes the left and right anterior iliac "
+                               "spines, then one or two posterior pelvis markers (3 or 4 names), not 2"),
+            std::string::npos)
+      << two;
+  const absl::Status open = with("hip_centre( LA RA SACR )", "hip_centre(LA RA SACR");
+  EXPECT_NE(open.message().find("'right_hip': write hip_centre(LEFT_ASIS RIGHT_ASIS POSTERIOR...)"), std::string::npos)
+      << open;
+}
+
+// Rig points of one frame of a four-marker pelvis (and legs) through `map_text`.
+std::vector<float> PelvisRigPoints(const std::string& map_text, const float (*markers)[3], int count) {
+  std::vector<std::string> names = {"LA", "RA", "LP", "RP", "K1", "K2", "A1", "A2", "T1", "T2"};
+  names.resize(count);
+  auto map = ParseSkeletonMap(map_text, "pelvis.map");
+  EXPECT_TRUE(map.ok()) << map.status();
+  auto mapper = BodyMapper::Create(names, {}, &*map);
+  EXPECT_TRUE(mapper.ok()) << mapper.status();
+  std::vector<float> in(count * 3), out(CanonicalPoints().size() * 3);
+  for (int j = 0; j < count; ++j) std::copy(markers[j], markers[j] + 3, in.begin() + j * 3);
+  mapper->RigPoints(in.data(), nullptr, out.data());
+  return out;
+}
+
+TEST(CanonicalBody, HipCentresLieBelowAndInsideTheIliacSpinesAsHarringtonsRegressionSays) {
+  // A pelvis in millimetres, Z up, facing +Y: ASIS 240 mm apart (PW), the
+  // posterior spines 150 mm behind their midpoint (PD), the whole turned 30
+  // degrees about Z and moved: the centres turn and move with it.
+  const double pw = 240, pd = 150, turn = 30 * std::numbers::pi / 180;
+  const double c = std::cos(turn), s = std::sin(turn);
+  auto place = [&](double x, double y, double z, float* out) {  // x right, y forward
+    out[0] = static_cast<float>(500 + c * x - s * y);
+    out[1] = static_cast<float>(-200 + s * x + c * y);
+    out[2] = static_cast<float>(900 + z);
+  };
+  float markers[10][3];
+  place(-pw / 2, 0, 0, markers[0]);        // LA: left is -x when facing +y with z up
+  place(pw / 2, 0, 0, markers[1]);         // RA
+  place(-50, -pd, 20, markers[2]);         // LP
+  place(50, -pd, 20, markers[3]);          // RP (their mean: 150 mm behind, 20 mm up)
+  for (int j = 4; j < 10; ++j) place(j % 2 ? 100 : -100, 0, -450.0 * (j / 2 - 1), markers[j]);
+  const std::string map = "pelvis = LA RA LP RP\nleft_hip = hip_centre(LA RA LP RP)\n"
+                          "right_hip = hip_centre(LA RA LP RP)\nleft_knee = K1\nright_knee = K2\nleft_ankle = A1\n"
+                          "right_ankle = A2\nleft_toe = T1\nright_toe = T2\n";
+  const std::vector<float> p = PelvisRigPoints(map, markers, 10);
+  // The pelvis frame: forward is +y, left is -x and up follows from the
+  // posterior markers' mean lying 20 mm higher: the depth is measured
+  // square to the ASIS line, so its 20 mm rise tilts the frame a little.
+  const double depth = std::hypot(pd, 20.0), tilt = std::atan2(20.0, pd);
+  const double ahead = -0.24 * depth - 9.9 * pw / 230, aside = (0.33 + 7.3 / 230) * pw,
+               above = -(0.30 + 10.9 / 230) * pw;
+  // In the unturned pelvis frame (x right, y forward, z up), tilted back by `tilt`.
+  const double fy = std::cos(tilt), fz = -std::sin(tilt), uy = std::sin(tilt), uz = std::cos(tilt);
+  for (int side : {+1, -1}) {
+    float want[3];
+    place(-side * aside, ahead * fy + above * uy, ahead * fz + above * uz, want);
+    const int hip = Point(side > 0 ? "left_hip" : "right_hip");
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(p[hip * 3 + a], want[a], 1e-2) << side << " " << a;
+    // Worked by hand from the paper's figures: 76 mm below the spines (0.30 PW
+    // + 10.9 mm, less the tilt).
+    EXPECT_NEAR(p[hip * 3 + 2], 900 - 76.4, 0.5);
+  }
+  // 2 x (0.33 PW + 7.3 mm) apart: 33 mm inside each spine.
+  const int l = Point("left_hip") * 3, r = Point("right_hip") * 3;
+  EXPECT_NEAR(std::hypot(p[l] - p[r], p[l + 1] - p[r + 1], p[l + 2] - p[r + 2]), 173.6, 0.5);
+  // A pelvis without width gives no hip (NaN), not a point at the spines.
+  std::copy(markers[0], markers[0] + 3, markers[1]);
+  const std::vector<float> flat = PelvisRigPoints(map, markers, 10);
+  EXPECT_TRUE(std::isnan(flat[Point("left_hip") * 3]));
+}
+
+TEST(CanonicalBody, PlugInGaitHipsSitBelowThePelvisAsSkeletonsHaveThem) {
+  // The iliac-spine means put a hip at the pelvis's own height; the hip
+  // centres put it about a tenth of a leg below, where the CMU rig (and the
+  // generator) has it.
+  auto drop = [](const Motion& canonical) {
+    double sum = 0;
+    for (int64_t t = 0; t < canonical.num_frames; ++t) {
+      sum += canonical.at(t, Point("pelvis"), 1) -
+             0.5 * (canonical.at(t, Point("left_hip"), 1) + canonical.at(t, Point("right_hip"), 1));
+    }
+    return sum / static_cast<double>(canonical.num_frames);
+  };
+  for (const char* trial : {"kineticstoolkit/walk.c3d", "gaitalytics/test_small.c3d", "btkdata/others__FunctionalWalk.c3d"}) {
+    auto canonical = MapToCanonicalBody(Read(Gait(trial)), nullptr);
+    ASSERT_TRUE(canonical.ok()) << canonical.status();
+    EXPECT_GT(drop(*canonical), 0.06) << trial;
+    EXPECT_LT(drop(*canonical), 0.16) << trial;
+  }
+  auto cmu = MapToCanonicalBody(Read(Bvh("01_01.bvh")), nullptr);
+  ASSERT_TRUE(cmu.ok()) << cmu.status();
+  EXPECT_GT(drop(*cmu), 0.06);
+  EXPECT_LT(drop(*cmu), 0.16);
 }
 
 TEST(CanonicalBody, AMarkerThatDropsOutIsReplacedFrameByFrame) {
@@ -273,7 +405,7 @@ TEST(CanonicalBody, RigPointsAreTheMarkersMeansInTheRigsOwnCoordinates) {
   mapper->RigPoints(motion.positions.data() + t * J * 3, nullptr, points.data());
   mapper->MapFrame(motion.positions.data() + t * J * 3, canonical.data());
   const int knee = Point("left_knee");
-  const auto& formula = map->sources[knee][0];
+  const auto& formula = map->sources[knee][0].names;
   double mean[3] = {0, 0, 0};
   for (const std::string& name : formula) {
     const int j = motion.FindJoint(name);
