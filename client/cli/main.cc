@@ -62,6 +62,9 @@ ABSL_FLAG(std::string, template_bvh, "",
 ABSL_FLAG(std::vector<std::string>, motions, {},
           "synth: extra motions, labelled after the paper's ten: jump, run, sit_down (comma-separated; none by "
           "default)");
+ABSL_FLAG(double, stance_knee, 6,
+          "synth: peak knee flexion of the stance leg in walking steps, degrees (real walkers: 15-20; the default "
+          "keeps the takes as they were)");
 ABSL_FLAG(std::vector<std::string>, without, {},
           "synth: paper motions left out (turn; reach = reach and retrieve), for a model that never saw them");
 
@@ -159,6 +162,7 @@ absl::Status Synth(const Operands&) {
   options.template_bvh = absl::GetFlag(FLAGS_template_bvh);
   options.synth.extra_motions = absl::GetFlag(FLAGS_motions);
   options.synth.without = absl::GetFlag(FLAGS_without);
+  options.synth.stance_knee_degrees = absl::GetFlag(FLAGS_stance_knee);
   options.command_line = CommandLine();
   return dtfcn::cli::RunSynth(options, std::cout);
 }
@@ -298,7 +302,7 @@ const std::vector<Command>& Commands() {
   static const auto* commands = new std::vector<Command>{
       {"synth", "--out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]",
        "generate a synthetic labelled dataset (BVH + segments + manifest.json)",
-       {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh", "motions", "without"}, Synth},
+       {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh", "motions", "without", "stance_knee"}, Synth},
       {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
        "segment recordings through a running dtfcn-server; a file that fails is reported and the others go on",
        WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map", "no_unknown"}),

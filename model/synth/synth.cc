@@ -150,7 +150,16 @@ struct Style {
   double speed, step_seconds, hip_amp, knee_amp, arm_ratio, bob, sway;
   double knee_rest, elbow_rest, arm_abd, hip_abd, lean;
   double leg_length;
+  double stance_knee;  // SynthOptions::stance_knee_degrees
 };
+
+// How much lower the pelvis must sit for the stance foot to stay on the
+// floor when the stance knee bends `knee` instead of `knee0` degrees with
+// the thigh at `thigh` degrees of flexion (thigh and shank each about 0.45
+// of the leg, as Crouch()).
+double StanceDrop(const Style& st, double thigh, double knee0, double knee) {
+  return 0.45 * st.leg_length * (std::cos(Radians(thigh - knee0)) - std::cos(Radians(thigh - knee)));
+}
 
 double Ease(double s) { return 0.5 - 0.5 * std::cos(std::numbers::pi * s); }
 double Lerp(double a, double b, double u) { return a + (b - a) * u; }
@@ -316,7 +325,8 @@ Pose Evaluate(const Activity& a, const Style& st, double s, double* forward) {
       p.hip_flex[sw] = -as + (as + ae) * u;
       p.hip_flex[sn] = as - (as + ae) * u;
       p.knee[sw] += st.knee_amp * (0.6 + 0.4 * k) * std::pow(bell, 1.5);
-      p.knee[sn] += 6 * k * bell;
+      const double stance_knee0 = p.knee[sn] + 6 * k * bell;  // the generator's first walk
+      p.knee[sn] += st.stance_knee * k * bell;
       p.ankle[sw] = 12 * bell;
       p.ankle[sn] = -10 * k * u;
       const double bs = as * st.arm_ratio, be = ae * st.arm_ratio;
@@ -327,6 +337,7 @@ Pose Evaluate(const Activity& a, const Style& st, double s, double* forward) {
       const double side_sign = sn == 0 ? 1.0 : -1.0;  // pelvis moves over the stance leg
       p.shift[0] = st.sway * k * bell * side_sign;
       p.shift[1] = -st.bob * (1 - bell) * (ws * (1 - u) + we * u);
+      if (st.stance_knee != 6) p.shift[1] -= StanceDrop(st, p.hip_flex[sn], stance_knee0, p.knee[sn]);
       p.pelvis_yaw = -0.2 * (p.hip_flex[0] - p.hip_flex[1]);
       p.pelvis_roll = 2.5 * k * bell * side_sign;
       p.trunk_twist = -0.6 * p.pelvis_yaw;
@@ -815,6 +826,10 @@ absl::StatusOr<std::vector<std::string>> SynthLabelNames(const SynthOptions& opt
 
 absl::StatusOr<SynthSequence> SynthesizeSequence(const SynthOptions& options, int index) {
   if (!(options.frame_rate > 0)) return absl::InvalidArgumentError("frame rate must be positive");
+  if (!(options.stance_knee_degrees >= 0 && options.stance_knee_degrees <= 60)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("stance knee flexion must be 0-60 degrees, not ", options.stance_knee_degrees));
+  }
   if (options.min_frames < 2 || options.max_frames < options.min_frames) {
     return absl::InvalidArgumentError(absl::StrCat("bad frame range [", options.min_frames, ", ",
                                                    options.max_frames, "]"));
@@ -842,6 +857,7 @@ absl::StatusOr<SynthSequence> SynthesizeSequence(const SynthOptions& options, in
   st.arm_abd = rng.Uniform(4, 12);
   st.hip_abd = rng.Uniform(1, 4);
   st.lean = rng.Uniform(0, 5);
+  st.stance_knee = options.stance_knee_degrees;
   const double rot_noise = options.rotation_noise_degrees * rng.Uniform(0.5, 1.5);
   const double pos_noise = options.position_noise * rng.Uniform(0.5, 1.5);
 

@@ -28,6 +28,11 @@ struct SynthOptions {
   // from [0.5, 1.5] times these.
   double rotation_noise_degrees = 0.6;
   double position_noise = 0.05;
+  // Peak knee flexion of the stance leg over a walking step, in degrees
+  // beyond the knee's rest angle. Real walkers bend it 15-20 degrees after
+  // heel strike; above the default, the pelvis drops so that the stance
+  // foot stays on the floor. The default keeps the takes as they were.
+  double stance_knee_degrees = 6;
   // Skeleton to animate; empty = CmuSkeleton().
   std::optional<BvhSkeleton> skeleton;
   // Motions beyond the paper's, off by default (ExtraMotionNames()): each

@@ -1,5 +1,6 @@
 #include "model/synth/synth.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -100,6 +101,62 @@ double AngleDiff(double a, double b) {
   while (d > 180) d -= 360;
   while (d < -180) d += 360;
   return d;
+}
+
+// Knee flexion in degrees: the angle between thigh and shank, 0 when straight.
+double KneeFlexion(const Motion& m, int64_t t, const char* hip, const char* knee, const char* ankle) {
+  const int h = m.FindJoint(hip), k = m.FindJoint(knee), a = m.FindJoint(ankle);
+  double u[3], w[3], uu = 0, ww = 0, uw = 0;
+  for (int i = 0; i < 3; ++i) {
+    u[i] = m.at(t, h, i) - m.at(t, k, i);
+    w[i] = m.at(t, a, i) - m.at(t, k, i);
+    uu += u[i] * u[i], ww += w[i] * w[i], uw += u[i] * w[i];
+  }
+  return 180 - std::acos(std::clamp(uw / std::sqrt(uu * ww), -1.0, 1.0)) * 180 / std::numbers::pi;
+}
+
+// A walk with a bent stance knee: the stance leg's knee bends more in the
+// middle of each step, the pelvis sits lower to keep that foot on the floor,
+// and nothing else about the takes changes (labels, frame count).
+TEST(SynthTest, AFlexedStanceKneeLowersThePelvisAndKeepsTheFootDown) {
+  SynthOptions bent = Small(5);
+  bent.stance_knee_degrees = 20;
+  double knee_default = 0, knee_bent = 0, pelvis_default = 0, pelvis_bent = 0;
+  int steps = 0;
+  for (int i = 0; i < 4; ++i) {
+    auto plain = SynthesizeWithMotion(Small(5), i);
+    auto flexed = SynthesizeWithMotion(bent, i);
+    ASSERT_OK(plain);
+    ASSERT_OK(flexed);
+    ASSERT_EQ(plain->labels, flexed->labels);
+    const int hips = flexed->motion.FindJoint("Hips");
+    const double leg = flexed->motion.at(0, hips, 1);
+    ExpectUprightOnTheFloor(flexed->motion, leg);
+    for (const LabeledSegment& s : FramesToSegments(flexed->labels)) {
+      if (s.label != 1 && s.label != 2) continue;  // left_step, right_step: the other leg stands
+      const int64_t mid = (s.start + s.end) / 2;
+      const bool left_swings = s.label == 1;
+      const char* hip = left_swings ? "RightUpLeg" : "LeftUpLeg";
+      const char* knee = left_swings ? "RightLeg" : "LeftLeg";
+      const char* ankle = left_swings ? "RightFoot" : "LeftFoot";
+      knee_default += KneeFlexion(plain->motion, mid, hip, knee, ankle);
+      knee_bent += KneeFlexion(flexed->motion, mid, hip, knee, ankle);
+      pelvis_default += plain->motion.at(mid, hips, 1) / leg;
+      pelvis_bent += flexed->motion.at(mid, hips, 1) / leg;
+      // The stance foot stays down: its ankle no higher than with a straight knee.
+      const int stance_ankle = flexed->motion.FindJoint(ankle);
+      EXPECT_NEAR(flexed->motion.at(mid, stance_ankle, 1), plain->motion.at(mid, stance_ankle, 1), 0.01 * leg)
+          << "sequence " << i << " frame " << mid;
+      ++steps;
+    }
+  }
+  ASSERT_GT(steps, 10);
+  EXPECT_GT((knee_bent - knee_default) / steps, 10) << "mid-stance knee flexion rises by most of the 14 degrees";
+  EXPECT_LT(pelvis_bent / steps, pelvis_default / steps - 0.01) << "the pelvis sits lower";
+  bent.stance_knee_degrees = 90;
+  const absl::Status refused = SynthesizeSequence(bent, 0).status();
+  EXPECT_EQ(refused.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.message().find("stance knee flexion must be 0-60 degrees, not 90"), std::string::npos) << refused;
 }
 
 TEST(SynthTest, KinematicsArePlausible) {
