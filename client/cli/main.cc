@@ -46,6 +46,7 @@
 #include "client/cli/segment_command.h"
 #include "client/cli/service_commands.h"
 #include "client/cli/stream_command.h"
+#include "model/synth/synth.h"
 #include "model/train/train_flags.h"
 #include "model/util/file_util.h"
 #include "model/util/status_macros.h"
@@ -62,7 +63,7 @@ ABSL_FLAG(std::string, template_bvh, "",
 ABSL_FLAG(std::vector<std::string>, motions, {},
           "synth: extra motions, labelled after the paper's ten: jump, run, sit_down (comma-separated; none by "
           "default)");
-ABSL_FLAG(double, stance_knee, 6,
+ABSL_FLAG(double, stance_knee, dtfcn::kDefaultStanceKneeDegrees,
           "synth: peak knee flexion of the stance leg in walking steps, degrees (real walkers: 15-20; the default "
           "keeps the takes as they were)");
 ABSL_FLAG(std::vector<std::string>, without, {},

@@ -325,7 +325,8 @@ Pose Evaluate(const Activity& a, const Style& st, double s, double* forward) {
       p.hip_flex[sw] = -as + (as + ae) * u;
       p.hip_flex[sn] = as - (as + ae) * u;
       p.knee[sw] += st.knee_amp * (0.6 + 0.4 * k) * std::pow(bell, 1.5);
-      const double stance_knee0 = p.knee[sn] + 6 * k * bell;  // the generator's first walk
+      // The default knee, whose pelvis height the bob alone sets.
+      const double default_knee = p.knee[sn] + kDefaultStanceKneeDegrees * k * bell;
       p.knee[sn] += st.stance_knee * k * bell;
       p.ankle[sw] = 12 * bell;
       p.ankle[sn] = -10 * k * u;
@@ -337,7 +338,9 @@ Pose Evaluate(const Activity& a, const Style& st, double s, double* forward) {
       const double side_sign = sn == 0 ? 1.0 : -1.0;  // pelvis moves over the stance leg
       p.shift[0] = st.sway * k * bell * side_sign;
       p.shift[1] = -st.bob * (1 - bell) * (ws * (1 - u) + we * u);
-      if (st.stance_knee != 6) p.shift[1] -= StanceDrop(st, p.hip_flex[sn], stance_knee0, p.knee[sn]);
+      if (st.stance_knee != kDefaultStanceKneeDegrees) {
+        p.shift[1] -= StanceDrop(st, p.hip_flex[sn], default_knee, p.knee[sn]);
+      }
       p.pelvis_yaw = -0.2 * (p.hip_flex[0] - p.hip_flex[1]);
       p.pelvis_roll = 2.5 * k * bell * side_sign;
       p.trunk_twist = -0.6 * p.pelvis_yaw;

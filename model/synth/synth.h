@@ -17,6 +17,9 @@
 
 namespace dtfcn {
 
+// The stance knee's flexion at mid-step in the generator's walk, degrees.
+inline constexpr double kDefaultStanceKneeDegrees = 6;
+
 struct SynthOptions {
   int num_sequences = 70;
   uint64_t seed = 1;
@@ -30,9 +33,9 @@ struct SynthOptions {
   double position_noise = 0.05;
   // Peak knee flexion of the stance leg over a walking step, in degrees
   // beyond the knee's rest angle. Real walkers bend it 15-20 degrees after
-  // heel strike; above the default, the pelvis drops so that the stance
-  // foot stays on the floor. The default keeps the takes as they were.
-  double stance_knee_degrees = 6;
+  // heel strike; away from the default the pelvis moves down (or up) by what
+  // keeps the stance foot on the floor. The default keeps the takes as they were.
+  double stance_knee_degrees = kDefaultStanceKneeDegrees;
   // Skeleton to animate; empty = CmuSkeleton().
   std::optional<BvhSkeleton> skeleton;
   // Motions beyond the paper's, off by default (ExtraMotionNames()): each
