@@ -68,7 +68,8 @@ struct PointFormula {
     // two posterior markers (PSIS, or a sacrum marker). Harrington et al.
     // (J Biomech 2007): in the pelvis frame from the mid-ASIS, -0.24 PD - 9.9
     // mm forward, 0.33 PW + 7.3 mm sideways, -0.30 PW - 10.9 mm up (PW: the
-    // ASIS distance, PD: the mid-ASIS to mid-posterior depth). Marker means
+    // ASIS distance, PD: the mid-ASIS to mid-posterior depth; the mm terms
+    // scale with PW as for a 230 mm pelvis, so any unit works). Marker means
     // put a hip at the iliac spines' height, well above the joint, where no
     // skeleton (nor the generator) has it.
     kHipCentre,
