@@ -605,9 +605,9 @@ void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) co
       HipJointCentre(lasi, rasi, posterior, static_cast<int>(i) == kLeftHip ? 1.0 : -1.0, p + i * 3);
       continue;
     }
-    double sum[3];
-    mean(0, sum);
-    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(sum[a]);
+    double centre[3];
+    mean(0, centre);
+    for (int a = 0; a < 3; ++a) p[i * 3 + a] = static_cast<float>(centre[a]);
   }
 }
 
