@@ -202,8 +202,11 @@ void StreamReactor::OnReadDone(bool ok) {
   }
   // A wake needs no order beyond "after Attach": outside mu_.
   if (wake) scheduler_->Wake(this);
-  absl::MutexLock lock(&mu_);
-  MaybeReadMore();
+  {
+    absl::MutexLock lock(&mu_);
+    MaybeReadMore();
+  }
+  scheduler_->StartHandedOverWrites();  // any stream's: this is a gRPC thread
 }
 
 absl::Status StreamReactor::Guarded(const char* where, absl::FunctionRef<absl::Status()> body) {
@@ -251,35 +254,46 @@ void StreamReactor::AfterStep(int p, StreamSession& session) {
   MaybeStageProvisional(p, session);
 }
 
-void StreamReactor::StepDone() {
+// Queues what the step gave; the write itself is started on a gRPC thread
+// (StartWrites), which costs the transport far less than starting it here.
+bool StreamReactor::StepDone() {
   absl::MutexLock lock(&mu_);
-  if (finished_) return;
+  if (finished_) return false;
   if (!staged_labels_.empty()) {
     if (!multi_) {
       for (v1::LabelUpdate& update : staged_labels_) {
         if (update.final() && JoinQueuedLabels(update)) continue;
-        v1::StreamSegmentResponse response;
-        *response.mutable_labels() = std::move(update);
-        Enqueue(std::move(response));
+        writes_.emplace_back();
+        *writes_.back().mutable_labels() = std::move(update);
       }
     } else {
-      v1::StreamSegmentResponse response;
+      v1::StreamSegmentResponse& response = writes_.emplace_back();
       for (v1::LabelUpdate& update : staged_labels_) *response.mutable_label_updates()->add_updates() = std::move(update);
-      Enqueue(std::move(response));
     }
     staged_labels_.clear();
   }
-  for (v1::StreamSegmentResponse& event : staged_events_) Enqueue(std::move(event));
+  for (v1::StreamSegmentResponse& event : staged_events_) writes_.push_back(std::move(event));
   staged_events_.clear();
   // Input this step left (a slice at a time) has its own wake queued; it
   // starts a new wait.
   unstepped_since_ = HasPendingFrames() ? absl::Now() : absl::InfiniteFuture();
-  if (all_final_) return;
-  for (const Performer& performer : performers_) {
-    if (!performer.done) return;
+  if (!all_final_ && std::all_of(performers_.begin(), performers_.end(), [](const Performer& p) { return p.done; })) {
+    all_final_ = true;
+    if (!write_in_flight_ && writes_.empty()) {
+      FinishOnce(grpc::Status::OK);
+      return false;
+    }
   }
-  all_final_ = true;
-  if (!write_in_flight_ && writes_.empty()) FinishOnce(grpc::Status::OK);
+  // A write in flight continues with the queue by itself (OnWriteDone).
+  if (write_in_flight_ || write_handed_over_ || writes_.empty()) return false;
+  write_handed_over_ = true;
+  return true;
+}
+
+void StreamReactor::StartWrites() {
+  absl::MutexLock lock(&mu_);
+  write_handed_over_ = false;
+  if (!finished_) StartWriteIfIdle();
 }
 
 void StreamReactor::Fail(const absl::Status& status) {
@@ -439,31 +453,35 @@ void StreamReactor::StageClose(int p, const ScoredSegment& segment) {
 
 void StreamReactor::Enqueue(v1::StreamSegmentResponse response) {
   writes_.push_back(std::move(response));
-  if (!write_in_flight_) {
-    write_in_flight_ = true;
-    BeforeGrpcOperation(this);
-    StartWrite(&writes_.front());
-  }
+  StartWriteIfIdle();
+}
+
+void StreamReactor::StartWriteIfIdle() {
+  if (write_in_flight_ || writes_.empty()) return;
+  write_in_flight_ = true;
+  BeforeGrpcOperation(this);
+  StartWrite(&writes_.front());
 }
 
 void StreamReactor::OnWriteDone(bool ok) {
   GrpcCallbackScope callback(this);
-  absl::MutexLock lock(&mu_);
-  write_in_flight_ = false;
-  last_activity_ = absl::Now();
-  if (!ok) {
-    FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the client stopped reading"));
-    return;
+  {
+    absl::MutexLock lock(&mu_);
+    write_in_flight_ = false;
+    last_activity_ = absl::Now();
+    if (!ok) {
+      FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the client stopped reading"));
+      return;
+    }
+    writes_.pop_front();
+    if (!writes_.empty()) {
+      StartWriteIfIdle();
+    } else if (all_final_) {
+      FinishOnce(grpc::Status::OK);
+    }
+    MaybeReadMore();
   }
-  writes_.pop_front();
-  if (!writes_.empty()) {
-    write_in_flight_ = true;
-    BeforeGrpcOperation(this);
-    StartWrite(&writes_.front());
-  } else if (all_final_) {
-    FinishOnce(grpc::Status::OK);
-  }
-  MaybeReadMore();
+  scheduler_->StartHandedOverWrites();  // any stream's: this is a gRPC thread
 }
 
 void StreamReactor::MaybeReadMore() {

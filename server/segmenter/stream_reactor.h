@@ -62,7 +62,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
 
   void FeedInput(int performer, StreamSession& session) override;
   void AfterStep(int performer, StreamSession& session) override;
-  void StepDone() override;
+  bool StepDone() override;
+  void StartWrites() override;
   void Fail(const absl::Status& status) override;
   void CheckIdle(absl::Time now) override;
   void Stop() override;
@@ -101,7 +102,10 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   // `body` with an exception it lets out turned into INTERNAL naming `where`, counted.
   absl::Status Guarded(const char* where, absl::FunctionRef<absl::Status()> body);
   absl::Status AcceptFrames(const v1::FrameChunk& chunk) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Queues a response and starts writing it (on a gRPC thread).
   void Enqueue(v1::StreamSegmentResponse response) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Starts the first queued write if none is in flight.
+  void StartWriteIfIdle() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void FinishOnce(const grpc::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeReadMore() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Some performer has frames not yet pushed into its session.
@@ -152,6 +156,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   std::deque<v1::StreamSegmentResponse> writes_ ABSL_GUARDED_BY(mu_);
   bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
+  bool write_handed_over_ ABSL_GUARDED_BY(mu_) = false;  // StepDone left the scheduler a write to start
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
   bool all_final_ ABSL_GUARDED_BY(mu_) = false;
   absl::Time last_activity_ ABSL_GUARDED_BY(mu_);  // a message read or written

@@ -71,6 +71,7 @@ void AdvanceAndNotify(std::span<const Stepped> stepped, std::span<StreamSession*
 StreamScheduler::StreamScheduler(StreamSchedulerOptions options, ServerMetrics* metrics)
     : threads_(std::max(options.threads, 1)),
       step_interval_(std::max(options.step_interval, absl::ZeroDuration())),
+      write_hand_over_grace_(std::max(options.write_hand_over_grace, absl::ZeroDuration())),
       metrics_(metrics),
       helpers_(threads_ - 1, threads_),
       window_cpu_start_(ProcessCpuTime()),
@@ -108,6 +109,19 @@ void StreamScheduler::Wake(StreamClient* client) {
   const absl::Time at = absl::Now();
   absl::MutexLock lock(&queue_mu_);
   commands_.push_back({.kind = Command::kWake, .key = client, .at = at});
+}
+
+void StreamScheduler::StartHandedOverWrites() {
+  if (!any_handed_over_.load(std::memory_order_acquire)) return;
+  std::vector<std::shared_ptr<StreamClient>> clients;
+  {
+    absl::MutexLock lock(&writes_mu_);
+    clients.swap(handed_over_);
+    handed_over_since_ = absl::InfiniteFuture();
+    any_handed_over_.store(false, std::memory_order_release);
+  }
+  for (const auto& client : clients) client->StartWrites();
+  // The last reference to a client whose call ended may go here.
 }
 
 void StreamScheduler::StopAll() {
@@ -162,14 +176,20 @@ void StreamScheduler::Loop() {
   absl::Time next_step = absl::InfinitePast();
   while (true) {
     bool stop_all = false;
+    // Only this thread hands writes over, so the deadline cannot come sooner while it waits.
+    const absl::Time hand_over_deadline = HandOverDeadline();
     {
       absl::MutexLock lock(&queue_mu_);
-      // Gather until the step is due; only stopping cuts the wait short.
-      if (absl::Now() < next_step) queue_mu_.AwaitWithDeadline(absl::Condition(must_stop, this), next_step);
-      queue_mu_.AwaitWithDeadline(absl::Condition(has_work, this), next_idle_check);
+      // Gather until the step is due; only stopping, or writes left too
+      // long for gRPC's threads, cut the wait short.
+      const absl::Time gather_until = std::min(next_step, hand_over_deadline);
+      if (absl::Now() < gather_until) queue_mu_.AwaitWithDeadline(absl::Condition(must_stop, this), gather_until);
+      if (absl::Now() >= next_step) {
+        queue_mu_.AwaitWithDeadline(absl::Condition(has_work, this), std::min(next_idle_check, hand_over_deadline));
+        commands.swap(commands_);
+      }
       if (exit_) return;
       std::swap(stop_all, stop_all_);
-      commands.swap(commands_);
     }
     woken.clear();
     Apply(commands, &woken);
@@ -186,6 +206,8 @@ void StreamScheduler::Loop() {
       if (metrics_ != nullptr) metrics_->RecordStreamStepSeconds(absl::ToDoubleSeconds(took));
     }
     const absl::Time now = absl::Now();
+    // No gRPC thread came by in time (little load): start the writes here.
+    if (now >= HandOverDeadline()) StartHandedOverWrites();
     MaybeCloseLoadWindow(now);
     if (now >= next_idle_check) {
       for (auto& [key, entry] : entries_) entry.client->CheckIdle(now);
@@ -255,7 +277,31 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
     if (metrics_ != nullptr) metrics_->RecordStreamStep(static_cast<int64_t>(group.second.size()));
     AdvanceGroup(group.first, group.second);
   }
-  for (StreamClient* client : stepped_clients) React(client, metrics_, "stream output", [&] { client->StepDone(); });
+  std::vector<std::shared_ptr<StreamClient>> writers;
+  for (StreamClient* client : stepped_clients) {
+    bool write = false;
+    React(client, metrics_, "stream output", [&] { write = client->StepDone(); });
+    if (write) writers.push_back(entries_.at(client).client);
+  }
+  HandOver(std::move(writers));
+}
+
+void StreamScheduler::HandOver(std::vector<std::shared_ptr<StreamClient>> writers) {
+  if (writers.empty()) return;
+  absl::MutexLock lock(&writes_mu_);
+  if (handed_over_.empty()) {
+    handed_over_ = std::move(writers);
+    handed_over_since_ = absl::Now();
+  } else {
+    handed_over_.insert(handed_over_.end(), std::make_move_iterator(writers.begin()),
+                        std::make_move_iterator(writers.end()));
+  }
+  any_handed_over_.store(true, std::memory_order_release);
+}
+
+absl::Time StreamScheduler::HandOverDeadline() {
+  absl::MutexLock lock(&writes_mu_);
+  return handed_over_since_ + write_hand_over_grace_;
 }
 
 void StreamScheduler::AdvanceGroup(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions) {

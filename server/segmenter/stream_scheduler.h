@@ -8,9 +8,12 @@
 // reference-counted: a reactor that ends mid-step stays alive until the
 // scheduler lets go of it. Large steps are shared with persistent helper
 // threads; the scheduler thread also checks idle sessions a few times a second.
+// The writes a step leaves are handed back to gRPC's threads to start
+// (kWriteHandOverGrace).
 #ifndef DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 #define DTFCN_SERVER_SEGMENTER_STREAM_SCHEDULER_H_
 
+#include <atomic>
 #include <memory>
 #include <span>
 #include <thread>
@@ -40,8 +43,13 @@ class StreamClient {
   // After the step, per session.
   virtual void AfterStep(int performer, StreamSession& session) = 0;
   // After every session of the client has had AfterStep in this step, on
-  // the scheduler thread: send what the step gave (one message for all performers).
-  virtual void StepDone() = 0;
+  // the scheduler thread: queue what the step gave (one message for all
+  // performers). True if a write is left to start: the scheduler hands it
+  // to StartWrites() on a gRPC thread.
+  virtual bool StepDone() = 0;
+  // Starts the write StepDone() left, on a gRPC thread (the scheduler's own
+  // if no gRPC thread came by within the grace, kWriteHandOverGrace).
+  virtual void StartWrites() = 0;
   // The step failed (INTERNAL, with the reason): the session is lost; end the call.
   virtual void Fail(const absl::Status& status) = 0;
   // Every kStreamIdleCheckInterval, whether or not the client has a session yet.
@@ -52,6 +60,14 @@ class StreamClient {
 
 inline constexpr absl::Duration kStreamIdleCheckInterval = absl::Milliseconds(250);
 
+// A write a step leaves is started by the next gRPC callback of any stream,
+// or by the scheduler itself after this long. Why not at once: a write
+// started off gRPC's threads completes with a wake-up of one of them, which
+// nearly doubled the transport's cost per message (tests/bench/README.md,
+// "Who starts a write"); a gRPC thread comes by within a fraction of a
+// millisecond whenever there is load to save.
+inline constexpr absl::Duration kWriteHandOverGrace = absl::Milliseconds(1);
+
 struct StreamSchedulerOptions {
   // > 1 splits large steps (many sessions of one version) across that many
   // threads: the scheduler's plus threads - 1 persistent helpers.
@@ -61,6 +77,9 @@ struct StreamSchedulerOptions {
   // sessions, so gathering for a few milliseconds buys most of the engine's
   // batched throughput for that much label delay. Zero: step on every wake.
   absl::Duration step_interval = absl::Milliseconds(1);
+  // How long a write a step leaves waits for a gRPC thread before the
+  // scheduler starts it itself.
+  absl::Duration write_hand_over_grace = kWriteHandOverGrace;
 };
 
 class StreamScheduler {
@@ -81,6 +100,10 @@ class StreamScheduler {
   void Remove(StreamClient* client);
   // Asks for a step of this client's sessions soon (after new input or Finish).
   void Wake(StreamClient* client);
+  // Starts every write the steps left (StreamClient::StartWrites); gRPC's
+  // threads call it at the end of their stream callbacks. Any thread; cheap
+  // when there is none.
+  void StartHandedOverWrites();
   // Calls Stop() on every registered client.
   void StopAll();
   // The load measured over the last full window (half a second); any thread.
@@ -112,11 +135,16 @@ class StreamScheduler {
   void Step(const std::vector<StreamClient*>& woken);
   // Advances one model version's sessions, split over the helpers when large.
   void AdvanceGroup(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions);
+  // Queues clients with a write to start for gRPC's threads.
+  void HandOver(std::vector<std::shared_ptr<StreamClient>> writers);
+  // When the scheduler starts the handed-over writes itself (InfiniteFuture: none waiting).
+  absl::Time HandOverDeadline();
   // Closes the load window when it is due: publishes what it measured.
   void MaybeCloseLoadWindow(absl::Time now);
 
   const int threads_;
   const absl::Duration step_interval_;
+  const absl::Duration write_hand_over_grace_;
   ServerMetrics* const metrics_;
   WorkPool helpers_;  // threads_ - 1 threads
 
@@ -125,6 +153,13 @@ class StreamScheduler {
   std::vector<Command> commands_ ABSL_GUARDED_BY(queue_mu_);
   bool stop_all_ ABSL_GUARDED_BY(queue_mu_) = false;
   bool exit_ ABSL_GUARDED_BY(queue_mu_) = false;
+
+  // Clients with a write to start, and when the first of them was handed
+  // over (InfiniteFuture: none). A leaf lock, like queue_mu_.
+  absl::Mutex writes_mu_;
+  std::vector<std::shared_ptr<StreamClient>> handed_over_ ABSL_GUARDED_BY(writes_mu_);
+  absl::Time handed_over_since_ ABSL_GUARDED_BY(writes_mu_) = absl::InfiniteFuture();
+  std::atomic<bool> any_handed_over_{false};  // handed_over_ is not empty: the lock-free check
 
   // Parts of a split step still running on helpers.
   absl::Mutex parts_mu_;

@@ -1,7 +1,9 @@
 // StreamScheduler with real engine sessions and test clients (no gRPC): the
 // hand-over rule (callers only queue commands), every woken session stepped
-// once, large steps split over the helpers, and client lifetime — a client
-// removed while its step runs is released only after the step.
+// once, large steps split over the helpers, writes a step leaves started once
+// (by the thread that asks in time, else by the scheduler), and client
+// lifetime — a client removed while its step runs, or while its write waits,
+// is released only after them.
 #include "server/segmenter/stream_scheduler.h"
 
 #include <algorithm>
@@ -49,7 +51,16 @@ struct Record {
     absl::MutexLock lock(&mu);
     return after_step_thread;
   }
+  std::thread::id StartWritesThread() {
+    absl::MutexLock lock(&mu);
+    return start_writes_thread;
+  }
+  int Count(const std::string& e) {
+    absl::MutexLock lock(&mu);
+    return static_cast<int>(std::count(events.begin(), events.end(), e));
+  }
   std::thread::id after_step_thread ABSL_GUARDED_BY(mu);
+  std::thread::id start_writes_thread ABSL_GUARDED_BY(mu);
 };
 
 class TestClient : public StreamClient {
@@ -78,9 +89,15 @@ class TestClient : public StreamClient {
       record_->after_step_thread = std::this_thread::get_id();
     }
   }
-  void StepDone() override {
+  bool StepDone() override {
     record_->Add("step_done");
     ++record_->steps;
+    return hand_over_writes_;
+  }
+  void StartWrites() override {
+    record_->Add("start_writes");
+    absl::MutexLock lock(&record_->mu);
+    record_->start_writes_thread = std::this_thread::get_id();
   }
   void Fail(const absl::Status& status) override { record_->Add("fail"); }
   void CheckIdle(absl::Time now) override {}
@@ -88,12 +105,15 @@ class TestClient : public StreamClient {
 
   // FeedInput waits for `gate` (set before the client is woken).
   void BlockFeedOn(absl::Notification* gate) { block_feed_ = gate; }
+  // Every StepDone leaves a write to start.
+  void HandOverWrites() { hand_over_writes_ = true; }
   absl::Notification entered_feed_;
 
  private:
   std::shared_ptr<Record> record_;
   std::vector<float> frame_;
   absl::Notification* block_feed_ = nullptr;
+  bool hand_over_writes_ = false;
 };
 
 class StreamSchedulerTest : public ::testing::Test {
@@ -234,6 +254,77 @@ TEST_F(StreamSchedulerTest, ALargeStepIsSharedByTheHelpersAndEachSessionSteppedO
   }));
   for (StreamClient* key : keys) scheduler.Remove(key);
   for (auto& r : records) EXPECT_TRUE(Eventually([&] { return r->destroyed.HasBeenNotified(); }));
+}
+
+// A gRPC thread that comes by in time starts the write a step left, on
+// its own thread, once; the scheduler does not start it again.
+TEST_F(StreamSchedulerTest, AWriteAStepLeavesIsStartedOnceByTheThreadThatAsksInTime) {
+  StreamScheduler scheduler(
+      {.threads = 1, .step_interval = absl::ZeroDuration(), .write_hand_over_grace = absl::Hours(1)});
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, 8, joints());
+  client->HandOverWrites();
+  StreamClient* key = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(key, Sessions({model()}));
+  scheduler.Wake(key);
+  ASSERT_TRUE(Eventually([&] { return record->steps.load() == 1; }));
+  absl::SleepFor(absl::Milliseconds(20));  // the scheduler must not start it meanwhile
+  EXPECT_EQ(record->Count("start_writes"), 0);
+  scheduler.StartHandedOverWrites();
+  EXPECT_EQ(record->Count("start_writes"), 1);
+  EXPECT_EQ(record->StartWritesThread(), std::this_thread::get_id());
+  scheduler.StartHandedOverWrites();  // nothing is left
+  EXPECT_EQ(record->Count("start_writes"), 1);
+  scheduler.Remove(key);
+}
+
+// With no gRPC thread coming by (a lone stream), the scheduler starts the
+// write itself after the grace: labels never wait for the next read.
+TEST_F(StreamSchedulerTest, AWriteNoThreadAsksForIsStartedByTheSchedulerAfterTheGrace) {
+  StreamScheduler scheduler({.threads = 1,
+                             .step_interval = absl::Milliseconds(50),  // the grace is shorter than a gather
+                             .write_hand_over_grace = absl::Milliseconds(5)});
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, 8, joints());
+  client->HandOverWrites();
+  StreamClient* key = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(key, Sessions({model()}));
+  for (int step = 1; step <= 3; ++step) {
+    scheduler.Wake(key);
+    ASSERT_TRUE(Eventually([&] { return record->Count("start_writes") == step; })) << "step " << step;
+    EXPECT_NE(record->StartWritesThread(), std::this_thread::get_id());
+  }
+  const std::vector<std::string> events = record->Events();
+  EXPECT_EQ(std::count(events.begin(), events.end(), "step_done"), 3);
+  EXPECT_EQ(events.back(), "start_writes");
+  scheduler.Remove(key);
+}
+
+// A call that ends while its write waits for a thread: the client is
+// released only after that write was started (the reactor checks that its
+// call ended).
+TEST_F(StreamSchedulerTest, AClientRemovedWhileItsWriteWaitsIsReleasedAfterTheWriteStarts) {
+  StreamScheduler scheduler(
+      {.threads = 1, .step_interval = absl::ZeroDuration(), .write_hand_over_grace = absl::Hours(1)});
+  auto record = std::make_shared<Record>();
+  auto client = std::make_shared<TestClient>(record, 8, joints());
+  client->HandOverWrites();
+  StreamClient* key = client.get();
+  scheduler.Add(client);
+  scheduler.Attach(key, Sessions({model()}));
+  scheduler.Wake(key);
+  ASSERT_TRUE(Eventually([&] { return record->steps.load() == 1; }));
+  scheduler.Remove(key);
+  client.reset();
+  // The scheduler applies the removal on its next turn; the write still holds the client.
+  scheduler.Wake(key);  // a wake for a removed client: dropped, but it turns the loop
+  absl::SleepFor(absl::Milliseconds(20));
+  EXPECT_FALSE(record->destroyed.HasBeenNotified()) << "released while its write waited";
+  scheduler.StartHandedOverWrites();
+  EXPECT_TRUE(record->destroyed.HasBeenNotified());
+  EXPECT_EQ(record->Events(), (std::vector<std::string>{"after_step 0", "step_done", "start_writes", "destroyed"}));
 }
 
 TEST_F(StreamSchedulerTest, ClientsStillRegisteredAreReleasedWithTheScheduler) {
