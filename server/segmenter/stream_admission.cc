@@ -21,8 +21,12 @@ absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t addin
         absl::FormatDuration(absl::Trunc(load.backlog, absl::Microseconds(100))),
         absl::FormatDuration(options.max_backlog), load.busy, load.sessions, retry));
   }
+  // The prediction refuses only a server that is loaded now: a cost per
+  // session measured in a transient (a burst of streams warming up or
+  // ending together, refusals) would otherwise keep a nearly idle server
+  // refusing. Below half the bound the slow start paces new sessions.
   const double predicted = load.busy_per_session * static_cast<double>(others + adding);
-  if (predicted > options.max_load) {
+  if (predicted > options.max_load && load.busy >= options.max_load / 2) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "live streams are at capacity: %d more session(s) beside %d would load the server to %.2f, over its "
         "bound of %.2f (now %.2f, with %d sessions stepping)%s",

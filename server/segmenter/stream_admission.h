@@ -31,9 +31,10 @@ struct StreamLoad {
   int64_t warm_sessions = 0;      // ... of them past their lookahead (sending final labels)
   absl::Duration backlog;         // the longest a woken session waited for its step
   // The cost of a session: busy / sessions of each window that stepped
-  // any, rising at once and falling slowly (a session costs less before
-  // its lookahead has filled and it sends no labels yet), kept through idle
-  // windows, so it is known before the next burst.
+  // any, rising at once and falling by a tenth of the gap per window (a
+  // half-life of ~3.3 s: a session costs less before its lookahead has
+  // filled and it sends no labels yet), kept through idle windows, so it is
+  // known before the next burst.
   double busy_per_session = 0;
   int64_t window = -1;  // which window (counts up); -1 before the first
 };
@@ -58,8 +59,10 @@ struct StreamAdmissionOptions {
 
 // OK if `adding` sessions beside `others` admitted ones keep the predicted
 // load (busy_per_session × all of them) within max_load and the backlog
-// within max_backlog (when busy is at least half of max_load); else RESOURCE_EXHAUSTED saying which, with the load,
-// and "retry in N s". A load never measured admits.
+// within max_backlog; else RESOURCE_EXHAUSTED saying which, with the load,
+// and "retry in N s". Both refuse only while busy is at least half of
+// max_load: a server below that admits (paced by StreamAdmission's slow
+// start). A load never measured admits.
 absl::Status AdmitSessions(const StreamLoad& load, int64_t others, int64_t adding,
                            const StreamAdmissionOptions& options);
 

@@ -147,9 +147,9 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
                   .window = window_id_};
   window_cpu_start_ = cpu_now;
   if (window_sessions_ > 0) {
-    // Up at once, down by 3 % of the gap per window (a half-life of ~12 s).
+    // Up at once, down by 10 % of the gap per window (a half-life of ~3.3 s).
     const double measured = load.busy / static_cast<double>(window_sessions_);
-    busy_per_session_ = std::max(measured, 0.97 * busy_per_session_ + 0.03 * measured);
+    busy_per_session_ = std::max(measured, 0.9 * busy_per_session_ + 0.1 * measured);
   }
   load.busy_per_session = busy_per_session_;
   {

@@ -36,6 +36,18 @@ TEST(StreamAdmissionTest, ABacklogUnderLoadRefusesEveryNewSession) {
   EXPECT_TRUE(AdmitSessions(paused, 1, 1, {.max_backlog = absl::Milliseconds(20)}).ok());
 }
 
+// A cost per session measured in a transient (streams ending together,
+// each a large flush; refused configs retrying) would keep a nearly idle
+// server refusing for ever: 12 sessions at 0.05 predict 0.85 for 17. The
+// prediction refuses only from half the bound on.
+TEST(StreamAdmissionTest, AnInflatedCostPerSessionDoesNotLockANearlyIdleServer) {
+  const StreamAdmissionOptions options{.max_load = 0.8};
+  const StreamLoad idle{.busy = 0.05, .sessions = 12, .backlog = absl::Milliseconds(1), .busy_per_session = 0.05};
+  EXPECT_TRUE(AdmitSessions(idle, 12, 5, options).ok());
+  const StreamLoad loaded{.busy = 0.4, .sessions = 8, .backlog = absl::Milliseconds(1), .busy_per_session = 0.05};
+  EXPECT_EQ(AdmitSessions(loaded, 12, 5, options).code(), absl::StatusCode::kResourceExhausted);
+}
+
 TEST(StreamAdmissionTest, AnUnmeasuredLoadOrAZeroBoundAdmits) {
   EXPECT_TRUE(AdmitSessions(StreamLoad{}, 5000, 100, {}).ok()) << "no session has stepped yet: nothing to predict from";
   const StreamLoad full{.busy = 1, .sessions = 10, .backlog = absl::Seconds(1), .busy_per_session = 0.1};
