@@ -12,7 +12,6 @@
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
-
 struct StreamingModel::Layer {
   int64_t in_dim, out_dim;
   ConvGeometry geometry;
@@ -69,12 +68,29 @@ absl::StatusOr<std::shared_ptr<const StreamingModel>> StreamingModel::Create(con
   return std::shared_ptr<const StreamingModel>(std::move(model));
 }
 
-StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown)
+StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown,
+                             int64_t frames_per_step)
     : model_(std::move(model)),
       input_rate_(input_rate),
       flag_unknown_(flag_unknown && model_->novelty() != nullptr),
       layers_(model_->layers().size()) {
   if (flag_unknown_) run_.emplace(model_->novelty()->threshold, model_->novelty()->min_frames);
+  // Each layer's buffer grows to about twice the columns its window needs
+  // (old columns are dropped once they are half of it) and then stays. Its
+  // memory is taken and touched here, when the session is made: grown
+  // inside the steps, every session started together reallocated in the
+  // same step, and the page faults of ~90 kB each stalled all of them
+  // (400 sessions: steps of 42 and 63 ms, 8 700 faults, tests/bench/README.md).
+  // A step adds at most its model frames to a layer (plus one of resampling).
+  const int64_t columns_per_step =
+      static_cast<int64_t>(std::ceil(static_cast<double>(frames_per_step) * model_->card().frame_rate() / input_rate_)) + 1;
+  for (size_t l = 0; l < layers_.size(); ++l) {
+    const StreamingModel::Layer& layer = model_->layers()[l];
+    const int64_t window = layer.geometry.before + layer.geometry.after + 1;
+    std::vector<float>& inputs = layers_[l].inputs;
+    inputs.resize(static_cast<size_t>((2 * window + columns_per_step) * layer.in_dim));
+    inputs.clear();  // keeps the touched capacity
+  }
 }
 
 StreamSession::~StreamSession() = default;
@@ -212,6 +228,12 @@ absl::StatusOr<int64_t> StreamSession::Provisional(std::vector<int>* labels, std
 }
 
 bool StreamSession::done() const { return finished_ && caller_final_ == input_frames_ && out_labels_.empty(); }
+
+int64_t StreamSession::reserved_floats() const {
+  int64_t n = 0;
+  for (const LayerState& l : layers_) n += static_cast<int64_t>(l.inputs.capacity());
+  return n;
+}
 
 int64_t StreamSession::buffered_floats() const {
   int64_t n = static_cast<int64_t>(input_.size() + probs_.size() + novelty_.size());

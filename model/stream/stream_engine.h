@@ -66,7 +66,12 @@ class StreamSession {
  public:
   // `flag_unknown`: score novelty and mark unknown frames, if the model can
   // (as Servable::Segment: the same scores, the same runs).
-  StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown = true);
+  // `frames_per_step`: the most caller frames one step pushes (the server
+  // feeds slices of 64); the layer buffers are reserved for it, so that a
+  // step never grows them. Larger pushes still work, growing them once, as
+  // the flush at the end may.
+  StreamSession(std::shared_ptr<const StreamingModel> model, double input_rate, bool flag_unknown = true,
+                int64_t frames_per_step = 64);
   ~StreamSession();
   StreamSession& operator=(const StreamSession&) = delete;
 
@@ -102,6 +107,10 @@ class StreamSession {
   bool done() const;
   // Floats held in per-layer buffers (bounded by the receptive field, not the session length).
   int64_t buffered_floats() const;
+  // Floats the per-layer buffers have room for: taken when the session is
+  // made, so that steps do not grow them (a reallocation's page faults in
+  // every session started together stalled all of them).
+  int64_t reserved_floats() const;
 
   const StreamingModel& model() const { return *model_; }
 

@@ -132,7 +132,8 @@ absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Confi
   std::vector<std::unique_ptr<StreamSession>> sessions;
   for (const Performer& performer : performers_) {
     sessions.push_back(
-        std::make_unique<StreamSession>(performer.served->streaming, config.frame_rate(), performer.flag_unknown));
+        std::make_unique<StreamSession>(performer.served->streaming, config.frame_rate(), performer.flag_unknown,
+                                        limits_.max_frames_per_step));
   }
   configured_ = true;
   Enqueue(std::move(ready));

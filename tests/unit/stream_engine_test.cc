@@ -4,6 +4,8 @@
 
 #include <torch/torch.h>
 
+#include <random>
+
 #include "gtest/gtest.h"
 #include "model/io/kinematics.h"
 #include "model/package/servable.h"
@@ -242,6 +244,35 @@ TEST(StreamEngineTest, LabelsAreFinalAfterTheLookaheadAndMemoryStaysBounded) {
   }
   // Buffers hold about a receptive field of columns, however long the session.
   EXPECT_LT(most, 3 * (243 * 16 + 243 * 93));
+}
+
+// The layer buffers' room is taken when the session is made and never
+// grows in a step: a long stream in chunks of 1 to 64 frames, at the model's
+// rate and at a quarter of it. (The flush at the end pushes a lookahead of
+// padding through at once and may grow them, once.)
+TEST(StreamEngineTest, LayerBuffersAreReservedWhenTheSessionIsMadeAndNeverGrow) {
+  ModelBundle bundle = Bundle(3, 120);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const Motion m = Take(2752);
+  const int64_t per_frame = 31 * 3;
+  for (const double rate : {m.frame_rate, m.frame_rate / 4}) {
+    StreamSession session(*model, rate);
+    const int64_t reserved = session.reserved_floats();
+    EXPECT_GT(reserved, 0);
+    std::mt19937 rng(7);
+    for (int64_t sent = 0; sent < m.num_frames;) {
+      const int64_t n = std::min<int64_t>(std::uniform_int_distribution<int64_t>(1, 64)(rng), m.num_frames - sent);
+      session.Push(std::span<const float>(m.positions.data() + sent * per_frame, n * per_frame));
+      sent += n;
+      StreamSession* s = &session;
+      Step(std::span<StreamSession* const>(&s, 1));
+      std::vector<int> labels;
+      std::vector<float> conf;
+      session.TakeFinal(&labels, &conf);
+      ASSERT_EQ(session.reserved_floats(), reserved) << "a step grew the buffers at frame " << sent << ", rate " << rate;
+    }
+  }
 }
 
 TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
