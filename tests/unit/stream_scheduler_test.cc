@@ -135,6 +135,16 @@ class StreamSchedulerTest : public ::testing::Test {
     return true;
   }
 
+  // A registered client with one session whose every step leaves a write.
+  static std::shared_ptr<TestClient> AddClientThatHandsOverWrites(StreamScheduler& scheduler,
+                                                                  std::shared_ptr<Record> record) {
+    auto client = std::make_shared<TestClient>(std::move(record), 8, joints());
+    client->HandOverWrites();
+    scheduler.Add(client);
+    scheduler.Attach(client.get(), Sessions({model()}));
+    return client;
+  }
+
   static std::shared_ptr<const StreamingModel>* model_;
 };
 std::shared_ptr<const StreamingModel>* StreamSchedulerTest::model_ = nullptr;
@@ -262,11 +272,8 @@ TEST_F(StreamSchedulerTest, AWriteAStepLeavesIsStartedOnceByTheThreadThatAsksInT
   StreamScheduler scheduler(
       {.threads = 1, .step_interval = absl::ZeroDuration(), .write_hand_over_grace = absl::Hours(1)});
   auto record = std::make_shared<Record>();
-  auto client = std::make_shared<TestClient>(record, 8, joints());
-  client->HandOverWrites();
+  std::shared_ptr<TestClient> client = AddClientThatHandsOverWrites(scheduler, record);
   StreamClient* key = client.get();
-  scheduler.Add(client);
-  scheduler.Attach(key, Sessions({model()}));
   scheduler.Wake(key);
   ASSERT_TRUE(Eventually([&] { return record->steps.load() == 1; }));
   absl::SleepFor(absl::Milliseconds(20));  // the scheduler must not start it meanwhile
@@ -286,11 +293,8 @@ TEST_F(StreamSchedulerTest, AWriteNoThreadAsksForIsStartedByTheSchedulerAfterThe
                              .step_interval = absl::Milliseconds(50),  // the grace is shorter than a gather
                              .write_hand_over_grace = absl::Milliseconds(5)});
   auto record = std::make_shared<Record>();
-  auto client = std::make_shared<TestClient>(record, 8, joints());
-  client->HandOverWrites();
+  std::shared_ptr<TestClient> client = AddClientThatHandsOverWrites(scheduler, record);
   StreamClient* key = client.get();
-  scheduler.Add(client);
-  scheduler.Attach(key, Sessions({model()}));
   for (int step = 1; step <= 3; ++step) {
     scheduler.Wake(key);
     ASSERT_TRUE(Eventually([&] { return record->Count("start_writes") == step; })) << "step " << step;
@@ -309,11 +313,8 @@ TEST_F(StreamSchedulerTest, AClientRemovedWhileItsWriteWaitsIsReleasedAfterTheWr
   StreamScheduler scheduler(
       {.threads = 1, .step_interval = absl::ZeroDuration(), .write_hand_over_grace = absl::Hours(1)});
   auto record = std::make_shared<Record>();
-  auto client = std::make_shared<TestClient>(record, 8, joints());
-  client->HandOverWrites();
+  std::shared_ptr<TestClient> client = AddClientThatHandsOverWrites(scheduler, record);
   StreamClient* key = client.get();
-  scheduler.Add(client);
-  scheduler.Attach(key, Sessions({model()}));
   scheduler.Wake(key);
   ASSERT_TRUE(Eventually([&] { return record->steps.load() == 1; }));
   scheduler.Remove(key);
