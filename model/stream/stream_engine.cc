@@ -12,6 +12,7 @@
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
+
 struct StreamingModel::Layer {
   int64_t in_dim, out_dim;
   ConvGeometry geometry;
@@ -82,8 +83,9 @@ StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double
   // same step, and the page faults of ~90 kB each stalled all of them
   // (400 sessions: steps of 42 and 63 ms, 8 700 faults, tests/bench/README.md).
   // A step adds at most its model frames to a layer (plus one of resampling).
+  const double model_frames_per_input = model_->card().frame_rate() / input_rate_;
   const int64_t columns_per_step =
-      static_cast<int64_t>(std::ceil(static_cast<double>(frames_per_step) * model_->card().frame_rate() / input_rate_)) + 1;
+      static_cast<int64_t>(std::ceil(static_cast<double>(frames_per_step) * model_frames_per_input)) + 1;
   for (size_t l = 0; l < layers_.size(); ++l) {
     const StreamingModel::Layer& layer = model_->layers()[l];
     const int64_t window = layer.geometry.before + layer.geometry.after + 1;

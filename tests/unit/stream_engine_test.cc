@@ -270,7 +270,8 @@ TEST(StreamEngineTest, LayerBuffersAreReservedWhenTheSessionIsMadeAndNeverGrow) 
       std::vector<int> labels;
       std::vector<float> conf;
       session.TakeFinal(&labels, &conf);
-      ASSERT_EQ(session.reserved_floats(), reserved) << "a step grew the buffers at frame " << sent << ", rate " << rate;
+      ASSERT_EQ(session.reserved_floats(), reserved)
+          << "a step grew the buffers at frame " << sent << ", rate " << rate;
     }
   }
 }
