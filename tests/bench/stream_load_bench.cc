@@ -74,6 +74,9 @@ ABSL_FLAG(std::string, sessions, "250,500,750,1000,1250,1500",
           "session counts to try, in order (stops after the first that misses the bound)");
 ABSL_FLAG(int, chunk_frames, 4, "frames per message (4 = one message per 33 ms)");
 ABSL_FLAG(double, seconds, 8, "measured seconds per session count (after the lookahead has filled)");
+ABSL_FLAG(double, warmup_seconds, 4,
+          "seconds before the server's measured ones: the lookahead fills, and refused streams retry after the "
+          "server's hint until then");
 ABSL_FLAG(int, channels, 8, "gRPC connections the sessions are spread over");
 ABSL_FLAG(bool, pin, false, "load generator on CPU 0, server (and the engine-only run) on CPU 1");
 ABSL_FLAG(int, engine_sessions, 512, "sessions in the engine-only run");
@@ -332,7 +335,8 @@ int Main() {
               pin ? "generator on CPU 0, server on CPU 1" : "generator and server on the same cores");
   std::printf("final-label delay beyond the lookahead, ms, from the capture time / from the send time of the frame "
               "that makes the label final\n");
-  const int capacity = CapacityRuns(stubs, *motion, counts, server.pid(), "bench", 4000);
+  const int capacity = CapacityRuns(stubs, *motion, counts, server.pid(), "bench",
+                                    static_cast<int>(absl::GetFlag(FLAGS_warmup_seconds) * 1000));
   if (const int n = absl::GetFlag(FLAGS_latency_sessions); n > 0) {
     // What a client waits for a final label: capture of its frame to arrival.
     std::printf("\nfinal-label delay from the capture of the labelled frame, ms, %d sessions per model:\n", n);
