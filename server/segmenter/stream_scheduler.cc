@@ -289,13 +289,9 @@ void StreamScheduler::Step(const std::vector<StreamClient*>& woken) {
 void StreamScheduler::HandOver(std::vector<std::shared_ptr<StreamClient>> writers) {
   if (writers.empty()) return;
   absl::MutexLock lock(&writes_mu_);
-  if (handed_over_.empty()) {
-    handed_over_ = std::move(writers);
-    handed_over_since_ = absl::Now();
-  } else {
-    handed_over_.insert(handed_over_.end(), std::make_move_iterator(writers.begin()),
-                        std::make_move_iterator(writers.end()));
-  }
+  if (handed_over_.empty()) handed_over_since_ = absl::Now();
+  handed_over_.insert(handed_over_.end(), std::make_move_iterator(writers.begin()),
+                      std::make_move_iterator(writers.end()));
   any_handed_over_.store(true, std::memory_order_release);
 }
 
