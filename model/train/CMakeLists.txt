@@ -2,7 +2,7 @@
 # the epoch loop and its checkpoints. Evaluation and cross-validation are
 # model/eval's dtfcn_evaluation.
 find_package(Torch REQUIRED CONFIG)
-add_library(dtfcn_train train.cc fold_data.cc checkpoint.cc fine_tune.cc)
+add_library(dtfcn_train train.cc fold_data.cc checkpoint.cc fine_tune.cc augment.cc)
 target_link_libraries(dtfcn_train PUBLIC dtfcn_package dtfcn_io dtfcn_encode dtfcn_version dtfcn_util absl::time PRIVATE ${TORCH_LIBRARIES})
 dtfcn_torch_pch(dtfcn_train)
 

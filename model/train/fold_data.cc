@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "model/encode/body.h"
 #include "model/nets/networks.h"
+#include "model/train/augment.h"
 #include "model/train/train.h"
 #include "model/util/random.h"
 #include "model/util/status_macros.h"
@@ -58,6 +59,55 @@ absl::StatusOr<NormalizationStats> FitStats(const std::vector<Motion>& motions, 
   return FitNormalization(pointers, std::move(layout));
 }
 
+// The variants of every training take so far (motions[i] is train_set[i]'s
+// motion at the training rate), appended to the training set with their
+// labels (and noisy labels) made to match, and train_variants listing them.
+void AddVariants(const std::vector<Motion>& motions, const std::vector<std::string>& label_names,
+                 const NormalizationStats& stats, FoldData* d) {
+  const v1::TrainingParams& tp = d->options.training;
+  const std::vector<int> other_side = MirroredLabelIndex(label_names);
+  auto mirrored = [&](std::vector<int> labels) {
+    for (int& label : labels) {
+      if (label >= 0 && label < static_cast<int>(other_side.size())) label = other_side[label];
+    }
+    return labels;
+  };
+  auto add = [&](const Motion& motion, std::vector<int> labels, std::vector<int> noisy, std::vector<int>* variants) {
+    MotionImage image = EncodeMotion(motion, stats);
+    EncodedTake e;
+    e.joints = image.joints;
+    e.frames = image.frames;
+    e.image = std::move(image.data);
+    e.labels = std::move(labels);
+    variants->push_back(static_cast<int>(d->train_set.size()));
+    d->train_set.push_back(std::move(e));
+    d->train_labels.push_back(std::move(noisy));
+  };
+  const std::vector<double> factors = StretchFactors(tp.time_stretch());
+  const size_t takes = motions.size();
+  d->train_variants.assign(takes, {});
+  for (size_t i = 0; i < takes; ++i) {
+    std::vector<int>& variants = d->train_variants[i];
+    variants.push_back(static_cast<int>(i));
+    for (const double f : factors) {
+      Motion stretched = StretchedMotion(motions[i], f);
+      const double rate = d->rate;
+      auto resampled = [&](const std::vector<int>& labels) {
+        return ResampleLabels(labels, rate, rate * f, stretched.num_frames);
+      };
+      add(stretched, resampled(d->train_set[i].labels), resampled(d->train_labels[i]), &variants);
+    }
+    if (tp.mirror_takes()) {
+      const size_t unmirrored = variants.size();
+      for (size_t v = 0; v < unmirrored; ++v) {
+        const int k = variants[v];
+        const Motion& motion = v == 0 ? motions[i] : StretchedMotion(motions[i], factors[v - 1]);
+        add(MirroredMotion(motion), mirrored(d->train_set[k].labels), mirrored(d->train_labels[k]), &variants);
+      }
+    }
+  }
+}
+
 }  // namespace
 
 absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions& raw_options, int fold) {
@@ -92,11 +142,16 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
           arch.name(), " does not"));
     }
   }
-  const std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
+  std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
+  const bool mirror = tp.mirror_takes();
   if (d.options.parent != nullptr) {
     d.stats = d.options.parent->stats;  // fine-tuning: the inputs the parent's weights know
   } else {
-    ASSIGN_OR_RETURN(d.stats, FitStats(train_motions, dataset.sequences.front().motion.joint_names, d.options));
+    std::vector<Motion> fitted = train_motions;
+    if (mirror) {
+      for (const Motion& m : train_motions) fitted.push_back(MirroredMotion(m));
+    }
+    ASSIGN_OR_RETURN(d.stats, FitStats(fitted, dataset.sequences.front().motion.joint_names, d.options));
   }
   d.train_set = EncodeTakes(dataset, d.train, train_motions, d.stats, d.rate);
   d.test_set = EncodeTakes(dataset, d.test, Resampled(dataset, d.test, d.rate), d.stats, d.rate);
@@ -111,7 +166,8 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
     RETURN_IF_ERROR(CheckDatasetResampling(replay, d.rate));
     std::vector<int> all(replay.sequences.size());
     for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
-    for (EncodedTake& e : EncodeTakes(replay, all, Resampled(replay, all, d.rate), d.stats, d.rate)) {
+    std::vector<Motion> replay_motions = Resampled(replay, all, d.rate);
+    for (EncodedTake& e : EncodeTakes(replay, all, replay_motions, d.stats, d.rate)) {
       if (e.joints != d.options.architecture.num_joints()) {
         return absl::InvalidArgumentError(absl::StrCat("replay dataset ", replay.name, " has ", e.joints,
                                                        " joints; the model takes ", d.options.architecture.num_joints()));
@@ -119,7 +175,9 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
       d.train_labels.push_back(e.labels);  // clean: the parent's own labels
       d.train_set.push_back(std::move(e));
     }
+    std::move(replay_motions.begin(), replay_motions.end(), std::back_inserter(train_motions));
   }
+  AddVariants(train_motions, dataset.labels.names(), d.stats, &d);
   return d;
 }
 

@@ -140,6 +140,10 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (!(t.crop_share() >= 0 && t.crop_share() <= 1)) {
     return absl::InvalidArgumentError(absl::StrCat("training.crop_share must be in [0, 1], got ", t.crop_share()));
   }
+  if (!(t.time_stretch() == 0 || (t.time_stretch() > 1 && t.time_stretch() <= 2))) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("training.time_stretch must be 0 (off) or in (1, 2], got ", t.time_stretch()));
+  }
   if (t.threads() < 1 || t.threads() > 256) return absl::InvalidArgumentError("training.threads must be 1..256");
   if (o->frame_rate < 0 || !std::isfinite(o->frame_rate)) return absl::InvalidArgumentError("frame_rate must be >= 0");
   for (const double delay : t.provisional_delay_seconds()) {
@@ -157,6 +161,12 @@ absl::Status CompleteTrainOptions(TrainOptions* o) {
   if (t.upper_body_dropout() > 0 && o->body != kCanonicalBody) {
     return absl::InvalidArgumentError(absl::StrCat("training.upper_body_dropout is for the canonical body (--body ",
                                                    kCanonicalBody, "); this model keeps its own skeleton"));
+  }
+  // A fine-tuning's body is its parent's, known once AdoptParent has run (and completes the options again).
+  const bool body_from_parent = o->body.empty() && !o->init_from.empty();
+  if (t.mirror_takes() && o->body != kCanonicalBody && !body_from_parent) {
+    return absl::InvalidArgumentError(absl::StrCat("training.mirror_takes is for the canonical body (--body ",
+                                                   kCanonicalBody, "), whose points name their side"));
   }
   return absl::OkStatus();
 }
@@ -192,8 +202,12 @@ std::optional<EpochTotals> TrainOneEpoch(const FoldData& d, int epoch, Network& 
   const v1::TrainingParams& tp = d.options.training;
   torch::nn::Module& module = *net.module();
   module.train();
-  std::vector<int> order(d.train_set.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  // One variant of each take (augment.h), in a shuffled order.
+  std::vector<int> order;
+  Rng variant_rng = Rng::For(tp.seed(), 0x7a41, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch));
+  for (const std::vector<int>& variants : d.train_variants) {
+    order.push_back(variants[variant_rng.UniformInt(0, static_cast<int>(variants.size()) - 1)]);
+  }
   Rng::For(tp.seed(), 0x5b0f, static_cast<uint64_t>(d.fold + 1), static_cast<uint64_t>(epoch)).Shuffle(order);
   double loss_sum = 0;
   int64_t frames = 0, correct = 0;

@@ -143,6 +143,10 @@ struct FoldData {
   // train_set: the training takes, then options.replay's (fine-tuning).
   std::vector<EncodedTake> train_set, test_set;
   std::vector<std::vector<int>> train_labels;  // with label noise; test and replay labels stay clean
+  // Per training take, the train_set indices of its variants (augment.h): the
+  // take first, then its mirror image and time-stretched copies when asked.
+  // An epoch trains on one of each.
+  std::vector<std::vector<int>> train_variants;
 };
 // `dataset` has one skeleton (or is on the canonical body already).
 absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions& options, int fold);

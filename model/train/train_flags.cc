@@ -32,6 +32,12 @@ ABSL_FLAG(double, smoothing, 0.0, "train: weight of the temporal smoothing loss 
 ABSL_FLAG(double, crop_share, 0.0,
           "train: share of the training takes, drawn each epoch, cut to a random window (half to all of their "
           "frames); short lab trials need it (0 = off)");
+ABSL_FLAG(bool, mirror, false,
+          "train, canonical body: every training take also trains mirrored, left and right swapped (a performer's "
+          "steps of one foot teach the other's); each epoch draws the take or its mirror image");
+ABSL_FLAG(double, time_stretch, 0,
+          "train: s in (1, 2]: every training take also trains played at 1/s, 1/sqrt(s), sqrt(s) and s times its "
+          "speed (a few performers' cadences teach a range); each epoch draws one (0 = off)");
 ABSL_FLAG(std::string, body, "",
           "train: \"canonical\" maps every take onto the canonical body first (the model then serves any rig a "
           "skeleton map covers); empty = the dataset's own joints");
@@ -78,6 +84,8 @@ v1::TrainingParams TrainingFromFlags() {
   t.set_label_noise(static_cast<float>(absl::GetFlag(FLAGS_label_noise)));
   t.set_smoothing_weight(static_cast<float>(absl::GetFlag(FLAGS_smoothing)));
   t.set_crop_share(static_cast<float>(absl::GetFlag(FLAGS_crop_share)));
+  t.set_mirror_takes(absl::GetFlag(FLAGS_mirror));
+  t.set_time_stretch(static_cast<float>(absl::GetFlag(FLAGS_time_stretch)));
   t.set_max_grad_norm(static_cast<float>(absl::GetFlag(FLAGS_max_grad_norm)));
   if (const double share = absl::GetFlag(FLAGS_upper_body_dropout); share >= 0 || std::isnan(share)) {
     t.set_upper_body_dropout(static_cast<float>(share));  // CompleteTrainOptions checks the range

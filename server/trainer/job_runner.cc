@@ -124,6 +124,7 @@ absl::Status CompleteJobSpec(const std::string& data_root, v1::JobSpec* spec) {
     TrainOptions options;
     options.training = spec->training();
     options.body = spec->body();
+    options.init_from = spec->init_from();
     RETURN_IF_ERROR(CompleteTrainOptions(&options));
     *spec->mutable_training() = options.training;
     return CheckPublishPolicy(spec->publish());

@@ -14,7 +14,10 @@
 # The three runs on real trials cut half of the takes of each epoch to a
 # random window (--crop_share 0.5): the lab trials are 1.7-12 s long, and
 # without it most strikes the models missed were within 0.15 s of a trial's
-# first or last frame.
+# first or last frame. Each epoch also draws every take as it is, mirrored
+# (--mirror: left and right swapped) or played at 0.77-1.3 times its speed
+# (--time_stretch 1.3), so that ten trials' performers teach both feet and
+# a range of cadences.
 #
 #   bash docs/results/gait/run_gait_study.sh
 #
@@ -31,6 +34,7 @@ dtfcn=$(realpath -m "${DTFCN:-$src/build/client/cli/dtfcn}")
 trainer=$(realpath -m "${DTFCN_TRAINER:-$src/build/server/trainer/dtfcn-trainer}")
 work=$(realpath -m "${WORK:-$src/build/gait_study}")
 epochs=${EPOCHS:-30}
+augment=(--crop_share 0.5 --mirror --time_stretch 1.3)
 rate=${RATE:-100}
 mkdir -p "$work"
 # Synthetic takes of 10-25 s at the study's rate.
@@ -54,12 +58,12 @@ if [[ ! -f "$out/zero_shot.json" ]]; then
   "$trainer" eval --model "$parent" --data "$src/tests/data/mocap" --results "$out/zero_shot.json" >"$out/zero_shot.log" 2>&1
 fi
 if [[ ! -f "$out/real_only.json" ]]; then
-  "$trainer" train --data "$real" --body canonical --folds "$folds" --epochs "$epochs" --crop_share 0.5 --quiet \
+  "$trainer" train --data "$real" --body canonical --folds "$folds" --epochs "$epochs" "${augment[@]}" --quiet \
     --results "$out/real_only.json" >"$out/real_only.log" 2>&1
 fi
 if [[ ! -f "$out/fine_tuned.json" ]]; then
   "$trainer" train --data "$real" --init_from "$parent" --folds "$folds" --epochs "$epochs" --lr 3e-4 \
-    --crop_share 0.5 --quiet --results "$out/fine_tuned.json" --out "$work/models/walker_real" \
+    "${augment[@]}" --quiet --results "$out/fine_tuned.json" --out "$work/models/walker_real" \
     >"$out/fine_tuned.log" 2>&1
 fi
 # The same, replaying 20 other synthetic takes in every epoch so that the model keeps the other
@@ -67,7 +71,7 @@ fi
 [[ -f "$work/synth20/manifest.json" ]] || synth "$work/synth20" 20 2
 if [[ ! -f "$out/fine_tuned_replay.json" ]]; then
   "$trainer" train --data "$real" --init_from "$parent" --replay_data "$work/synth20" --folds "$folds" \
-    --epochs "$epochs" --lr 3e-4 --crop_share 0.5 --quiet --results "$out/fine_tuned_replay.json" \
+    --epochs "$epochs" --lr 3e-4 "${augment[@]}" --quiet --results "$out/fine_tuned_replay.json" \
     --out "$work/models/walker_lab" \
     >"$out/fine_tuned_replay.log" 2>&1
 fi
