@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -84,8 +85,9 @@ StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double
   // (400 sessions: steps of 42 and 63 ms, 8 700 faults, tests/bench/README.md).
   // A step adds at most its model frames to a layer (plus one of resampling).
   const double model_frames_per_input = model_->card().frame_rate() / input_rate_;
-  const int64_t columns_per_step =
+  columns_per_step_ =
       static_cast<int64_t>(std::ceil(static_cast<double>(frames_per_step) * model_frames_per_input)) + 1;
+  const int64_t columns_per_step = columns_per_step_;
   for (size_t l = 0; l < layers_.size(); ++l) {
     const StreamingModel::Layer& layer = model_->layers()[l];
     const int64_t window = layer.geometry.before + layer.geometry.after + 1;
@@ -243,7 +245,15 @@ int64_t StreamSession::buffered_floats() const {
   return n;
 }
 
-absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
+bool StreamSession::has_ready_columns() const {
+  for (size_t l = 0; l < layers_.size(); ++l) {
+    const LayerState& st = layers_[l];
+    if (st.complete ? st.next < st.received : st.next + model_->layers()[l].geometry.after < st.received) return true;
+  }
+  return false;
+}
+
+absl::Status AdvanceSessions(std::span<StreamSession* const> sessions, StepBound bound) {
   if (sessions.empty()) return absl::OkStatus();
   // c10::Error, bad_alloc, ...: the step's sessions are lost, not the process.
   try {
@@ -266,7 +276,11 @@ absl::Status AdvanceSessions(std::span<StreamSession* const> sessions) {
       gathered.clear();
       for (StreamSession* s : sessions) {
         StreamSession::LayerState& st = s->layers_[l];
-        while (true) {
+        // A complete layer has only the flush left (every input column is in).
+        int64_t budget = bound != StepBound::kOneSlice ? std::numeric_limits<int64_t>::max()
+                         : st.complete                 ? kFlushColumnsPerStep
+                                                       : s->columns_per_step_;
+        for (; budget > 0; --budget) {
           const int64_t c = st.next;
           const bool ready = st.complete ? c < st.received : c + g.after < st.received;
           if (!ready) break;

@@ -61,6 +61,8 @@ class StreamingModel {
   std::vector<Layer> layers_;
 };
 
+enum class StepBound;  // below, with AdvanceSessions
+
 // One live session: frames in at the caller's rate, final labels out.
 class StreamSession {
  public:
@@ -111,11 +113,14 @@ class StreamSession {
   // made, so that steps do not grow them (a reallocation's page faults in
   // every session started together stalled all of them).
   int64_t reserved_floats() const;
+  // Some layer has a column it can compute now: the next AdvanceSessions
+  // has work for this session without new frames (what a bounded step left).
+  bool has_ready_columns() const;
 
   const StreamingModel& model() const { return *model_; }
 
  private:
-  friend absl::Status AdvanceSessions(std::span<StreamSession* const> sessions);
+  friend absl::Status AdvanceSessions(std::span<StreamSession* const> sessions, StepBound bound);
   struct LayerState;
   StreamSession(const StreamSession&) = default;  // for Provisional()
   void ResampleAvailable();
@@ -124,6 +129,8 @@ class StreamSession {
   std::shared_ptr<const StreamingModel> model_;
   double input_rate_;
   bool flag_unknown_;
+  // The most columns a layer gains in a step of frames_per_step frames.
+  int64_t columns_per_step_;
   bool finished_ = false;
   // Caller-rate input, kept only as far back as resampling needs.
   std::vector<float> input_;  // [frames, J, 3] starting at input_base_
@@ -147,12 +154,27 @@ class StreamSession {
   int64_t out_first_ = 0;
 };
 
-// Computes every column that has become computable in any of the sessions,
-// layer by layer, with one matrix product per layer for all of them. All
-// sessions must share one StreamingModel. Not thread-safe for one session.
-// INTERNAL if LibTorch (or anything below) throws: the sessions of the step
-// are then in an unknown state and must end; nothing else is affected.
-absl::Status AdvanceSessions(std::span<StreamSession* const> sessions);
+// How much of a session's ready work one AdvanceSessions does.
+enum class StepBound {
+  kEverything,  // every column that can be computed
+  // Per layer, at most the columns a step of the session's frames_per_step
+  // frames adds, and of the flush at a stream's end at most
+  // kFlushColumnsPerStep. Finish() makes a lookahead of zero-padded columns
+  // ready in every layer at once: 333 sessions ending together made one step
+  // of 483 ms, holding every other session's labels back. Bounded, the flush
+  // takes several steps, each a few messages' worth of columns;
+  // has_ready_columns() says a session wants another. Values are unchanged.
+  kOneSlice,
+};
+inline constexpr int64_t kFlushColumnsPerStep = 8;
+
+// Computes the columns that have become computable in the sessions (all, or
+// as `bound` says), layer by layer, with one matrix product per layer for
+// all of them. All sessions must share one StreamingModel. Not thread-safe
+// for one session. INTERNAL if LibTorch (or anything below) throws: the
+// sessions of the step are then in an unknown state and must end; nothing
+// else is affected.
+absl::Status AdvanceSessions(std::span<StreamSession* const> sessions, StepBound bound = StepBound::kEverything);
 
 // Per delay D (frames of `motion`'s rate), every frame's label as a stream
 // hands it out D frames after the frame arrived: its provisional label then,

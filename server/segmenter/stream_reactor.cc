@@ -239,8 +239,19 @@ void StreamReactor::FeedInput(int p, StreamSession& session) {
 }
 
 void StreamReactor::AfterStep(int p, StreamSession& session) {
-  absl::MutexLock lock(&mu_);
-  if (finished_) return;
+  // Steps are bounded (StepBound::kOneSlice): what a stream's end left to
+  // flush goes on in the next step, without new frames to wake it.
+  bool flush_left = false;
+  {
+    absl::MutexLock lock(&mu_);
+    if (finished_) return;
+    flush_left = session.has_ready_columns();
+    StageAfterStep(p, session);
+  }
+  if (flush_left) scheduler_->Wake(this);  // outside mu_, as every wake
+}
+
+void StreamReactor::StageAfterStep(int p, StreamSession& session) {
   StageFinal(p, session);
   Performer& performer = performers_[static_cast<size_t>(p)];
   if (session.done() && !performer.done) {

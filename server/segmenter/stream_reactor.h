@@ -111,6 +111,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   // Some performer has frames not yet pushed into its session.
   bool HasPendingFrames() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void StageClose(int p, const ScoredSegment& segment) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // AfterStep under mu_: the step's final labels, a performer's end, provisional labels.
+  void StageAfterStep(int p, StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void StageFinal(int p, StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void MaybeStageProvisional(int p, const StreamSession& session) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // LabelUpdates of the performer's consecutive frames from `first` (its own

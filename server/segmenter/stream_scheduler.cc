@@ -56,7 +56,7 @@ bool React(StreamClient* client, ServerMetrics* metrics, const char* where, absl
 template <typename Stepped>
 void AdvanceAndNotify(std::span<const Stepped> stepped, std::span<StreamSession* const> sessions,
                       ServerMetrics* metrics) {
-  const absl::Status status = AdvanceSessions(sessions);
+  const absl::Status status = AdvanceSessions(sessions, StepBound::kOneSlice);
   for (size_t i = 0; i < stepped.size(); ++i) {
     StreamClient* client = stepped[i].client;
     if (status.ok()) {

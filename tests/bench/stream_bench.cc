@@ -5,6 +5,8 @@
 // stream 120 Hz input (two input frames per model frame).
 #include <torch/torch.h>
 
+#include <chrono>
+
 #include "benchmark/benchmark.h"
 #include "model/encode/encode.h"
 #include "model/nets/networks.h"
@@ -70,6 +72,59 @@ void BM_IncrementalStep(benchmark::State& state) {
 }
 BENCHMARK(BM_IncrementalStep)->ArgNames({"sessions", "threads"})->ArgsProduct({{1, 64, 256, 1024}, {1, 2}})->UseRealTime()
     ->Unit(benchmark::kMillisecond);
+
+// The end of streams that end together (a take's end, a capture stopped):
+// Finish() makes a lookahead of padding columns ready in every layer at once.
+// Unbounded (StepBound::kEverything) one step computes all of them; bounded
+// (kOneSlice, what the server does) a step computes at most a slice's
+// columns per layer and the flush takes several steps. The time is the
+// largest single step (what every other session's labels wait for);
+// counters: the flush's steps and its total time.
+void BM_EndOfStreamFlush(benchmark::State& state) {
+  SetIntraOpThreads(1);
+  static const ModelBundle bundle = Reference();
+  auto model = *StreamingModel::Create(bundle);
+  const int n = static_cast<int>(state.range(0));
+  const StepBound bound = state.range(1) == 0 ? StepBound::kEverything : StepBound::kOneSlice;
+  std::vector<float> frame(31 * 3);
+  std::vector<int> labels;
+  std::vector<float> conf;
+  double steps = 0, total = 0;
+  for (auto _ : state) {
+    std::vector<std::unique_ptr<StreamSession>> sessions;
+    std::vector<StreamSession*> pointers;
+    for (int i = 0; i < n; ++i) {
+      sessions.push_back(std::make_unique<StreamSession>(model, 120.0));
+      pointers.push_back(sessions.back().get());
+    }
+    for (int64_t t = 0; t < 400; ++t) {  // 4-frame messages, past the lookahead
+      for (auto& s : sessions) {
+        for (int k = 0; k < 4; ++k) {
+          for (size_t v = 0; v < frame.size(); ++v) frame[v] = static_cast<float>((t * 7 + k + v) % 13);
+          s->Push(frame);
+        }
+      }
+      if (!AdvanceSessions(pointers, bound).ok()) state.SkipWithError("step failed");
+      for (auto& s : sessions) s->TakeFinal(&labels, &conf);
+    }
+    for (auto& s : sessions) s->Finish();
+    double largest = 0;
+    while (pointers.front()->has_ready_columns()) {
+      const auto start = std::chrono::steady_clock::now();
+      if (!AdvanceSessions(pointers, bound).ok()) state.SkipWithError("step failed");
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      largest = std::max(largest, seconds);
+      total += seconds;
+      ++steps;
+      for (auto& s : sessions) s->TakeFinal(&labels, &conf);
+    }
+    state.SetIterationTime(largest);
+  }
+  state.counters["flush_steps"] = steps / static_cast<double>(state.iterations());
+  state.counters["flush_ms"] = 1e3 * total / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_EndOfStreamFlush)->ArgNames({"sessions", "bounded"})->ArgsProduct({{64, 333}, {0, 1}})->UseManualTime()
+    ->Iterations(3)->Unit(benchmark::kMillisecond);
 
 // The naive alternative: per new model frame, a full forward over the
 // window of 243 + 121 frames that the newly final frame depends on.

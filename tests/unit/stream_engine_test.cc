@@ -276,6 +276,62 @@ TEST(StreamEngineTest, LayerBuffersAreReservedWhenTheSessionIsMadeAndNeverGrow) 
   }
 }
 
+// StepBound::kOneSlice: a step computes at most a slice's columns per layer,
+// so the flush at a stream's end (a lookahead of padding in every layer at
+// once) takes several steps, each no larger than a streaming one; the labels
+// are those of an unbounded stream, and so of offline segmentation.
+TEST(StreamEngineTest, BoundedStepsSpreadTheFlushAtTheEndAndGiveTheSameLabels) {
+  ModelBundle bundle = Bundle(3, 120);
+  auto model = StreamingModel::Create(bundle);
+  ASSERT_OK(model);
+  const Motion m = Take(700);
+  const int64_t per_frame = 31 * 3, slice = 8;
+  StreamSession session(*model, m.frame_rate, true, slice);
+  StreamSession* s = &session;
+  std::vector<int> streamed, labels;
+  std::vector<float> conf;
+  int64_t largest_gain = 0;
+  auto bounded_step = [&] {
+    const int64_t before = session.frames_final();
+    ASSERT_OK(AdvanceSessions(std::span<StreamSession* const>(&s, 1), StepBound::kOneSlice));
+    largest_gain = std::max(largest_gain, session.frames_final() - before);
+    session.TakeFinal(&labels, &conf);
+    streamed.insert(streamed.end(), labels.begin(), labels.end());
+  };
+  std::mt19937 rng(5);
+  for (int64_t sent = 0; sent < m.num_frames;) {
+    const int64_t n = std::min<int64_t>(std::uniform_int_distribution<int64_t>(1, slice)(rng), m.num_frames - sent);
+    session.Push(std::span<const float>(m.positions.data() + sent * per_frame, n * per_frame));
+    sent += n;
+    bounded_step();
+    ASSERT_FALSE(session.has_ready_columns()) << "a slice's frames are computed in their own step, at frame " << sent;
+  }
+  session.Finish();
+  EXPECT_TRUE(session.has_ready_columns());
+  int flush_steps = 0;
+  while (session.has_ready_columns() && flush_steps < 1000) {
+    bounded_step();
+    ++flush_steps;
+  }
+  EXPECT_TRUE(session.done());
+  // 121 frames of lookahead, at most kFlushColumnsPerStep columns a step.
+  EXPECT_GE(flush_steps, 121 / kFlushColumnsPerStep);
+  EXPECT_LE(largest_gain, std::max(slice + 1, kFlushColumnsPerStep));
+  std::unique_ptr<Servable> servable = OfflineServable(bundle);
+  auto offline = servable->Segment(m, true);
+  ASSERT_OK(offline);
+  EXPECT_EQ(streamed, offline->labels);
+
+  // Unbounded, one step after Finish() flushes everything.
+  StreamSession whole(*model, m.frame_rate, true, slice);
+  whole.Push(std::span<const float>(m.positions.data(), m.num_frames * per_frame));
+  whole.Finish();
+  StreamSession* w = &whole;
+  Step(std::span<StreamSession* const>(&w, 1));
+  EXPECT_FALSE(whole.has_ready_columns());
+  EXPECT_EQ(whole.frames_final(), m.num_frames);
+}
+
 TEST(StreamEngineTest, ProvisionalLabelsAreOfflineLabelsOfTheTakeSoFar) {
   ModelBundle bundle = Bundle(3, 60);  // 120 Hz in, 60 Hz model: resampling at the cut too
   testing::AddNoveltyModel(&bundle, 0.5);  // and unknown frames
