@@ -2,6 +2,7 @@
 // model's body, the normalisation fitted on the training takes, encoded takes
 // and noisy labels.
 #include <algorithm>
+#include <iterator>
 
 #include "absl/strings/str_cat.h"
 #include "model/encode/body.h"
