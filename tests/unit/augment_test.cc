@@ -173,7 +173,8 @@ TEST(AugmentTest, AFoldDrawsFromEachTakesVariantsWithLabelsThatMatchThem) {
   EXPECT_EQ(fold->test_set.size(), 1u);  // tests stay as they are
   const EncodedTake& take = fold->train_set[variants[0]];
   EXPECT_EQ(take.labels, plain->train_set[0].labels);
-  EXPECT_NE(fold->stats.offset, plain->stats.offset) << "without a parent, the normalisation is fitted on the mirror images too";
+  EXPECT_NE(fold->stats.offset, plain->stats.offset)
+      << "without a parent, the normalisation is fitted on the mirror images too";
   auto count = [](const std::vector<int>& labels, int label) {
     return std::count(labels.begin(), labels.end(), label);
   };
