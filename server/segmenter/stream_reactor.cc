@@ -7,7 +7,6 @@
 #include "absl/strings/str_cat.h"
 #include "model/util/crash_point.h"
 #include "model/util/status_macros.h"
-#include "server/common/cpu_time.h"
 #include "server/common/tsan_handoff.h"
 #include "server/common/status_util.h"
 
@@ -131,13 +130,11 @@ absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Confi
   was_empty_.resize(performers_.size());
   want_provisional_ = config.provisional_labels();
   std::vector<std::unique_ptr<StreamSession>> sessions;
-  const absl::Duration setup_start = ThreadCpuTime();
   for (const Performer& performer : performers_) {
     sessions.push_back(
         std::make_unique<StreamSession>(performer.served->streaming, config.frame_rate(), performer.flag_unknown,
                                         limits_.max_frames_per_step));
   }
-  scheduler_->RecordSessionSetup(ThreadCpuTime() - setup_start);
   configured_ = true;
   Enqueue(std::move(ready));
   return sessions;

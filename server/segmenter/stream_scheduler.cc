@@ -10,12 +10,25 @@
 
 #include "absl/functional/function_ref.h"
 #include "absl/time/clock.h"
-#include "server/common/cpu_time.h"
 #include "server/common/status_util.h"
 
 namespace dtfcn::server {
 namespace {
 
+// CPU time (user + system) of every thread of the process so far.
+absl::Duration ProcessCpuTime() {
+  timespec t{};
+  if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0) return absl::ZeroDuration();
+  return absl::DurationFromTimespec(t);
+}
+
+// Cores the process may run on (taskset, a container's cpuset).
+int UsableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
+  return std::max(1, CPU_COUNT(&set));
+}
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
@@ -116,10 +129,6 @@ void StreamScheduler::StopAll() {
   stop_all_ = true;
 }
 
-void StreamScheduler::RecordSessionSetup(absl::Duration cpu) {
-  setup_cpu_ns_.fetch_add(absl::ToInt64Nanoseconds(cpu), std::memory_order_relaxed);
-}
-
 StreamLoad StreamScheduler::Load() const {
   absl::MutexLock lock(&load_mu_);
   return load_;
@@ -130,12 +139,7 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   if (length < kStreamLoadWindow) return;
   const absl::Duration cpu_now = ProcessCpuTime();
   const double scheduler_busy = std::min(1.0, absl::FDivDuration(window_busy_, length));
-  const absl::Duration window_cpu = cpu_now - window_cpu_start_;
-  const double cpu = std::min(1.0, absl::FDivDuration(window_cpu, length * cores_));
-  // Without the making of sessions: the cost a session goes on paying.
-  const absl::Duration setup = absl::Nanoseconds(setup_cpu_ns_.exchange(0, std::memory_order_relaxed));
-  const double running_cpu =
-      std::clamp(absl::FDivDuration(window_cpu - setup, length * cores_), 0.0, 1.0);
+  const double cpu = std::min(1.0, absl::FDivDuration(cpu_now - window_cpu_start_, length * cores_));
   StreamLoad load{.busy = std::max(scheduler_busy, cpu),
                   .sessions = window_sessions_,
                   .warm_sessions = window_warm_sessions_,
@@ -144,7 +148,7 @@ void StreamScheduler::MaybeCloseLoadWindow(absl::Time now) {
   window_cpu_start_ = cpu_now;
   if (window_sessions_ > 0) {
     // Up at once, down by 10 % of the gap per window (a half-life of ~3.3 s).
-    const double measured = std::max(scheduler_busy, running_cpu) / static_cast<double>(window_sessions_);
+    const double measured = load.busy / static_cast<double>(window_sessions_);
     busy_per_session_ = std::max(measured, 0.9 * busy_per_session_ + 0.1 * measured);
   }
   load.busy_per_session = busy_per_session_;

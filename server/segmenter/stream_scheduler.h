@@ -108,11 +108,6 @@ class StreamScheduler {
   void StopAll();
   // The load measured over the last full window (half a second); any thread.
   StreamLoad Load() const;
-  // CPU time spent making engine sessions (their buffers are taken and
-  // touched then), on any thread. A session pays it once, so the cost per
-  // session that admission predicts with leaves it out: in a ramp it made
-  // the estimate up to twice the steady cost. Any thread.
-  void RecordSessionSetup(absl::Duration cpu);
 
  private:
   struct Command {
@@ -183,7 +178,6 @@ class StreamScheduler {
   int64_t window_sessions_ = 0, window_warm_sessions_ = 0;
   double busy_per_session_ = 0;
   absl::Duration window_cpu_start_;  // the process's CPU time at window_start_
-  std::atomic<int64_t> setup_cpu_ns_{0};  // RecordSessionSetup's since the window began
   const int cores_;                  // the process may run on
   std::thread thread_;
 };

@@ -20,7 +20,6 @@
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
 #include "model/stream/stream_engine.h"
-#include "server/common/cpu_time.h"
 #include "tests/unit/test_models.h"
 
 namespace dtfcn::server {
@@ -327,47 +326,6 @@ TEST_F(StreamSchedulerTest, AClientRemovedWhileItsWriteWaitsIsReleasedAfterTheWr
   scheduler.StartHandedOverWrites();
   EXPECT_TRUE(record->destroyed.HasBeenNotified());
   EXPECT_EQ(record->Events(), (std::vector<std::string>{"after_step 0", "step_done", "start_writes", "destroyed"}));
-}
-
-// The cost per session admission predicts with leaves out the CPU of making
-// sessions (RecordSessionSetup): a session pays it once. The same CPU burnt
-// unrecorded counts in full.
-TEST_F(StreamSchedulerTest, TheCostPerSessionLeavesOutTheMakingOfSessions) {
-  auto cost_with_burn = [&](bool recorded) {
-    StreamScheduler scheduler({.threads = 1, .step_interval = absl::ZeroDuration()});
-    auto record = std::make_shared<Record>();
-    auto client = std::make_shared<TestClient>(record, 1, joints());
-    scheduler.Add(client);
-    scheduler.Attach(client.get(), Sessions({model()}));
-    // From the start of a window to its end: a step every 5 ms, and 200 ms
-    // of CPU burnt on this thread in between.
-    const int64_t first = scheduler.Load().window;
-    EXPECT_TRUE(Eventually([&] { return scheduler.Load().window > first; }));
-    const int64_t burnt_in = scheduler.Load().window + 1;
-    const absl::Duration start = ThreadCpuTime();
-    absl::Time last_wake = absl::Now();
-    volatile double sink = 0;
-    while (ThreadCpuTime() - start < absl::Milliseconds(200)) {
-      for (int i = 0; i < 1000; ++i) sink = sink + i * 0.5;
-      if (absl::Now() - last_wake >= absl::Milliseconds(5)) {  // the scheduler's own work stays small
-        scheduler.Wake(client.get());
-        last_wake = absl::Now();
-      }
-    }
-    if (recorded) scheduler.RecordSessionSetup(ThreadCpuTime() - start);
-    while (scheduler.Load().window < burnt_in) {
-      scheduler.Wake(client.get());
-      absl::SleepFor(absl::Milliseconds(5));
-    }
-    const double cost = scheduler.Load().busy_per_session;
-    scheduler.Remove(client.get());
-    return cost;
-  };
-  // 200 ms of 500 on at most the machine's cores, one session.
-  const double unrecorded = cost_with_burn(false);
-  EXPECT_GT(unrecorded, 0.4 / UsableCores() * 0.6);
-  const double recorded = cost_with_burn(true);
-  EXPECT_LT(recorded, unrecorded / 3) << "unrecorded " << unrecorded;
 }
 
 TEST_F(StreamSchedulerTest, ClientsStillRegisteredAreReleasedWithTheScheduler) {
