@@ -87,12 +87,11 @@ StreamSession::StreamSession(std::shared_ptr<const StreamingModel> model, double
   const double model_frames_per_input = model_->card().frame_rate() / input_rate_;
   columns_per_step_ =
       static_cast<int64_t>(std::ceil(static_cast<double>(frames_per_step) * model_frames_per_input)) + 1;
-  const int64_t columns_per_step = columns_per_step_;
   for (size_t l = 0; l < layers_.size(); ++l) {
     const StreamingModel::Layer& layer = model_->layers()[l];
     const int64_t window = layer.geometry.before + layer.geometry.after + 1;
     std::vector<float>& inputs = layers_[l].inputs;
-    inputs.resize(static_cast<size_t>((2 * window + columns_per_step) * layer.in_dim));
+    inputs.resize(static_cast<size_t>((2 * window + columns_per_step_) * layer.in_dim));
     inputs.clear();  // keeps the touched capacity
   }
 }
