@@ -17,10 +17,10 @@ dtfcn_bench(io_bench LIBS dtfcn_synth dtfcn_encode)
 
 find_package(Torch REQUIRED CONFIG)
 dtfcn_bench(nets_bench LIBS dtfcn_nets ${TORCH_LIBRARIES})
-# The smoke run keeps to 1 and 64 sessions: 1024 sessions warming up under
+# The smoke run keeps to 1 and 64 sessions (and the spread flush of 64): 1024 sessions warming up under
 # the sanitizers took two minutes of CI to show nothing the smaller batch does not.
 dtfcn_bench(stream_bench LIBS dtfcn_stream ${TORCH_LIBRARIES}
-            SMOKE_ARGS "--benchmark_filter=BM_IncrementalStep/sessions:(1|64)/|BM_WindowRecompute")
+            SMOKE_ARGS "--benchmark_filter=BM_IncrementalStep/sessions:(1|64)/|BM_EndOfStreamFlush/sessions:64/bounded:1|BM_WindowRecompute")
 dtfcn_torch_pch(nets_bench)
 dtfcn_torch_pch(stream_bench)
 
