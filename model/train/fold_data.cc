@@ -90,19 +90,20 @@ void AddVariants(const std::vector<Motion>& motions, const std::vector<std::stri
   for (size_t i = 0; i < takes; ++i) {
     std::vector<int>& variants = d->train_variants[i];
     variants.push_back(static_cast<int>(i));
+    std::vector<Motion> stretched;  // kept for their mirror images
     for (const double f : factors) {
-      Motion stretched = StretchedMotion(motions[i], f);
-      const double rate = d->rate;
+      stretched.push_back(StretchedMotion(motions[i], f));
+      const int64_t frames = stretched.back().num_frames;
       auto resampled = [&](const std::vector<int>& labels) {
-        return ResampleLabels(labels, rate, rate * f, stretched.num_frames);
+        return ResampleLabels(labels, d->rate, d->rate * f, frames);
       };
-      add(stretched, resampled(d->train_set[i].labels), resampled(d->train_labels[i]), &variants);
+      add(stretched.back(), resampled(d->train_set[i].labels), resampled(d->train_labels[i]), &variants);
     }
     if (tp.mirror_takes()) {
       const size_t unmirrored = variants.size();
       for (size_t v = 0; v < unmirrored; ++v) {
         const int k = variants[v];
-        const Motion& motion = v == 0 ? motions[i] : StretchedMotion(motions[i], factors[v - 1]);
+        const Motion& motion = v == 0 ? motions[i] : stretched[v - 1];
         add(MirroredMotion(motion), mirrored(d->train_set[k].labels), mirrored(d->train_labels[k]), &variants);
       }
     }
