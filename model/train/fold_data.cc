@@ -145,12 +145,11 @@ absl::StatusOr<FoldData> PrepareFold(const Dataset& dataset, const TrainOptions&
     }
   }
   std::vector<Motion> train_motions = Resampled(dataset, d.train, d.rate);
-  const bool mirror = tp.mirror_takes();
   if (d.options.parent != nullptr) {
     d.stats = d.options.parent->stats;  // fine-tuning: the inputs the parent's weights know
   } else {
     std::vector<Motion> fitted = train_motions;
-    if (mirror) {
+    if (tp.mirror_takes()) {  // the mirror images are inputs too
       for (const Motion& m : train_motions) fitted.push_back(MirroredMotion(m));
     }
     ASSIGN_OR_RETURN(d.stats, FitStats(fitted, dataset.sequences.front().motion.joint_names, d.options));
