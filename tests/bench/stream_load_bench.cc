@@ -28,6 +28,10 @@
 // announced (StreamReady.lookahead_frames); capture time is the ideal
 // 120 Hz schedule, so time a frame waits for its chunk to fill counts too.
 //
+// "1st p99" and "1st max": call start to its first reply (the StreamReady,
+// or the refusal), over every call of a round. A round's calls all start at
+// once, so the echo's figures are what gRPC alone takes for such a burst.
+//
 // Transport only: the same sessions against an echo service (this program
 // run again with --serve_echo, on the server's cores) that answers each
 // chunk at once with a final label per frame, as the server's messages look,
@@ -101,6 +105,10 @@ struct Result {
   int admitted = 0, refused = 0;  // performers, at the end of the warm-up's retries
   int starved = 0;                // admitted performers without a final label in the measured seconds
   double refused_max_ms = 0;      // the slowest refusal of a config
+  // Call start to first reply (ready or refusal), every call of the round:
+  // the first ones all start at once, and the echo's figure is what gRPC
+  // alone takes for such a burst.
+  load::Percentiles first_reply;
   int retries = 0;
   double replies_per_chunk;  // messages the server sent per message it received
   int failed;
@@ -169,7 +177,11 @@ Result Run(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const
   for (auto& s : all) {
     while (!s->done()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  std::vector<double> delays, send_delays, label_delays;
+  std::vector<double> delays, send_delays, label_delays, first_replies;
+  for (const auto* calls : {&all, &ended}) {
+    for (const auto& s : *calls) first_replies.push_back(s->first_reply_ms());
+  }
+  result.first_reply = load::Summarize(first_replies);
   int failed = 0;
   int64_t sent = 0, received = 0;
   for (auto& s : all) {
@@ -265,17 +277,19 @@ std::vector<std::unique_ptr<v1::Segmenter::Stub>> Connect(const std::string& add
 // past capacity stays within the bound: the server refuses the rest.
 int CapacityRuns(const std::vector<std::unique_ptr<v1::Segmenter::Stub>>& stubs, const Motion& take,
                  const std::vector<int>& counts, pid_t server_pid, const std::string& model, int warmup_ms) {
-  std::printf("%9s %9s %8s %8s %8s %10s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "offered", "admitted",
-              "refused", "retries", "starved", "labels", "cap p50", "cap p99", "cap max", "send p50", "send p99", "send max", "out/in",
-              "failed", "server", "gen", "admitted: cap p99 <= 50 ms, none failed or starved");
+  std::printf("%9s %9s %8s %8s %8s %10s %8s %8s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s  %s\n", "offered",
+              "admitted", "refused", "retries", "starved", "labels", "cap p50", "cap p99", "cap max", "send p50",
+              "send p99", "send max", "1st p99", "1st max", "out/in", "failed", "server", "gen",
+              "admitted: cap p99 <= 50 ms, none failed or starved");
   int capacity = 0;
   for (int n : counts) {
     const Result r = Run(stubs, take, n, server_pid, model, warmup_ms);
     const bool within = r.failed == 0 && r.starved == 0 && r.labels > 0 && r.from_capture.p99 <= 50;
-    std::printf("%9d %9d %8d %8d %8d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s", n,
-                r.admitted, r.refused, r.retries, r.starved, r.labels, r.from_capture.p50, r.from_capture.p99, r.from_capture.max,
-                r.from_send.p50, r.from_send.p99, r.from_send.max, r.replies_per_chunk, r.failed, r.server_cores,
-                r.generator_cores, within ? "yes" : "no");
+    std::printf("%9d %9d %8d %8d %8d %10zu %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %8.1f %7.2f %7d %6.2fc %6.2fc  %s",
+                n, r.admitted, r.refused, r.retries, r.starved, r.labels, r.from_capture.p50, r.from_capture.p99,
+                r.from_capture.max, r.from_send.p50, r.from_send.p99, r.from_send.max, r.first_reply.p99,
+                r.first_reply.max, r.replies_per_chunk, r.failed, r.server_cores, r.generator_cores,
+                within ? "yes" : "no");
     if (r.refused > 0) std::printf(" (slowest refusal %.1f ms)", r.refused_max_ms);
     std::printf("\n");
     std::fflush(stdout);

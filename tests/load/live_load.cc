@@ -81,6 +81,7 @@ void LiveSession::OnReadDone(bool ok) {
   {
     std::lock_guard lock(mu_);
     ++messages_received_;
+    NoteReply(now);
   }
   if (response_.has_ready()) {
     lookahead_ = response_.ready().performers().empty() ? response_.ready().lookahead_frames()
@@ -117,14 +118,19 @@ void LiveSession::TimeLabels(const v1::LabelUpdate& update, Clock::time_point no
   }
 }
 
+void LiveSession::NoteReply(Clock::time_point now) {
+  if (first_reply_ms_ < 0) first_reply_ms_ = std::chrono::duration<double, std::milli>(now - called_at_).count();
+}
+
 void LiveSession::OnDone(const grpc::Status& status) {
   InGrpcCallback(this);
   std::lock_guard lock(mu_);
+  NoteReply(Clock::now());
   status_ = status;
   done_ = true;
   if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && final_labels_ == 0) {
     refused_ = true;
-    refused_after_ms_ = std::chrono::duration<double, std::milli>(Clock::now() - called_at_).count();
+    refused_after_ms_ = first_reply_ms_;
     closed_ = true;  // Tick sends nothing more
     const auto& trailers = context_.GetServerTrailingMetadata();
     if (auto hint = trailers.find("dtfcn-retry-after-ms"); hint != trailers.end()) {

@@ -48,6 +48,9 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   // long after the call started the refusal came.
   bool refused() { return Read(refused_); }
   double refused_after_ms() { return Read(refused_after_ms_); }
+  // How long after the call started its first reply came (a message, or the
+  // call's end without one, e.g. a refusal); -1 if none yet.
+  double first_reply_ms() { return Read(first_reply_ms_); }
   // The server's retry hint of a refusal (trailer dtfcn-retry-after-ms; 2 s if none).
   std::chrono::milliseconds retry_after() { return Read(retry_after_); }
   int64_t final_labels() { return Read(final_labels_); }
@@ -69,6 +72,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
  private:
   void MaybeWrite();  // under mu_
   void TimeLabels(const v1::LabelUpdate& update, Clock::time_point now);  // under mu_
+  void NoteReply(Clock::time_point now);                                  // under mu_
   // A copy of a field the reactor's callbacks write, taken under mu_.
   template <class T>
   T Read(const T& field) {
@@ -92,6 +96,7 @@ class LiveSession final : public grpc::ClientBidiReactor<v1::StreamSegmentReques
   const Clock::time_point called_at_ = Clock::now();
   bool refused_ = false;
   double refused_after_ms_ = 0;
+  double first_reply_ms_ = -1;
   std::chrono::milliseconds retry_after_{2000};
 };
 
