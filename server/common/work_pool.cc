@@ -1,9 +1,5 @@
 #include "server/common/work_pool.h"
 
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-
 #include <exception>
 #include <iostream>
 
@@ -12,10 +8,9 @@
 
 namespace dtfcn::server {
 
-WorkPool::WorkPool(int threads, int max_queued, int64_t max_queued_bytes, std::function<void(const char*)> on_escape,
-                   int nice)
+WorkPool::WorkPool(int threads, int max_queued, int64_t max_queued_bytes, std::function<void(const char*)> on_escape)
     : max_queued_(max_queued), max_queued_bytes_(max_queued_bytes), on_escape_(std::move(on_escape)) {
-  for (int i = 0; i < threads; ++i) threads_.emplace_back([this, nice] { Loop(nice); });
+  for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { Loop(); });
 }
 
 WorkPool::~WorkPool() {
@@ -45,11 +40,7 @@ int64_t WorkPool::queued_bytes() const {
   return queued_bytes_;
 }
 
-void WorkPool::Loop(int nice) {
-  // Linux gives each thread its own niceness (setpriority on the thread id).
-  if (nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), nice) != 0) {
-    LogLine(std::cerr, absl::StrCat("work pool: cannot lower the priority of a thread to nice ", nice));
-  }
+void WorkPool::Loop() {
   while (true) {
     Item item;
     {

@@ -20,10 +20,8 @@ class WorkPool {
  public:
   // max_queued_bytes 0: no byte bound. `on_escape` (may be empty) hears of an
   // exception a work item let out; the pool catches it and goes on.
-  // `nice` > 0: the threads run at that niceness, for background work that
-  // should take the CPU only when others leave it (best effort).
   WorkPool(int threads, int max_queued, int64_t max_queued_bytes = 0,
-           std::function<void(const char* what)> on_escape = {}, int nice = 0);
+           std::function<void(const char* what)> on_escape = {});
   ~WorkPool();  // runs what is queued, then joins
   // False when the queue is full, or when `bytes` would take what is queued
   // over the byte bound (a call alone in the queue is always taken): the
@@ -38,7 +36,7 @@ class WorkPool {
     std::function<void()> work;
     int64_t bytes = 0;
   };
-  void Loop(int nice);
+  void Loop();
   const int max_queued_;
   const int64_t max_queued_bytes_;
   const std::function<void(const char*)> on_escape_;

@@ -1,6 +1,5 @@
 #include "server/segmenter/segmenter_service.h"
 
-#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -37,10 +36,7 @@ SegmenterService::SegmenterService(ModelRepository* repository, WorkPool* pool, 
       stream_limits_(stream_limits),
       slots_(stream_limits.max_sessions, stream_limits.max_sessions_per_host),
       admission_(stream_limits.admission),
-      scheduler_(stream_scheduling, metrics),
-      session_maker_(/*threads=*/1, /*max_queued=*/std::max(1, stream_limits.max_sessions), /*max_queued_bytes=*/0,
-                     [metrics](const char*) { metrics->RecordInternalError("stream session maker"); },
-                     /*nice=*/10) {}
+      scheduler_(stream_scheduling, metrics) {}
 
 absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, const v1::SegmentRequest& request,
                                          v1::SegmentResponse* response, std::string* model, int64_t* version) {
@@ -144,14 +140,7 @@ grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>* Se
     return new RefusedCall<grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>>(
         grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
   }
-  return StreamReactor::Start(context,
-                              {.repository = repository_,
-                               .scheduler = &scheduler_,
-                               .metrics = metrics_,
-                               .slots = &slots_,
-                               .admission = &admission_,
-                               .session_maker = &session_maker_},
-                              stream_limits_);
+  return StreamReactor::Start(context, repository_, &scheduler_, metrics_, &slots_, &admission_, stream_limits_);
 }
 
 grpc::ServerUnaryReactor* SegmenterService::ListModels(grpc::CallbackServerContext* context,

@@ -54,9 +54,6 @@ class SegmenterService final : public v1::Segmenter::CallbackService {
   SessionSlots slots_;  // before scheduler_, as the constructor initialises them
   StreamAdmission admission_;
   StreamScheduler scheduler_;
-  // After scheduler_: destroyed first, it runs what is queued (each job ends
-  // at once for a call that has ended) while the scheduler still exists.
-  WorkPool session_maker_;
   std::atomic<bool> draining_{false};
 };
 

@@ -12,22 +12,24 @@
 
 namespace dtfcn::server {
 
-StreamReactor::StreamReactor(grpc::CallbackServerContext* context, const StreamServices& services,
-                             StreamLimits limits)
+StreamReactor::StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository,
+                             StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
+                             StreamAdmission* admission, StreamLimits limits)
     : context_(context),
-      repository_(services.repository),
-      scheduler_(services.scheduler),
-      metrics_(services.metrics),
-      slots_(services.slots),
-      admission_(services.admission),
-      session_maker_(services.session_maker),
+      repository_(repository),
+      scheduler_(scheduler),
+      metrics_(metrics),
+      slots_(slots),
+      admission_(admission),
       host_(PeerHost(context->peer())),
       limits_(limits),
       last_activity_(absl::Now()) {}
 
-StreamReactor* StreamReactor::Start(grpc::CallbackServerContext* context, const StreamServices& services,
-                                    StreamLimits limits) {
-  std::shared_ptr<StreamReactor> reactor(new StreamReactor(context, services, limits));
+StreamReactor* StreamReactor::Start(grpc::CallbackServerContext* context, ModelRepository* repository,
+                                    StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
+                                    StreamAdmission* admission, StreamLimits limits) {
+  std::shared_ptr<StreamReactor> reactor(
+      new StreamReactor(context, repository, scheduler, metrics, slots, admission, limits));
   reactor->self_ = reactor;
   StreamReactor* call = reactor.get();
   call->Begin();
@@ -94,7 +96,7 @@ absl::StatusOr<StreamInput> StreamReactor::ConfigurePerformer(const v1::StreamCo
   return input;
 }
 
-absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
+absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> StreamReactor::Configure(const v1::StreamConfig& config) {
   ASSIGN_OR_RETURN(const std::vector<PerformerRig> rigs, PerformerRigs(config, limits_.max_performers));
   multi_ = !config.performers().empty();
   // Every performer is a session: it takes a slot as a one-performer stream does.
@@ -127,54 +129,15 @@ absl::Status StreamReactor::Configure(const v1::StreamConfig& config) {
   buffers_.resize(performers_.size());
   was_empty_.resize(performers_.size());
   want_provisional_ = config.provisional_labels();
-  stream_rate_ = config.frame_rate();
-  ready_ = std::move(ready);
-  configured_ = true;
-  return absl::OkStatus();
-}
-
-void StreamReactor::MakeSessions() {
-  PausePoint("stream.configured");  // the fault tests' slow session maker
-  struct Spec {
-    std::shared_ptr<const StreamingModel> model;
-    bool flag_unknown;
-  };
-  std::vector<Spec> specs;
-  double rate = 0;
-  {
-    absl::MutexLock lock(&mu_);
-    if (finished_) return;
-    for (const Performer& performer : performers_) specs.push_back({performer.served->streaming, performer.flag_unknown});
-    rate = stream_rate_;
-  }
-  // Made outside mu_ (the page faults of their buffers take a while), and
-  // destroyed outside it if the call ended meanwhile.
   std::vector<std::unique_ptr<StreamSession>> sessions;
-  const absl::Status made = Guarded("stream sessions", [&] {
-    for (const Spec& spec : specs) {
-      sessions.push_back(
-          std::make_unique<StreamSession>(spec.model, rate, spec.flag_unknown, limits_.max_frames_per_step));
-    }
-    return absl::OkStatus();
-  });
-  bool wake = false;
-  {
-    absl::MutexLock lock(&mu_);
-    if (finished_) return;
-    if (!made.ok()) {
-      FinishOnce(ToGrpcStatus(made));
-      return;
-    }
-    scheduler_->Attach(this, std::move(sessions));
-    attached_ = true;
-    Enqueue(std::move(ready_));
-    // Input read while the sessions were made: its wakes found none, so it
-    // is woken here, its wait counted from now (the backlog admission reads
-    // is the scheduler's, not the maker's).
-    wake = HasPendingFrames() || input_done_;
-    if (wake) unstepped_since_ = absl::Now();
+  for (const Performer& performer : performers_) {
+    sessions.push_back(
+        std::make_unique<StreamSession>(performer.served->streaming, config.frame_rate(), performer.flag_unknown,
+                                        limits_.max_frames_per_step));
   }
-  if (wake) scheduler_->Wake(this);
+  configured_ = true;
+  Enqueue(std::move(ready));
+  return sessions;
 }
 
 absl::Status StreamReactor::AcceptFrames(const v1::FrameChunk& chunk) {
@@ -204,18 +167,25 @@ void StreamReactor::OnReadDone(bool ok) {
       wake = true;
     } else if (!configured_) {
       // Guarded: an exception here (bad_alloc) would end the process from a gRPC thread.
+      std::vector<std::unique_ptr<StreamSession>> new_sessions;
       absl::Status s = request_.has_config()
                            ? Guarded("stream config", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
-                               return Configure(request_.config());  // mu_ is held: the lambda runs here
+                               // mu_ is held: the lambda runs here
+                               ASSIGN_OR_RETURN(new_sessions, Configure(request_.config()));
+                               return absl::OkStatus();
                              })
                            : absl::InvalidArgumentError("the first message of a stream must be a config");
-      if (s.ok() && !session_maker_->TrySchedule([self = self_] { self->MakeSessions(); })) {
-        s = absl::ResourceExhaustedError("too many streams are being set up at once; retry later");
-      }
       if (!s.ok()) {
         FinishOnce(ToGrpcStatus(s));
         return;
       }
+      PausePoint("stream.configured");  // the fault tests' slow configuring thread
+      // Attached before mu_ is released: once it is, OnWriteDone (of the
+      // ready message) or CheckIdle may start the next read, and that read's
+      // Wake must reach the scheduler after the sessions do, or the scheduler
+      // drops it (a client without sessions has nothing to step) and the
+      // frames wait for a wake that may never come.
+      scheduler_->Attach(this, std::move(new_sessions));
     } else if (request_.has_frames()) {
       absl::Status s = Guarded("stream input", [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
         return AcceptFrames(request_.frames());  // mu_ is held: the lambda runs here
@@ -449,7 +419,7 @@ void StreamReactor::CheckIdle(absl::Time now) {
     // final, is stepped again, and a read that back-pressure paused is
     // started again. Every wake-up should have come already; input that
     // waited a whole check is counted, as a lost wake-up would be.
-    if (attached_ && !all_final_) {  // before, input waits for the session maker
+    if (configured_ && !all_final_) {
       wake = HasPendingFrames() || input_done_;
       if (wake && now - unstepped_since_ >= kStreamIdleCheckInterval) {
         metrics_->RecordStreamIdleRescue();

@@ -16,7 +16,6 @@
 #include "model/io/labels.h"
 #include "model/repository/repository.h"
 #include "server/common/metrics.h"
-#include "server/common/work_pool.h"
 #include "server/segmenter/capture_input.h"
 #include "server/segmenter/session_slots.h"
 #include "server/segmenter/stream_admission.h"
@@ -46,28 +45,15 @@ struct StreamLimits {
   StreamAdmissionOptions admission;
 };
 
-// What every stream of a service shares.
-struct StreamServices {
-  ModelRepository* repository = nullptr;
-  StreamScheduler* scheduler = nullptr;
-  ServerMetrics* metrics = nullptr;
-  SessionSlots* slots = nullptr;
-  StreamAdmission* admission = nullptr;
-  // Makes an admitted config's engine sessions. Off gRPC's threads: a
-  // session's buffers are touched when it is made (a millisecond or more of
-  // page faults each), and on a gRPC thread that held up every other call,
-  // refusals included.
-  WorkPool* session_maker = nullptr;
-};
-
 class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequest, v1::StreamSegmentResponse>,
                             public StreamClient {
  public:
   // Starts the call. The reactor owns itself until OnDone(); the scheduler
   // shares that ownership while it knows the session, so a step may finish
   // with a reactor whose call has ended.
-  static StreamReactor* Start(grpc::CallbackServerContext* context, const StreamServices& services,
-                              StreamLimits limits);
+  static StreamReactor* Start(grpc::CallbackServerContext* context, ModelRepository* repository,
+                              StreamScheduler* scheduler, ServerMetrics* metrics, SessionSlots* slots,
+                              StreamAdmission* admission, StreamLimits limits);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -83,7 +69,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   void Stop() override;
 
  private:
-  StreamReactor(grpc::CallbackServerContext* context, const StreamServices& services, StreamLimits limits);
+  StreamReactor(grpc::CallbackServerContext* context, ModelRepository* repository, StreamScheduler* scheduler,
+                ServerMetrics* metrics, SessionSlots* slots, StreamAdmission* admission, StreamLimits limits);
   // One performer of the capture (the only one of a one-performer stream).
   struct Performer {
     std::shared_ptr<const ServedVersion> served;
@@ -105,13 +92,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
 
   // Takes a slot, registers with the scheduler, starts the first read.
   void Begin();
-  // Checks and admits a config (one session per performer), or gives its
-  // error; the sessions are made by MakeSessions.
-  absl::Status Configure(const v1::StreamConfig& config) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // On the session maker: makes the admitted config's sessions, attaches
-  // them to the scheduler and sends the StreamReady. Frames read meanwhile
-  // wait in the buffers and are stepped once the sessions are attached.
-  void MakeSessions();
+  // The sessions of a valid config (one per performer), or its error.
+  absl::StatusOr<std::vector<std::unique_ptr<StreamSession>>> Configure(const v1::StreamConfig& config)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Resolves one performer's model and rig; its StreamReady into `ready`.
   absl::StatusOr<StreamInput> ConfigurePerformer(const v1::StreamConfig& config, const PerformerRig& rig,
                                                  Performer* performer, v1::StreamReady* ready)
@@ -147,7 +130,6 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   ServerMetrics* metrics_;
   SessionSlots* slots_;
   StreamAdmission* admission_;
-  WorkPool* session_maker_;
   const std::string host_;  // the client's, for its slots
   const StreamLimits limits_;
   int slots_held_ ABSL_GUARDED_BY(mu_) = 0;  // of *slots_, until FinishOnce: one per performer
@@ -160,8 +142,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   // held only for bookkeeping, never across a step. Before SessionSlots' lock
   // and the scheduler's queue lock (Attach is queued under it).
   absl::Mutex mu_;
-  bool configured_ ABSL_GUARDED_BY(mu_) = false;  // a config admitted: frames are taken
-  bool attached_ ABSL_GUARDED_BY(mu_) = false;    // ... and its sessions are with the scheduler
+  bool configured_ ABSL_GUARDED_BY(mu_) = false;
   bool multi_ ABSL_GUARDED_BY(mu_) = false;  // StreamConfig.performers lists the performers
   CaptureInput input_ ABSL_GUARDED_BY(mu_);
   std::vector<char> was_empty_ ABSL_GUARDED_BY(mu_);  // scratch of AcceptFrames, per performer
@@ -173,9 +154,6 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::StreamSegmentRequ
   std::vector<v1::LabelUpdate> staged_labels_ ABSL_GUARDED_BY(mu_);
   std::vector<v1::StreamSegmentResponse> staged_events_ ABSL_GUARDED_BY(mu_);
   bool want_provisional_ ABSL_GUARDED_BY(mu_) = false;
-  double stream_rate_ ABSL_GUARDED_BY(mu_) = 0;  // StreamConfig.frame_rate
-  // The StreamReady of an admitted config, sent once its sessions are attached.
-  v1::StreamSegmentResponse ready_ ABSL_GUARDED_BY(mu_);
   bool input_done_ ABSL_GUARDED_BY(mu_) = false;
   bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   std::deque<v1::StreamSegmentResponse> writes_ ABSL_GUARDED_BY(mu_);

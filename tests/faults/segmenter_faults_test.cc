@@ -157,9 +157,9 @@ TEST_F(SegmenterFaultsTest, AnExceptionInModelCodeEndsThatCallAndTheServerGoesOn
   }
 }
 
-// A stream's first messages can all be read while its sessions are still
-// being made (here the session maker pauses 300 ms first): the frames' and
-// the half-close's wake-ups must not be lost.
+// A stream's first messages can all be read while the thread that took its
+// config is still on its way to the scheduler (here it pauses 300 ms after
+// configuring): the frames' and the half-close's wake-ups must not be lost.
 // They were once (a wake queued before the sessions were attached was
 // dropped); the idle check's safety net then stepped the stream a quarter
 // of a second later, so the test reads the net's counter, not the outcome.
