@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <malloc.h>
 #include <poll.h>
 
 #include <cerrno>
@@ -85,6 +86,17 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                              .Name("dtfcn_internal_errors_total")
                              .Help("Exceptions caught in the service's own code; each ended one call with INTERNAL.")
                              .Register(r);
+  m->heap_in_use_ = &prometheus::BuildGauge()
+                         .Name("dtfcn_heap_in_use_bytes")
+                         .Help("Bytes malloc has handed out and not had back (glibc mallinfo2, at the scrape).")
+                         .Register(r)
+                         .Add({});
+  m->heap_held_ = &prometheus::BuildGauge()
+                       .Name("dtfcn_heap_held_bytes")
+                       .Help("Bytes malloc holds from the system, in use or free for reuse (mallinfo2, at the "
+                             "scrape): the server keeps freed memory for reuse, so RSS follows its peak.")
+                       .Register(r)
+                       .Add({});
   m->active_streams_ = &prometheus::BuildGauge()
                             .Name("dtfcn_active_streams")
                             .Help("Open StreamSegment sessions.")
@@ -164,6 +176,9 @@ void ServerMetrics::ServeHttp() {
       request[n] = 0;
       const absl::string_view line(request, static_cast<size_t>(n));
       if (absl::StartsWith(line, "GET /metrics")) {
+        const struct mallinfo2 heap = mallinfo2();  // walks every arena: per scrape, not per call
+        heap_in_use_->Set(static_cast<double>(heap.uordblks + heap.hblkhd));
+        heap_held_->Set(static_cast<double>(heap.arena + heap.hblkhd));
         body = prometheus::TextSerializer().Serialize(registry_->Collect());
       } else if (absl::StartsWith(line, "GET /healthz")) {
         body = "ok\n";

@@ -109,6 +109,10 @@ class ServerMetrics {
   prometheus::Counter* admitted_ = nullptr;
   prometheus::Counter* refused_ = nullptr;
   prometheus::Counter* idle_rescues_ = nullptr;
+  // Set at each scrape from glibc's mallinfo2: what the process's memory is
+  // (RSS alone cannot tell a leak from the allocator keeping its peak).
+  prometheus::Gauge* heap_in_use_ = nullptr;
+  prometheus::Gauge* heap_held_ = nullptr;
 };
 
 }  // namespace dtfcn::server

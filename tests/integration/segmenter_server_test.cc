@@ -241,6 +241,11 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   // The version is the project's (CMakeLists.txt), with the checkout's `git describe` after it.
   EXPECT_NE(page.find("dtfcn_build_info{service=\"dtfcn-server\",version=\"" DTFCN_PROJECT_VERSION), std::string::npos)
       << page;
+  // The heap as malloc counts it: a loaded model alone is megabytes, and
+  // malloc holds at least what it has handed out.
+  const double in_use = testing::MetricValue(page, "dtfcn_heap_in_use_bytes");
+  EXPECT_GT(in_use, 1e6) << page;
+  EXPECT_GE(testing::MetricValue(page, "dtfcn_heap_held_bytes"), in_use) << page;
 }
 
 // Series on a /metrics page (lines that are not comments).

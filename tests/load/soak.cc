@@ -11,7 +11,8 @@
 // config) are opened again after its retry hint, as clients would, and
 // counted apart.
 //
-// Prints the server's RSS over time, then calls and errors by status code,
+// Prints the server's RSS over time (and its heap from its metrics: malloc's
+// bytes in use, and held in use or free for reuse), then calls and errors by status code,
 // Segment latency and final-label delay percentiles, and exits 1 if any call
 // failed or RSS grew more than --max_rss_growth_percent after the warm-up
 // (0 = do not judge memory, for short runs).
@@ -22,6 +23,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <numeric>
 #include <memory>
 #include <random>
 #include <string>
@@ -194,6 +196,9 @@ int Main() {
   }
 
   std::vector<std::pair<double, int64_t>> rss;  // (seconds, bytes)
+  // The server's heap at the same samples (its metrics: malloc's bytes in
+  // use, and held in use or free), -1 where a scrape failed.
+  std::vector<double> heap_in_use, heap_held;
   Clock::time_point next_sample = begin;
   // A session refused by the server's admission (RESOURCE_EXHAUSTED at its
   // config) is opened again after the retry hint, as a client would.
@@ -216,9 +221,14 @@ int Main() {
     }
     if (now >= next_sample) {
       rss.emplace_back(Since(begin), server.ResidentBytes());
+      const std::string page = testing::HttpGet(server.metrics_port(), "/metrics");
+      heap_in_use.push_back(testing::MetricValue(page, "dtfcn_heap_in_use_bytes"));
+      heap_held.push_back(testing::MetricValue(page, "dtfcn_heap_held_bytes"));
       if (rss.size() % 30 == 1) {
-        std::printf("  t=%5.0f s  server RSS %7.1f MB  versions published %d  calls failed %lld\n", rss.back().first,
-                    rss.back().second / 1e6, published.load(), static_cast<long long>(outcomes.Failed()));
+        std::printf("  t=%5.0f s  server RSS %7.1f MB  heap in use %7.1f MB, held %7.1f MB  versions published %d  "
+                    "calls failed %lld\n",
+                    rss.back().first, rss.back().second / 1e6, heap_in_use.back() / 1e6, heap_held.back() / 1e6,
+                    published.load(), static_cast<long long>(outcomes.Failed()));
         std::fflush(stdout);
       }
       next_sample += std::chrono::seconds(1);
@@ -237,21 +247,24 @@ int Main() {
     if (!s->refused()) retire(s);
   }
 
-  // RSS after the warm-up: the mean of its first and of its last 10 % of samples.
+  // After the warm-up: the mean of the first and of the last 10 % of samples.
   const double warmup = std::min(absl::GetFlag(FLAGS_warmup_seconds), seconds / 2);
-  std::vector<int64_t> after;
-  for (const auto& [t, bytes] : rss) {
-    if (t >= warmup) after.push_back(bytes);
-  }
-  const size_t tenth = std::max<size_t>(after.size() / 10, 1);
-  auto mean = [](auto first, auto last) {
-    double sum = 0;
-    for (auto it = first; it != last; ++it) sum += static_cast<double>(*it);
-    return sum / static_cast<double>(std::max<std::ptrdiff_t>(last - first, 1));
+  auto start_and_end = [&](auto value_of_sample) {
+    std::vector<double> after;
+    for (size_t i = 0; i < rss.size(); ++i) {
+      const double v = value_of_sample(i);
+      if (rss[i].first >= warmup && v >= 0) after.push_back(v);
+    }
+    if (after.empty()) return std::pair<double, double>{0, 0};
+    const std::ptrdiff_t tenth = std::max<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(after.size()) / 10, 1);
+    auto mean = [](auto first, auto last) { return std::accumulate(first, last, 0.0) / static_cast<double>(last - first); };
+    return std::pair<double, double>{mean(after.begin(), after.begin() + tenth), mean(after.end() - tenth, after.end())};
   };
-  const double rss_start = after.empty() ? 0 : mean(after.begin(), after.begin() + static_cast<std::ptrdiff_t>(tenth));
-  const double rss_end = after.empty() ? 0 : mean(after.end() - static_cast<std::ptrdiff_t>(tenth), after.end());
-  const double growth = rss_start > 0 ? 100 * (rss_end - rss_start) / rss_start : 0;
+  auto percent = [](double from, double to) { return from > 0 ? 100 * (to - from) / from : 0; };
+  const auto [rss_start, rss_end] = start_and_end([&](size_t i) { return static_cast<double>(rss[i].second); });
+  const auto [in_use_start, in_use_end] = start_and_end([&](size_t i) { return heap_in_use[i]; });
+  const auto [held_start, held_end] = start_and_end([&](size_t i) { return heap_held[i]; });
+  const double growth = percent(rss_start, rss_end);
   const double rss_max = rss.empty() ? 0 : static_cast<double>(std::max_element(rss.begin(), rss.end(), [](auto& a, auto& b) {
                                                                  return a.second < b.second;
                                                                })->second);
@@ -268,6 +281,10 @@ int Main() {
   std::printf("versions published: %d\n", published.load());
   std::printf("server RSS: %.1f MB after the %.0f s warm-up, %.1f MB at the end (%+.2f %%), max %.1f MB\n",
               rss_start / 1e6, warmup, rss_end / 1e6, growth, rss_max / 1e6);
+  std::printf("server heap in use (malloc's): %.1f MB after the warm-up, %.1f MB at the end (%+.2f %%); held: %.1f MB, "
+              "%.1f MB (%+.2f %%)\n",
+              in_use_start / 1e6, in_use_end / 1e6, percent(in_use_start, in_use_end), held_start / 1e6,
+              held_end / 1e6, percent(held_start, held_end));
   std::printf("server RSS per live performer (after the warm-up, less the RSS before any session): %.1f kB\n",
               (rss_start - idle_rss) / (sessions * std::max(1, absl::GetFlag(FLAGS_performers))) / 1e3);
   server.Stop(SIGTERM);
