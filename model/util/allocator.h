@@ -7,8 +7,7 @@
 // the reference DTFCN forward went from 19.5 ms to 3.2 ms (2 threads), and a
 // server that computes nothing answers a 558 KB Segment request in 0.4 ms
 // instead of 2.0 ms (tests/bench/README.md). The cost: the process keeps
-// its high-water mark instead of handing freed memory back at once
-// (dtfcn-server hands it back every --memory_trim_seconds: server/common/memory_trim.h).
+// its high-water mark instead of handing freed memory back at once.
 #ifndef DTFCN_MODEL_UTIL_ALLOCATOR_H_
 #define DTFCN_MODEL_UTIL_ALLOCATOR_H_
 

@@ -27,7 +27,6 @@
 #include "model/util/log_line.h"
 #include "model/util/status_macros.h"
 #include "server/common/help.h"
-#include "server/common/memory_trim.h"
 #include "server/common/metrics.h"
 #include "server/common/stop_signal.h"
 #include "server/common/tls_flags.h"
@@ -61,9 +60,6 @@ ABSL_FLAG(double, stream_max_backlog_ms, 20,
 ABSL_FLAG(int, max_streams_per_peer, 0, "live sessions one client host may hold (0 = only --max_streams applies)");
 ABSL_FLAG(double, stream_idle_seconds, 60, "a stream with no message read or written for this long ends (DEADLINE_EXCEEDED)");
 ABSL_FLAG(double, drain_seconds, 10, "grace period for running calls on SIGTERM; streams open after it end UNAVAILABLE");
-ABSL_FLAG(double, memory_trim_seconds, 30,
-          "seconds between handing the memory malloc holds free back to the system (0 = never: RSS then stays at "
-          "its peak)");
 ABSL_FLAG(bool, deadlock_detection, false,
           "check every lock acquisition against the lock order seen so far and abort on a cycle (tests; costs time)");
 
@@ -83,15 +79,12 @@ struct Options {
   int max_streams = 2000;
   int max_streams_per_peer = 0;
   double stream_max_load = 0.8, stream_max_backlog_ms = 20;
-  double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60, memory_trim_seconds = 30;
+  double poll_seconds = 5, drain_seconds = 10, stream_idle_seconds = 60;
   int64_t max_frames = 0;
 };
 
 absl::Status Run(const Options& o) {
   if (o.model_repository.empty()) return absl::InvalidArgumentError("--model_repository DIR is required");
-  if (!(o.memory_trim_seconds >= 0)) {
-    return absl::InvalidArgumentError(absl::StrCat("--memory_trim_seconds must be >= 0, got ", o.memory_trim_seconds));
-  }
   if (o.max_message_mb < 1 || o.max_message_mb > 2047) {
     return absl::InvalidArgumentError(absl::StrCat("--max_message_mb must be 1..2047, got ", o.max_message_mb));
   }
@@ -126,8 +119,6 @@ absl::Status Run(const Options& o) {
                                                       .max_backlog = absl::Milliseconds(o.stream_max_backlog_ms)}},
                            StreamSchedulerOptions{.threads = o.stream_threads,
                                                   .step_interval = absl::Milliseconds(o.stream_step_ms)});
-
-  const MemoryTrimmer trimmer(absl::Seconds(o.memory_trim_seconds));
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -226,7 +217,6 @@ int main(int argc, char** argv) {
   o.max_message_mb = absl::GetFlag(FLAGS_max_message_mb);
   o.max_queued_mb = absl::GetFlag(FLAGS_max_queued_mb);
   o.drain_seconds = absl::GetFlag(FLAGS_drain_seconds);
-  o.memory_trim_seconds = absl::GetFlag(FLAGS_memory_trim_seconds);
   o.stream_idle_seconds = absl::GetFlag(FLAGS_stream_idle_seconds);
   o.max_streams = absl::GetFlag(FLAGS_max_streams);
   o.max_streams_per_peer = absl::GetFlag(FLAGS_max_streams_per_peer);
