@@ -94,7 +94,7 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
   m->heap_held_ = &prometheus::BuildGauge()
                        .Name("dtfcn_heap_held_bytes")
                        .Help("Bytes malloc holds from the system, in use or free for reuse (mallinfo2, at the "
-                             "scrape): the server keeps freed memory for reuse, so RSS follows its peak.")
+                             "scrape): the service keeps freed memory for reuse, so RSS follows this, not the bytes in use.")
                        .Register(r)
                        .Add({});
   m->active_streams_ = &prometheus::BuildGauge()

@@ -105,10 +105,7 @@ struct Result {
   int admitted = 0, refused = 0;  // performers, at the end of the warm-up's retries
   int starved = 0;                // admitted performers without a final label in the measured seconds
   double refused_max_ms = 0;      // the slowest refusal of a config
-  // Call start to first reply (ready or refusal), every call of the round:
-  // the first ones all start at once, and the echo's figure is what gRPC
-  // alone takes for such a burst.
-  load::Percentiles first_reply;
+  load::Percentiles first_reply;  // call start to first reply, every call of the round (header)
   int retries = 0;
   double replies_per_chunk;  // messages the server sent per message it received
   int failed;

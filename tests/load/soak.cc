@@ -23,8 +23,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
-#include <numeric>
 #include <memory>
+#include <numeric>
 #include <random>
 #include <string>
 #include <thread>
