@@ -88,7 +88,8 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Create(const std::
                              .Register(r);
   m->heap_in_use_ = &prometheus::BuildGauge()
                          .Name("dtfcn_heap_in_use_bytes")
-                         .Help("Bytes malloc has handed out and not had back (glibc mallinfo2, at the scrape).")
+                         .Help("Bytes malloc has handed out and not had back (glibc mallinfo2, at the scrape; 0 under "
+                               "another allocator, e.g. AddressSanitizer's).")
                          .Register(r)
                          .Add({});
   m->heap_held_ = &prometheus::BuildGauge()

@@ -242,9 +242,13 @@ TEST_F(SegmenterServerTest, MetricsAreScrapedOverHttp) {
   EXPECT_NE(page.find("dtfcn_build_info{service=\"dtfcn-server\",version=\"" DTFCN_PROJECT_VERSION), std::string::npos)
       << page;
   // The heap as malloc counts it: a loaded model alone is megabytes, and
-  // malloc holds at least what it has handed out.
+  // malloc holds at least what it has handed out. (AddressSanitizer's
+  // and ThreadSanitizer's allocators replace glibc's, whose counts are then 0.)
   const double in_use = testing::MetricValue(page, "dtfcn_heap_in_use_bytes");
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
   EXPECT_GT(in_use, 1e6) << page;
+#endif
+  EXPECT_GE(in_use, 0) << page;
   EXPECT_GE(testing::MetricValue(page, "dtfcn_heap_held_bytes"), in_use) << page;
 }
 
