@@ -29,6 +29,7 @@ int UsableCores() {
   if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
   return std::max(1, CPU_COUNT(&set));
 }
+
 // Below this many sessions per thread a split step costs more than it saves
 // (batched columns amortise the per-product overhead).
 constexpr size_t kMinSessionsPerThread = 48;
