@@ -1,6 +1,6 @@
 # Frame accuracy, edit score, F1@k, per-class scores, confusion; temperature scaling; novelty scores;
 # gait events scored against a lab's, and the Zeni rule. No LibTorch.
-add_library(dtfcn_eval calibration.cc gait_score.cc gait_table.cc metrics.cc novelty.cc zeni.cc)
+add_library(dtfcn_eval calibration.cc gait_score.cc gait_table.cc hybrid_strikes.cc metrics.cc novelty.cc zeni.cc)
 target_link_libraries(dtfcn_eval PUBLIC dtfcn_io dtfcn_encode absl::strings absl::str_format)
 
 # A trained network's figures on labelled takes (a fold's, a published

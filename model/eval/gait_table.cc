@@ -24,6 +24,8 @@ void AppendRows(const v1::GaitTrialMetrics& t, std::string* out) {
   // The model's step labels mark strikes only.
   absl::StrAppendFormat(out, "%-44s %-7s %-6s %s %s\n", t.trial(), events, "model", Figures(t.model_strikes()),
                         "(not predicted)");
+  absl::StrAppendFormat(out, "%-44s %-7s %-6s %s %s\n", "", "", "hybrid", Figures(t.hybrid_strikes()),
+                        "(not predicted)");
   absl::StrAppendFormat(out, "%-44s %-7s %-6s %s %s\n", "", "", "Zeni", Figures(t.zeni_strikes()),
                         Figures(t.zeni_offs()));
 }
@@ -56,13 +58,14 @@ EventScore FromProto(const v1::GaitEventMetrics& m) {
   return score;
 }
 
-v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore& model, const GaitScore& zeni,
+v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitTrialScores& scores,
                                       const GaitTrialEvents& events) {
   v1::GaitTrialMetrics t;
   t.set_trial(trial);
-  *t.mutable_model_strikes() = ToProto(model.strikes);
-  *t.mutable_zeni_strikes() = ToProto(zeni.strikes);
-  *t.mutable_zeni_offs() = ToProto(zeni.offs);
+  *t.mutable_model_strikes() = ToProto(scores.model.strikes);
+  *t.mutable_zeni_strikes() = ToProto(scores.zeni.strikes);
+  *t.mutable_zeni_offs() = ToProto(scores.zeni.offs);
+  *t.mutable_hybrid_strikes() = ToProto(scores.hybrid.strikes);
   auto times = [](const std::array<std::vector<double>, 2>& feet, v1::FootEventTimes* out) {
     out->mutable_left_s()->Add(feet[0].begin(), feet[0].end());
     out->mutable_right_s()->Add(feet[1].begin(), feet[1].end());
@@ -72,6 +75,7 @@ v1::GaitTrialMetrics GaitTrialToProto(const std::string& trial, const GaitScore&
   times(events.model.strikes, t.mutable_model_strike_times());
   times(events.zeni.strikes, t.mutable_zeni_strike_times());
   times(events.zeni.offs, t.mutable_zeni_off_times());
+  times(events.hybrid.strikes, t.mutable_hybrid_strike_times());
   return t;
 }
 
@@ -84,9 +88,10 @@ std::vector<const v1::GaitTrialMetrics*> GaitTrialsOf(const v1::CrossValidation&
 }
 
 v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics*>& trials) {
-  EventScore model, zeni_strikes, zeni_offs;
+  EventScore model, zeni_strikes, zeni_offs, hybrid;
   for (const v1::GaitTrialMetrics* t : trials) {
     model.Add(FromProto(t->model_strikes()));
+    hybrid.Add(FromProto(t->hybrid_strikes()));
     zeni_strikes.Add(FromProto(t->zeni_strikes()));
     zeni_offs.Add(FromProto(t->zeni_offs()));
   }
@@ -95,6 +100,7 @@ v1::GaitTrialMetrics PoolGaitTrials(const std::vector<const v1::GaitTrialMetrics
   *pooled.mutable_model_strikes() = ToProto(model);
   *pooled.mutable_zeni_strikes() = ToProto(zeni_strikes);
   *pooled.mutable_zeni_offs() = ToProto(zeni_offs);
+  *pooled.mutable_hybrid_strikes() = ToProto(hybrid);
   return pooled;
 }
 

@@ -7,6 +7,7 @@
 #include "model/encode/body.h"
 #include "model/encode/encode.h"
 #include "model/eval/gait_table.h"
+#include "model/eval/hybrid_strikes.h"
 #include "model/eval/zeni.h"
 #include "model/io/c3d.h"
 #include "model/io/motion_file.h"
@@ -44,11 +45,14 @@ absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const st
   score.events.lab = truth;
   score.events.model =
       StrikesFromProbabilities(*probabilities, no_data, names, first_time, model_rate, motion.frame_rate);
-  score.model = ScoreGait(truth, score.events.model);
+  score.scores.model = ScoreGait(truth, score.events.model);
   auto canonical = OnCanonicalBodyWithHeels(motion);
   if (!canonical.ok()) return absl::Status(canonical.status().code(), absl::StrCat(path, ": ", canonical.status().message()));
   score.events.zeni = ZeniEvents(*canonical, first_time);
-  score.zeni = ScoreGait(truth, score.events.zeni);
+  score.scores.zeni = ScoreGait(truth, score.events.zeni);
+  const double last_time = first_time + static_cast<double>(motion.num_frames - 1) / motion.frame_rate;
+  score.events.hybrid = HybridStrikes(score.events.model, score.events.zeni, first_time, last_time);
+  score.scores.hybrid = ScoreGait(truth, score.events.hybrid);
   return score;
 }
 
@@ -75,7 +79,7 @@ absl::Status ScoreGaitTrialsOfFold(const Dataset& dataset, const std::vector<int
     if (absl::IsNotFound(score.status())) continue;  // a C3D without foot events
     RETURN_IF_ERROR(score.status());
     const std::string name = dataset.root.empty() ? path : std::filesystem::path(path).lexically_relative(dataset.root).string();
-    *result->add_gait_trials() = GaitTrialToProto(name, score->model, score->zeni, score->events);
+    *result->add_gait_trials() = GaitTrialToProto(name, score->scores, score->events);
   }
   return absl::OkStatus();
 }

@@ -1,6 +1,6 @@
 // Real walking trials scored against their lab's foot events: a model's
-// strikes (where its steps end) and the Zeni rule's strikes and foot-offs,
-// by the same scoring (gait_score.h).
+// strikes (where its steps end), the Zeni rule's strikes and foot-offs, and
+// the hybrid of the two (hybrid_strikes.h), by the same scoring (gait_score.h).
 #ifndef DTFCN_MODEL_EVAL_GAIT_TRIALS_H_
 #define DTFCN_MODEL_EVAL_GAIT_TRIALS_H_
 
@@ -22,12 +22,12 @@ struct GaitTrialScore {
   int64_t frames = 0;
   double frame_rate = 0;
   std::string skeleton_map;  // the map the model read the trial with
-  GaitScore model, zeni;
+  GaitTrialScores scores;
   GaitTrialEvents events;
 };
 
-// The trial at `path` (a C3D with foot events) segmented by `servable` and
-// run through the Zeni rule. NOT_FOUND if the file has no foot
+// The trial at `path` (a C3D with foot events) segmented by `servable`, run
+// through the Zeni rule, and the two combined. NOT_FOUND if the file has no foot
 // events; the reader's and the model's errors otherwise, naming the file.
 absl::StatusOr<GaitTrialScore> ScoreGaitTrial(const Servable& servable, const std::string& path);
 

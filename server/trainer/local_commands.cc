@@ -164,7 +164,7 @@ absl::Status PrintGaitTable(const Servable& servable, const std::string& package
       evaluation.add_not_scored(absl::StrCat(name, ": ", score.status().message()));
       continue;
     }
-    *evaluation.add_trials() = GaitTrialToProto(name, score->model, score->zeni, score->events);
+    *evaluation.add_trials() = GaitTrialToProto(name, score->scores, score->events);
   }
   std::vector<const v1::GaitTrialMetrics*> rows;
   for (const v1::GaitTrialMetrics& t : evaluation.trials()) rows.push_back(&t);

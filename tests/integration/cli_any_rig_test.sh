@@ -75,6 +75,7 @@ grep -Eq "^ +Zeni +[0-9.]+ [0-9.]+ [0-9.]+ " "$work/gait.txt" || fail "gait tabl
 # A folder of trials (no manifest.json): every trial with foot events, then the pooled rows.
 "$trainer" eval --model "$work/repo/anybody/1" --data "$gait_dir" >"$work/gait-all.txt" || fail "eval folder: $(cat "$work/gait-all.txt")"
 [[ $(grep -c " Zeni " "$work/gait-all.txt") == 11 ]] || fail "eval folder: $(cat "$work/gait-all.txt")"
+[[ $(grep -c " hybrid " "$work/gait-all.txt") == 11 ]] || fail "eval folder, hybrid rows: $(cat "$work/gait-all.txt")"
 grep -Eq "^pooled \(10 trials\) +70\+63 +model" "$work/gait-all.txt" || fail "eval folder: $(tail -3 "$work/gait-all.txt")"
 grep -q "^kineticstoolkit/walk.c3d " "$work/gait-all.txt" || fail "eval folder names: $(cat "$work/gait-all.txt")"
 # The same figures as JSON (GaitEvaluation).
@@ -87,6 +88,9 @@ assert len(g['trials']) == 10 and g['pooled']['trial'] == 'pooled (10 trials)', 
 assert int(g['pooled']['model_strikes']['truth']) == 70 and int(g['pooled']['zeni_offs']['truth']) == 63, g['pooled']
 assert sum(int(t['model_strikes']['truth']) for t in g['trials']) == 70
 assert len(g['pooled']['zeni_strikes']['errors_ms']) == int(g['pooled']['zeni_strikes']['matched_50ms'])
+assert int(g['pooled']['hybrid_strikes']['truth']) == 70, g['pooled']
+assert sum(len(t['hybrid_strike_times'].get('left_s', [])) + len(t['hybrid_strike_times'].get('right_s', []))
+           for t in g['trials']) > 0
 " "$work/gait-all.json" || fail "gait JSON: $(head -c 400 "$work/gait-all.json")"
 
 # Fine-tuning on real trials of three labs at 60, 100 and 120 Hz, one left out per fold, the synthetic

@@ -8,11 +8,14 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "gtest/gtest.h"
 #include "model/encode/body.h"
 #include "model/eval/cross_validation.h"
+#include "model/eval/hybrid_strikes.h"
 #include "model/eval/metrics.h"
 #include "model/nets/networks.h"
 #include "model/synth/synth.h"
@@ -126,11 +129,25 @@ TEST(FineTuneTest, StartsFromTheParentKeepsItsInputsAndScoresEachHeldOutTrial) {
     EXPECT_EQ(t.trial(), real.sequences[f].name + ".c3d");
     EXPECT_GT(t.model_strikes().truth(), 0);
     EXPECT_EQ(t.zeni_strikes().truth(), t.model_strikes().truth());
+    EXPECT_EQ(t.hybrid_strikes().truth(), t.model_strikes().truth());
+    // The hybrid keeps the model's strikes away from the take's ends.
+    for (int foot = 0; foot < 2; ++foot) {
+      const auto& model = foot == 0 ? t.model_strike_times().left_s() : t.model_strike_times().right_s();
+      const auto& hybrid = foot == 0 ? t.hybrid_strike_times().left_s() : t.hybrid_strike_times().right_s();
+      for (double m : model) {
+        const bool kept = std::find(hybrid.begin(), hybrid.end(), m) != hybrid.end();
+        const bool near_rule_end_strike = std::any_of(hybrid.begin(), hybrid.end(), [&](double h) {
+          return std::find(model.begin(), model.end(), h) == model.end() && std::abs(h - m) <= kSameStepSeconds;
+        });
+        EXPECT_TRUE(kept || near_rule_end_strike) << "fold " << f << " foot " << foot << " strike " << m;
+      }
+    }
     strikes += t.model_strikes().truth();
   }
   EXPECT_EQ(cv.gait().trial(), "pooled (3 trials)");
   EXPECT_EQ(cv.gait().model_strikes().truth(), strikes);
   EXPECT_GT(cv.gait().zeni_strikes().matched_50ms(), 0);
+  EXPECT_EQ(cv.gait().hybrid_strikes().truth(), strikes);
   EXPECT_NE(FormatCrossValidation(cv).find("walk.c3d"), std::string::npos);
 
   // Without the parent, training starts from fresh weights (of another seed:

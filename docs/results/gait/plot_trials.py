@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Per-trial pictures of the gait study: on one time axis, for each foot, the
-lab's foot strikes, the Zeni rule's, the synthetic model's (zero_shot.json)
-and the fine-tuned model's on the trial it never trained on (the fold that
-held it out, fine_tuned_replay.json: the lab model's recipe). Writes trial_<name>.png here.
+lab's foot strikes, the Zeni rule's, the synthetic model's (zero_shot.json),
+the fine-tuned model's on the trial it never trained on (the fold that held it
+out, fine_tuned_replay.json: the lab model's recipe) and that model's hybrid
+(the rule's strikes near the trial's ends, model/eval/hybrid_strikes.h). Writes trial_<name>.png here.
 
-  python3 docs/results/gait/plot_trials.py [TRIAL ...]   (default: three trials)
+  python3 docs/results/gait/plot_trials.py [TRIAL ...]   (default: four trials)
 """
 import json
 import os
@@ -12,7 +13,8 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT = ["gait_kineticstoolkit_walk.c3d", "gait_btkdata_others__FunctionalWalk.c3d", "c3d_Qualisys.c3d"]
+DEFAULT = ["gait_kineticstoolkit_walk.c3d", "gait_btkdata_others__FunctionalWalk.c3d", "c3d_Qualisys.c3d",
+           "gait_btkdata_PiG__PiG_Motion-FlatFoot-Hole.c3d"]
 
 
 def times(event_times, foot):
@@ -32,7 +34,8 @@ def trials_by_name():
 def picture(name, zero, tuned):
     rows = [  # (label, source, field)
         ("lab", zero, "lab_strikes"), ("Zeni", zero, "zeni_strike_times"),
-        ("synthetic", zero, "model_strike_times"), ("fine-tuned", tuned, "model_strike_times")]
+        ("synthetic", zero, "model_strike_times"), ("fine-tuned", tuned, "model_strike_times"),
+        ("hybrid", tuned, "hybrid_strike_times")]
     data, ytics, y = [], [], 0
     for foot in ("right", "left"):
         for label, source, field in rows:
@@ -52,7 +55,7 @@ set yrange [0.3:{y + 0.2}]
 set xrange [{min(everything) - 0.2}:{max(everything) + 0.2}]
 set grid xtics
 unset key
-set palette defined (0 'black', 1 '#d95f02', 2 '#7570b3', 3 '#1b9e77')
+set palette defined (0 'black', 1 '#d95f02', 2 '#7570b3', 3 '#1b9e77', 4 '#e7298a')
 unset colorbox
 plot '-' using 1:2:3 with points pointtype 9 pointsize 1.6 palette
 {chr(10).join(data)}

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """The gait study's table (gait.md here): foot strikes of the 11 real trials,
 each trial scored by a model that never trained on it, pooled per lab and over
-all, for the three runs and the Zeni rule beside them. Reads zero_shot.json
+all, for the four models (each alone and as the hybrid, with the Zeni rule's
+strikes near the trial's ends: model/eval/hybrid_strikes.h) and the Zeni rule
+beside them. Reads zero_shot.json
 (GaitEvaluation), real_only.json, fine_tuned.json and fine_tuned_replay.json
 (CrossValidation).
 
@@ -59,6 +61,8 @@ def main():
         lines.append(f"| {label} | Zeni rule | " + " | ".join(pool([t["zeni_strikes"] for t in chosen(runs[0][1])])) + " |")
         for name, ts in runs:
             lines.append(f"| | {name} | " + " | ".join(pool([t["model_strikes"] for t in chosen(ts)])) + " |")
+            lines.append(f"| | {name}, rule at the ends | " +
+                         " | ".join(pool([t.get("hybrid_strikes", {}) for t in chosen(ts)])) + " |")
     with open(os.path.join(HERE, "gait.md"), "w") as out:
         out.write("\n".join(lines) + "\n")
     print("\n".join(lines))
