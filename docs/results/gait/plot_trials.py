@@ -48,7 +48,7 @@ def picture(name, zero, tuned):
     script = f"""
 set terminal pngcairo size 1000,420 font 'sans,10'
 set output '{os.path.join(HERE, "trial_" + os.path.splitext(name)[0] + ".png")}'
-set title "{name}: foot strikes, the lab's against the Zeni rule and the models (fine-tuned: this trial left out)" noenhanced
+set title "{name}: foot strikes (fine-tuned and hybrid: this trial left out)" noenhanced
 set xlabel 'capture time (s)'
 set ytics noenhanced ({", ".join(ytics)})
 set yrange [0.3:{y + 0.2}]

@@ -42,7 +42,8 @@ def pool(events):
     predicted = sum(int(e.get("predicted", 0)) for e in events)
     matched = {t: sum(int(e.get(f"matched_{t}", 0)) for e in events) for t in TOLERANCES}
     errors = [float(x) for e in events for x in e.get("errors_ms", [])]
-    share = lambda n, d: f"{n / d:.2f}" if d else "-"
+    # Three decimals: 70 of 74 is 0.946, which two would show as the 0.95 of a target.
+    share = lambda n, d: f"{n / d:.3f}" if d else "-"
     median = f"{statistics.median(abs(x) for x in errors):.0f}" if errors else "-"
     bias = f"{statistics.mean(errors):+.0f}" if errors else "-"
     return [str(truth), share(matched["16ms"], truth), share(matched["50ms"], truth),
