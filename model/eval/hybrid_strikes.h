@@ -19,7 +19,7 @@ namespace dtfcn {
 // A strike within this many seconds of the first or last frame is the rule's.
 inline constexpr double kRuleEndSeconds = 0.15;
 // A model strike and a rule strike of the same foot this close are of one step
-// (the rule takes the extreme of ±0.3 s, gait_score.h): the rule's replaces it.
+// (the rule takes the extreme of ±0.3 s, zeni.h): the rule's replaces it.
 inline constexpr double kSameStepSeconds = 0.3;
 // Model and rule strikes this close form a pair for the timing offset.
 inline constexpr double kAlignSeconds = 0.15;
