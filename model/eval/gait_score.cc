@@ -83,13 +83,14 @@ double EventScore::Precision(int tolerance) const {
   return predicted > 0 ? static_cast<double>(matched[tolerance]) / static_cast<double>(predicted) : kNaN;
 }
 
-double EventScore::MedianAbsError() const {
-  std::vector<double> a = AbsErrors(errors_s);
-  if (a.empty()) return kNaN;
-  std::sort(a.begin(), a.end());
-  const size_t n = a.size();
-  return n % 2 == 1 ? a[n / 2] : 0.5 * (a[n / 2 - 1] + a[n / 2]);
+double Median(std::vector<double> values) {
+  if (values.empty()) return kNaN;
+  std::sort(values.begin(), values.end());
+  const size_t n = values.size();
+  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
 }
+
+double EventScore::MedianAbsError() const { return Median(AbsErrors(errors_s)); }
 
 double EventScore::MeanAbsError() const {
   const std::vector<double> a = AbsErrors(errors_s);

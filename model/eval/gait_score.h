@@ -34,6 +34,10 @@ struct EventScore {
   double Bias() const;  // mean signed error: < 0 predicts early
 };
 
+// The median of `values` (the mean of the middle two for an even count); NaN
+// when empty.
+double Median(std::vector<double> values);
+
 struct GaitScore {
   EventScore strikes, offs;
   void Add(const GaitScore& other);

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
+
+#include "model/eval/gait_score.h"
 
 namespace dtfcn {
 namespace {
@@ -25,12 +28,7 @@ double RuleToModelOffset(const FootEvents& model, const FootEvents& rule, double
       if (nearest != r.end() && std::abs(*nearest - m) <= kAlignSeconds) differences.push_back(m - *nearest);
     }
   }
-  if (differences.empty()) return 0;
-  const size_t mid = differences.size() / 2;
-  std::nth_element(differences.begin(), differences.begin() + mid, differences.end());
-  if (differences.size() % 2 == 1) return differences[mid];
-  const double upper = differences[mid];
-  return (*std::max_element(differences.begin(), differences.begin() + mid) + upper) / 2;
+  return differences.empty() ? 0.0 : Median(std::move(differences));
 }
 
 FootEvents HybridStrikes(const FootEvents& model, const FootEvents& rule, double first_s, double last_s) {
