@@ -62,11 +62,11 @@ std::vector<PerformerTake> SplitBySubject(const Motion& motion, const std::strin
   return performers;
 }
 
-absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files) {
+absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files, const MotionReadOptions& read) {
   CaptureTake take;
   std::string first_file;
   for (const std::string& file : files) {
-    ASSIGN_OR_RETURN(Motion motion, ReadMotionFile(file));
+    ASSIGN_OR_RETURN(Motion motion, ReadMotionFile(file, read));
     if (take.performers.empty()) {
       take.frame_rate = motion.frame_rate;
       first_file = file;
@@ -115,6 +115,7 @@ void AddPerformers(const CaptureTake& take, v1::StreamConfig* config) {
     v1::StreamPerformer* performer = config->add_performers();
     performer->set_name(p.name);
     for (const std::string& j : p.motion.joint_names) performer->add_joint_names(j);
+    for (int parent : p.motion.parents) performer->add_joint_parents(parent);
   }
 }
 

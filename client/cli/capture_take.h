@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "dtfcn/v1/segmenter.pb.h"
 #include "model/io/motion.h"
+#include "model/io/motion_file.h"
 
 namespace dtfcn::cli {
 
@@ -33,7 +34,7 @@ struct CaptureTake {
 // shorter take's performer is absent after its end. One file of several
 // subject prefixes gives a performer per prefix. INVALID_ARGUMENT naming the
 // file for takes of different frame rates.
-absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files);
+absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files, const MotionReadOptions& read = {});
 
 // The performers' joints split by subject prefix; a single performer (its
 // names as they are) when fewer than two prefixes cover every joint.

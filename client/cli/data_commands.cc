@@ -1,16 +1,22 @@
 #include "client/cli/data_commands.h"
 
+#include <algorithm>
 #include <map>
+#include <optional>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/exit_code.h"
 #include "model/encode/body.h"
+#include "model/io/asf_amc.h"
 #include "model/io/c3d.h"
 #include "model/io/dataset.h"
 #include "model/io/kinematics.h"
 #include "model/io/motion_file.h"
+#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn::cli {
@@ -32,22 +38,55 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
 
 namespace {
 
-// The built-in map a model of the canonical body would use for this rig, or why none fits.
-void PrintSkeletonMapChoice(const Motion& motion, std::ostream& out) {
-  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, nullptr);
-  if (mapper.ok() && mapper->absent_points().empty()) {
-    out << "  skeleton map: " << mapper->map_name() << " (all " << CanonicalPoints().size() << " canonical points)\n";
-  } else if (mapper.ok()) {
-    const std::vector<std::string> absent = mapper->absent_point_names();
-    out << "  skeleton map: " << mapper->map_name() << " (" << CanonicalPoints().size() - absent.size() << " of "
-        << CanonicalPoints().size() << " canonical points; absent: " << absl::StrJoin(absent, ", ") << ")\n";
-  } else {
-    out << "  skeleton map: none fits: " << mapper.status().message() << "\n";
-  }
+bool HasJointIgnoringCase(const Motion& motion, const std::string& name) {
+  return std::any_of(motion.joint_names.begin(), motion.joint_names.end(), [&](const std::string& j) {
+    return absl::EqualsIgnoreCase(j, name) || absl::EndsWithIgnoreCase(j, absl::StrCat(":", name));
+  });
 }
 
-absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostream& out) {
-  ASSIGN_OR_RETURN(const C3dFile c3d, ReadC3dFile(file, {.allow_truncated = allow_truncated}));
+// The map a model of the canonical body would use for this rig (the one
+// asked for, else the best fit), which joints give each point, or why none fits.
+absl::Status PrintSkeletonMapChoice(const Motion& motion, const InspectCommandOptions& options, std::ostream& out) {
+  std::optional<SkeletonMap> asked;
+  if (!ChoosesMapAutomatically(options.skeleton_map)) {
+    ASSIGN_OR_RETURN(asked, SkeletonMapFromSpec(options.skeleton_map, "--skeleton_map"));
+  }
+  auto mapper =
+      BodyMapper::Create(motion.joint_names, motion.unusable_joints, asked ? &*asked : nullptr, motion.parents);
+  if (!mapper.ok()) {
+    out << "  skeleton map: none fits: " << mapper.status().message() << "\n";
+    if (!options.write_map.empty()) return mapper.status();
+    return absl::OkStatus();
+  }
+  const std::vector<std::string> absent = mapper->absent_point_names();
+  if (absent.empty()) {
+    out << "  skeleton map: " << mapper->map_name() << " (all " << CanonicalPoints().size() << " canonical points)\n";
+  } else {
+    out << "  skeleton map: " << mapper->map_name() << " (" << CanonicalPoints().size() - absent.size() << " of "
+        << CanonicalPoints().size() << " canonical points; absent: " << absl::StrJoin(absent, ", ") << ")\n";
+  }
+  // Each point from its first formula the rig has: what the map found.
+  std::vector<std::string> points;
+  const SkeletonMap& map = mapper->map();
+  for (size_t p = 0; p < map.sources.size(); ++p) {
+    for (const PointFormula& formula : map.sources[p]) {
+      if (std::all_of(formula.names.begin(), formula.names.end(),
+                      [&](const std::string& n) { return motion.FindJoint(n) >= 0 || HasJointIgnoringCase(motion, n); })) {
+        points.push_back(absl::StrCat(CanonicalPoints()[p], " = ", absl::StrJoin(formula.names, " ")));
+        break;
+      }
+    }
+  }
+  out << "    " << absl::StrJoin(points, ", ") << "\n";
+  if (!options.write_map.empty()) {
+    RETURN_IF_ERROR(WriteFileAtomically(options.write_map, FormatSkeletonMap(map)));
+    out << "  wrote the map to " << options.write_map << " (edit it, then pass it as --skeleton_map)\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status InspectC3d(const std::string& file, const InspectCommandOptions& options, std::ostream& out) {
+  ASSIGN_OR_RETURN(const C3dFile c3d, ReadC3dFile(file, {.allow_truncated = options.allow_truncated}));
   ASSIGN_OR_RETURN(const Motion motion, C3dToMotion(c3d, file));
   static constexpr const char* kProcessor[] = {"Intel", "DEC", "MIPS"};
   int markers = 0;
@@ -76,9 +115,25 @@ absl::Status InspectC3d(const std::string& file, bool allow_truncated, std::ostr
     out << absl::StreamFormat("  gap: %s missing for %d frames (%.3f s) from frame %d\n", motion.joint_names[g.joint],
                               g.frames, g.frames / c3d.point_rate, c3d.first_frame + g.start);
   }
-  PrintSkeletonMapChoice(motion, out);
+  RETURN_IF_ERROR(PrintSkeletonMapChoice(motion, options, out));
   for (const std::string& warning : c3d.warnings) out << "  warning: " << warning << "\n";
   return absl::OkStatus();
+}
+
+absl::Status InspectAmc(const std::string& file, const InspectCommandOptions& options, std::ostream& out) {
+  const MotionReadOptions read{.asf_path = options.asf};
+  ASSIGN_OR_RETURN(const std::string asf_path, AsfPathFor(file, read));
+  ASSIGN_OR_RETURN(const std::string asf_text, ReadFile(asf_path));
+  ASSIGN_OR_RETURN(const AsfSkeleton skeleton, ParseAsf(asf_text, asf_path));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file, read));
+  out << absl::StreamFormat("%s: AMC of skeleton %s ('%s', %d bones, units length %g, angles in %s), %d joints, "
+                            "%d frames at %.3f Hz (%.2f s)\n",
+                            file, asf_path, skeleton.name, skeleton.bones.size(), skeleton.length_unit,
+                            skeleton.degrees ? "degrees" : "radians", motion.num_joints(), motion.num_frames,
+                            motion.frame_rate, motion.num_frames / motion.frame_rate);
+  out << absl::StreamFormat("  root at frame 0: (%.3f, %.3f, %.3f)\n", motion.at(0, 0, 0), motion.at(0, 0, 1),
+                            motion.at(0, 0, 2));
+  return PrintSkeletonMapChoice(motion, options, out);
 }
 
 }  // namespace
@@ -97,12 +152,18 @@ absl::Status RunMaps(const std::vector<std::string>& names, std::ostream& out) {
   return absl::OkStatus();
 }
 
-absl::Status RunInspect(const std::vector<std::string>& files, bool allow_truncated, std::ostream& out) {
-  if (files.empty()) return UsageError("inspect needs at least one BVH or C3D file");
+absl::Status RunInspect(const std::vector<std::string>& files, const InspectCommandOptions& options,
+                        std::ostream& out) {
+  if (files.empty()) return UsageError("inspect needs at least one BVH, C3D or AMC file");
+  if (!options.write_map.empty() && files.size() != 1) return UsageError("--write_map writes the map of one take");
   for (const std::string& file : files) {
     ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(file));
     if (format == MotionFormat::kC3d) {
-      RETURN_IF_ERROR(InspectC3d(file, allow_truncated, out));
+      RETURN_IF_ERROR(InspectC3d(file, options, out));
+      continue;
+    }
+    if (format == MotionFormat::kAmc) {
+      RETURN_IF_ERROR(InspectAmc(file, options, out));
       continue;
     }
     ASSIGN_OR_RETURN(BvhClip clip, ReadBvhFile(file));
@@ -115,7 +176,7 @@ absl::Status RunInspect(const std::vector<std::string>& files, bool allow_trunca
                                 motion.joint_names[0], motion.at(0, 0, 0), motion.at(0, 0, 1),
                                 motion.at(0, 0, 2));
     }
-    PrintSkeletonMapChoice(motion, out);
+    RETURN_IF_ERROR(PrintSkeletonMapChoice(motion, options, out));
     for (const std::string& warning : clip.warnings) out << "  warning: " << warning << "\n";
   }
   return absl::OkStatus();

@@ -84,7 +84,7 @@ class IngestProgress {
 
 }  // namespace
 
-// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
+// Every motion file (.bvh, .c3d, .amc, any case) under `dir`, sorted.
 std::vector<std::string> ListTakes(const std::string& dir) {
   std::vector<std::string> files;
   std::error_code ec;
@@ -114,7 +114,8 @@ absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& optio
   client::ConnectOptions connect = options.server;
   connect.retry_for = absl::Seconds(options.reconnect_seconds);
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(connect));
-  const TakeRequest request{.model = options.model, .skeleton_map = options.skeleton_map, .no_unknown = options.no_unknown};
+  const TakeRequest request{
+      .model = options.model, .skeleton_map = options.skeleton_map, .no_unknown = options.no_unknown, .asf = options.asf};
 
   IngestProgress progress(*output, out, todo.size(), options.progress_bar);
   std::atomic<size_t> next{0};

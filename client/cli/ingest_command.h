@@ -23,6 +23,7 @@ struct IngestCommandOptions {
   // For a model of the canonical body: a built-in skeleton map's name or a
   // map file's text; empty = the built-in map that fits the take best.
   std::string skeleton_map;
+  std::string asf;  // the AMC takes' skeleton; empty = the .asf beside each
   bool no_unknown = false;  // SegmentRequest.disable_unknown
 };
 

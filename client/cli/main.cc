@@ -1,7 +1,7 @@
 // dtfcn: the command-line tool.
 //
 //   dtfcn synth --out DIR [--sequences 70] [--seed 1] [--fps 60] [--template FILE.bvh]
-//   dtfcn inspect FILE.bvh|FILE.c3d...
+//   dtfcn inspect FILE.bvh|FILE.c3d|FILE.amc...
 //   dtfcn dataset DIR
 //   dtfcn segment|stream|ingest|render|view|models|health ... [--server HOST:PORT]
 //   dtfcn train submit|watch|list|cancel ... [--trainer HOST:PORT]
@@ -87,9 +87,16 @@ ABSL_FLAG(int, chunk_frames, 1, "stream: frames per message");
 ABSL_FLAG(double, reconnect_seconds, 30,
           "stream, ingest: how long to keep reconnecting to a server that went away (restart, drain)");
 ABSL_FLAG(std::string, skeleton_map, "",
-          "segment, ingest, stream, render: for a model of the canonical body, the skeleton map of the takes' rig: "
-          "a map file, or a built-in map's name (cmu, boxing, qualisys, plug-in-gait, mixamo, biped, canonical); "
-          "empty = the built-in map that fits best");
+          "segment, ingest, stream, render, inspect: for a model of the canonical body, the skeleton map of the takes' "
+          "rig: a map file, or a built-in map's name (cmu, cmu-asf, boxing, qualisys, plug-in-gait, mixamo, biped, "
+          "canonical); empty or auto = the built-in map that fits best, else one found from the rig's joint names "
+          "and hierarchy");
+ABSL_FLAG(std::string, asf, "",
+          "inspect, segment, stream, ingest, render, view: the ASF skeleton of AMC takes (empty = NN.asf beside "
+          "NN_MM.amc, or the only .asf in the take's folder)");
+ABSL_FLAG(std::string, write_map, "",
+          "inspect: write the skeleton map the take is read with (found, built-in or --skeleton_map) to this file, "
+          "to edit and pass back as --skeleton_map");
 ABSL_FLAG(bool, allow_truncated, false,
           "inspect: read the frames a truncated C3D file holds (with a warning) instead of refusing it");
 ABSL_FLAG(bool, probabilities, false, "segment: with --format json, also per-frame label probabilities");
@@ -182,6 +189,7 @@ absl::Status Segment(const Operands& operands) {
   options.take.version = absl::GetFlag(FLAGS_version);
   options.take.probabilities = absl::GetFlag(FLAGS_probabilities);
   options.take.no_unknown = absl::GetFlag(FLAGS_no_unknown);
+  options.take.asf = absl::GetFlag(FLAGS_asf);
   options.format = absl::GetFlag(FLAGS_format);
   RETURN_IF_ERROR(SetServer(&options));
   return dtfcn::cli::RunSegment(operands, options, std::cout, std::cerr);
@@ -196,6 +204,7 @@ absl::Status Ingest(const Operands& operands) {
   options.progress_bar = ::isatty(STDOUT_FILENO);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
   options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
+  options.asf = absl::GetFlag(FLAGS_asf);
   return RunOnOne(operands, "usage: dtfcn ingest DIR --out FILE.jsonl|FILE.sqlite [--jobs N] [--server HOST:PORT]", options,
                   dtfcn::cli::RunIngest);
 }
@@ -206,6 +215,7 @@ absl::Status Render(const Operands& operands) {
   options.out_path = absl::GetFlag(FLAGS_o).empty() ? absl::GetFlag(FLAGS_out) : absl::GetFlag(FLAGS_o);
   options.labels_path = absl::GetFlag(FLAGS_labels);
   options.model = absl::GetFlag(FLAGS_model);
+  options.asf = absl::GetFlag(FLAGS_asf);
   return RunOnOne(operands, "usage: dtfcn render FILE.bvh|FILE.c3d -o take.png [--labels L] [--model M]", options,
                   dtfcn::cli::RunRender);
 }
@@ -216,6 +226,7 @@ absl::Status View(const Operands& operands) {
   options.out_dir = absl::GetFlag(FLAGS_out);
   options.labels_path = absl::GetFlag(FLAGS_labels);
   options.model = absl::GetFlag(FLAGS_model);
+  options.asf = absl::GetFlag(FLAGS_asf);
   if (absl::Status s = SetServer(&options); !s.ok()) return s;
   return dtfcn::cli::RunView(operands, options, std::cout);
 }
@@ -229,6 +240,7 @@ absl::Status Stream(const Operands& operands) {
   options.chunk_frames = absl::GetFlag(FLAGS_chunk_frames);
   options.reconnect_seconds = absl::GetFlag(FLAGS_reconnect_seconds);
   options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
+  options.asf = absl::GetFlag(FLAGS_asf);
   if (operands.empty()) {
     return dtfcn::cli::UsageError("usage: dtfcn stream FILE.bvh|FILE.c3d... [--rate HZ] [--server HOST:PORT]");
   }
@@ -244,7 +256,12 @@ absl::Status Schema(const Operands& operands) {
 absl::Status Maps(const Operands& operands) { return dtfcn::cli::RunMaps(operands, std::cout); }
 
 absl::Status Inspect(const Operands& operands) {
-  return dtfcn::cli::RunInspect(operands, absl::GetFlag(FLAGS_allow_truncated), std::cout);
+  dtfcn::cli::InspectCommandOptions options;
+  options.allow_truncated = absl::GetFlag(FLAGS_allow_truncated);
+  ASSIGN_OR_RETURN(options.skeleton_map, SkeletonMapFlag());
+  options.write_map = absl::GetFlag(FLAGS_write_map);
+  options.asf = absl::GetFlag(FLAGS_asf);
+  return dtfcn::cli::RunInspect(operands, options, std::cout);
 }
 
 absl::Status DatasetSummary(const Operands& operands) {
@@ -304,13 +321,14 @@ const std::vector<Command>& Commands() {
       {"synth", "--out DIR [--sequences N] [--seed S] [--fps HZ] [--template_bvh FILE]",
        "generate a synthetic labelled dataset (BVH + segments + manifest.json)",
        {"out", "sequences", "seed", "fps", "min_frames", "max_frames", "template_bvh", "motions", "without", "stance_knee"}, Synth},
-      {"segment", "FILE.bvh|FILE.c3d... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
+      {"segment", "FILE.bvh|FILE.c3d|FILE.amc... [--server HOST:PORT] [--model NAME] [--format table|json|csv] [--probabilities]",
        "segment recordings through a running dtfcn-server; a file that fails is reported and the others go on",
-       WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map", "no_unknown"}),
+       WithConnectFlags({"server", "model", "version", "format", "probabilities", "skeleton_map", "no_unknown", "asf"}),
        Segment},
-      {"inspect", "FILE.bvh|FILE.c3d... [--allow_truncated]",
-       "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files",
-       {"allow_truncated"}, Inspect},
+      {"inspect", "FILE.bvh|FILE.c3d|FILE.amc... [--allow_truncated] [--skeleton_map MAP] [--write_map FILE]",
+       "print skeleton or markers, frame count, rate (and C3D events and gaps) of motion files, and the skeleton "
+       "map each is read with",
+       {"allow_truncated", "skeleton_map", "write_map", "asf"}, Inspect},
       {"maps", "[NAME...]", "the built-in skeleton maps onto the canonical body; with NAME, that map as a file", {},
        Maps},
       {"dataset", "DIR", "validate a dataset folder and print its label statistics", {}, DatasetSummary},
@@ -322,22 +340,22 @@ const std::vector<Command>& Commands() {
                          "lr", "weight_decay", "seed", "label_noise", "smoothing", "max_grad_norm",
                          "upper_body_dropout", "provisional_delays", "publish", "min_accuracy", "min_improvement", "watch", "state"}),
        Train},
-      {"stream", "FILE.bvh|FILE.c3d... [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
+      {"stream", "FILE.bvh|FILE.c3d|FILE.amc... [--rate HZ] [--chunk_frames N] [--server HOST:PORT]",
        "replay a recording as a live capture session (several: one capture of several performers); segments as "
        "they close, label delay",
        WithConnectFlags({"server", "model", "version", "rate", "chunk_frames", "reconnect_seconds", "skeleton_map",
-                         "no_unknown"}),
+                         "no_unknown", "asf"}),
        Stream},
       {"ingest", "DIR --out FILE.jsonl|FILE.sqlite [--jobs 4] [--server HOST:PORT]",
-       "segment every BVH and C3D file under DIR into JSON lines or SQLite; resumable, failures listed at the end",
-       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map", "no_unknown"}), Ingest},
+       "segment every BVH, C3D and AMC file under DIR into JSON lines or SQLite; resumable, failures listed at the end",
+       WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map", "no_unknown", "asf"}), Ingest},
       {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
-       WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map"}), Render},
+       WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map", "asf"}), Render},
       {"view", "FILE.bvh|FILE.c3d...|FOLDER|DB.sqlite --out DIR [--model NAME] [--labels FILE] [--server HOST:PORT]",
        "a self-contained HTML page per take: the take in 3-D, played, over its labels, confidence, unknown runs "
        "and true labels; an index page of a folder or an ingested database",
-       WithConnectFlags({"out", "labels", "model", "server", "skeleton_map"}), View},
+       WithConnectFlags({"out", "labels", "model", "server", "skeleton_map", "asf"}), View},
       {"models", "[NAME] [--server HOST:PORT] [--format table|json|csv]", "models and versions, or one model card",
        WithConnectFlags({"server", "format"}), Models},
       {"health", "[--server HOST:PORT] [--trainer HOST:PORT] [--format table|json|csv]",

@@ -69,7 +69,7 @@ absl::StatusOr<std::vector<int>> PredictedLabels(const std::string& file, const 
   request.set_model(options.model);
   request.set_skeleton_map(options.skeleton_map);
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
-  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
+  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion(), options.asf));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
   std::vector<int> predicted;
   for (const std::string& l : response.frame_labels()) {
@@ -171,7 +171,7 @@ absl::StatusOr<std::vector<int>> ReadTrueLabels(const std::string& file, const s
 
 absl::Status RunRender(const std::string& file, const RenderCommandOptions& options, std::ostream& out) {
   if (options.out_path.empty()) return UsageError("render needs -o FILE.png (or --out)");
-  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file, {.asf_path = options.asf}));
   if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
   const int J = motion.num_joints();
   const int64_t T = motion.num_frames;

@@ -28,6 +28,7 @@ struct RenderCommandOptions {
   // For a model of the canonical body: a built-in skeleton map's name or a
   // map file's text; empty = the built-in map that fits the take best.
   std::string skeleton_map;
+  std::string asf;  // an AMC take's skeleton; empty = the .asf beside it
 };
 
 // The motion as an RGB image (columns = frames, rows = joints, colour = the

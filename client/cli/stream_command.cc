@@ -156,6 +156,7 @@ absl::Status StreamOneTake(const std::string& file, const Motion& motion, const 
   v1::StreamConfig config = BaseConfig(options, motion.frame_rate);
   config.set_skeleton_map(options.skeleton_map);
   for (const std::string& j : motion.joint_names) config.add_joint_names(j);
+  for (int parent : motion.parents) config.add_joint_parents(parent);
 
   // Touched by the session's reader thread only, one callback at a time; read here after it ends.
   v1::StreamReady ready;
@@ -198,7 +199,7 @@ absl::Status StreamOneTake(const std::string& file, const Motion& motion, const 
 absl::Status RunStream(const std::vector<std::string>& files, const StreamCommandOptions& options, std::ostream& out) {
   if (files.empty()) return UsageError("usage: dtfcn stream FILE... (one take, or several performers side by side)");
   if (options.chunk_frames < 1) return UsageError("--chunk_frames must be at least 1");
-  ASSIGN_OR_RETURN(CaptureTake take, ReadCapture(files));
+  ASSIGN_OR_RETURN(CaptureTake take, ReadCapture(files, {.asf_path = options.asf}));
   if (take.performers.size() > 1) return StreamCapture(take, options, out);
   return StreamOneTake(files[0], take.performers[0].motion, options, out);
 }

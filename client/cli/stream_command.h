@@ -24,6 +24,7 @@ struct StreamCommandOptions {
   // map file's text; empty = the built-in map that fits the take best.
   std::string skeleton_map;
   bool no_unknown = false;  // StreamConfig.disable_unknown
+  std::string asf;  // an AMC take's skeleton; empty = the .asf beside it
 };
 
 // Prints each segment as it closes, then the delay from a frame's sending

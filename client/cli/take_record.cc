@@ -16,7 +16,7 @@ absl::StatusOr<v1::TakeRecord> SegmentTake(const client::SegmenterClient& segmen
   record.set_file(file);
   record.set_file_size(static_cast<int64_t>(bytes.size()));
   record.set_sha256(Sha256Hex(bytes));
-  record.set_format(format == MotionFormat::kBvh ? "bvh" : "c3d");
+  record.set_format(format == MotionFormat::kBvh ? "bvh" : format == MotionFormat::kC3d ? "c3d" : "amc");
 
   v1::SegmentRequest request;
   request.set_model(take.model);
@@ -24,7 +24,7 @@ absl::StatusOr<v1::TakeRecord> SegmentTake(const client::SegmenterClient& segmen
   request.set_include_probabilities(take.probabilities);
   request.set_skeleton_map(take.skeleton_map);
   request.set_disable_unknown(take.no_unknown);
-  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
+  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion(), take.asf));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));  // retried while UNAVAILABLE
   const double rate = response.frame_rate();
   if (!(rate > 0)) return absl::InternalError("the server's answer has no frame rate (is it older than this client?)");

@@ -18,6 +18,7 @@ struct TakeRequest {
   std::string skeleton_map;
   bool probabilities = false;
   bool no_unknown = false;  // SegmentRequest.disable_unknown
+  std::string asf;  // an AMC take's skeleton; empty = the .asf beside it
 };
 
 // Reads `file`, has the server segment it, and fills every field of its

@@ -128,11 +128,11 @@ struct CanonicalOverlay {
 CanonicalOverlay CanonicalPointsOf(const Motion& motion, const std::string& map_name) {
   CanonicalOverlay overlay;
   std::unique_ptr<SkeletonMap> map;
-  if (!map_name.empty()) {
+  if (!ChoosesMapAutomatically(map_name)) {
     auto parsed = SkeletonMapFromSpec(map_name, "the server's skeleton map");
     if (parsed.ok()) map = std::make_unique<SkeletonMap>(*std::move(parsed));
   }
-  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, map.get());
+  auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, map.get(), motion.parents);
   if (!mapper.ok()) return overlay;
   const int J = motion.num_joints(), P = static_cast<int>(CanonicalPoints().size());
   std::vector<uint8_t> present(static_cast<size_t>(motion.num_frames) * J, 1);
@@ -180,14 +180,14 @@ struct TakePage {
 absl::StatusOr<TakePage> MakeTakePage(const std::string& file, const std::string& page_name,
                                       const ViewCommandOptions& options, client::SegmenterClient& segmenter,
                                       bool use_labels_path) {
-  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file));
+  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file, {.asf_path = options.asf}));
   if (motion.num_frames == 0) return absl::InvalidArgumentError(absl::StrCat(file, " has no frames"));
   v1::SegmentRequest request;
   request.set_model(options.model);
   request.set_skeleton_map(options.skeleton_map);
   request.set_include_probabilities(true);
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(file));
-  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion()));
+  RETURN_IF_ERROR(SetMotionFile(file, std::move(bytes), request.mutable_motion(), options.asf));
   ASSIGN_OR_RETURN(v1::SegmentResponse response, segmenter.Segment(request));
   const int64_t T = motion.num_frames;
   if (response.frame_labels_size() != T) {

@@ -19,6 +19,7 @@ struct ViewCommandOptions {
   std::string model;     // "" = the server's only model
   client::ConnectOptions server;
   std::string skeleton_map;  // as segment's --skeleton_map
+  std::string asf;           // an AMC take's skeleton; empty = the .asf beside it
   // One take only: its true labels (.segments or .frames), or "events"
   // (kLabelsFromEvents: a C3D's foot events, an error when it has none).
   // Without it, a C3D's foot events are the truth where the take has them.

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "model/encode/auto_map.h"
 #include "model/encode/encode.h"
 #include "model/util/status_macros.h"
 
@@ -42,6 +43,28 @@ left_elbow = LeftForeArm
 right_elbow = RightForeArm
 left_wrist = LeftHand
 right_wrist = RightHand
+)",
+    R"(name cmu-asf
+# CMU motion-capture database in its own ASF/AMC format (bones where they start: lfemur is the hip)
+up y
+pelvis = root
+left_hip = lfemur
+right_hip = rfemur
+left_knee = ltibia
+right_knee = rtibia
+left_ankle = lfoot
+right_ankle = rfoot
+left_toe = ltoes
+right_toe = rtoes
+chest = thorax
+neck = lowerneck
+head = head
+left_shoulder = lhumerus
+right_shoulder = rhumerus
+left_elbow = lradius
+right_elbow = rradius
+left_wrist = lwrist
+right_wrist = rwrist
 )",
     R"(name boxing
 # BVH rig with Ab/Chest/LeftHip/LeftKnee/LeftToes joints (Debian's Boxing_Toes.bvh)
@@ -443,6 +466,11 @@ const std::vector<SkeletonMap>& BuiltInSkeletonMaps() {
   return *maps;
 }
 
+bool ChoosesMapAutomatically(absl::string_view spec) {
+  spec = absl::StripAsciiWhitespace(spec);
+  return spec.empty() || absl::EqualsIgnoreCase(spec, kAutoMapName);
+}
+
 absl::StatusOr<SkeletonMap> SkeletonMapFromSpec(absl::string_view spec, absl::string_view source) {
   for (const SkeletonMap& map : BuiltInSkeletonMaps()) {
     if (absl::EqualsIgnoreCase(map.name, absl::StripAsciiWhitespace(spec))) return map;
@@ -451,13 +479,15 @@ absl::StatusOr<SkeletonMap> SkeletonMapFromSpec(absl::string_view spec, absl::st
     std::vector<std::string> names;
     for (const SkeletonMap& map : BuiltInSkeletonMaps()) names.push_back(map.name);
     return absl::InvalidArgumentError(absl::StrCat(source, ": '", spec, "' is no built-in skeleton map (",
-                                                   absl::StrJoin(names, ", "), ") and no map text"));
+                                                   absl::StrJoin(names, ", "), "), not '", kAutoMapName,
+                                                   "' and no map text"));
   }
   return ParseSkeletonMap(spec, source);
 }
 
 absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& joint_names,
-                                              const std::vector<std::string>& unusable, const SkeletonMap* map) {
+                                              const std::vector<std::string>& unusable, const SkeletonMap* map,
+                                              const std::vector<int>& parents) {
   absl::flat_hash_map<std::string, int> index;
   for (size_t i = 0; i < joint_names.size(); ++i) index.try_emplace(MatchKey(joint_names[i]), static_cast<int>(i));
   // One map resolved against the rig: per point, the formulas whose names it all has.
@@ -489,6 +519,7 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
     return r;
   };
   const SkeletonMap* best = map;
+  SkeletonMap automatic;
   Resolved chosen;
   int best_exact = -1;
   if (map != nullptr) {
@@ -507,6 +538,24 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
         best = &candidate;
         chosen = std::move(r);
       }
+    }
+    // The map found from the rig itself, where it places more than the best
+    // built-in map (so named rigs keep their map's name).
+    int auto_found = 0;
+    auto found = AutoSkeletonMap(joint_names, parents, &auto_found);
+    if (found.ok()) {
+      automatic = *std::move(found);
+      Resolved r = resolve(automatic);
+      if (r.lacking.size() < chosen.lacking.size() ||
+          (r.lacking.size() == chosen.lacking.size() && r.given() > chosen.given())) {
+        best = &automatic;
+        chosen = std::move(r);
+      }
+    } else if (!chosen.lacking.empty() &&
+               auto_found > kLowerBodyPoints - static_cast<int>(chosen.lacking.size())) {
+      // The rig's joints are nearer the automatic map than any built-in one: its reasons are the ones to read.
+      return absl::InvalidArgumentError(absl::StrCat("no skeleton map fits the rig's ", joint_names.size(),
+                                                     " joint names: ", found.status().message()));
     }
   }
   if (!chosen.lacking.empty()) {
@@ -558,6 +607,7 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
   }
   BodyMapper mapper;
   mapper.map_name_ = best->name;
+  mapper.map_ = *best;
   mapper.num_inputs_ = static_cast<int>(joint_names.size());
   mapper.up_ = best->up;
   mapper.sources_ = std::move(chosen.sources);
@@ -695,7 +745,8 @@ void BridgeGaps(int64_t frames, int P, int p, std::vector<float>* positions, std
 }  // namespace
 
 absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMap* map, std::string* map_used) {
-  ASSIGN_OR_RETURN(BodyMapper mapper, BodyMapper::Create(motion.joint_names, motion.unusable_joints, map));
+  ASSIGN_OR_RETURN(BodyMapper mapper,
+                   BodyMapper::Create(motion.joint_names, motion.unusable_joints, map, motion.parents));
   Motion out;
   out.joint_names = CanonicalPoints();
   out.frame_rate = motion.frame_rate;

@@ -101,19 +101,27 @@ const std::vector<SkeletonMap>& BuiltInSkeletonMaps();
 
 // A map from the wire or a flag: the name of a built-in map, or a map's text.
 absl::StatusOr<SkeletonMap> SkeletonMapFromSpec(absl::string_view spec, absl::string_view source);
+// True for "" and "auto": no map is given, BodyMapper::Create chooses one
+// (so an answer's "auto" map, sent back, finds the same map again).
+bool ChoosesMapAutomatically(absl::string_view spec);
 
 // A map resolved against one rig's joint names: maps frames of that rig to
 // canonical frames.
 class BodyMapper {
  public:
   BodyMapper() = default;
-  // With `map` == nullptr, the built-in map that gives the whole lower body
-  // and then the most upper-body points of `joint_names` (the first on a
-  // tie). INVALID_ARGUMENT when no map gives the lower body: naming the
-  // points the best map lacks, why (`unusable`, e.g. a marker never present)
-  // and the closest names the rig has.
+  // With `map` == nullptr, the map that gives the whole lower body and then
+  // the most upper-body points of `joint_names`: a built-in map (the first on
+  // a tie), else the one found from the names and the hierarchy `parents`
+  // (may be empty; AutoSkeletonMap, named "auto"). INVALID_ARGUMENT when none
+  // gives the lower body: naming the points the best map lacks, why
+  // (`unusable`, e.g. a marker never present) and the closest names the rig
+  // has, or the two joints an automatic map could not choose between.
   static absl::StatusOr<BodyMapper> Create(const std::vector<std::string>& joint_names,
-                                           const std::vector<std::string>& unusable, const SkeletonMap* map);
+                                           const std::vector<std::string>& unusable, const SkeletonMap* map,
+                                           const std::vector<int>& parents = {});
+  // The map in use, as text that ParseSkeletonMap reads (to edit into a map file).
+  const SkeletonMap& map() const { return map_; }
 
   const std::string& map_name() const { return map_name_; }
   int num_inputs() const { return num_inputs_; }
@@ -134,6 +142,7 @@ class BodyMapper {
 
  private:
   std::string map_name_;
+  SkeletonMap map_;
   int num_inputs_ = 0;
   int up_ = 0;
   // Per canonical point, its formulas the rig has, with input indices.

@@ -1,5 +1,6 @@
 # Motion data: BVH read/write, C3D read (and point-data write), forward kinematics, labels, datasets.
 add_library(dtfcn_io
+  asf_amc.cc
   bvh.cc
   c3d.cc
   dataset.cc

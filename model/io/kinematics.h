@@ -8,8 +8,13 @@
 
 namespace dtfcn {
 
-// World positions of every named joint (End Sites are not joints of the
-// Motion) for every frame, as float32 [T, J, 3].
+// A joint's End Site in a Motion: "<joint>_end" (a second suffix where the
+// rig has a joint of that name).
+inline constexpr char kEndSiteSuffix[] = "_end";
+
+// World positions of every named joint, then of each End Site (after the
+// joints, its joint as parent: a foot without a toe joint ends in one) for
+// every frame, as float32 [T, J, 3].
 //
 // Conventions (those of the Biovision format and of the CMU conversions):
 // a joint's local transform is a translation by OFFSET plus its position

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "model/io/motion_file.h"
+#include "model/util/file_util.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -9,8 +10,18 @@ namespace dtfcn {
 absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimits& limits) {
   const std::string name = proto.name().empty() ? "motion" : proto.name();
   const bool has_positions = !proto.positions().empty() || !proto.joint_names().empty() || proto.frame_rate() != 0;
-  if (int(has_positions) + int(!proto.bvh().empty()) + int(!proto.c3d().empty()) > 1) {
-    return absl::InvalidArgumentError("motion: set one of bvh, c3d or positions/joint_names/frame_rate");
+  if (int(has_positions) + int(!proto.bvh().empty()) + int(!proto.c3d().empty()) + int(!proto.amc().empty()) > 1) {
+    return absl::InvalidArgumentError("motion: set one of bvh, c3d, amc or positions/joint_names/frame_rate");
+  }
+  if (proto.amc().empty() != proto.asf().empty()) {
+    return absl::InvalidArgumentError(proto.amc().empty() ? "motion.asf is set without motion.amc (the take)"
+                                                          : "motion.amc needs motion.asf, the text of its ASF skeleton");
+  }
+  if (!proto.amc().empty()) {
+    MotionReadOptions options;
+    options.max_frames = limits.max_frames;
+    options.max_joints = limits.max_joints;
+    return ParseAmcMotion(proto.amc(), proto.asf(), name, absl::StrCat(name, " (motion.asf)"), options);
   }
   if (!proto.bvh().empty() || !proto.c3d().empty()) {
     MotionReadOptions options;
@@ -40,14 +51,33 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimi
                                                      " frames, over the limit of ", limits.max_frames));
   }
   motion.positions.assign(proto.positions().begin(), proto.positions().end());
+  if (!proto.joint_parents().empty()) {
+    if (proto.joint_parents_size() != proto.joint_names_size()) {
+      return absl::InvalidArgumentError(absl::StrCat("motion.joint_parents has ", proto.joint_parents_size(),
+                                                     " entries for ", proto.joint_names_size(), " joint_names"));
+    }
+    for (int j = 0; j < proto.joint_parents_size(); ++j) {
+      const int parent = proto.joint_parents(j);
+      if (parent < -1 || parent >= proto.joint_names_size() || parent == j) {
+        return absl::InvalidArgumentError(absl::StrCat("motion.joint_parents[", j, "] (joint '", proto.joint_names(j),
+                                                       "') is ", parent, ": not -1 or another joint's index"));
+      }
+    }
+    motion.parents.assign(proto.joint_parents().begin(), proto.joint_parents().end());
+  }
   RETURN_IF_ERROR(ValidateMotion(motion));
   return motion;
 }
 
-absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto) {
+absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto,
+                           const std::string& asf_path) {
   ASSIGN_OR_RETURN(const MotionFormat format, MotionFormatOf(path));
   if (format == MotionFormat::kBvh) {
     proto->set_bvh(std::move(bytes));
+  } else if (format == MotionFormat::kAmc) {
+    ASSIGN_OR_RETURN(const std::string skeleton, AsfPathFor(path, {.asf_path = asf_path}));
+    ASSIGN_OR_RETURN(*proto->mutable_asf(), ReadFile(skeleton));
+    proto->set_amc(std::move(bytes));
   } else {
     proto->set_c3d(std::move(bytes));
   }

@@ -1,4 +1,4 @@
-// The wire Motion message (packed positions, BVH or C3D bytes) as a Motion.
+// The wire Motion message (packed positions, BVH, C3D or AMC bytes) as a Motion.
 #ifndef DTFCN_MODEL_IO_MOTION_PROTO_H_
 #define DTFCN_MODEL_IO_MOTION_PROTO_H_
 
@@ -22,9 +22,11 @@ struct MotionLimits {
 // bytes, the line and column; for C3D, the byte or parameter).
 absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimits& limits);
 
-// Puts a motion file's bytes into the field its extension names (bvh or c3d)
-// and its path into name; INVALID_ARGUMENT for another extension.
-absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto);
+// Puts a motion file's bytes into the field its extension names (bvh, c3d or
+// amc, with the ASF at `asf_path` or beside the take in asf) and its path into
+// name; INVALID_ARGUMENT for another extension.
+absl::Status SetMotionFile(const std::string& path, std::string bytes, v1::Motion* proto,
+                           const std::string& asf_path = "");
 
 }  // namespace dtfcn
 

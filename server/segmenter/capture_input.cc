@@ -18,10 +18,10 @@ absl::StatusOr<std::vector<PerformerRig>> PerformerRigs(const v1::StreamConfig& 
     rigs.back().rig.clear_performers();
     return rigs;
   }
-  if (!config.joint_names().empty() || !config.skeleton_map().empty()) {
+  if (!config.joint_names().empty() || !config.skeleton_map().empty() || !config.joint_parents().empty()) {
     return absl::InvalidArgumentError(
-        "config.joint_names and config.skeleton_map must be empty when config.performers lists the performers "
-        "(each performer has its own)");
+        "config.joint_names, joint_parents and skeleton_map must be empty when config.performers lists the "
+        "performers (each performer has its own)");
   }
   if (config.performers_size() > max_performers) {
     return absl::ResourceExhaustedError(absl::StrCat("config.performers lists ", config.performers_size(),
@@ -40,6 +40,7 @@ absl::StatusOr<std::vector<PerformerRig>> PerformerRigs(const v1::StreamConfig& 
     PerformerRig& rig = rigs.emplace_back();
     rig.rig.set_frame_rate(config.frame_rate());
     rig.rig.mutable_joint_names()->CopyFrom(performer.joint_names());
+    rig.rig.mutable_joint_parents()->CopyFrom(performer.joint_parents());
     rig.rig.set_skeleton_map(performer.skeleton_map());
     rig.name = performer.name();
     rig.field = absl::StrCat(field, " (", performer.name(), ")");

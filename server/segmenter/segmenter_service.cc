@@ -50,7 +50,7 @@ absl::Status SegmenterService::DoSegment(grpc::CallbackServerContext* context, c
     return absl::DeadlineExceededError("deadline passed before the forward pass");
   }
   std::optional<SkeletonMap> map;
-  if (!request.skeleton_map().empty()) {
+  if (!ChoosesMapAutomatically(request.skeleton_map())) {
     ASSIGN_OR_RETURN(map, SkeletonMapFromSpec(request.skeleton_map(), "skeleton_map"));
   }
   ASSIGN_OR_RETURN(FrameOutputs out, served->servable->Segment(motion, request.include_probabilities(),

@@ -28,12 +28,25 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
   const std::vector<std::string>* names = &config_joints;
   if (body == kCanonicalBody) {
     std::optional<SkeletonMap> map;
-    if (!config.skeleton_map().empty()) {
+    if (!ChoosesMapAutomatically(config.skeleton_map())) {
       auto parsed = SkeletonMapFromSpec(config.skeleton_map(), absl::StrCat(field, ".skeleton_map"));
       if (!parsed.ok()) return parsed.status();
       map = *std::move(parsed);
     }
-    auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr);
+    const std::vector<int> parents(config.joint_parents().begin(), config.joint_parents().end());
+    if (!parents.empty()) {
+      if (parents.size() != config_joints.size()) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ".joint_parents has ", parents.size(), " entries for ",
+                                                       config_joints.size(), " joint_names"));
+      }
+      for (size_t j = 0; j < parents.size(); ++j) {
+        if (parents[j] < -1 || parents[j] >= static_cast<int>(parents.size()) || parents[j] == static_cast<int>(j)) {
+          return absl::InvalidArgumentError(absl::StrCat(field, ".joint_parents[", j, "] (joint '", config_joints[j],
+                                                         "') is ", parents[j], ": not -1 or another joint's index"));
+        }
+      }
+    }
+    auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr, parents);
     if (!mapper.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(field, ".joint_names: ", mapper.status().message()));
     }

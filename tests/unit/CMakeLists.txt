@@ -9,6 +9,8 @@ set(DTFCN_TEST_C3D_DIR "${PROJECT_SOURCE_DIR}/tests/data/mocap/c3d" CACHE PATH
     "Folder with the real C3D files (Qualisys.c3d, Vicon.c3d, Optotrak.c3d)")
 set(DTFCN_TEST_GAIT_DIR "${PROJECT_SOURCE_DIR}/tests/data/mocap/gait" CACHE PATH
     "Folder with the real gait trials and their EVENTS.csv")
+set(DTFCN_TEST_CMU_DIR "${PROJECT_SOURCE_DIR}/tests/data/mocap/cmu" CACHE PATH
+    "Folder with CMU takes as ASF/AMC (amc/) and in the Daz BVH rig (daz/)")
 
 function(dtfcn_unit_test name)
   add_executable(${name} ${name}.cc)
@@ -17,7 +19,8 @@ function(dtfcn_unit_test name)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
                                              DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}"
-                                             DTFCN_TEST_GAIT_DIR="${DTFCN_TEST_GAIT_DIR}")
+                                             DTFCN_TEST_GAIT_DIR="${DTFCN_TEST_GAIT_DIR}"
+                                             DTFCN_TEST_CMU_DIR="${DTFCN_TEST_CMU_DIR}")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 300)
 endfunction()
@@ -31,6 +34,7 @@ dtfcn_unit_test(job_store_test dtfcn_job_store)
 dtfcn_unit_test(bvh_reader_test dtfcn_io)
 dtfcn_unit_test(bvh_malformed_test dtfcn_io)
 dtfcn_unit_test(bvh_writer_test dtfcn_io)
+dtfcn_unit_test(asf_amc_test dtfcn_encode)
 dtfcn_unit_test(c3d_test dtfcn_io)
 dtfcn_unit_test(kinematics_test dtfcn_io)
 dtfcn_unit_test(labels_test dtfcn_io)

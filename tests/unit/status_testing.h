@@ -20,6 +20,16 @@ const absl::Status& ToStatus(const absl::StatusOr<T>& s) {
 #define EXPECT_OK(expr) EXPECT_TRUE(::dtfcn::testing::ToStatus(expr).ok()) << ::dtfcn::testing::ToStatus(expr)
 #define ASSERT_OK(expr) ASSERT_TRUE(::dtfcn::testing::ToStatus(expr).ok()) << ::dtfcn::testing::ToStatus(expr)
 
+// ASSERT_OK_AND_ASSIGN(const T x, StatusOrExpression): asserts success, then declares x from the value.
+#define DTFCN_STATUS_TESTING_CONCAT_INNER(a, b) a##b
+#define DTFCN_STATUS_TESTING_CONCAT(a, b) DTFCN_STATUS_TESTING_CONCAT_INNER(a, b)
+#define ASSERT_OK_AND_ASSIGN(lhs, expr) \
+  ASSERT_OK_AND_ASSIGN_IMPL(DTFCN_STATUS_TESTING_CONCAT(status_or_, __LINE__), lhs, expr)
+#define ASSERT_OK_AND_ASSIGN_IMPL(var, lhs, expr)   \
+  auto var = (expr);                                \
+  ASSERT_TRUE(var.ok()) << var.status();            \
+  lhs = *std::move(var)
+
 // Where Debian's assimp-testmodels puts the CMU BVH recordings.
 #define DTFCN_CMU_BVH(name) (std::string(DTFCN_TEST_BVH_DIR) + "/" + (name))
 
