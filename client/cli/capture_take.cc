@@ -66,7 +66,9 @@ absl::StatusOr<CaptureTake> ReadCapture(const std::vector<std::string>& files, c
   CaptureTake take;
   std::string first_file;
   for (const std::string& file : files) {
-    ASSIGN_OR_RETURN(Motion motion, ReadMotionFile(file, read));
+    // End Sites go as joints: a map may take one (a foot without a toe joint).
+    ASSIGN_OR_RETURN(const Motion read_motion, ReadMotionFile(file, read));
+    Motion motion = WithEndSitesAsJoints(read_motion);
     if (take.performers.empty()) {
       take.frame_rate = motion.frame_rate;
       first_file = file;

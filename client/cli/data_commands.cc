@@ -46,7 +46,8 @@ bool HasJointIgnoringCase(const Motion& motion, const std::string& name) {
 
 // The map a model of the canonical body would use for this rig (the one
 // asked for, else the best fit), which joints give each point, or why none fits.
-absl::Status PrintSkeletonMapChoice(const Motion& motion, const InspectCommandOptions& options, std::ostream& out) {
+absl::Status PrintSkeletonMapChoice(const Motion& take, const InspectCommandOptions& options, std::ostream& out) {
+  const Motion motion = WithEndSitesAsJoints(take);
   std::optional<SkeletonMap> asked;
   if (!ChoosesMapAutomatically(options.skeleton_map)) {
     ASSIGN_OR_RETURN(asked, SkeletonMapFromSpec(options.skeleton_map, "--skeleton_map"));

@@ -125,13 +125,15 @@ struct CanonicalOverlay {
   std::vector<float> xyz;
   int up = 2;
 };
-CanonicalOverlay CanonicalPointsOf(const Motion& motion, const std::string& map_name) {
+CanonicalOverlay CanonicalPointsOf(const Motion& take, const std::string& map_name) {
   CanonicalOverlay overlay;
   std::unique_ptr<SkeletonMap> map;
   if (!ChoosesMapAutomatically(map_name)) {
     auto parsed = SkeletonMapFromSpec(map_name, "the server's skeleton map");
     if (parsed.ok()) map = std::make_unique<SkeletonMap>(*std::move(parsed));
   }
+  const Motion with_ends = WithEndSitesAsJoints(take);
+  const Motion& motion = with_ends;
   auto mapper = BodyMapper::Create(motion.joint_names, motion.unusable_joints, map.get(), motion.parents);
   if (!mapper.ok()) return overlay;
   const int J = motion.num_joints(), P = static_cast<int>(CanonicalPoints().size());

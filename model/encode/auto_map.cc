@@ -296,12 +296,16 @@ class AutoMapper {
       for (const Spelling& s : kSpellings) {
         if (s.role == role) spellings.push_back(s.key);
       }
-      // The rig's names nearest to a spelling of the point (on its side).
+      // The rig's names nearest to a spelling of the point: on its side, not
+      // taken by another point; one that contains a spelling is nearest of all.
       std::vector<std::pair<int, int>> near;  // distance, joint
       for (size_t j = 0; j < parts_.size(); ++j) {
         if (parts_[j].side != side || parts_[j].key.empty()) continue;
+        if (std::find(chosen_.begin(), chosen_.end(), static_cast<int>(j)) != chosen_.end()) continue;
         int d = 1 << 30;
-        for (const std::string& s : spellings) d = std::min(d, EditDistance(parts_[j].key, s));
+        for (const std::string& s : spellings) {
+          d = std::min(d, absl::StrContains(parts_[j].key, s) ? 0 : 1 + EditDistance(parts_[j].key, s));
+        }
         near.push_back({d, static_cast<int>(j)});
       }
       std::sort(near.begin(), near.end());

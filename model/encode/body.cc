@@ -551,9 +551,10 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
         best = &automatic;
         chosen = std::move(r);
       }
-    } else if (!chosen.lacking.empty() &&
-               auto_found > kLowerBodyPoints - static_cast<int>(chosen.lacking.size())) {
-      // The rig's joints are nearer the automatic map than any built-in one: its reasons are the ones to read.
+    } else if (const int given = kLowerBodyPoints - static_cast<int>(chosen.lacking.size());
+               !chosen.lacking.empty() && (auto_found > given || (auto_found == given && given > 0 && !parents.empty()))) {
+      // The rig's joints are nearer the automatic map than any built-in one
+      // (or as near, and it is a skeleton): its reasons are the ones to read.
       return absl::InvalidArgumentError(absl::StrCat("no skeleton map fits the rig's ", joint_names.size(),
                                                      " joint names: ", found.status().message()));
     }
@@ -613,6 +614,15 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
   mapper.sources_ = std::move(chosen.sources);
   mapper.absent_ = std::move(chosen.absent);
   return mapper;
+}
+
+bool BodyMapper::UsesInputsFrom(int first) const {
+  for (const auto& formulas : sources_) {
+    for (const Formula& f : formulas) {
+      if (std::any_of(f.inputs.begin(), f.inputs.end(), [&](int i) { return i >= first; })) return true;
+    }
+  }
+  return false;
 }
 
 std::vector<std::string> BodyMapper::absent_point_names() const {
@@ -745,19 +755,42 @@ void BridgeGaps(int64_t frames, int P, int p, std::vector<float>* positions, std
 }  // namespace
 
 absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMap* map, std::string* map_used) {
-  ASSIGN_OR_RETURN(BodyMapper mapper,
-                   BodyMapper::Create(motion.joint_names, motion.unusable_joints, map, motion.parents));
+  // The End Sites are inputs after the joints (a foot without a toe joint ends in one).
+  const int J = motion.num_joints();
+  const Motion::EndSites& ends = motion.end_sites;
+  const int E = ends.parents.size() == ends.names.size() &&
+                        ends.positions.size() == static_cast<size_t>(motion.num_frames) * ends.names.size() * 3
+                    ? static_cast<int>(ends.names.size())
+                    : 0;
+  std::vector<std::string> names = motion.joint_names;
+  std::vector<int> parents = motion.parents;
+  names.insert(names.end(), ends.names.begin(), ends.names.begin() + E);
+  if (parents.size() == static_cast<size_t>(J)) parents.insert(parents.end(), ends.parents.begin(), ends.parents.begin() + E);
+  ASSIGN_OR_RETURN(BodyMapper mapper, BodyMapper::Create(names, motion.unusable_joints, map, parents));
   Motion out;
   out.joint_names = CanonicalPoints();
   out.frame_rate = motion.frame_rate;
   out.num_frames = motion.num_frames;
-  const int J = motion.num_joints();
   const int P = static_cast<int>(CanonicalPoints().size());
   out.positions.resize(motion.num_frames * P * 3);
   const std::vector<uint8_t> present = motion.gaps.empty() ? std::vector<uint8_t>() : PresentMask(motion);
+  // A frame's joints and End Sites side by side, only where the map takes an End Site.
+  const bool with_ends = E > 0 && mapper.UsesInputsFrom(J);
+  std::vector<float> inputs(with_ends ? static_cast<size_t>(J + E) * 3 : 0);
+  std::vector<uint8_t> inputs_present(with_ends && !present.empty() ? J + E : 0, 1);
   for (int64_t t = 0; t < motion.num_frames; ++t) {
-    mapper.MapFrame(motion.positions.data() + t * J * 3, present.empty() ? nullptr : present.data() + t * J,
-                    out.positions.data() + t * P * 3);
+    const float* in = motion.positions.data() + t * J * 3;
+    const uint8_t* mask = present.empty() ? nullptr : present.data() + t * J;
+    if (with_ends) {
+      std::copy(in, in + J * 3, inputs.begin());
+      std::copy(ends.positions.begin() + t * E * 3, ends.positions.begin() + (t + 1) * E * 3, inputs.begin() + J * 3);
+      in = inputs.data();
+      if (mask != nullptr) {
+        std::copy(mask, mask + J, inputs_present.begin());
+        mask = inputs_present.data();
+      }
+    }
+    mapper.MapFrame(in, mask, out.positions.data() + t * P * 3);
   }
   for (int p = 0; p < P; ++p) BridgeGaps(out.num_frames, P, p, &out.positions, &out.gaps);
   if (map_used != nullptr) *map_used = mapper.map_name();

@@ -122,6 +122,8 @@ class BodyMapper {
                                            const std::vector<int>& parents = {});
   // The map in use, as text that ParseSkeletonMap reads (to edit into a map file).
   const SkeletonMap& map() const { return map_; }
+  // Whether a point takes an input at index `first` or later (an End Site after the joints).
+  bool UsesInputsFrom(int first) const;
 
   const std::string& map_name() const { return map_name_; }
   int num_inputs() const { return num_inputs_; }
@@ -154,7 +156,8 @@ class BodyMapper {
   std::vector<int> absent_;
 };
 
-// A whole take onto the canonical body (`map` as in BodyMapper::Create).
+// A whole take onto the canonical body (`map` as in BodyMapper::Create; the
+// take's End Sites are inputs after its joints).
 // `map_used` (if not null) receives the map's name. Points missing in a
 // frame (above) are bridged and listed in the result's gaps: per point, the
 // frames it is absent; a frame without data has every point in a gap.

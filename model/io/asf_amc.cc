@@ -445,11 +445,13 @@ class AmcKinematics {
     end_.resize(s.bones.size());
   }
 
-  int num_joints() const { return 1 + static_cast<int>(s_.bones.size() + leaves_.size()); }
+  int num_joints() const { return 1 + static_cast<int>(s_.bones.size()); }
   const std::vector<int>& leaves() const { return leaves_; }
 
-  // `root` has the root order's values, `bones[b]` bone b's dof values.
-  void Frame(const double* root, const std::vector<const double*>& bones, float* out) {
+  // `root` has the root order's values, `bones[b]` bone b's dof values (or
+  // null: its rest pose). The root and the bones' starts go to `out`, the
+  // leaves' ends to `ends`.
+  void Frame(const double* root, const std::vector<const double*>& bones, float* out, float* ends) {
     Vec root_t = s_.root_position;
     Vec root_angles{};
     std::array<int, 3> root_order{};
@@ -487,7 +489,7 @@ class AmcKinematics {
       for (int a = 0; a < 3; ++a) end_[b][a] = start[a] + length * along[a];
       Put(1 + static_cast<int>(b), start, out);
     }
-    for (size_t k = 0; k < leaves_.size(); ++k) Put(1 + static_cast<int>(s_.bones.size() + k), end_[leaves_[k]], out);
+    for (size_t k = 0; k < leaves_.size(); ++k) Put(static_cast<int>(k), end_[leaves_[k]], ends);
   }
 
  private:
@@ -537,10 +539,11 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skele
   for (int leaf : kinematics.leaves()) {
     std::string name = absl::StrCat(skeleton.bones[leaf].name, kEndSiteSuffix);
     while (skeleton.FindBone(name) >= 0) absl::StrAppend(&name, kEndSiteSuffix);
-    motion.joint_names.push_back(std::move(name));
-    motion.parents.push_back(leaf + 1);
+    motion.end_sites.names.push_back(std::move(name));
+    motion.end_sites.parents.push_back(leaf + 1);
   }
   const int J = kinematics.num_joints();
+  const int E = static_cast<int>(kinematics.leaves().size());
 
   absl::flat_hash_map<std::string, int> bone_index;  // lower case; -1 = root
   bone_index["root"] = -1;
@@ -586,7 +589,9 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skele
     }
     for (size_t b = 0; b < skeleton.bones.size(); ++b) given[b] = seen[b + 1] ? values[b].data() : nullptr;
     motion.positions.resize(motion.positions.size() + static_cast<size_t>(J) * 3);
-    kinematics.Frame(root.data(), given, motion.positions.data() + motion.num_frames * J * 3);
+    motion.end_sites.positions.resize(motion.end_sites.positions.size() + static_cast<size_t>(E) * 3);
+    kinematics.Frame(root.data(), given, motion.positions.data() + motion.num_frames * J * 3,
+                     motion.end_sites.positions.data() + motion.num_frames * E * 3);
     ++motion.num_frames;
     return absl::OkStatus();
   };

@@ -15,7 +15,8 @@
 // Positions keep the file's own numbers (as CMU's BVH conversion does; for
 // CMU 1 unit = 1/0.45 inch). A joint of the Motion is a bone where it starts,
 // so that it rotates there as a BVH joint does (`lfemur` is the hip, `ltibia`
-// the knee); a bone without children adds its end as "<bone>_end".
+// the knee); a bone without children ends in an End Site, "<bone>_end"
+// (Motion::end_sites), as a BVH of the take has it.
 //
 // Every error reads "<source>:<line>: <what>": malformed text is
 // INVALID_ARGUMENT, a size over a limit RESOURCE_EXHAUSTED.
@@ -73,8 +74,8 @@ struct AsfAmcReadOptions {
 absl::StatusOr<AsfSkeleton> ParseAsf(absl::string_view text, absl::string_view source = "<asf>",
                                      const AsfAmcReadOptions& options = {});
 
-// The AMC's frames through `skeleton`: root and bone starts, then the ends of
-// bones without children. An AMC header's :DEGREES or :RADIANS must agree
+// The AMC's frames through `skeleton`: root and bone starts, and the ends of
+// bones without children as End Sites. An AMC header's :DEGREES or :RADIANS must agree
 // with the ASF's angle unit; without :FULLY-SPECIFIED a bone a frame leaves
 // out keeps its rest pose.
 absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skeleton,

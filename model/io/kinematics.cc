@@ -59,18 +59,19 @@ absl::StatusOr<Motion> ForwardKinematics(const BvhClip& clip) {
     motion.joint_names.push_back(joint.name);
     motion.parents.push_back(joint.parent);
   }
-  // End Sites after the joints, named for their joint.
+  // End Sites apart, named for their joint.
   std::vector<int> end_sites;
   for (int j = 0; j < num_joints; ++j) {
     if (!skeleton.joints[j].end_site) continue;
     std::string name = absl::StrCat(skeleton.joints[j].name, kEndSiteSuffix);
     while (skeleton.FindJoint(name) >= 0) absl::StrAppend(&name, kEndSiteSuffix);
     end_sites.push_back(j);
-    motion.joint_names.push_back(std::move(name));
-    motion.parents.push_back(j);
+    motion.end_sites.names.push_back(std::move(name));
+    motion.end_sites.parents.push_back(j);
   }
-  const int num_points = num_joints + static_cast<int>(end_sites.size());
-  motion.positions.resize(static_cast<size_t>(clip.num_frames) * num_points * 3);
+  const int E = static_cast<int>(end_sites.size());
+  motion.positions.resize(static_cast<size_t>(clip.num_frames) * num_joints * 3);
+  motion.end_sites.positions.resize(static_cast<size_t>(clip.num_frames) * E * 3);
 
   std::vector<Transform> world(num_joints);
   for (int64_t t = 0; t < clip.num_frames; ++t) {
@@ -98,7 +99,7 @@ absl::StatusOr<Motion> ForwardKinematics(const BvhClip& clip) {
           PostRotate(w.r, ChannelAxis(joint.channels[c]), row[joint.first_channel + c]);
         }
       }
-      float* out = motion.positions.data() + (t * num_points + j) * 3;
+      float* out = motion.positions.data() + (t * num_joints + j) * 3;
       out[0] = static_cast<float>(w.t[0]);
       out[1] = static_cast<float>(w.t[1]);
       out[2] = static_cast<float>(w.t[2]);
@@ -106,7 +107,7 @@ absl::StatusOr<Motion> ForwardKinematics(const BvhClip& clip) {
     for (size_t e = 0; e < end_sites.size(); ++e) {
       const Transform& w = world[end_sites[e]];
       const Vec3& site = *skeleton.joints[end_sites[e]].end_site;
-      float* out = motion.positions.data() + (t * num_points + num_joints + static_cast<int>(e)) * 3;
+      float* out = motion.end_sites.positions.data() + (t * E + static_cast<int>(e)) * 3;
       for (int i = 0; i < 3; ++i) {
         out[i] = static_cast<float>(w.t[i] + w.r[i][0] * site[0] + w.r[i][1] * site[1] + w.r[i][2] * site[2]);
       }

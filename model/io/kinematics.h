@@ -12,9 +12,9 @@ namespace dtfcn {
 // rig has a joint of that name).
 inline constexpr char kEndSiteSuffix[] = "_end";
 
-// World positions of every named joint, then of each End Site (after the
-// joints, its joint as parent: a foot without a toe joint ends in one) for
-// every frame, as float32 [T, J, 3].
+// World positions of every named joint for every frame, as float32
+// [T, J, 3], and of each End Site in Motion::end_sites (a foot without a toe
+// joint ends in one).
 //
 // Conventions (those of the Biovision format and of the CMU conversions):
 // a joint's local transform is a translation by OFFSET plus its position

@@ -67,4 +67,34 @@ absl::Status ValidateMotion(const Motion& motion) {
   return absl::OkStatus();
 }
 
+Motion WithEndSitesAsJoints(const Motion& motion) {
+  const size_t E = motion.end_sites.names.size();
+  if (E == 0 || motion.end_sites.parents.size() != E ||
+      motion.end_sites.positions.size() != static_cast<size_t>(motion.num_frames) * E * 3) {
+    Motion out = motion;
+    out.end_sites = {};
+    return out;
+  }
+  Motion out;
+  out.frame_rate = motion.frame_rate;
+  out.num_frames = motion.num_frames;
+  out.joint_names = motion.joint_names;
+  out.joint_names.insert(out.joint_names.end(), motion.end_sites.names.begin(), motion.end_sites.names.end());
+  if (motion.parents.size() == motion.joint_names.size()) {
+    out.parents = motion.parents;
+    out.parents.insert(out.parents.end(), motion.end_sites.parents.begin(), motion.end_sites.parents.end());
+  }
+  out.unusable_joints = motion.unusable_joints;
+  out.gaps = motion.gaps;
+  const size_t J = motion.joint_names.size();
+  out.positions.reserve(static_cast<size_t>(motion.num_frames) * (J + E) * 3);
+  for (int64_t t = 0; t < motion.num_frames; ++t) {
+    const float* joints = motion.positions.data() + t * J * 3;
+    const float* ends = motion.end_sites.positions.data() + t * E * 3;
+    out.positions.insert(out.positions.end(), joints, joints + J * 3);
+    out.positions.insert(out.positions.end(), ends, ends + E * 3);
+  }
+  return out;
+}
+
 }  // namespace dtfcn

@@ -35,6 +35,18 @@ struct Motion {
   std::vector<std::string> unusable_joints;
   // Long gaps, by joint then start; none for BVH and packed positions.
   std::vector<MotionGap> gaps;
+  // Where bones without a child joint end: a BVH's End Sites, an ASF's leaf
+  // bones. They are no joints of the rig (a model of the rig's own joints
+  // never sees them); a skeleton map may use one (a foot without a toe joint).
+  // Each is named "<joint>_end" with its joint as parent; positions
+  // [T, E, 3] as above. Functions that make a new take from this one (resampled,
+  // mirrored, mapped) drop them; where their size disagrees with the frames
+  // (a take cut by hand), nothing reads them.
+  struct EndSites {
+    std::vector<std::string> names;
+    std::vector<int> parents;
+    std::vector<float> positions;
+  } end_sites;
 
   int num_joints() const { return static_cast<int>(joint_names.size()); }
   float at(int64_t t, int j, int axis) const {
@@ -53,6 +65,10 @@ inline constexpr float kMaxCoordinate = 1e7f;
 // non-empty joint names. The message names the first offending joint, frame
 // or field.
 absl::Status ValidateMotion(const Motion& motion);
+
+// The take with its End Sites as joints after the rig's own (and none left
+// apart): what a skeleton map, or a stream's joint list, may draw on.
+Motion WithEndSitesAsJoints(const Motion& motion);
 
 }  // namespace dtfcn
 

@@ -48,6 +48,7 @@ Motion MirroredMotion(const Motion& motion) {
     }
   }
   for (MotionGap& gap : out.gaps) gap.joint = other[gap.joint];
+  out.end_sites = {};
   std::sort(out.gaps.begin(), out.gaps.end(), [](const MotionGap& a, const MotionGap& b) {
     return a.joint != b.joint ? a.joint < b.joint : a.start < b.start;
   });

@@ -88,15 +88,18 @@ TEST(Amc, ForwardKinematicsOfOneBone) {
   ASSERT_OK_AND_ASSIGN(const Motion m,
                        ParseAmc(":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 0 0 0\narm 0\n2\nroot 1 2 3 0 0 0\narm 90\n",
                                 s, "one.amc"));
-  ASSERT_EQ(m.joint_names, (std::vector<std::string>{"root", "arm", "arm_end"}));
-  EXPECT_EQ(m.parents, (std::vector<int>{-1, 0, 1}));
+  ASSERT_EQ(m.joint_names, (std::vector<std::string>{"root", "arm"}));
+  EXPECT_EQ(m.parents, (std::vector<int>{-1, 0}));
+  ASSERT_EQ(m.end_sites.names, (std::vector<std::string>{"arm_end"}));
+  EXPECT_EQ(m.end_sites.parents, (std::vector<int>{1}));
+  const Motion ends = WithEndSitesAsJoints(m);
   ASSERT_EQ(m.num_frames, 2);
   // Rest: along +X from the root. rx 90° in the bone's frame is 90° about world Y: +X goes to -Z.
   const float root[3] = {1, 2, 3}, rest[3] = {3, 2, 3}, turned[3] = {1, 2, 1};
   for (int k = 0; k < 3; ++k) {
     EXPECT_FLOAT_EQ(m.at(0, 1, k), root[k]);
-    EXPECT_NEAR(m.at(0, 2, k), rest[k], 1e-6);
-    EXPECT_NEAR(m.at(1, 2, k), turned[k], 1e-6);
+    EXPECT_NEAR(ends.at(0, 2, k), rest[k], 1e-6);
+    EXPECT_NEAR(ends.at(1, 2, k), turned[k], 1e-6);
   }
 }
 
@@ -105,7 +108,8 @@ TEST(Amc, RadiansAndAFrameThatLeavesABoneOut) {
   ASSERT_OK_AND_ASSIGN(const AsfSkeleton s, ParseAsf(asf, "rad.asf"));
   EXPECT_FALSE(s.degrees);
   // Not fully specified: frame 2 leaves the arm out, which keeps its rest pose.
-  ASSERT_OK_AND_ASSIGN(const Motion m, ParseAmc("1\nroot 0 0 0 0 0 0\narm 1.5707963267948966\n2\nroot 0 0 0 0 0 0\n", s, "rad.amc"));
+  ASSERT_OK_AND_ASSIGN(const Motion amc, ParseAmc("1\nroot 0 0 0 0 0 0\narm 1.5707963267948966\n2\nroot 0 0 0 0 0 0\n", s, "rad.amc"));
+  const Motion m = WithEndSitesAsJoints(amc);
   EXPECT_NEAR(m.at(0, 2, 2), -2, 1e-6);
   EXPECT_NEAR(m.at(1, 2, 0), 2, 1e-6);
   EXPECT_NEAR(m.at(1, 2, 2), 0, 1e-6);
@@ -115,11 +119,14 @@ TEST(Amc, ReadsACmuTakeWithItsBoneLengths) {
   ASSERT_OK_AND_ASSIGN(const Motion m, ReadMotionFile(Cmu("amc/13_11_forward_jump.amc")));
   EXPECT_EQ(m.num_frames, 415);
   EXPECT_EQ(m.frame_rate, 120);
-  // The root, 30 bones where they start, and the ends of the 7 without children.
-  EXPECT_EQ(m.num_joints(), 38);
+  // The root and 30 bones where they start; the ends of the 7 without children apart.
+  EXPECT_EQ(m.num_joints(), 31);
   EXPECT_EQ(m.joint_names[0], "root");
-  EXPECT_GE(m.FindJoint("ltoes_end"), 0);
-  EXPECT_GE(m.FindJoint("head_end"), 0);
+  EXPECT_EQ(m.end_sites.names.size(), 7u);
+  const Motion ends = WithEndSitesAsJoints(m);
+  EXPECT_EQ(ends.num_joints(), 38);
+  EXPECT_GE(ends.FindJoint("ltoes_end"), 0);
+  EXPECT_GE(ends.FindJoint("head_end"), 0);
   // Frame 1's root line, in the file's own numbers.
   EXPECT_FLOAT_EQ(m.at(0, 0, 0), 0.320951f);
   EXPECT_FLOAT_EQ(m.at(0, 0, 1), 18.9189f);

@@ -87,7 +87,7 @@ TEST(SkeletonMaps, SpecIsANameOrMapText) {
   EXPECT_EQ(by_text->sources, BuiltInSkeletonMaps()[1].sources);
   auto unknown = SkeletonMapFromSpec("kinect", "request");
   ASSERT_FALSE(unknown.ok());
-  EXPECT_NE(unknown.status().message().find("'kinect' is no built-in skeleton map (cmu, boxing, qualisys"),
+  EXPECT_NE(unknown.status().message().find("'kinect' is no built-in skeleton map (cmu, cmu-asf, boxing, qualisys"),
             std::string::npos)
       << unknown.status();
 }
