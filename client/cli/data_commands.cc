@@ -1,6 +1,7 @@
 #include "client/cli/data_commands.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <map>
 #include <optional>
 
@@ -10,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/exit_code.h"
+#include "model/encode/auto_map.h"
 #include "model/encode/body.h"
 #include "model/io/asf_amc.h"
 #include "model/io/c3d.h"
@@ -46,7 +48,8 @@ bool HasJointIgnoringCase(const Motion& motion, const std::string& name) {
 
 // The map a model of the canonical body would use for this rig (the one
 // asked for, else the best fit), which joints give each point, or why none fits.
-absl::Status PrintSkeletonMapChoice(const Motion& take, const InspectCommandOptions& options, std::ostream& out) {
+absl::Status PrintSkeletonMapChoice(const std::string& file, const Motion& take, const InspectCommandOptions& options,
+                                    std::ostream& out) {
   const Motion motion = WithEndSitesAsJoints(take);
   std::optional<SkeletonMap> asked;
   if (!ChoosesMapAutomatically(options.skeleton_map)) {
@@ -73,14 +76,17 @@ absl::Status PrintSkeletonMapChoice(const Motion& take, const InspectCommandOpti
     for (const PointFormula& formula : map.sources[p]) {
       if (std::all_of(formula.names.begin(), formula.names.end(),
                       [&](const std::string& n) { return motion.FindJoint(n) >= 0 || HasJointIgnoringCase(motion, n); })) {
-        points.push_back(absl::StrCat(CanonicalPoints()[p], " = ", absl::StrJoin(formula.names, " ")));
+        points.push_back(absl::StrCat(CanonicalPoints()[p], " = ", FormatFormula(formula)));
         break;
       }
     }
   }
   out << "    " << absl::StrJoin(points, ", ") << "\n";
   if (!options.write_map.empty()) {
-    RETURN_IF_ERROR(WriteFileAtomically(options.write_map, FormatSkeletonMap(map)));
+    // A found map is named for the take, so that answers name it apart from "auto".
+    SkeletonMap named = map;
+    if (named.name == kAutoMapName) named.name = std::filesystem::path(file).stem().string();
+    RETURN_IF_ERROR(WriteFileAtomically(options.write_map, FormatSkeletonMap(named)));
     out << "  wrote the map to " << options.write_map << " (edit it, then pass it as --skeleton_map)\n";
   }
   return absl::OkStatus();
@@ -116,7 +122,7 @@ absl::Status InspectC3d(const std::string& file, const InspectCommandOptions& op
     out << absl::StreamFormat("  gap: %s missing for %d frames (%.3f s) from frame %d\n", motion.joint_names[g.joint],
                               g.frames, g.frames / c3d.point_rate, c3d.first_frame + g.start);
   }
-  RETURN_IF_ERROR(PrintSkeletonMapChoice(motion, options, out));
+  RETURN_IF_ERROR(PrintSkeletonMapChoice(file, motion, options, out));
   for (const std::string& warning : c3d.warnings) out << "  warning: " << warning << "\n";
   return absl::OkStatus();
 }
@@ -134,7 +140,7 @@ absl::Status InspectAmc(const std::string& file, const InspectCommandOptions& op
                             motion.frame_rate, motion.num_frames / motion.frame_rate);
   out << absl::StreamFormat("  root at frame 0: (%.3f, %.3f, %.3f)\n", motion.at(0, 0, 0), motion.at(0, 0, 1),
                             motion.at(0, 0, 2));
-  return PrintSkeletonMapChoice(motion, options, out);
+  return PrintSkeletonMapChoice(file, motion, options, out);
 }
 
 }  // namespace
@@ -177,7 +183,7 @@ absl::Status RunInspect(const std::vector<std::string>& files, const InspectComm
                                 motion.joint_names[0], motion.at(0, 0, 0), motion.at(0, 0, 1),
                                 motion.at(0, 0, 2));
     }
-    RETURN_IF_ERROR(PrintSkeletonMapChoice(motion, options, out));
+    RETURN_IF_ERROR(PrintSkeletonMapChoice(file, motion, options, out));
     for (const std::string& warning : clip.warnings) out << "  warning: " << warning << "\n";
   }
   return absl::OkStatus();

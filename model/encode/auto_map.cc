@@ -192,6 +192,12 @@ class AutoMapper {
 
     SkeletonMap map{.name = kAutoMapName, .description = "found from the rig's joint names and hierarchy"};
     map.sources.resize(n_points);
+    // The pelvis from the hips and the chest, as the canonical body has it;
+    // the rig's own root where there is no chest.
+    if (chosen_[9] >= 0) {
+      map.sources[0].push_back(PointFormula{.kind = PointFormula::Kind::kPelvisFromHips,
+                                            .names = {names_[chosen_[1]], names_[chosen_[2]], names_[chosen_[9]]}});
+    }
     for (int p = 0; p < n_points; ++p) {
       if (chosen_[p] >= 0) map.sources[p].push_back(PointFormula{.names = {names_[chosen_[p]]}});
     }

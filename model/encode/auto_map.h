@@ -15,7 +15,8 @@
 // before LeftArm) the more specific word wins.
 //
 // Hierarchy (Motion::parents; optional): the pelvis is where the two leg
-// chains meet; the chest is the highest spine joint below the neck; a point
+// chains meet (placed as the canonical body has it, a third of the way from
+// the hips to the chest: pelvis_from(...) in body.h); the chest is the highest spine joint below the neck; a point
 // with several candidates takes the one nearest the body's root when they lie
 // on one chain; a foot without a toe joint takes its only child (a BVH End
 // Site, read as "<foot>_end") as the toe.

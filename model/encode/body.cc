@@ -268,27 +268,46 @@ constexpr const char* kAxisNames[] = {"-z", "-y", "-x", "auto", "x", "y", "z"};
 // Indices in CanonicalPoints().
 enum : int { kPelvis = 0, kLeftHip = 1, kRightHip = 2, kLeftKnee = 3, kRightKnee = 4, kLeftAnkle = 5, kRightAnkle = 6, kHead = 11 };
 
-constexpr absl::string_view kHipCentre = "hip_centre";
+// Where the CMU skeleton (the synthetic takes' rig) has its pelvis: 0.12 leg
+// above the hips' midpoint, its chest 0.38 above it (CMU 01_01, measured).
+constexpr double kPelvisAlongTrunk = 1.0 / 3.0;
 
-// One formula of a map line: names to average, or hip_centre(NAMES).
+constexpr absl::string_view kHipCentre = "hip_centre";
+constexpr absl::string_view kPelvisFrom = "pelvis_from";
+
+// The function a formula's text starts with ("hip_centre(" or "pelvis_from(",
+// spaces allowed before the parenthesis; a marker may be called hip_centre_L), or "".
+absl::string_view FunctionOf(absl::string_view text) {
+  for (absl::string_view f : {kHipCentre, kPelvisFrom}) {
+    if (absl::StartsWith(text, f) && absl::StartsWith(absl::StripLeadingAsciiWhitespace(text.substr(f.size())), "(")) {
+      return f;
+    }
+  }
+  return "";
+}
+
+// One formula of a map line: names to average, hip_centre(NAMES) or pelvis_from(NAMES).
 absl::StatusOr<PointFormula> ParseFormula(absl::string_view part, int point) {
   const std::string& name = CanonicalPoints()[point];
   PointFormula formula;
   absl::string_view names = absl::StripAsciiWhitespace(part);
-  // hip_centre followed by '(' (a marker may be called hip_centre_L).
-  if (absl::StartsWith(names, kHipCentre) &&
-      absl::StartsWith(absl::StripLeadingAsciiWhitespace(names.substr(kHipCentre.size())), "(")) {
-    names = absl::StripLeadingAsciiWhitespace(names.substr(kHipCentre.size()));
+  if (const absl::string_view function = FunctionOf(names); !function.empty()) {
+    names = absl::StripLeadingAsciiWhitespace(names.substr(function.size()));
     names.remove_prefix(1);
+    const bool hip = function == kHipCentre;
     if (!absl::ConsumeSuffix(&names, ")")) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("'", name, "': write hip_centre(LEFT_ASIS RIGHT_ASIS POSTERIOR...), in parentheses"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "'", name, "': write ", hip ? "hip_centre(LEFT_ASIS RIGHT_ASIS POSTERIOR...)" : "pelvis_from(LEFT_HIP RIGHT_HIP CHEST)",
+          ", in parentheses"));
     }
-    if (point != kLeftHip && point != kRightHip) {
+    if (hip && point != kLeftHip && point != kRightHip) {
       return absl::InvalidArgumentError(
           absl::StrCat("'", name, "': hip_centre(...) estimates a hip joint, so it gives left_hip or right_hip only"));
     }
-    formula.kind = PointFormula::Kind::kHipCentre;
+    if (!hip && point != kPelvis) {
+      return absl::InvalidArgumentError(absl::StrCat("'", name, "': pelvis_from(...) gives the pelvis only"));
+    }
+    formula.kind = hip ? PointFormula::Kind::kHipCentre : PointFormula::Kind::kPelvisFromHips;
   }
   std::optional<std::vector<std::string>> split = SplitSources(names);
   if (!split) return absl::InvalidArgumentError(absl::StrCat("'", name, "': a quoted name has no closing '\"'"));
@@ -297,6 +316,10 @@ absl::StatusOr<PointFormula> ParseFormula(absl::string_view part, int point) {
     return absl::InvalidArgumentError(absl::StrCat(
         "'", name, "': hip_centre(...) takes the left and right anterior iliac spines, then one or two posterior "
         "pelvis markers (3 or 4 names), not ", formula.names.size()));
+  }
+  if (formula.kind == PointFormula::Kind::kPelvisFromHips && formula.names.size() != 3) {
+    return absl::InvalidArgumentError(absl::StrCat("'", name, "': pelvis_from(...) takes the left hip, the right hip and "
+                                                   "the chest (3 names), not ", formula.names.size()));
   }
   return formula;
 }
@@ -423,6 +446,22 @@ absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::strin
   return map;
 }
 
+std::string FormatFormula(const PointFormula& formula) {
+  const bool function = formula.kind != PointFormula::Kind::kMean;
+  std::string out;
+  if (function) absl::StrAppend(&out, formula.kind == PointFormula::Kind::kHipCentre ? kHipCentre : kPelvisFrom, "(");
+  for (size_t n = 0; n < formula.names.size(); ++n) {
+    const std::string& name = formula.names[n];
+    // Quoted where a bare name would read otherwise: blanks, or a mean's
+    // first name that starts like a function (hip_centre(...)).
+    const bool quoted = absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ||
+                        (!function && n == 0 && !FunctionOf(name).empty());
+    absl::StrAppend(&out, n == 0 ? "" : " ", quoted ? absl::StrCat("\"", name, "\"") : name);
+  }
+  if (function) out.push_back(')');
+  return out;
+}
+
 std::string FormatSkeletonMap(const SkeletonMap& map) {
   std::string out = absl::StrCat("name ", map.name, "\n");
   if (!map.description.empty()) out = absl::StrCat("# ", map.description, "\n", out);
@@ -431,19 +470,7 @@ std::string FormatSkeletonMap(const SkeletonMap& map) {
     if (map.sources[i].empty()) continue;
     absl::StrAppend(&out, CanonicalPoints()[i], " =");
     for (size_t f = 0; f < map.sources[i].size(); ++f) {
-      const PointFormula& formula = map.sources[i][f];
-      if (f > 0) out.append(" |");
-      const bool hip_centre = formula.kind == PointFormula::Kind::kHipCentre;
-      if (hip_centre) absl::StrAppend(&out, " ", kHipCentre, "(");
-      for (size_t n = 0; n < formula.names.size(); ++n) {
-        const std::string& name = formula.names[n];
-        // Quoted where a bare name would read otherwise: blanks, or a mean's
-        // first name that starts like a hip_centre(...) formula.
-        const bool quoted = absl::StrContains(name, ' ') || absl::StrContains(name, '\t') ||
-                            (!hip_centre && n == 0 && absl::StartsWith(name, kHipCentre));
-        absl::StrAppend(&out, hip_centre && n == 0 ? "" : " ", quoted ? absl::StrCat("\"", name, "\"") : name);
-      }
-      if (hip_centre) out.push_back(')');
+      absl::StrAppend(&out, f > 0 ? " | " : " ", FormatFormula(map.sources[i][f]));
     }
     out.push_back('\n');
   }
@@ -655,6 +682,14 @@ void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) co
       }
       for (int a = 0; a < 3; ++a) out[a] /= static_cast<double>(formula->inputs.size() - first);
     };
+    if (formula->kind == PointFormula::Kind::kPelvisFromHips) {
+      // A third of the way from the hips' midpoint to the chest.
+      for (int a = 0; a < 3; ++a) {
+        const double mid = 0.5 * (in[formula->inputs[0] * 3 + a] + in[formula->inputs[1] * 3 + a]);
+        p[i * 3 + a] = static_cast<float>(mid + kPelvisAlongTrunk * (in[formula->inputs[2] * 3 + a] - mid));
+      }
+      continue;
+    }
     if (formula->kind == PointFormula::Kind::kHipCentre) {
       double lasi[3], rasi[3], posterior[3];
       for (int a = 0; a < 3; ++a) {

@@ -21,6 +21,10 @@
 //                                pelvis markers (left and right anterior
 //                                iliac spines, then one or two posterior
 //                                markers): only for left_hip and right_hip
+//   pelvis = pelvis_from(LeftUpLeg RightUpLeg Spine1)
+//                                the pelvis a third of the way from the
+//                                hips' midpoint to the chest, where the CMU
+//                                skeleton has it: only for the pelvis
 // Each canonical point is given at most once. The lower body (pelvis, hips,
 // knees, ankles, toes) must be given: the body frame, heading and scale come
 // from it. Upper-body points may be left out (lower-body marker sets).
@@ -73,6 +77,11 @@ struct PointFormula {
     // put a hip at the iliac spines' height, well above the joint, where no
     // skeleton (nor the generator) has it.
     kHipCentre,
+    // The pelvis where the CMU skeleton has it (models of the canonical body
+    // learnt it there): a third of the way from the midpoint of the hips
+    // `names[0]`, `names[1]` to the chest `names[2]`. A rig's own root sits
+    // anywhere from the hips' height (Daz, game rigs) to well above them.
+    kPelvisFromHips,
   };
   Kind kind = Kind::kMean;
   std::vector<std::string> names;
@@ -93,6 +102,8 @@ struct SkeletonMap {
 absl::StatusOr<SkeletonMap> ParseSkeletonMap(absl::string_view text, absl::string_view source);
 // The map as text that ParseSkeletonMap reads back.
 std::string FormatSkeletonMap(const SkeletonMap& map);
+// One formula as a map file writes it ("LKNE", "L_FLE L_FME", "hip_centre(LASI RASI SACR)").
+std::string FormatFormula(const PointFormula& formula);
 
 // cmu, boxing (Debian's Boxing_Toes.bvh rig), qualisys (the ISB-style marker
 // set of Qualisys.c3d), plug-in-gait (Vicon full body), mixamo, biped (3ds

@@ -11,6 +11,10 @@ add_test(NAME cli_any_rig_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_any_rig_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
                  $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_C3D_DIR} ${DTFCN_TEST_GAIT_DIR})
 set_tests_properties(cli_any_rig_test PROPERTIES LABELS integration TIMEOUT 600)
+add_test(NAME cli_databases_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_databases_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
+                 $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_CMU_DIR} ${DTFCN_TEST_C3D_DIR} ${DTFCN_TEST_GAIT_DIR})
+set_tests_properties(cli_databases_test PROPERTIES LABELS integration TIMEOUT 600)
 
 # A capture or ingest machine installs the client alone: no LibTorch in it.
 # Library names only: a load address such as 0x...ac1000 holds "c10" too.

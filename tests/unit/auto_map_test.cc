@@ -39,7 +39,9 @@ Rig MakeRig(const std::vector<std::pair<std::string, std::string>>& joints) {
 std::map<std::string, std::string> Chosen(const SkeletonMap& map) {
   std::map<std::string, std::string> out;
   for (size_t p = 0; p < map.sources.size(); ++p) {
-    if (!map.sources[p].empty()) out[CanonicalPoints()[p]] = map.sources[p][0].names[0];
+    for (const PointFormula& f : map.sources[p]) {
+      if (f.kind == PointFormula::Kind::kMean) out[CanonicalPoints()[p]] = f.names[0];
+    }
   }
   return out;
 }
@@ -170,6 +172,11 @@ TEST(AutoMap, AFootWithoutAToeJointEndsInItsEndSite) {
   EXPECT_EQ(chosen.at("left_toe"), "lFoot_end");
   EXPECT_EQ(chosen.at("right_toe"), "rFoot_end");
   EXPECT_EQ(chosen.at("left_shoulder"), "lShldr");
+  // The pelvis placed from the hips and the chest, the rig's root where a frame has no chest.
+  ASSERT_EQ(map.sources[0].size(), 2u);
+  EXPECT_EQ(map.sources[0][0], (PointFormula{.kind = PointFormula::Kind::kPelvisFromHips,
+                                             .names = {"lThigh", "rThigh", "chest"}}));
+  EXPECT_EQ(FormatFormula(map.sources[0][0]), "pelvis_from(lThigh rThigh chest)");
   // Without the hierarchy, by the End Site's name.
   ASSERT_OK_AND_ASSIGN(const SkeletonMap by_name, AutoSkeletonMap(daz.joint_names, {}));
   EXPECT_EQ(Chosen(by_name).at("left_toe"), "lFoot_end");
