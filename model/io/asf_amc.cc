@@ -58,6 +58,8 @@ class Lines {
   int64_t number_ = 0;
 };
 
+bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+
 std::vector<absl::string_view> Words(absl::string_view line) {
   return absl::StrSplit(line, absl::ByAnyChar(" \t\r\f\v"), absl::SkipEmpty());
 }
@@ -545,9 +547,13 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skele
   const int J = kinematics.num_joints();
   const int E = static_cast<int>(kinematics.leaves().size());
 
-  absl::flat_hash_map<std::string, int> bone_index;  // lower case; -1 = root
+  // As spelt and in lower case; -1 = the root.
+  absl::flat_hash_map<std::string, int> bone_index;
   bone_index["root"] = -1;
-  for (size_t b = 0; b < skeleton.bones.size(); ++b) bone_index[absl::AsciiStrToLower(skeleton.bones[b].name)] = static_cast<int>(b);
+  for (size_t b = 0; b < skeleton.bones.size(); ++b) {
+    bone_index.try_emplace(skeleton.bones[b].name, static_cast<int>(b));
+    bone_index.try_emplace(absl::AsciiStrToLower(skeleton.bones[b].name), static_cast<int>(b));
+  }
 
   bool fully_specified = false;
   absl::string_view line;
@@ -615,7 +621,9 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skele
     if (!in_frame) return error(absl::StrCat("expected a frame number, got '", line.substr(0, 60), "'"));
     const size_t blank = line.find_first_of(" \t");
     const absl::string_view name = line.substr(0, blank);
-    auto it = bone_index.find(absl::AsciiStrToLower(name));
+    // The name as the skeleton spells it (the usual case, no copy), else in any case.
+    auto it = bone_index.find(name);
+    if (it == bone_index.end()) it = bone_index.find(absl::AsciiStrToLower(name));
     if (it == bone_index.end()) {
       return error(absl::StrCat("bone '", name, "' is not in the skeleton"));
     }
@@ -625,9 +633,15 @@ absl::StatusOr<Motion> ParseAmc(absl::string_view text, const AsfSkeleton& skele
     double* out = b < 0 ? root.data() : values[b].data();
     const size_t wanted = b < 0 ? root.size() : values[b].size();
     size_t n = 0;
-    for (absl::string_view token :
-         absl::StrSplit(blank == absl::string_view::npos ? absl::string_view() : line.substr(blank),
-                        absl::ByAnyChar(" \t\r\f\v"), absl::SkipEmpty())) {
+    for (size_t i = name.size(); i < line.size();) {
+      if (IsBlank(line[i])) {
+        ++i;
+        continue;
+      }
+      size_t j = i;
+      while (j < line.size() && !IsBlank(line[j])) ++j;
+      const absl::string_view token = line.substr(i, j - i);
+      i = j;
       if (n == wanted) return error(absl::StrCat("bone '", name, "' has more than its ", wanted, " values"));
       if (!ParseDouble(token, &out[n])) return error(absl::StrCat("bone '", name, "': '", token.substr(0, 40), "' is not a number"));
       ++n;

@@ -8,7 +8,8 @@ function(dtfcn_bench name)
   target_link_libraries(${name} PRIVATE ${bench_LIBS} benchmark::benchmark)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
-                                             DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}")
+                                             DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}"
+                                             DTFCN_TEST_CMU_DIR="${DTFCN_TEST_CMU_DIR}")
   add_test(NAME ${name}_smoke COMMAND ${name} --benchmark_min_time=0.01 ${bench_SMOKE_ARGS})
   set_tests_properties(${name}_smoke PROPERTIES LABELS bench-smoke TIMEOUT 300)
 endfunction()

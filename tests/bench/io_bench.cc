@@ -1,6 +1,8 @@
 // Data-layer throughput: BVH parsing (MB/s) on CMU 01_01.bvh beside C3D
-// parsing (MB/s) on Vicon.c3d, forward kinematics (frames/s), synthetic take
-// generation and motion-image encoding.
+// parsing (MB/s) on Vicon.c3d and AMC reading (MB/s, with its forward
+// kinematics) on CMU 16_15_walk.amc beside BVH reading with forward kinematics,
+// forward kinematics (frames/s), synthetic take generation and motion-image
+// encoding.
 //   build/tests/bench/io_bench
 #include <string>
 
@@ -9,6 +11,7 @@
 #include "model/io/bvh.h"
 #include "model/io/c3d.h"
 #include "model/io/kinematics.h"
+#include "model/io/motion_file.h"
 #include "model/synth/synth.h"
 #include "model/util/file_util.h"
 #include "model/util/sha256.h"
@@ -56,6 +59,29 @@ void BM_ParseC3d(benchmark::State& state) {
                          benchmark::Counter::kIs1024);
 }
 BENCHMARK(BM_ParseC3d)->Unit(benchmark::kMillisecond);
+
+// A whole take as a reader hands it on, joint positions and all: the AMC
+// (arg 0: CMU 16_15_walk.amc, with 16.asf) and, for the same work on the
+// other format, the BVH (arg 1: CMU 01_01.bvh) parsed and put through forward
+// kinematics. MB/s of the take's own file.
+void BM_ReadTake(benchmark::State& state) {
+  static const std::string& amc = ReadOrDie(std::string(DTFCN_TEST_CMU_DIR) + "/amc/16_15_walk.amc");
+  static const std::string& asf = ReadOrDie(std::string(DTFCN_TEST_CMU_DIR) + "/amc/16.asf");
+  const bool is_amc = state.range(0) == 0;
+  const std::string& bytes = is_amc ? amc : CmuText();
+  int64_t frames = 0;
+  for (auto _ : state) {
+    auto motion = is_amc ? ParseAmcMotion(amc, asf, "16_15_walk.amc", "16.asf")
+                         : ParseMotion(bytes, MotionFormat::kBvh, "01_01.bvh");
+    if (!motion.ok()) std::abort();
+    frames += motion->num_frames;
+    benchmark::DoNotOptimize(motion);
+  }
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(bytes.size()));
+  state.counters["frames_per_second"] = benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
+  state.SetLabel(is_amc ? "AMC + ASF" : "BVH");
+}
+BENCHMARK(BM_ReadTake)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // The fingerprint `dtfcn ingest` records for every take: the same BVH file
 // through the portable code (arg 0) and through the CPU's SHA instructions

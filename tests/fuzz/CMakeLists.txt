@@ -11,6 +11,7 @@ function(dtfcn_fuzzer name)
 endfunction()
 
 dtfcn_fuzzer(bvh dtfcn_io)
+dtfcn_fuzzer(asf_amc dtfcn_encode)
 dtfcn_fuzzer(c3d dtfcn_io)
 dtfcn_fuzzer(labels dtfcn_io)
 dtfcn_fuzzer(manifest dtfcn_io)

@@ -10,7 +10,7 @@ seconds=${FUZZ_SECONDS:-60}
 
 cmake -S "$src" -B "$build" -G Ninja -DDTFCN_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=clang++ >/dev/null
-fuzzers=(bvh c3d labels manifest request stream)
+fuzzers=(bvh asf_amc c3d labels manifest request stream)
 cmake --build "$build" --target "${fuzzers[@]/%/_fuzzer}"
 
 work=$(mktemp -d)

@@ -29,6 +29,7 @@ cp -r "$source_dir/client/python" "$work/src/client/python"
 
 cd "$source_dir/client/python/tests"
 DTFCN_SERVER=$server DTFCN_MODELS=$work/repo DTFCN_C3D=$source_dir/tests/data/mocap/c3d/Qualisys.c3d \
+  DTFCN_CMU=$source_dir/tests/data/mocap/cmu \
   "$work/venv/bin/python" -m pytest -q -p no:cacheprovider "$@" . 2>&1 | tee "$work/pytest.log"
 [[ ${PIPESTATUS[0]} -eq 0 ]] || fail "pytest failed"
 echo "python_client_test: OK"

@@ -1,6 +1,8 @@
 """The client of dtfcn-server: segment takes, stream live captures, read models and health."""
 from __future__ import annotations
 
+import os
+
 import threading
 import time
 from array import array
@@ -86,13 +88,14 @@ class Client:
                 skeleton_map: Optional[str] = None, probabilities: bool = False,
                 joint_names: Optional[Sequence[str]] = None, frame_rate: Optional[float] = None,
                 name: Optional[str] = None, disable_unknown: bool = False,
-                timeout: Optional[float] = None) -> Segmentation:
-        """Segments a whole take. source: a BVH or C3D path, a file's bytes, a
+                timeout: Optional[float] = None, asf: Optional[Union[str, "os.PathLike[str]"]] = None) -> Segmentation:
+        """Segments a whole take. source: a BVH, C3D or AMC path (an AMC's ASF
+        skeleton: `asf`, else the one beside it), a file's bytes, a
         dtfcn.v1.Motion, or a (frames, joints, 3) array of any float or
         integer type and memory order (with joint_names and frame_rate).
         model: None for the server's only model."""
         if is_file_source(source):
-            motion, positions = to_motion(source, name=name), None
+            motion, positions = to_motion(source, name=name, asf=asf), None
         else:
             motion, positions = array_motion(source, joint_names, frame_rate, name)
         request = segmenter_pb2.SegmentRequest(model=model or "", version=version, motion=motion,

@@ -39,19 +39,40 @@ def frames_array(positions, joint_names: Sequence[str], what: str = "positions")
     return np.ascontiguousarray(array, dtype=np.float32)
 
 
+def find_asf(amc: Path) -> Path:
+    """The skeleton of an AMC take: NN.asf beside NN_MM*.amc (any case), else
+    the only .asf in its folder, as the dtfcn tool finds it."""
+    subject = amc.stem.split("_")[0].lower()
+    folder = amc.parent
+    asfs = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".asf")
+    for p in asfs:
+        if p.stem.lower() in (subject, amc.stem.lower()):
+            return p
+    if len(asfs) == 1:
+        return asfs[0]
+    raise ValueError(f"{amc}: no skeleton for the take: looked for {folder / (subject + '.asf')} and found "
+                     f"{len(asfs) or 'no'} other .asf files in its folder; pass asf=PATH")
+
+
 def is_file_source(source) -> bool:
     """A path, a file's bytes or a Motion, as opposed to an array of positions."""
     return isinstance(source, (str, os.PathLike, bytes, bytearray, memoryview, motion_pb2.Motion))
 
 
-def to_motion(source: Source, *, name: Optional[str] = None) -> motion_pb2.Motion:
-    """The Motion message of a BVH or C3D path, a file's bytes, or a Motion."""
+def to_motion(source: Source, *, name: Optional[str] = None,
+              asf: Optional[Union[str, "os.PathLike[str]"]] = None) -> motion_pb2.Motion:
+    """The Motion message of a BVH, C3D or AMC path (an AMC with its ASF
+    skeleton: `asf`, else the one beside it), a file's bytes, or a Motion."""
     if isinstance(source, motion_pb2.Motion):
         return source
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
         data = path.read_bytes()
         motion = motion_pb2.Motion(name=name or path.name)
+        if path.suffix.lower() == ".amc":
+            motion.amc = data
+            motion.asf = Path(asf).read_bytes() if asf is not None else find_asf(path).read_bytes()
+            return motion
         setattr(motion, file_kind(data, path.name), data)
         return motion
     data = bytes(source)

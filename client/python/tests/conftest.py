@@ -2,8 +2,9 @@
 
 The test command (tests/integration/python_client_test.sh) sets
 DTFCN_SERVER (the binary), DTFCN_MODELS (a model repository holding
-`walker`, a CMU-skeleton model, and `anybody`, a canonical-body model) and
-DTFCN_C3D (a C3D walk); 01_01.bvh comes from Debian's assimp-testmodels.
+`walker`, a CMU-skeleton model, and `anybody`, a canonical-body model),
+DTFCN_C3D (a C3D walk) and DTFCN_CMU (tests/data/mocap/cmu: CMU takes as
+ASF/AMC); 01_01.bvh comes from Debian's assimp-testmodels.
 """
 import os
 import re

@@ -1,4 +1,5 @@
 """The dtfcn package against a real dtfcn-server: every call, the errors, streams."""
+import os
 import random
 import subprocess
 import threading
@@ -8,6 +9,8 @@ import numpy as np
 import pytest
 
 import dtfcn
+from pathlib import Path
+
 from conftest import BVH, MAX_FRAMES, Server, free_port
 
 
@@ -84,6 +87,18 @@ def test_segment_file_bytes_equal_the_path(client, c3d):
     c3d_bytes = client.segment(c3d.read_bytes(), model="anybody")
     assert c3d_path.num_frames > 100 and c3d_path.skeleton_map
     assert list(c3d_bytes.frame_labels) == list(c3d_path.frame_labels)
+
+
+def test_an_amc_take_reads_with_its_skeleton_beside_it_or_named(client, tmp_path):
+    cmu = Path(os.environ["DTFCN_CMU"])
+    beside = client.segment(cmu / "amc" / "13_11_forward_jump.amc", model="anybody")
+    assert beside.num_frames == 415 and beside.skeleton_map == "cmu-asf"
+    alone = tmp_path / "13_11_forward_jump.amc"
+    alone.write_bytes((cmu / "amc" / "13_11_forward_jump.amc").read_bytes())
+    with pytest.raises(ValueError, match="no skeleton for the take"):
+        client.segment(alone, model="anybody")
+    named = client.segment(alone, model="anybody", asf=cmu / "amc" / "13.asf")
+    assert list(named.frame_labels) == list(beside.frame_labels)
 
 
 def test_segment_with_probabilities(client):
