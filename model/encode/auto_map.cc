@@ -156,7 +156,8 @@ int EditDistance(absl::string_view a, absl::string_view b) {
 class AutoMapper {
  public:
   AutoMapper(const std::vector<std::string>& names, const std::vector<int>& parents) : names_(names) {
-    if (parents.size() == names.size()) parents_ = parents;
+    // A hierarchy with a cycle is no hierarchy (the callers refuse one; never loop here).
+    if (parents.size() == names.size() && CheckParents(parents, names).ok()) parents_ = parents;
     for (const std::string& n : names) parts_.push_back(ParseName(n));
   }
 

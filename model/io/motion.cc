@@ -6,6 +6,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "model/io/coordinates.h"
+#include "model/util/status_macros.h"
 
 namespace dtfcn {
 
@@ -36,6 +37,7 @@ absl::Status ValidateMotion(const Motion& motion) {
                                                    " entries for ", motion.num_joints(),
                                                    " joints"));
   }
+  if (!motion.parents.empty()) RETURN_IF_ERROR(CheckParents(motion.parents, motion.joint_names));
   if (motion.num_frames < 0) {
     return absl::InvalidArgumentError("num_frames is negative");
   }
@@ -63,6 +65,25 @@ absl::Status ValidateMotion(const Motion& motion) {
     if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("non-finite position (", v, ")", where));
     return absl::InvalidArgumentError(
         absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate, " (no capture volume is that large)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckParents(const std::vector<int>& parents, const std::vector<std::string>& joint_names) {
+  const int n = static_cast<int>(parents.size());
+  auto name = [&](int j) { return j < static_cast<int>(joint_names.size()) ? joint_names[j] : absl::StrCat(j); };
+  for (int j = 0; j < n; ++j) {
+    if (parents[j] < -1 || parents[j] >= n || parents[j] == j) {
+      return absl::InvalidArgumentError(absl::StrCat("the parent of joint '", name(j), "' is ", parents[j],
+                                                     ": not -1 or another joint's index"));
+    }
+  }
+  // A walk up from any joint reaches a root within n steps, or it is in a cycle.
+  for (int j = 0; j < n; ++j) {
+    int steps = 0;
+    for (int a = parents[j]; a >= 0; a = parents[a]) {
+      if (++steps > n) return absl::InvalidArgumentError(absl::StrCat("joint '", name(j), "' is its own ancestor"));
+    }
   }
   return absl::OkStatus();
 }

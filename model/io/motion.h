@@ -66,6 +66,10 @@ inline constexpr float kMaxCoordinate = 1e7f;
 // or field.
 absl::Status ValidateMotion(const Motion& motion);
 
+// Each parent is -1 or another joint's index, and following parents from any
+// joint reaches a root (no cycle). The message names the joint.
+absl::Status CheckParents(const std::vector<int>& parents, const std::vector<std::string>& joint_names);
+
 // The take with its End Sites as joints after the rig's own (and none left
 // apart): what a skeleton map, or a stream's joint list, may draw on.
 Motion WithEndSitesAsJoints(const Motion& motion);

@@ -56,14 +56,10 @@ absl::StatusOr<Motion> MotionFromProto(const v1::Motion& proto, const MotionLimi
       return absl::InvalidArgumentError(absl::StrCat("motion.joint_parents has ", proto.joint_parents_size(),
                                                      " entries for ", proto.joint_names_size(), " joint_names"));
     }
-    for (int j = 0; j < proto.joint_parents_size(); ++j) {
-      const int parent = proto.joint_parents(j);
-      if (parent < -1 || parent >= proto.joint_names_size() || parent == j) {
-        return absl::InvalidArgumentError(absl::StrCat("motion.joint_parents[", j, "] (joint '", proto.joint_names(j),
-                                                       "') is ", parent, ": not -1 or another joint's index"));
-      }
-    }
     motion.parents.assign(proto.joint_parents().begin(), proto.joint_parents().end());
+    if (absl::Status s = CheckParents(motion.parents, motion.joint_names); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("motion.joint_parents: ", s.message()));
+    }
   }
   RETURN_IF_ERROR(ValidateMotion(motion));
   return motion;

@@ -39,11 +39,8 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
         return absl::InvalidArgumentError(absl::StrCat(field, ".joint_parents has ", parents.size(), " entries for ",
                                                        config_joints.size(), " joint_names"));
       }
-      for (size_t j = 0; j < parents.size(); ++j) {
-        if (parents[j] < -1 || parents[j] >= static_cast<int>(parents.size()) || parents[j] == static_cast<int>(j)) {
-          return absl::InvalidArgumentError(absl::StrCat(field, ".joint_parents[", j, "] (joint '", config_joints[j],
-                                                         "') is ", parents[j], ": not -1 or another joint's index"));
-        }
+      if (absl::Status s = CheckParents(parents, config_joints); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ".joint_parents: ", s.message()));
       }
     }
     auto mapper = BodyMapper::Create(config_joints, {}, map ? &*map : nullptr, parents);

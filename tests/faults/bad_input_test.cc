@@ -284,6 +284,28 @@ TEST_F(BadInputTest, Segment) {
   r.set_skeleton_map("pelvis = L_IAS\nleft_hip = L_FTC\n");
   Expect("Segment: a skeleton map without the whole lower body", Segment(r), StatusCode::INVALID_ARGUMENT,
          "the map does not give right_hip, left_knee");
+  // CMU's own format: the take needs its skeleton, and each names its line.
+  const std::string cmu = std::string(DTFCN_TEST_CMU_DIR) + "/amc/";
+  r = v1::SegmentRequest();
+  r.set_model("wholebody");
+  r.mutable_motion()->set_name("take.amc");
+  r.mutable_motion()->set_amc(*ReadFile(cmu + "13_11_forward_jump.amc"));
+  Expect("Segment: an AMC take without its ASF", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "motion.amc needs motion.asf");
+  r.mutable_motion()->set_asf(*ReadFile(cmu + "13.asf"));
+  ASSERT_TRUE(Segment(r).ok()) << Segment(r).error_message();
+  r.mutable_motion()->set_amc(":FULLY-SPECIFIED\n1\nroot 0 0 0 0 0 0\nleftknee 1\n");
+  Expect("Segment: an AMC naming a bone its ASF lacks", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "take.amc:4: bone 'leftknee' is not in the skeleton");
+  r.mutable_motion()->set_amc(*ReadFile(cmu + "13_11_forward_jump.amc"));
+  r.mutable_motion()->set_asf("  :bonedata\n");
+  Expect("Segment: an ASF whose :bonedata is empty", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "take.amc (motion.asf):1: the ASF has no :hierarchy section");
+  r = Packed(10);
+  for (int j = 0; j < r.motion().joint_names_size(); ++j) r.mutable_motion()->add_joint_parents(j - 1);
+  r.mutable_motion()->set_joint_parents(0, 5);
+  Expect("Segment: joint_parents in a cycle", Segment(r), StatusCode::INVALID_ARGUMENT,
+         "motion.joint_parents: joint 'Hips' is its own ancestor");
   Expect("Segment: 8 MB message (server --max_message_mb 4)", Segment(Packed(22000)), StatusCode::RESOURCE_EXHAUSTED,
          "larger than max");
 }
@@ -296,6 +318,11 @@ TEST_F(BadInputTest, StreamSegment) {
   c = Config();
   c.mutable_config()->set_joint_names(0, "Pelvis");
   Expect("StreamSegment: config lacking a model joint", Stream({c}), StatusCode::INVALID_ARGUMENT, "Hips");
+  c = Config();
+  c.mutable_config()->set_model("wholebody");
+  for (int j = 0; j < c.config().joint_names_size(); ++j) c.mutable_config()->add_joint_parents(j == 0 ? 3 : j - 1);
+  Expect("StreamSegment: joint_parents in a cycle", Stream({c}), StatusCode::INVALID_ARGUMENT,
+         "config.joint_parents: joint 'Hips' is its own ancestor");
   c = Config();
   c.mutable_config()->set_frame_rate(-120);
   Expect("StreamSegment: negative frame_rate", Stream({c}), StatusCode::INVALID_ARGUMENT, "frame_rate");

@@ -37,6 +37,7 @@ function(dtfcn_server_test name)
   target_compile_definitions(${name} PRIVATE DTFCN_TEST_BVH_DIR="${DTFCN_TEST_BVH_DIR}"
                                              DTFCN_TEST_C3D_DIR="${DTFCN_TEST_C3D_DIR}"
                                              DTFCN_TEST_GAIT_DIR="${DTFCN_TEST_GAIT_DIR}"
+                                             DTFCN_TEST_CMU_DIR="${DTFCN_TEST_CMU_DIR}"
                                              DTFCN_SERVER_BINARY="$<TARGET_FILE:dtfcn-server>"
                                              DTFCN_TRAINER_BINARY="$<TARGET_FILE:dtfcn-trainer>"
                                              DTFCN_CLI_BINARY="$<TARGET_FILE:dtfcn>"

@@ -212,6 +212,16 @@ TEST(AutoMap, ChosenOnlyWhereNoBuiltInMapFitsAndWrittenAsAMapFile) {
   EXPECT_FALSE(ChoosesMapAutomatically("cmu"));
 }
 
+TEST(AutoMap, AHierarchyWithACycleIsRefusedAndNeverFollowed) {
+  const std::vector<std::string> names = {"Hips", "LeftUpLeg", "LeftLeg"};
+  const absl::Status s = CheckParents({2, 0, 1}, names);
+  EXPECT_NE(s.message().find("joint 'Hips' is its own ancestor"), std::string::npos) << s;
+  EXPECT_NE(CheckParents({-1, 7, 0}, names).message().find("the parent of joint 'LeftUpLeg' is 7"), std::string::npos);
+  EXPECT_OK(CheckParents({-1, 0, 1}, names));
+  // The automatic map reads such a rig by its names alone, and ends.
+  EXPECT_EQ(AutoSkeletonMap(names, {2, 0, 1}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST(AutoMap, UpperBodyPointsMayBeAbsent) {
   const Rig legs = MakeRig({{"Hips", ""}, {"LeftUpLeg", "Hips"}, {"LeftLeg", "LeftUpLeg"}, {"LeftFoot", "LeftLeg"},
                             {"LeftToeBase", "LeftFoot"}, {"RightUpLeg", "Hips"}, {"RightLeg", "RightUpLeg"},
