@@ -13,6 +13,7 @@
 #include "absl/strings/str_split.h"
 #include "model/encode/auto_map.h"
 #include "model/encode/encode.h"
+#include "model/util/edit_distance.h"
 #include "model/util/status_macros.h"
 
 namespace dtfcn {
@@ -226,21 +227,6 @@ std::vector<absl::string_view> SplitFormulas(absl::string_view rhs) {
 std::string MatchKey(absl::string_view name) {
   if (size_t colon = name.rfind(':'); colon != absl::string_view::npos) name.remove_prefix(colon + 1);
   return absl::AsciiStrToLower(absl::StripAsciiWhitespace(name));
-}
-
-int EditDistance(absl::string_view a, absl::string_view b) {
-  std::vector<int> row(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) row[j] = static_cast<int>(j);
-  for (size_t i = 1; i <= a.size(); ++i) {
-    int diagonal = row[0];
-    row[0] = static_cast<int>(i);
-    for (size_t j = 1; j <= b.size(); ++j) {
-      const int up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diagonal = up;
-    }
-  }
-  return row[b.size()];
 }
 
 // How many of the map's names the rig has exactly (ignoring case only).

@@ -1,5 +1,5 @@
-# Small helpers shared by every model/ library: status macros, clocks, file I/O, hashing, log lines.
-add_library(dtfcn_util clock.cc crash_point.cc file_util.cc log_line.cc sha256.cc)
+# Small helpers shared by every model/ library: status macros, clocks, file I/O, hashing, log lines, edit distance.
+add_library(dtfcn_util clock.cc crash_point.cc edit_distance.cc file_util.cc log_line.cc sha256.cc)
 target_include_directories(dtfcn_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(dtfcn_util PUBLIC absl::status absl::statusor absl::strings absl::time)
 # Fault points only in test builds (crash_point.h); one file depends on the option.
