@@ -6,6 +6,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
+#include "model/io/asf_amc.h"
 #include "model/io/c3d.h"
 #include "model/io/gait.h"
 #include "model/io/motion_file.h"
@@ -163,6 +164,11 @@ absl::StatusOr<std::string> DatasetFingerprint(const std::string& dir,
   for (const auto& seq : manifest.sequences()) {
     RETURN_IF_ERROR(add(seq.motion()));
     if (!seq.labels().empty()) RETURN_IF_ERROR(add(seq.labels()));
+    // An AMC take's positions are its skeleton's too.
+    if (MotionFormatOf(seq.motion()).value_or(MotionFormat::kBvh) == MotionFormat::kAmc) {
+      ASSIGN_OR_RETURN(const std::string asf, FindAsfFor((fs::path(dir) / seq.motion()).string()));
+      RETURN_IF_ERROR(add(fs::relative(asf, dir).string()));
+    }
   }
   return hash.HexDigest();
 }

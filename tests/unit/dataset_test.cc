@@ -54,6 +54,31 @@ TEST_F(DatasetTest, FingerprintFollowsContents) {
   EXPECT_NE(after->fingerprint, before->fingerprint);
 }
 
+// A dataset of CMU AMC takes: each reads with the skeleton beside it, which
+// the fingerprint covers too.
+TEST(AmcDatasetTest, TakesReadWithTheirSkeletonAndItCountsInTheFingerprint) {
+  const fs::path dir = testing::FreshTestDir("amc_dataset");
+  const std::string cmu = std::string(DTFCN_TEST_CMU_DIR) + "/amc/";
+  fs::create_directories(dir / "takes");
+  fs::copy_file(cmu + "13_11_forward_jump.amc", dir / "takes" / "13_11_forward_jump.amc");
+  fs::copy_file(cmu + "13.asf", dir / "takes" / "13.asf");
+  ASSERT_OK(WriteFileAtomically((dir / "takes" / "13_11.segments").string(), "0 415 jump\n"));
+  ASSERT_OK(WriteFileAtomically((dir / "manifest.json").string(),
+                                R"({"name": "amc", "frame_rate": 120, "label_names": ["jump"], "sequences": [)"
+                                R"({"motion": "takes/13_11_forward_jump.amc", "labels": "takes/13_11.segments"}]})"));
+  ASSERT_OK_AND_ASSIGN(const Dataset before, LoadDataset(dir.string()));
+  ASSERT_EQ(before.sequences.size(), 1u);
+  EXPECT_EQ(before.sequences[0].motion.num_frames, 415);
+  EXPECT_EQ(before.sequences[0].motion.joint_names[1], "lhipjoint");
+  std::string asf = *ReadFile((dir / "takes" / "13.asf").string());
+  ASSERT_OK(WriteFileAtomically((dir / "takes" / "13.asf").string(), asf + "# touched\n"));
+  ASSERT_OK_AND_ASSIGN(const Dataset after, LoadDataset(dir.string()));
+  EXPECT_NE(after.fingerprint, before.fingerprint);
+  fs::remove(dir / "takes" / "13.asf");
+  const absl::Status lost = LoadDataset(dir.string()).status();
+  EXPECT_NE(lost.message().find("no skeleton for the take"), std::string::npos) << lost;
+}
+
 TEST_F(DatasetTest, LabelFileOfWrongLengthNamesTheFile) {
   Write("seq_002.segments", "0 10 standing\n");
   auto dataset = LoadDataset(dir_.string());
