@@ -32,7 +32,7 @@ struct IngestCommandOptions {
 // and make the command fail; results of the others are kept.
 absl::Status RunIngest(const std::string& dir, const IngestCommandOptions& options, std::ostream& out);
 
-// Every motion file (.bvh, .c3d, any case) under `dir`, sorted.
+// Every motion file (.bvh, .c3d, .amc, any case) under `dir`, sorted.
 std::vector<std::string> ListTakes(const std::string& dir);
 
 }  // namespace dtfcn::cli

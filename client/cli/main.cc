@@ -216,7 +216,7 @@ absl::Status Render(const Operands& operands) {
   options.labels_path = absl::GetFlag(FLAGS_labels);
   options.model = absl::GetFlag(FLAGS_model);
   options.asf = absl::GetFlag(FLAGS_asf);
-  return RunOnOne(operands, "usage: dtfcn render FILE.bvh|FILE.c3d -o take.png [--labels L] [--model M]", options,
+  return RunOnOne(operands, "usage: dtfcn render FILE.bvh|FILE.c3d|FILE.amc -o take.png [--labels L] [--model M]", options,
                   dtfcn::cli::RunRender);
 }
 
@@ -242,7 +242,7 @@ absl::Status Stream(const Operands& operands) {
   options.no_unknown = absl::GetFlag(FLAGS_no_unknown);
   options.asf = absl::GetFlag(FLAGS_asf);
   if (operands.empty()) {
-    return dtfcn::cli::UsageError("usage: dtfcn stream FILE.bvh|FILE.c3d... [--rate HZ] [--server HOST:PORT]");
+    return dtfcn::cli::UsageError("usage: dtfcn stream FILE.bvh|FILE.c3d|FILE.amc... [--rate HZ] [--server HOST:PORT]");
   }
   if (absl::Status s = SetServer(&options); !s.ok()) return s;
   return dtfcn::cli::RunStream(operands, options, std::cout);
@@ -349,10 +349,10 @@ const std::vector<Command>& Commands() {
       {"ingest", "DIR --out FILE.jsonl|FILE.sqlite [--jobs 4] [--server HOST:PORT]",
        "segment every BVH, C3D and AMC file under DIR into JSON lines or SQLite; resumable, failures listed at the end",
        WithConnectFlags({"out", "jobs", "server", "model", "reconnect_seconds", "skeleton_map", "no_unknown", "asf"}), Ingest},
-      {"render", "FILE.bvh|FILE.c3d -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
+      {"render", "FILE.bvh|FILE.c3d|FILE.amc -o take.png [--labels FILE.segments|events] [--model NAME --server HOST:PORT]",
        "the take as an RGB motion image with true / predicted label bars and a legend (Fig. 4)",
        WithConnectFlags({"o", "out", "labels", "model", "server", "skeleton_map", "asf"}), Render},
-      {"view", "FILE.bvh|FILE.c3d...|FOLDER|DB.sqlite --out DIR [--model NAME] [--labels FILE] [--server HOST:PORT]",
+      {"view", "FILE.bvh|FILE.c3d|FILE.amc...|FOLDER|DB.sqlite --out DIR [--model NAME] [--labels FILE] [--server HOST:PORT]",
        "a self-contained HTML page per take: the take in 3-D, played, over its labels, confidence, unknown runs "
        "and true labels; an index page of a folder or an ingested database",
        WithConnectFlags({"out", "labels", "model", "server", "skeleton_map", "asf"}), View},

@@ -37,7 +37,7 @@ void PrintCsv(const v1::TakeRecord& r, std::ostream& out) {
 
 absl::Status RunSegment(const std::vector<std::string>& files, const SegmentCommandOptions& options,
                         std::ostream& out, std::ostream& err) {
-  if (files.empty()) return UsageError("usage: dtfcn segment FILE.bvh|FILE.c3d... [--server HOST:PORT]");
+  if (files.empty()) return UsageError("usage: dtfcn segment FILE.bvh|FILE.c3d|FILE.amc... [--server HOST:PORT]");
   RETURN_IF_ERROR(CheckFormat(options.format, /*csv=*/true, "segment"));
   if (options.take.probabilities && options.format != "json") return UsageError("--probabilities needs --format json");
   ASSIGN_OR_RETURN(client::SegmenterClient segmenter, client::SegmenterClient::Create(options.server));

@@ -371,7 +371,7 @@ absl::Status RunView(const std::vector<std::string>& operands, const ViewCommand
     root = CommonFolder(files);
     title = absl::StrCat("takes of ", operands[0]);
   }
-  if (collection && files.empty()) return absl::NotFoundError(absl::StrCat(operands[0], " has no BVH or C3D takes"));
+  if (collection && files.empty()) return absl::NotFoundError(absl::StrCat(operands[0], " has no BVH, C3D or AMC takes"));
   if (!options.labels_path.empty() && files.size() != 1) {
     return UsageError("--labels gives one take's true labels: view that take alone");
   }

@@ -26,7 +26,7 @@ struct ViewCommandOptions {
   std::string labels_path;
 };
 
-// Operands: motion files (a page each), or one folder (every BVH and C3D
+// Operands: motion files (a page each), or one folder (every BVH, C3D and AMC
 // file under it) or one SQLite file of `dtfcn ingest` (its takes' files):
 // a page each and index.html. Prints a line per page written; a take that
 // fails is reported and the others go on (the status then says how many).
