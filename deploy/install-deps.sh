@@ -53,8 +53,9 @@ test_packages=(
 )
 
 # deploy/image.sh and tests/deploy/image_test.sh; runc where crun cannot set
-# rlimits (deploy/README.md).
-image_packages=(podman runc debootstrap uidmap curl python3-yaml python3-grpcio)
+# rlimits (deploy/README.md); catatonit is the pause process `podman kube play`
+# starts first in every pod (without it: "finding pause binary").
+image_packages=(podman runc catatonit debootstrap uidmap curl python3-yaml python3-grpcio)
 
 packages=("${runtime_packages[@]}")
 case "${1:-}" in

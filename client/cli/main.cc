@@ -387,12 +387,22 @@ std::string CommandHelp(const Command& c) {
   std::string out = absl::StrCat("usage: dtfcn ", c.name, " ", c.synopsis, "\n  ", c.summary, "\n");
   if (!c.flags.empty()) absl::StrAppend(&out, "\nflags:\n");
   for (const char* name : c.flags) {
-    const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);
-    if (flag == nullptr) continue;
+    const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(name);  // never null: main checks
     absl::StrAppend(&out, "  --", name, " (default ", flag->DefaultValue().empty() ? "\"\"" : flag->DefaultValue(),
                     ")\n      ", flag->Help(), "\n");
   }
   return out;
+}
+
+// A flag a command's entry names that no flag definition has: a misspelt
+// name would leave a flag out of that command's help without a word.
+std::optional<std::string> UndefinedCommandFlag() {
+  for (const Command& c : Commands()) {
+    for (const char* name : c.flags) {
+      if (absl::FindCommandLineFlag(name) == nullptr) return absl::StrCat("dtfcn ", c.name, " lists --", name);
+    }
+  }
+  return std::nullopt;
 }
 
 // The command a `--help` among the arguments asks about, or null.
@@ -463,6 +473,10 @@ std::optional<std::string> FlagError(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const std::optional<std::string> bad = UndefinedCommandFlag()) {
+    std::cerr << "dtfcn: internal error: " << *bad << ", which is no flag of this binary\n";
+    return dtfcn::cli::kExitFailed;
+  }
   // Before any flag parsing: a command's help, and the moved commands (they take dtfcn-trainer's flags).
   if (const Command* command = HelpRequested(argc, argv)) {
     std::cout << CommandHelp(*command);

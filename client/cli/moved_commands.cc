@@ -11,6 +11,7 @@
 
 #include "absl/flags/commandlineflag.h"
 #include "absl/flags/reflection.h"
+#include "client/cli/exit_code.h"
 
 namespace dtfcn::cli {
 namespace {
@@ -71,7 +72,7 @@ int RunMovedTrainerCommand(int argc, char** argv) {
     if (arg == "--fold" || arg.starts_with("--fold=")) {
       // The only flag whose meaning changed: 1-based here, 0-based as run-fold there.
       std::cerr << "dtfcn: 'dtfcn train --fold N' is now 'dtfcn-trainer train --fold N-1' (0-based, as run-fold)\n";
-      return 2;
+      return kExitUsage;
     }
   }
   std::cerr << "dtfcn: 'dtfcn " << command << "' is now 'dtfcn-trainer " << command

@@ -168,11 +168,6 @@ absl::Status RunHealth(const client::ConnectOptions& server, const client::Conne
   return absl::OkStatus();
 }
 
-bool IsRemoteTrainCommand(const std::vector<std::string>& operands) {
-  return !operands.empty() &&
-         (operands[0] == "submit" || operands[0] == "watch" || operands[0] == "list" || operands[0] == "cancel");
-}
-
 absl::Status RunRemoteTrain(const client::ConnectOptions& trainer_options, const std::vector<std::string>& operands,
                             const RemoteTrainOptions& options, std::ostream& out) {
   const std::string& sub = operands[0];

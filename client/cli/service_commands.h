@@ -37,9 +37,6 @@ struct RemoteTrainOptions {
 absl::Status RunRemoteTrain(const client::ConnectOptions& trainer, const std::vector<std::string>& operands,
                             const RemoteTrainOptions& options, std::ostream& out);
 
-// True for the subcommands RunRemoteTrain handles.
-bool IsRemoteTrainCommand(const std::vector<std::string>& operands);
-
 }  // namespace dtfcn::cli
 
 #endif  // DTFCN_CLIENT_CLI_SERVICE_COMMANDS_H_

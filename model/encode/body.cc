@@ -622,7 +622,6 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
   BodyMapper mapper;
   mapper.map_name_ = best->name;
   mapper.map_ = *best;
-  mapper.num_inputs_ = static_cast<int>(joint_names.size());
   mapper.up_ = best->up;
   mapper.sources_ = std::move(chosen.sources);
   mapper.absent_ = std::move(chosen.absent);
@@ -693,7 +692,7 @@ void BodyMapper::RigPoints(const float* in, const uint8_t* present, float* p) co
 }
 
 void BodyMapper::MapFrame(const float* in, const uint8_t* present, float* out) const {
-  constexpr int kPoints = 18;
+  constexpr int kPoints = kNumCanonicalPoints;
   float p[3 * kPoints];
   RigPoints(in, present, p);
   auto point = [&](int index) { return p + index * 3; };

@@ -59,6 +59,8 @@ inline constexpr char kCanonicalBody[] = "canonical";
 // pelvis, left/right hip, knee, ankle, toe, chest, neck, head, left/right
 // shoulder, elbow, wrist.
 const std::vector<std::string>& CanonicalPoints();
+// CanonicalPoints().size(), for fixed-size buffers (body_test checks it).
+inline constexpr int kNumCanonicalPoints = 18;
 // The first kLowerBodyPoints of CanonicalPoints() (pelvis .. right_toe) are
 // the lower body every take must give; the rest are the upper body.
 inline constexpr int kLowerBodyPoints = 9;
@@ -137,7 +139,6 @@ class BodyMapper {
   bool UsesInputsFrom(int first) const;
 
   const std::string& map_name() const { return map_name_; }
-  int num_inputs() const { return num_inputs_; }
   // Upper-body points (indices in CanonicalPoints()) the rig cannot give at all.
   const std::vector<int>& absent_points() const { return absent_; }
   // The same, by name.
@@ -156,7 +157,6 @@ class BodyMapper {
  private:
   std::string map_name_;
   SkeletonMap map_;
-  int num_inputs_ = 0;
   int up_ = 0;
   // Per canonical point, its formulas the rig has, with input indices.
   struct Formula {

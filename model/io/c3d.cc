@@ -550,10 +550,6 @@ const C3dParameter* C3dFile::FindParameter(absl::string_view group, absl::string
   return nullptr;
 }
 
-bool LooksLikeC3d(absl::string_view bytes) {
-  return bytes.size() >= 2 && static_cast<uint8_t>(bytes[1]) == kHeaderKey && static_cast<uint8_t>(bytes[0]) >= 2;
-}
-
 absl::StatusOr<C3dFile> ParseC3d(absl::string_view bytes, absl::string_view source,
                                  const C3dReadOptions& options) {
   return Parser(bytes, source, options).Parse();

@@ -91,8 +91,6 @@ absl::StatusOr<C3dFile> ParseC3d(absl::string_view bytes, absl::string_view sour
                                  const C3dReadOptions& options = {});
 absl::StatusOr<C3dFile> ReadC3dFile(const std::string& path, const C3dReadOptions& options = {});
 
-// True when `bytes` start like a C3D file (header key 0x50 in byte 2).
-bool LooksLikeC3d(absl::string_view bytes);
 
 // Writes point_labels, point_rate, point_units, first_frame, points (NaN =
 // missing) and events as a C3D file for `processor`: float storage, or

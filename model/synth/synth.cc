@@ -811,11 +811,6 @@ const std::vector<std::string>& ExtraMotionNames() {
   return *names;
 }
 
-const std::vector<std::string>& OmittableMotionNames() {
-  static const auto* names = new std::vector<std::string>{"turn", "reach"};
-  return *names;
-}
-
 absl::StatusOr<std::vector<std::string>> SynthLabelNames(const SynthOptions& options) {
   ASSIGN_OR_RETURN(const Repertoire repertoire, RepertoireOf(options));
   std::vector<std::string> names = PaperLabelNames();

@@ -42,8 +42,7 @@ struct SynthOptions {
   // named one is planned beside the others and labelled with its own name,
   // after the paper's ten labels. For motion a model has never seen.
   std::vector<std::string> extra_motions;
-  // Paper motions left out (OmittableMotionNames(): "turn", or "reach" for
-  // reach and retrieve): never planned, their labels stay in the label set.
+  // Paper motions left out ("turn", or "reach" for reach and retrieve): never planned, their labels stay in the label set.
   // For training a model that has not seen them.
   std::vector<std::string> without;
 };
@@ -51,8 +50,6 @@ struct SynthOptions {
 // "jump" (a standing jump, forward or on the spot), "run" (a bout of
 // running strides), "sit_down" (sits on an unseen seat, stays, stands up).
 const std::vector<std::string>& ExtraMotionNames();
-// "turn", "reach".
-const std::vector<std::string>& OmittableMotionNames();
 // The label set of a dataset made with `options`: the paper's ten, then the
 // extra motions in ExtraMotionNames() order. INVALID_ARGUMENT names an
 // unknown motion.

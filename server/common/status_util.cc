@@ -1,5 +1,6 @@
 #include "server/common/status_util.h"
 
+#include <iterator>
 #include <new>
 
 #include "absl/strings/str_cat.h"
@@ -31,7 +32,7 @@ std::string CodeName(grpc::StatusCode code) {
                                        "DATA_LOSS",
                                        "UNAUTHENTICATED"};
   const int i = static_cast<int>(code);
-  return i >= 0 && i < 17 ? kNames[i] : "UNKNOWN";
+  return i >= 0 && i < static_cast<int>(std::size(kNames)) ? kNames[i] : "UNKNOWN";
 }
 
 absl::Status StatusOfCall(absl::string_view where, absl::FunctionRef<absl::Status()> body, bool* threw) {

@@ -14,7 +14,7 @@ namespace dtfcn::server {
 
 absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
                                                 const std::vector<std::string>& model_joints, double model_rate,
-                                                int64_t max_chunk_frames, absl::string_view body,
+                                                absl::string_view body,
                                                 bool upper_body_optional, absl::string_view field) {
   if (!(config.frame_rate() > 0) || !std::isfinite(config.frame_rate())) {
     return absl::InvalidArgumentError("config.frame_rate must be a positive number");
@@ -69,39 +69,11 @@ absl::StatusOr<StreamInput> StreamInput::Create(const v1::StreamConfig& config,
                                                    " joint(s) the model needs: ", absl::StrJoin(missing, ", ")));
   }
   input.input_joints_ = config.joint_names_size();
-  input.max_chunk_frames_ = max_chunk_frames;
   return input;
 }
 
 std::vector<std::string> StreamInput::absent_points() const {
   return mapper_ ? mapper_->absent_point_names() : std::vector<std::string>();
-}
-
-absl::Status StreamInput::Accept(const v1::FrameChunk& chunk, std::vector<float>* pending) {
-  if (chunk.first_frame() != frames_in_) {
-    return absl::InvalidArgumentError(absl::StrCat("chunk starts at frame ", chunk.first_frame(), ", expected frame ",
-                                                   frames_in_, " (frames must arrive in order, once)"));
-  }
-  const int64_t per_frame = int64_t{input_joints_} * 3;
-  if (per_frame == 0 || chunk.positions_size() % per_frame != 0) {
-    return absl::InvalidArgumentError(absl::StrCat("chunk has ", chunk.positions_size(), " values, not a multiple of ",
-                                                   input_joints_, " joints x 3"));
-  }
-  const int64_t n = chunk.positions_size() / per_frame;
-  if (n > max_chunk_frames_) {
-    return absl::ResourceExhaustedError(absl::StrCat("chunk of ", n, " frames is over the limit of ", max_chunk_frames_));
-  }
-  const std::span<const float> positions(chunk.positions().data(), static_cast<size_t>(chunk.positions_size()));
-  if (const size_t first_bad = FirstBadCoordinate(positions); first_bad < positions.size()) {
-    const int64_t i = static_cast<int64_t>(first_bad);
-    const float v = positions[first_bad];
-    const std::string where = absl::StrCat(" in frame ", frames_in_ + i / per_frame, ", joint ", (i % per_frame) / 3);
-    if (!std::isfinite(v)) return absl::InvalidArgumentError(absl::StrCat("non-finite position", where));
-    return absl::InvalidArgumentError(absl::StrCat("position ", v, where, " is beyond ±", kMaxCoordinate));
-  }
-  pending->reserve(pending->size() + static_cast<size_t>(n) * joint_map_.size() * 3);
-  for (int64_t f = 0; f < n; ++f) AppendChecked(chunk.positions().data() + f * per_frame, pending);
-  return absl::OkStatus();
 }
 
 void StreamInput::AppendChecked(const float* frame, std::vector<float>* pending) {

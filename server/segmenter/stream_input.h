@@ -32,17 +32,12 @@ class StreamInput {
   // skeleton_map are that rig's.
   static absl::StatusOr<StreamInput> Create(const v1::StreamConfig& config,
                                             const std::vector<std::string>& model_joints, double model_rate,
-                                            int64_t max_chunk_frames, absl::string_view body = "",
+                                            absl::string_view body = "",
                                             bool upper_body_optional = false, absl::string_view field = "config");
 
-  // Checks the chunk and appends its frames, in the model's joint order
-  // ([n, model joints, 3]), to `pending`. INVALID_ARGUMENT for a gap, a
-  // repeat, a ragged chunk or a position that is not finite or beyond
-  // ±kMaxCoordinate; RESOURCE_EXHAUSTED over the limit.
-  // Nothing is appended unless the whole chunk is good.
-  absl::Status Accept(const v1::FrameChunk& chunk, std::vector<float>* pending);
   // One frame of input_joints() x 3 values already checked (CaptureInput
-  // checks a multi-performer chunk whole first), appended as Accept does.
+  // checks the chunk whole first: order, size, finite values), appended to
+  // `pending` in the model's joint order ([model joints, 3]).
   void AppendChecked(const float* frame, std::vector<float>* pending);
 
   int64_t frames_in() const { return frames_in_; }
@@ -58,7 +53,6 @@ class StreamInput {
   std::optional<BodyMapper> mapper_;
   std::vector<float> canonical_frame_;  // scratch: one frame on the canonical body
   int input_joints_ = 0;
-  int64_t max_chunk_frames_ = 0;
   int64_t frames_in_ = 0;
 };
 

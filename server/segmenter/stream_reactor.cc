@@ -75,7 +75,7 @@ absl::StatusOr<StreamInput> StreamReactor::ConfigurePerformer(const v1::StreamCo
   const v1::ModelCard& card = (*served)->servable->card();
   ASSIGN_OR_RETURN(StreamInput input,
                    StreamInput::Create(rig.rig, {card.joint_names().begin(), card.joint_names().end()},
-                                       card.frame_rate(), limits_.max_chunk_frames, card.body(),
+                                       card.frame_rate(), card.body(),
                                        AcceptsAbsentUpperBody(card), rig.field));
   performer->served = *served;
   performer->flag_unknown = !config.disable_unknown() && performer->served->streaming->novelty() != nullptr;

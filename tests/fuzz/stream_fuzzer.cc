@@ -47,8 +47,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::vector<dtfcn::server::StreamInput> performers;
       std::vector<std::string> names;
       for (const dtfcn::server::PerformerRig& rig : *rigs) {
-        auto created = dtfcn::server::StreamInput::Create(rig.rig, kModelJoints, /*model_rate=*/60,
-                                                          /*max_chunk_frames=*/64, "", false, rig.field);
+        auto created = dtfcn::server::StreamInput::Create(rig.rig, kModelJoints, /*model_rate=*/60, "", false,
+                                                          rig.field);
         if (!created.ok()) {
           if (created.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
           return 0;

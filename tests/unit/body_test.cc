@@ -48,6 +48,10 @@ void ExpectCanonicalFrame(const Motion& m, int64_t t, const std::string& what) {
   EXPECT_LT(pelvis - ankle, 1.2) << what;
 }
 
+TEST(SkeletonMaps, TheNumberOfCanonicalPointsIsTheirCount) {
+  EXPECT_EQ(static_cast<size_t>(kNumCanonicalPoints), CanonicalPoints().size());
+}
+
 TEST(SkeletonMaps, EveryBuiltInMapParsesAndRoundTrips) {
   ASSERT_GE(BuiltInSkeletonMaps().size(), 7u);
   for (const SkeletonMap& map : BuiltInSkeletonMaps()) {

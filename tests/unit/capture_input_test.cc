@@ -36,7 +36,7 @@ CaptureInput Create(const v1::StreamConfig& config) {
   std::vector<StreamInput> inputs;
   std::vector<std::string> names;
   for (const PerformerRig& rig : *rigs) {
-    auto input = StreamInput::Create(rig.rig, kJoints, 60, 64, "", false, rig.field);
+    auto input = StreamInput::Create(rig.rig, kJoints, 60, "", false, rig.field);
     EXPECT_OK(input);
     inputs.push_back(*std::move(input));
     names.push_back(rig.name);
