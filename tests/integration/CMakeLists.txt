@@ -11,6 +11,11 @@ add_test(NAME cli_any_rig_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_any_rig_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
                  $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_C3D_DIR} ${DTFCN_TEST_GAIT_DIR})
 set_tests_properties(cli_any_rig_test PROPERTIES LABELS integration TIMEOUT 600)
+# docs/examples/view's pages come from a script; a small run keeps it working.
+add_test(NAME view_examples_test
+         COMMAND bash -c "SEQUENCES=6 EPOCHS=1 bash $0/docs/examples/view/make_examples.sh $1 $2 && for f in 01_01.bvh.html walk.c3d.html 01_01.png walk.png; do test -s $2/$f || { echo missing $f; exit 1; }; done && grep -q tests/data/mocap/gait/kineticstoolkit/walk.c3d $2/walk.c3d.html"
+                 ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR} ${PROJECT_BINARY_DIR}/view_examples)
+set_tests_properties(view_examples_test PROPERTIES LABELS integration TIMEOUT 300)
 add_test(NAME cli_databases_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_databases_test.sh $<TARGET_FILE:dtfcn> $<TARGET_FILE:dtfcn-server>
                  $<TARGET_FILE:dtfcn-trainer> ${DTFCN_TEST_CMU_DIR} ${DTFCN_TEST_C3D_DIR} ${DTFCN_TEST_GAIT_DIR})
