@@ -100,7 +100,9 @@ std::vector<std::string> SplitWords(absl::string_view name) {
   return words;
 }
 
-bool IsNumber(absl::string_view w) { return !w.empty() && std::all_of(w.begin(), w.end(), ::isdigit); }
+bool IsNumber(absl::string_view w) {
+  return !w.empty() && std::all_of(w.begin(), w.end(), [](char c) { return absl::ascii_isdigit(static_cast<unsigned char>(c)); });
+}
 
 NameParts ParseName(absl::string_view name) {
   if (size_t cut = name.find_last_of(":|"); cut != absl::string_view::npos) name.remove_prefix(cut + 1);
