@@ -1,16 +1,17 @@
 #include "model/train/train_flags.h"
 
 #include <cmath>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/internal/parse.h"
 #include "absl/strings/numbers.h"
 
-ABSL_FLAG(std::string, arch, "dtfcn",
-          "train: the architecture (an unknown name is refused with the list of known ones; with --init_from, the "
-          "parent's)");
+// Valueless unless given, so that a fine-tuning (--init_from) keeps its parent's.
+ABSL_FLAG(std::optional<std::string>, arch, std::nullopt,
+          "train: the architecture (unset: dtfcn; an unknown name is refused with the list of known ones; with "
+          "--init_from, the parent's)");
 ABSL_FLAG(int, channels, 0, "train: hidden channels (0 = the architecture's default)");
 ABSL_FLAG(int, kernel_width, 0, "train: temporal kernel width w (0 = default; dtfcn 2..5)");
 ABSL_FLAG(int, layers, 0, "train: dilated / recurrent layers (0 = default)");
@@ -61,8 +62,7 @@ std::string InitFromFlag() { return absl::GetFlag(FLAGS_init_from); }
 
 v1::ArchitectureConfig ArchitectureFromFlags() {
   v1::ArchitectureConfig a;
-  // Unset unless given, so that a fine-tuning (--init_from) keeps its parent's.
-  if (absl::flags_internal::WasPresentOnCommandLine("arch")) a.set_name(absl::GetFlag(FLAGS_arch));
+  if (const std::optional<std::string> arch = absl::GetFlag(FLAGS_arch)) a.set_name(*arch);
   a.set_channels(absl::GetFlag(FLAGS_channels));
   a.set_kernel_width(absl::GetFlag(FLAGS_kernel_width));
   a.set_num_layers(absl::GetFlag(FLAGS_layers));
