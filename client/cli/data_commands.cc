@@ -40,12 +40,6 @@ absl::Status RunSynth(const SynthCommandOptions& options, std::ostream& out) {
 
 namespace {
 
-bool HasJointIgnoringCase(const Motion& motion, const std::string& name) {
-  return std::any_of(motion.joint_names.begin(), motion.joint_names.end(), [&](const std::string& j) {
-    return absl::EqualsIgnoreCase(j, name) || absl::EndsWithIgnoreCase(j, absl::StrCat(":", name));
-  });
-}
-
 // The map a model of the canonical body would use for this rig (the one
 // asked for, else the best fit), which joints give each point, or why none fits.
 absl::Status PrintSkeletonMapChoice(const std::string& file, const Motion& take, const InspectCommandOptions& options,
@@ -73,12 +67,8 @@ absl::Status PrintSkeletonMapChoice(const std::string& file, const Motion& take,
   std::vector<std::string> points;
   const SkeletonMap& map = mapper->map();
   for (size_t p = 0; p < map.sources.size(); ++p) {
-    for (const PointFormula& formula : map.sources[p]) {
-      if (std::all_of(formula.names.begin(), formula.names.end(),
-                      [&](const std::string& n) { return motion.FindJoint(n) >= 0 || HasJointIgnoringCase(motion, n); })) {
-        points.push_back(absl::StrCat(CanonicalPoints()[p], " = ", FormatFormula(formula)));
-        break;
-      }
+    if (const PointFormula* formula = mapper->FirstFormula(static_cast<int>(p))) {
+      points.push_back(absl::StrCat(CanonicalPoints()[p], " = ", FormatFormula(*formula)));
     }
   }
   out << "    " << absl::StrJoin(points, ", ") << "\n";
@@ -132,7 +122,8 @@ absl::Status InspectAmc(const std::string& file, const InspectCommandOptions& op
   ASSIGN_OR_RETURN(const std::string asf_path, AsfPathFor(file, read));
   ASSIGN_OR_RETURN(const std::string asf_text, ReadFile(asf_path));
   ASSIGN_OR_RETURN(const AsfSkeleton skeleton, ParseAsf(asf_text, asf_path));
-  ASSIGN_OR_RETURN(const Motion motion, ReadMotionFile(file, read));
+  ASSIGN_OR_RETURN(const std::string amc_text, ReadFile(file));
+  ASSIGN_OR_RETURN(const Motion motion, ParseAmcMotion(amc_text, asf_text, file, asf_path));
   out << absl::StreamFormat("%s: AMC of skeleton %s ('%s', %d bones, units length %g, angles in %s), %d joints, "
                             "%d frames at %.3f Hz (%.2f s)\n",
                             file, asf_path, skeleton.name, skeleton.bones.size(), skeleton.length_unit,

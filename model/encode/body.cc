@@ -518,14 +518,17 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
     Resolved r;
     r.sources.resize(m.sources.size());
     for (size_t p = 0; p < m.sources.size(); ++p) {
-      for (const PointFormula& formula : m.sources[p]) {
+      for (size_t f = 0; f < m.sources[p].size(); ++f) {
+        const PointFormula& formula = m.sources[p][f];
         std::vector<int> inputs;
         for (const std::string& name : formula.names) {
           auto it = index.find(MatchKey(name));
           if (it == index.end()) break;
           inputs.push_back(it->second);
         }
-        if (inputs.size() == formula.names.size()) r.sources[p].push_back({formula.kind, std::move(inputs)});
+        if (inputs.size() == formula.names.size()) {
+          r.sources[p].push_back({formula.kind, std::move(inputs), static_cast<int>(f)});
+        }
       }
       if (r.sources[p].empty()) (static_cast<int>(p) < kLowerBodyPoints ? r.lacking : r.absent).push_back(static_cast<int>(p));
     }
@@ -553,23 +556,27 @@ absl::StatusOr<BodyMapper> BodyMapper::Create(const std::vector<std::string>& jo
       }
     }
     // The map found from the rig itself, where it places more than the best
-    // built-in map (so named rigs keep their map's name).
-    int auto_found = 0;
-    auto found = AutoSkeletonMap(joint_names, parents, &auto_found);
-    if (found.ok()) {
-      automatic = *std::move(found);
-      Resolved r = resolve(automatic);
-      if (r.lacking.size() < chosen.lacking.size() ||
-          (r.lacking.size() == chosen.lacking.size() && r.given() > chosen.given())) {
-        best = &automatic;
-        chosen = std::move(r);
+    // built-in map (so named rigs keep their map's name); not looked for when
+    // a built-in map gives every point.
+    if (chosen.given() < static_cast<int>(CanonicalPoints().size())) {
+      int auto_found = 0;
+      absl::StatusOr<SkeletonMap> found = AutoSkeletonMap(joint_names, parents, &auto_found);
+      const int given = kLowerBodyPoints - static_cast<int>(chosen.lacking.size());
+      if (found.ok()) {
+        automatic = *std::move(found);
+        Resolved r = resolve(automatic);
+        if (r.lacking.size() < chosen.lacking.size() ||
+            (r.lacking.size() == chosen.lacking.size() && r.given() > chosen.given())) {
+          best = &automatic;
+          chosen = std::move(r);
+        }
+      } else if (!chosen.lacking.empty() &&
+                 (auto_found > given || (auto_found == given && given > 0 && !parents.empty()))) {
+        // The rig's joints are nearer the automatic map than any built-in one
+        // (or as near, and it is a skeleton): its reasons are the ones to read.
+        return absl::InvalidArgumentError(absl::StrCat("no skeleton map fits the rig's ", joint_names.size(),
+                                                       " joint names: ", found.status().message()));
       }
-    } else if (const int given = kLowerBodyPoints - static_cast<int>(chosen.lacking.size());
-               !chosen.lacking.empty() && (auto_found > given || (auto_found == given && given > 0 && !parents.empty()))) {
-      // The rig's joints are nearer the automatic map than any built-in one
-      // (or as near, and it is a skeleton): its reasons are the ones to read.
-      return absl::InvalidArgumentError(absl::StrCat("no skeleton map fits the rig's ", joint_names.size(),
-                                                     " joint names: ", found.status().message()));
     }
   }
   if (!chosen.lacking.empty()) {
@@ -635,6 +642,10 @@ bool BodyMapper::UsesInputsFrom(int first) const {
     }
   }
   return false;
+}
+
+const PointFormula* BodyMapper::FirstFormula(int p) const {
+  return sources_[p].empty() ? nullptr : &map_.sources[p][sources_[p].front().in_map];
 }
 
 std::vector<std::string> BodyMapper::absent_point_names() const {
@@ -778,10 +789,7 @@ absl::StatusOr<Motion> MapToCanonicalBody(const Motion& motion, const SkeletonMa
   // The End Sites are inputs after the joints (a foot without a toe joint ends in one).
   const int J = motion.num_joints();
   const Motion::EndSites& ends = motion.end_sites;
-  const int E = ends.parents.size() == ends.names.size() &&
-                        ends.positions.size() == static_cast<size_t>(motion.num_frames) * ends.names.size() * 3
-                    ? static_cast<int>(ends.names.size())
-                    : 0;
+  const int E = motion.num_end_sites();
   std::vector<std::string> names = motion.joint_names;
   std::vector<int> parents = motion.parents;
   names.insert(names.end(), ends.names.begin(), ends.names.begin() + E);

@@ -137,6 +137,8 @@ class BodyMapper {
   const SkeletonMap& map() const { return map_; }
   // Whether a point takes an input at index `first` or later (an End Site after the joints).
   bool UsesInputsFrom(int first) const;
+  // The first formula of point `p` (CanonicalPoints() order) whose joints the rig has, or null.
+  const PointFormula* FirstFormula(int p) const;
 
   const std::string& map_name() const { return map_name_; }
   // Upper-body points (indices in CanonicalPoints()) the rig cannot give at all.
@@ -162,6 +164,7 @@ class BodyMapper {
   struct Formula {
     PointFormula::Kind kind;
     std::vector<int> inputs;
+    int in_map = 0;  // its index among map_.sources[point]
   };
   std::vector<std::vector<Formula>> sources_;
   std::vector<int> absent_;

@@ -89,9 +89,8 @@ absl::Status CheckParents(const std::vector<int>& parents, const std::vector<std
 }
 
 Motion WithEndSitesAsJoints(const Motion& motion) {
-  const size_t E = motion.end_sites.names.size();
-  if (E == 0 || motion.end_sites.parents.size() != E ||
-      motion.end_sites.positions.size() != static_cast<size_t>(motion.num_frames) * E * 3) {
+  const size_t E = static_cast<size_t>(motion.num_end_sites());
+  if (E == 0) {
     Motion out = motion;
     out.end_sites = {};
     return out;

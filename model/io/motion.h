@@ -47,6 +47,14 @@ struct Motion {
     std::vector<int> parents;
     std::vector<float> positions;
   } end_sites;
+  // How many End Sites can be read: all of them, or 0 where their sizes
+  // disagree with the take's frames.
+  int num_end_sites() const {
+    const size_t e = end_sites.names.size();
+    return end_sites.parents.size() == e && end_sites.positions.size() == static_cast<size_t>(num_frames) * e * 3
+               ? static_cast<int>(e)
+               : 0;
+  }
 
   int num_joints() const { return static_cast<int>(joint_names.size()); }
   float at(int64_t t, int j, int axis) const {

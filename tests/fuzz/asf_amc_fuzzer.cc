@@ -34,7 +34,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return 0;
   }
   if (!dtfcn::ValidateMotion(*motion).ok()) std::abort();
-  if (motion->end_sites.positions.size() != motion->end_sites.names.size() * motion->num_frames * 3) std::abort();
+  if (motion->num_end_sites() != static_cast<int>(motion->end_sites.names.size())) std::abort();
   auto canonical = dtfcn::MapToCanonicalBody(*motion, nullptr);
   if (!canonical.ok() && canonical.status().code() != absl::StatusCode::kInvalidArgument) std::abort();
   if (canonical.ok() && canonical->num_frames != motion->num_frames) std::abort();
